@@ -1,0 +1,28 @@
+#pragma once
+/// @file
+/// Cable-force distribution: tensions u with W u = w and u_min ≤ u ≤ u_max, nearest to a
+/// preferred u_ref in the Euclidean norm. Exact for 8 cables and 6 DOF (a 2-D null space):
+/// the problem reduces to the minimum-norm point of a polygon, found by enumerating its faces.
+
+#include "cablecue/core/types.hpp"
+
+namespace cablecue {
+
+enum class ForceDistributionStatus {
+  kFeasible,    ///< forces found
+  kInfeasible,  ///< no tension distribution within the bounds produces the wrench
+  kSingular,    ///< the structure matrix has rank < 6 (singular pose)
+};
+
+struct ForceDistribution {
+  ForceDistributionStatus status = ForceDistributionStatus::kInfeasible;
+  Input forces = Input::Zero();  ///< valid when status == kFeasible
+};
+
+/// Solves min ‖u − u_ref‖² s.t. W u = wrench, u_min ≤ u_i ≤ u_max.
+ForceDistribution distribute_forces(const StructureMatrix& w, const Vector6& wrench,
+                                    const Input& u_ref, double u_min, double u_max);
+
+const char* to_string(ForceDistributionStatus status);
+
+}  // namespace cablecue
