@@ -1,6 +1,10 @@
 # Google Benchmark programs (not part of ctest).
 function(cablecue_add_bench name)
-  add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE cablecue_core benchmark::benchmark cablecue_options)
+  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${B_SOURCES})
+  target_link_libraries(${name} PRIVATE ${B_LIBS} benchmark::benchmark cablecue_options)
 endfunction()
-cablecue_add_bench(bench_model bench_model.cpp)
+cablecue_add_bench(bench_model SOURCES bench_model.cpp LIBS cablecue_core)
+# (qp benchmarks)
+# (plant benchmarks)
+# (control benchmarks)

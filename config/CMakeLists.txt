@@ -1,1 +1,2 @@
-# config
+# cablecue_config: YAML configuration loader and validation (yaml-cpp).
+# (config library block)

@@ -9,3 +9,12 @@ add_library(cablecue_core STATIC
 )
 target_include_directories(cablecue_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_core PUBLIC Eigen3::Eigen cablecue_options PRIVATE cablecue_sundials)
+
+# --- cablecue_qp: interior-point OCP-QP solver (generic sizes, Eigen only) ---
+# (qp library block)
+
+# --- cablecue_plant: CVODES plants and the winch model ---
+# (plant library block)
+
+# --- cablecue_control: OCP, RTI controller, reference prediction ---
+# (control library block)

@@ -10,3 +10,5 @@ function(cablecue_add_test name label)
 endfunction()
 
 add_subdirectory(unit)
+# (hil tests)
+# (fuzz tests)

@@ -1,1 +1,5 @@
-# tools
+# Command-line tools: cablecue-replay, cablecue-sim, cablecue-qpbench, cablecue-maneuver, ...
+# (qp tools block)
+# (maneuver tools block)
+# (can tools block)
+# (replay tools block)

@@ -1,1 +1,6 @@
 cablecue_add_test(test_model unit SOURCES test_model.cpp LIBS cablecue_core)
+# (qp tests)
+# (plant tests)
+# (config tests)
+# (can tests)
+# (control tests)
