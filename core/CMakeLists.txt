@@ -1,20 +1,23 @@
-# cablecue_core: pure computation (model, integrators, OCP, QP, RTI, estimator, plants).
-# Depends on nothing of ours; no I/O.
+# core/: pure computation, no I/O, nothing of ours below it. One library per part:
 add_library(cablecue_core STATIC
   src/machine.cpp
   src/quaternion.cpp
   src/robot_model.cpp
   src/rk4.cpp
   src/force_distribution.cpp
+  src/winch.cpp
 )
 target_include_directories(cablecue_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_core PUBLIC Eigen3::Eigen cablecue_options PRIVATE cablecue_sundials)
+target_link_libraries(cablecue_core PUBLIC Eigen3::Eigen cablecue_options)
 
-# --- cablecue_qp: interior-point OCP-QP solver (generic sizes, Eigen only) ---
 # (qp library block)
 
-# --- cablecue_plant: CVODES plants and the winch model ---
+# --- cablecue_plant: CVODES plants ---
+add_library(cablecue_plant STATIC src/rigid_body_plant.cpp src/drives_plant.cpp)
+target_link_libraries(cablecue_plant PUBLIC cablecue_core cablecue_options PRIVATE cablecue_sundials)
 # (plant library block)
 
-# --- cablecue_control: OCP, RTI controller, reference prediction ---
+# Links cablecue_plant only for the winch model (src/winch.cpp) until that moves into cablecue_core.
+# (estimator library block)
+
 # (control library block)

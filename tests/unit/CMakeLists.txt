@@ -1,6 +1,12 @@
 cablecue_add_test(test_model unit SOURCES test_model.cpp LIBS cablecue_core)
+# Eigen's allocation check is an assertion: the solver's sources again, with it enabled.
 # (qp tests)
+cablecue_add_test(test_plant unit SOURCES test_plant.cpp LIBS cablecue_plant)
 # (plant tests)
 # (config tests)
 # (can tests)
+# (maneuver tests)
+# (estimator tests)
+# The tools are exercised end to end against the real components.
+# (daemon-io tests)
 # (control tests)
