@@ -5,6 +5,7 @@ cablecue_add_test(test_plant unit SOURCES test_plant.cpp LIBS cablecue_plant)
 # (plant tests)
 # (config tests)
 # (can tests)
+cablecue_add_test(test_maneuver unit SOURCES test_maneuver.cpp LIBS cablecue_maneuver cablecue_core)
 # (maneuver tests)
 # (estimator tests)
 # The tools are exercised end to end against the real components.
