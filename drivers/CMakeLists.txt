@@ -1,2 +1,15 @@
 # cablecue_drivers: CAN buses, CANopen / CiA 402 master, sensor decoding.
+add_library(cablecue_drivers STATIC
+  src/can_bus.cpp
+  src/socketcan_bus.cpp
+  src/fake_can_bus.cpp
+  src/unix_link_bus.cpp
+  src/can_settings.cpp
+  src/canopen.cpp
+  src/cia402.cpp
+  src/canopen_master.cpp
+  src/drive_emulator.cpp
+)
+target_include_directories(cablecue_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cablecue_drivers PUBLIC cablecue_options)
 # (drivers library block)

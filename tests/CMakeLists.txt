@@ -10,5 +10,6 @@ function(cablecue_add_test name label)
 endfunction()
 
 add_subdirectory(unit)
+add_subdirectory(hil)
 # (hil tests)
 # (fuzz tests)

@@ -9,6 +9,8 @@ target_link_libraries(cablecue_maneuver PUBLIC Eigen3::Eigen cablecue_options PR
 add_executable(cablecue-maneuver maneuver/main.cpp)
 target_link_libraries(cablecue-maneuver PRIVATE cablecue_maneuver cablecue_options)
 # (maneuver tools block)
+add_executable(cablecue-sim sim/main.cpp sim/drive_simulator.cpp sim/impaired_bus.cpp)
+target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant CLI11::CLI11 cablecue_options)
 # (can tools block)
 
 # (replay tools block)

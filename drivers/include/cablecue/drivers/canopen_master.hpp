@@ -1,0 +1,210 @@
+#pragma once
+/// @file
+/// CANopen master of the winch drives (DESIGN §6–7): start-up over NMT and SDO, then per cycle
+/// SYNC → collect TPDOs in a bounded window → RPDO torque setpoints, with heartbeat supervision,
+/// EMCY decoding and the CiA 402 power state machine per drive.
+///
+/// Set-up calls (`start_up`, `sdo_*`) block and are for the non-real-time start-up. The per-cycle
+/// calls (`begin_cycle`, `collect`, `send_setpoints`, `request_*`) never allocate, throw or log.
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "cablecue/drivers/can_bus.hpp"
+#include "cablecue/drivers/can_settings.hpp"
+#include "cablecue/drivers/canopen.hpp"
+#include "cablecue/drivers/cia402.hpp"
+
+namespace cablecue::drivers {
+
+/// Latest feedback of one drive (TPDO1 + TPDO2).
+struct DriveFeedback {
+  std::uint16_t statusword = 0;
+  cia402::State state = cia402::State::kUnknown;
+  double position_counts = 0.0;
+  double velocity_counts_s = 0.0;
+  double torque_actual_permille = 0.0;
+  double cable_force_N = 0.0;
+  bool force_in_range = false;  ///< load cell value inside the plausibility range
+  bool tpdo1_fresh = false;     ///< received in this cycle's window
+  bool tpdo2_fresh = false;
+  std::int64_t tpdo1_time_ns = 0;  ///< reception time (bus clock)
+  std::int64_t tpdo2_time_ns = 0;
+};
+
+/// Supervision state of one node.
+struct NodeStatus {
+  std::uint8_t node_id = 0;
+  canopen::NmtState nmt = canopen::NmtState::kUnknown;
+  bool boot_up_seen = false;
+  bool heartbeat_lost = false;  ///< no heartbeat within heartbeat_consumer_ms
+  std::int64_t last_heartbeat_ns = 0;
+  std::uint32_t heartbeat_timeouts = 0;
+  bool emcy_active = false;  ///< last EMCY carried a non-zero error code
+  canopen::EmcyMessage last_emcy;
+  std::int64_t last_emcy_ns = 0;
+  std::uint32_t emcy_count = 0;
+  bool pdo_timeout = false;  ///< missing_pdo_fault_count consecutive cycles without TPDO1
+  std::uint32_t consecutive_missing = 0;
+  std::uint64_t missing_tpdo1 = 0;
+  std::uint64_t missing_tpdo2 = 0;
+  std::uint64_t late_tpdos = 0;        ///< arrived after their window
+  std::uint32_t rated_torque_mNm = 0;  ///< read from 0x6076 at start-up
+  cia402::Target target = cia402::Target::kDisabled;
+  bool fault_reset_requested = false;
+  std::uint16_t last_controlword = 0;
+  std::int16_t last_target_torque = 0;  ///< ‰ as sent
+};
+
+/// Optional IMU feedback.
+struct ImuFeedback {
+  std::array<double, 3> specific_force{};    ///< m/s², platform frame
+  std::array<double, 3> angular_velocity{};  ///< rad/s, platform frame
+  bool accel_fresh = false;
+  bool gyro_fresh = false;
+  bool in_range = false;
+};
+
+/// Counters of the master.
+struct MasterStatistics {
+  std::uint64_t cycles = 0;
+  std::uint64_t malformed_frames = 0;  ///< known id, wrong length / content
+  std::uint64_t unknown_frames = 0;    ///< id not in use
+  std::uint64_t duplicate_tpdos = 0;
+  std::uint64_t late_frames = 0;
+  std::uint64_t sync_send_failures = 0;
+  std::uint64_t rpdo_send_failures = 0;
+  std::uint64_t heartbeat_send_failures = 0;
+  std::uint64_t setpoints_rejected = 0;  ///< non-finite setpoints replaced by 0
+  std::uint64_t setpoints_clipped = 0;   ///< beyond torque_limit_permille
+  std::uint64_t sdo_timeouts = 0;
+  std::uint64_t sdo_aborts = 0;
+  std::uint64_t emcy_received = 0;
+};
+
+/// Outcome of one `collect`.
+struct CollectResult {
+  std::uint32_t missing_tpdo1 = 0;  ///< bit i: drive i (index, not node id) missing
+  std::uint32_t missing_tpdo2 = 0;
+  std::uint32_t received = 0;  ///< TPDOs received in the window
+  std::uint32_t expected = 0;
+  bool complete = false;
+  std::int64_t sync_time_ns = 0;       ///< when SYNC was handed to the bus
+  std::int64_t last_tpdo_time_ns = 0;  ///< reception of the last TPDO (0: none)
+};
+
+/// Result of an SDO transfer.
+enum class SdoStatus : std::uint8_t { kOk, kTimeout, kAborted, kBusError, kUnexpected };
+const char* to_string(SdoStatus status);
+
+/// Outcome of `start_up`.
+enum class StartUpStatus : std::uint8_t {
+  kOk,
+  kBootTimeout,     ///< a drive sent no boot-up / heartbeat
+  kSdoFailed,       ///< a configuration SDO failed (see sdo/abort_code)
+  kModeMismatch,    ///< 0x6061 does not show the configured mode
+  kNotOperational,  ///< a drive did not report operational after NMT start
+};
+const char* to_string(StartUpStatus status);
+
+struct StartUpResult {
+  StartUpStatus status = StartUpStatus::kOk;
+  std::uint8_t node_id = 0;  ///< failing node
+  std::uint16_t index = 0;   ///< failing object
+  SdoStatus sdo = SdoStatus::kOk;
+  std::uint32_t abort_code = 0;
+};
+
+/// The master. `settings` must have passed `validate`.
+class CanopenMaster {
+ public:
+  CanopenMaster(CanBus& bus, const CanSettings& settings);
+
+  // --- start-up (blocking) ---
+  /// Resets the nodes (if configured), waits for boot-up, configures mode 10 and heartbeat times
+  /// over SDO, reads the rated torque, starts the nodes and waits for them to be operational.
+  StartUpResult start_up();
+  SdoStatus sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                      std::uint32_t value, std::uint8_t size, std::uint32_t* abort_code = nullptr);
+  SdoStatus sdo_read(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                     std::uint32_t& value, std::uint32_t* abort_code = nullptr);
+  void send_nmt(canopen::NmtCommand command, std::uint8_t node /* 0 = all */);
+
+  // --- per cycle ---
+  /// Processes frames that arrived since the last window (late TPDOs are counted, not used),
+  /// produces the master heartbeat when due, and sends SYNC.
+  void begin_cycle();
+  /// Receives until every TPDO of this cycle arrived or `deadline_ns` (bus clock) passed.
+  CollectResult collect(std::int64_t deadline_ns);
+  /// Steps each drive's power state machine by one transition towards its target and sends the
+  /// RPDOs: target torque (‰ of rated) is sent only in operation enabled, 0 otherwise.
+  /// `torque_permille.size()` must equal `drives()`, else all setpoints count as 0.
+  void send_setpoints(std::span<const double> torque_permille);
+  /// Drops stale frames the bus still holds for transmission (call on stop).
+  void flush_pending() { bus_.flush_pending(); }
+
+  // --- commands (effective at the next send_setpoints) ---
+  void request_enable();
+  void request_disable();
+  void request_quick_stop();
+  /// Requests a fault reset of every drive in fault (rising edge of controlword bit 7).
+  void request_fault_reset();
+
+  // --- status ---
+  std::size_t drives() const { return nodes_.size(); }
+  const DriveFeedback& feedback(std::size_t i) const { return feedback_[i]; }
+  const NodeStatus& node(std::size_t i) const { return nodes_[i]; }
+  const ImuFeedback& imu() const { return imu_; }
+  const MasterStatistics& statistics() const { return stats_; }
+  const CanSettings& settings() const { return settings_; }
+  bool all_in(cia402::State state) const;
+  /// Bit i: drive i has a fault (statusword fault, active EMCY, heartbeat lost, PDO timeout).
+  std::uint32_t fault_mask() const;
+
+ private:
+  enum class Kind : std::uint8_t {
+    kNone,
+    kTpdo1,
+    kTpdo2,
+    kEmcy,
+    kHeartbeat,
+    kSdo,
+    kImuAccel,
+    kImuGyro
+  };
+  struct Route {
+    Kind kind = Kind::kNone;
+    std::uint8_t index = 0;
+  };
+  void dispatch(const CanFrame& frame, bool in_window);
+  void check_heartbeats(std::int64_t now);
+  std::size_t drain(std::int64_t deadline_ns, bool in_window);
+  SdoStatus sdo_transfer(std::uint8_t node, const canopen::SdoMessage& request,
+                         canopen::SdoMessage& response, std::uint32_t* abort_code);
+  bool wait_for(std::int64_t deadline_ns, bool (CanopenMaster::*done)() const);
+  bool all_booted() const;
+  bool all_operational() const;
+  int index_of(std::uint8_t node) const;
+
+  CanBus& bus_;
+  CanSettings settings_;
+  std::vector<NodeStatus> nodes_;
+  std::vector<DriveFeedback> feedback_;
+  ImuFeedback imu_;
+  MasterStatistics stats_;
+  std::array<Route, 2048> routes_{};
+  std::array<CanFrame, 64> rx_{};
+  canopen::PdoValues values_{};
+  std::int64_t sync_time_ns_ = 0;
+  std::int64_t last_tpdo_time_ns_ = 0;
+  std::int64_t next_heartbeat_ns_ = 0;
+  std::uint32_t received_ = 0;
+  // The one SDO transfer in progress.
+  int sdo_node_index_ = -1;
+  bool sdo_answered_ = false;
+  canopen::SdoMessage sdo_answer_;
+};
+
+}  // namespace cablecue::drivers

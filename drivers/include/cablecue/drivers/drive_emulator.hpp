@@ -1,0 +1,122 @@
+#pragma once
+/// @file
+/// The drive side of the CANopen network: one emulated CiA 402 winch drive with its load cell
+/// (NMT slave, heartbeat producer and consumer, SDO server for the objects the master uses,
+/// synchronous TPDOs, event-driven RPDO, EMCY, power state machine and drive-side safety).
+/// Physics is the caller's: it supplies measurements at each SYNC and applies the torque.
+/// Used by `cablecue-sim` and by the unit tests of the master.
+
+#include <cstdint>
+
+#include "cablecue/drivers/can_bus.hpp"
+#include "cablecue/drivers/can_settings.hpp"
+#include "cablecue/drivers/canopen.hpp"
+#include "cablecue/drivers/cia402.hpp"
+
+namespace cablecue::drivers {
+
+/// What the drive measures, in PDO units.
+struct DriveMeasurement {
+  double position_counts = 0.0;
+  double velocity_counts_s = 0.0;
+  double torque_actual_permille = 0.0;
+  double cable_force_N = 0.0;
+};
+
+/// What a received frame meant for the caller.
+enum class DriveEvent : std::uint8_t {
+  kNone,
+  kSync,      ///< call `send_tpdos` with the measurement at this instant
+  kSetpoint,  ///< an RPDO changed the command (see `torque_permille`)
+  kReset,     ///< NMT reset: the drive rebooted
+};
+
+/// Why the drive stopped by itself.
+enum class SafetyStop : std::uint8_t { kNone, kMasterHeartbeat, kRpdoTimeout, kNmt };
+
+/// Counters of one emulated drive.
+struct DriveStatistics {
+  std::uint64_t syncs = 0;
+  std::uint64_t rpdos = 0;
+  std::uint64_t sdo_requests = 0;
+  std::uint64_t sdo_aborts = 0;
+  std::uint64_t tpdos_sent = 0;
+  std::uint64_t malformed = 0;
+  std::uint64_t emcys_sent = 0;
+  std::uint64_t safety_stops = 0;
+};
+
+class EmulatedDrive {
+ public:
+  /// Default heartbeat producer time before the master configures 0x1017.
+  static constexpr std::uint16_t kDefaultHeartbeatMs = 100;
+
+  EmulatedDrive(CanBus& bus, const CanSettings& settings, std::uint8_t node_id,
+                std::uint32_t rated_torque_mNm);
+
+  /// Power-on: initialises, sends boot-up, enters pre-operational.
+  void power_on(std::int64_t now_ns);
+  /// Handles any frame seen on the bus (frames for other nodes are ignored).
+  DriveEvent handle(const CanFrame& frame, std::int64_t now_ns);
+  /// Sends TPDO1 and TPDO2 (only when operational) with `m`; the statusword is the drive's.
+  void send_tpdos(const DriveMeasurement& m);
+  /// Timers: heartbeat producer, master heartbeat and RPDO watchdogs, fault reaction.
+  void update(std::int64_t now_ns);
+
+  // --- outputs ---
+  std::uint8_t node_id() const { return node_id_; }
+  cia402::State state() const { return state_; }
+  canopen::NmtState nmt() const { return nmt_; }
+  std::uint16_t statusword() const { return cia402::encode_statusword(state_); }
+  /// Torque the drive applies, ‰ of rated: the target torque in operation enabled, else 0.
+  double torque_permille() const;
+  /// Brake closed: in every state except operation enabled.
+  bool brake_engaged() const { return state_ != cia402::State::kOperationEnabled; }
+  SafetyStop safety_stop() const { return safety_stop_; }
+  std::int64_t safety_stop_time_ns() const { return safety_stop_ns_; }
+  std::int8_t mode_of_operation() const { return mode_; }
+  const DriveStatistics& statistics() const { return stats_; }
+
+  // --- fault injection ---
+  /// A silent drive neither sends nor hears anything (unplugged).
+  void set_silent(bool silent) { silent_ = silent; }
+  bool silent() const { return silent_; }
+  /// Drive fault: fault reaction → fault, EMCY with `error_code`.
+  void inject_fault(std::uint16_t error_code, std::int64_t now_ns);
+
+ private:
+  void reset_application();
+  void send(const CanFrame& frame);
+  void send_emcy(std::uint16_t code, std::uint8_t error_register);
+  void safety_quick_stop(SafetyStop why, std::uint16_t emcy_code, std::int64_t now_ns);
+  void serve_sdo(const canopen::SdoMessage& request);
+  bool read_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value, std::uint8_t& size,
+                   std::uint32_t& abort) const;
+  bool write_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
+                    std::uint32_t& abort);
+
+  CanBus& bus_;
+  const CanSettings& settings_;
+  std::uint8_t node_id_;
+  std::uint32_t rated_torque_mNm_;
+
+  canopen::NmtState nmt_ = canopen::NmtState::kBootUp;
+  cia402::State state_ = cia402::State::kNotReadyToSwitchOn;
+  std::uint16_t last_controlword_ = 0;
+  double target_torque_permille_ = 0.0;
+  std::int8_t mode_ = 0;
+  std::uint16_t heartbeat_producer_ms_ = kDefaultHeartbeatMs;
+  std::uint32_t heartbeat_consumer_ = 0;  ///< 0x1016:1 = (node << 16) | ms
+  std::int64_t next_heartbeat_ns_ = 0;
+  std::int64_t last_master_heartbeat_ns_ = 0;  ///< 0: not yet heard (monitoring inactive)
+  std::int64_t last_rpdo_ns_ = 0;
+  std::int64_t fault_reaction_end_ns_ = 0;
+  std::uint16_t pending_error_ = 0;
+  SafetyStop safety_stop_ = SafetyStop::kNone;
+  std::int64_t safety_stop_ns_ = 0;
+  DriveMeasurement last_measurement_;
+  bool silent_ = false;
+  DriveStatistics stats_;
+};
+
+}  // namespace cablecue::drivers

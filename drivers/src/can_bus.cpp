@@ -1,0 +1,119 @@
+#include "cablecue/drivers/can_bus.hpp"
+
+#include <linux/can/error.h>
+#include <time.h>
+
+namespace cablecue::drivers {
+
+const char* to_string(BusState state) {
+  switch (state) {
+    case BusState::kActive:
+      return "active";
+    case BusState::kErrorWarning:
+      return "error-warning";
+    case BusState::kErrorPassive:
+      return "error-passive";
+    case BusState::kBusOff:
+      return "bus-off";
+    case BusState::kDown:
+      return "down";
+  }
+  return "?";
+}
+
+const char* to_string(SendResult result) {
+  switch (result) {
+    case SendResult::kSent:
+      return "sent";
+    case SendResult::kQueueFull:
+      return "queue-full";
+    case SendResult::kBusDown:
+      return "bus-down";
+    case SendResult::kInvalidFrame:
+      return "invalid-frame";
+  }
+  return "?";
+}
+
+BusErrorInfo decode_error_frame(std::uint32_t error_class,
+                                const std::array<std::uint8_t, 8>& data) {
+  BusErrorInfo info;
+  info.tx_timeout = (error_class & CAN_ERR_TX_TIMEOUT) != 0;
+  info.lost_arbitration = (error_class & CAN_ERR_LOSTARB) != 0;
+  info.controller = (error_class & CAN_ERR_CRTL) != 0;
+  info.protocol = (error_class & CAN_ERR_PROT) != 0;
+  info.transceiver = (error_class & CAN_ERR_TRX) != 0;
+  info.no_ack = (error_class & CAN_ERR_ACK) != 0;
+  info.bus_off = (error_class & CAN_ERR_BUSOFF) != 0;
+  info.bus_error = (error_class & CAN_ERR_BUSERROR) != 0;
+  info.restarted = (error_class & CAN_ERR_RESTARTED) != 0;
+  if (info.controller) {
+    const std::uint8_t c = data[1];
+    info.rx_overflow = (c & (CAN_ERR_CRTL_RX_OVERFLOW | CAN_ERR_CRTL_TX_OVERFLOW)) != 0;
+    info.error_warning = (c & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0;
+    info.error_passive = (c & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) != 0;
+    info.back_to_active = (c & CAN_ERR_CRTL_ACTIVE) != 0;
+  }
+  return info;
+}
+
+std::int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+void account_send(BusStatistics& stats, BusState& state, SendResult result,
+                  std::uint32_t down_after) {
+  switch (result) {
+    case SendResult::kSent:
+      ++stats.tx_frames;
+      stats.consecutive_send_failures = 0;
+      if (state == BusState::kDown || state == BusState::kBusOff) {
+        state = BusState::kActive;
+        ++stats.restarted;
+      }
+      return;
+    case SendResult::kQueueFull:
+      ++stats.tx_queue_full;
+      break;
+    case SendResult::kBusDown:
+    case SendResult::kInvalidFrame:
+      ++stats.tx_failed;
+      break;
+  }
+  if (result == SendResult::kInvalidFrame) return;  // the caller's fault, not the bus's
+  ++stats.consecutive_send_failures;
+  const bool down_now =
+      result == SendResult::kBusDown || stats.consecutive_send_failures >= down_after;
+  if (down_now && state != BusState::kDown && state != BusState::kBusOff) {
+    state = BusState::kDown;
+    ++stats.bus_down;
+  }
+}
+
+void account_error(BusStatistics& stats, BusState& state, const BusErrorInfo& info) {
+  ++stats.rx_error_frames;
+  if (info.lost_arbitration) ++stats.lost_arbitration;
+  if (info.no_ack) ++stats.no_ack;
+  if (info.tx_timeout || info.protocol || info.transceiver || info.bus_error || info.rx_overflow)
+    ++stats.controller_problems;
+  if (info.bus_off) {
+    if (state != BusState::kBusOff) ++stats.bus_off;
+    state = BusState::kBusOff;
+    return;
+  }
+  if (info.restarted || info.back_to_active) {
+    if (state != BusState::kActive) ++stats.restarted;
+    state = BusState::kActive;
+  }
+  if (info.error_passive) {
+    if (state != BusState::kErrorPassive) ++stats.error_passive;
+    state = BusState::kErrorPassive;
+  } else if (info.error_warning && state == BusState::kActive) {
+    ++stats.error_warning;
+    state = BusState::kErrorWarning;
+  }
+}
+
+}  // namespace cablecue::drivers

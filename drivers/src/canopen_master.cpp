@@ -1,0 +1,504 @@
+#include "cablecue/drivers/canopen_master.hpp"
+
+#include <cmath>
+
+namespace cablecue::drivers {
+
+using canopen::NmtCommand;
+using canopen::NmtState;
+using canopen::SdoCommand;
+using canopen::SdoMessage;
+
+const char* to_string(SdoStatus status) {
+  switch (status) {
+    case SdoStatus::kOk:
+      return "ok";
+    case SdoStatus::kTimeout:
+      return "timeout";
+    case SdoStatus::kAborted:
+      return "aborted";
+    case SdoStatus::kBusError:
+      return "bus error";
+    case SdoStatus::kUnexpected:
+      return "unexpected response";
+  }
+  return "?";
+}
+
+const char* to_string(StartUpStatus status) {
+  switch (status) {
+    case StartUpStatus::kOk:
+      return "ok";
+    case StartUpStatus::kBootTimeout:
+      return "no boot-up";
+    case StartUpStatus::kSdoFailed:
+      return "SDO failed";
+    case StartUpStatus::kModeMismatch:
+      return "mode of operation not accepted";
+    case StartUpStatus::kNotOperational:
+      return "not operational";
+  }
+  return "?";
+}
+
+namespace {
+constexpr std::int64_t kMs = 1'000'000;
+}
+
+CanopenMaster::CanopenMaster(CanBus& bus, const CanSettings& settings)
+    : bus_(bus), settings_(settings) {
+  const std::size_t n = settings_.node_ids.size();
+  nodes_.resize(n);
+  feedback_.resize(n);
+  const auto route = [this](std::uint32_t id, Kind kind, std::size_t index) {
+    if (id < routes_.size()) routes_[id] = Route{kind, static_cast<std::uint8_t>(index)};
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint8_t id = settings_.node_ids[i];
+    nodes_[i].node_id = id;
+    route(settings_.tpdo1.cob_id(id), Kind::kTpdo1, i);
+    route(settings_.tpdo2.cob_id(id), Kind::kTpdo2, i);
+    route(settings_.emcy_cob_id_base + id, Kind::kEmcy, i);
+    route(settings_.heartbeat_cob_id_base + id, Kind::kHeartbeat, i);
+    route(settings_.sdo_response_cob_id_base + id, Kind::kSdo, i);
+  }
+  if (settings_.imu.enabled) {
+    route(settings_.imu.accel.cob_id(0), Kind::kImuAccel, 0);
+    route(settings_.imu.gyro.cob_id(0), Kind::kImuGyro, 0);
+  }
+}
+
+int CanopenMaster::index_of(std::uint8_t node) const {
+  for (std::size_t i = 0; i < nodes_.size(); ++i)
+    if (nodes_[i].node_id == node) return static_cast<int>(i);
+  return -1;
+}
+
+void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
+  const Route r = (f.flags == 0 && f.id < routes_.size()) ? routes_[f.id] : Route{};
+  if (r.kind == Kind::kNone) {
+    ++stats_.unknown_frames;
+    return;
+  }
+  NodeStatus& node = nodes_[r.index];
+  DriveFeedback& fb = feedback_[r.index];
+  switch (r.kind) {
+    case Kind::kTpdo1:
+    case Kind::kTpdo2: {
+      const bool first = r.kind == Kind::kTpdo1;
+      const PdoLayout& layout = first ? settings_.tpdo1 : settings_.tpdo2;
+      if (!canopen::decode_pdo(layout, f, values_)) {
+        ++stats_.malformed_frames;
+        return;
+      }
+      if (!in_window) {
+        ++node.late_tpdos;
+        ++stats_.late_frames;
+        return;
+      }
+      bool& fresh = first ? fb.tpdo1_fresh : fb.tpdo2_fresh;
+      if (fresh) {
+        ++stats_.duplicate_tpdos;
+        return;
+      }
+      fresh = true;
+      (first ? fb.tpdo1_time_ns : fb.tpdo2_time_ns) = f.timestamp_ns;
+      if (f.timestamp_ns > last_tpdo_time_ns_) last_tpdo_time_ns_ = f.timestamp_ns;
+      ++received_;
+      for (const PdoField& field : layout.fields) {
+        const double v = canopen::value(values_, field.signal);
+        switch (field.signal) {
+          case PdoSignal::kStatusword:
+            fb.statusword = static_cast<std::uint16_t>(v);
+            fb.state = cia402::decode_statusword(fb.statusword);
+            break;
+          case PdoSignal::kPositionActual:
+            fb.position_counts = v;
+            break;
+          case PdoSignal::kVelocityActual:
+            fb.velocity_counts_s = v;
+            break;
+          case PdoSignal::kTorqueActual:
+            fb.torque_actual_permille = v;
+            break;
+          case PdoSignal::kCableForce:
+            fb.cable_force_N = v;
+            fb.force_in_range =
+                v >= settings_.cable_force_min_N && v <= settings_.cable_force_max_N;
+            break;
+          default:
+            break;
+        }
+      }
+      return;
+    }
+    case Kind::kEmcy: {
+      canopen::EmcyMessage emcy;
+      if (!canopen::decode_emcy(f, emcy)) {
+        ++stats_.malformed_frames;
+        return;
+      }
+      node.last_emcy = emcy;
+      node.last_emcy_ns = f.timestamp_ns;
+      node.emcy_active = emcy.error_code != canopen::emcy_code::kNoError;
+      ++node.emcy_count;
+      ++stats_.emcy_received;
+      return;
+    }
+    case Kind::kHeartbeat: {
+      if (f.len != 1) {
+        ++stats_.malformed_frames;
+        return;
+      }
+      const auto state = static_cast<NmtState>(f.data[0]);
+      if (state != NmtState::kBootUp && state != NmtState::kStopped &&
+          state != NmtState::kOperational && state != NmtState::kPreOperational) {
+        ++stats_.malformed_frames;
+        return;
+      }
+      if (state == NmtState::kBootUp) node.boot_up_seen = true;
+      node.nmt = state == NmtState::kBootUp ? NmtState::kPreOperational : state;
+      node.last_heartbeat_ns = f.timestamp_ns;
+      node.heartbeat_lost = false;
+      return;
+    }
+    case Kind::kSdo: {
+      SdoMessage msg;
+      if (!canopen::decode_sdo(f, msg)) {
+        ++stats_.malformed_frames;
+        return;
+      }
+      if (sdo_node_index_ == static_cast<int>(r.index) && !sdo_answered_) {
+        sdo_answer_ = msg;
+        sdo_answered_ = true;
+      }
+      return;
+    }
+    case Kind::kImuAccel:
+    case Kind::kImuGyro: {
+      const bool accel = r.kind == Kind::kImuAccel;
+      if (!canopen::decode_pdo(accel ? settings_.imu.accel : settings_.imu.gyro, f, values_)) {
+        ++stats_.malformed_frames;
+        return;
+      }
+      if (!in_window) {
+        ++stats_.late_frames;
+        return;
+      }
+      bool& fresh = accel ? imu_.accel_fresh : imu_.gyro_fresh;
+      if (fresh) {
+        ++stats_.duplicate_tpdos;
+        return;
+      }
+      fresh = true;
+      ++received_;
+      if (f.timestamp_ns > last_tpdo_time_ns_) last_tpdo_time_ns_ = f.timestamp_ns;
+      const PdoSignal first = accel ? PdoSignal::kImuAccelX : PdoSignal::kImuGyroX;
+      const double range = accel ? settings_.imu.accel_range : settings_.imu.gyro_range;
+      auto& out = accel ? imu_.specific_force : imu_.angular_velocity;
+      bool ok = true;
+      for (std::size_t k = 0; k < 3; ++k) {
+        out[k] = values_[static_cast<std::size_t>(first) + k];
+        ok = ok && std::abs(out[k]) <= range;
+      }
+      imu_.in_range = ok && (accel || imu_.in_range);
+      return;
+    }
+    case Kind::kNone:
+      return;
+  }
+}
+
+std::size_t CanopenMaster::drain(std::int64_t deadline_ns, bool in_window) {
+  const std::size_t n = bus_.receive(deadline_ns, rx_);
+  for (std::size_t i = 0; i < n; ++i) dispatch(rx_[i], in_window);
+  return n;
+}
+
+void CanopenMaster::check_heartbeats(std::int64_t now) {
+  const std::int64_t timeout = static_cast<std::int64_t>(settings_.heartbeat_consumer_ms) * kMs;
+  for (auto& node : nodes_) {
+    if (node.heartbeat_lost || node.last_heartbeat_ns == 0) continue;
+    if (now - node.last_heartbeat_ns > timeout) {
+      node.heartbeat_lost = true;
+      ++node.heartbeat_timeouts;
+    }
+  }
+}
+
+// --- per cycle ---
+
+void CanopenMaster::begin_cycle() {
+  // Whatever is queued now arrived after the previous window closed.
+  while (drain(0, false) == rx_.size()) {
+  }
+  for (auto& fb : feedback_) fb.tpdo1_fresh = fb.tpdo2_fresh = false;
+  imu_.accel_fresh = imu_.gyro_fresh = false;
+  received_ = 0;
+  last_tpdo_time_ns_ = 0;
+
+  const std::int64_t now = bus_.now_ns();
+  check_heartbeats(now);
+  if (now >= next_heartbeat_ns_) {
+    if (bus_.send(canopen::make_heartbeat(settings_.heartbeat_cob_id_base, settings_.master_node_id,
+                                          NmtState::kOperational)) != SendResult::kSent)
+      ++stats_.heartbeat_send_failures;
+    next_heartbeat_ns_ = now + static_cast<std::int64_t>(settings_.heartbeat_producer_ms) * kMs;
+  }
+  sync_time_ns_ = bus_.now_ns();
+  if (bus_.send(canopen::make_sync(settings_.sync_cob_id)) != SendResult::kSent)
+    ++stats_.sync_send_failures;
+  ++stats_.cycles;
+}
+
+CollectResult CanopenMaster::collect(std::int64_t deadline_ns) {
+  CollectResult result;
+  result.expected = static_cast<std::uint32_t>(2 * nodes_.size());
+  if (settings_.imu.enabled) result.expected += 2;
+  while (received_ < result.expected) {
+    if (drain(deadline_ns, true) == 0 && bus_.now_ns() >= deadline_ns) break;
+  }
+  check_heartbeats(bus_.now_ns());
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
+    NodeStatus& node = nodes_[i];
+    const DriveFeedback& fb = feedback_[i];
+    if (!fb.tpdo1_fresh) {
+      result.missing_tpdo1 |= 1u << i;
+      ++node.missing_tpdo1;
+    }
+    if (!fb.tpdo2_fresh) {
+      result.missing_tpdo2 |= 1u << i;
+      ++node.missing_tpdo2;
+    }
+    node.consecutive_missing = fb.tpdo1_fresh ? 0 : node.consecutive_missing + 1;
+    if (node.consecutive_missing >= settings_.missing_pdo_fault_count) node.pdo_timeout = true;
+    if (fb.tpdo1_fresh && fb.tpdo2_fresh) node.pdo_timeout = false;
+  }
+  result.received = received_;
+  result.complete = received_ == result.expected;
+  result.sync_time_ns = sync_time_ns_;
+  result.last_tpdo_time_ns = last_tpdo_time_ns_;
+  return result;
+}
+
+void CanopenMaster::send_setpoints(std::span<const double> torque_permille) {
+  const bool sizes_ok = torque_permille.size() == nodes_.size();
+  if (!sizes_ok) stats_.setpoints_rejected += nodes_.size();
+  const double limit = settings_.torque_limit_permille;
+  canopen::PdoValues out{};
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
+    NodeStatus& node = nodes_[i];
+    const DriveFeedback& fb = feedback_[i];
+    // Without a fresh statusword the drive's state is not known: repeat the last command.
+    const std::uint16_t cw =
+        fb.tpdo1_fresh ? cia402::next_controlword(fb.state, node.target, node.fault_reset_requested,
+                                                  node.last_controlword)
+                       : node.last_controlword;
+    double torque = 0.0;
+    if (fb.state == cia402::State::kOperationEnabled && node.target == cia402::Target::kEnabled &&
+        cw == cia402::controlword::kEnableOperation) {
+      torque = sizes_ok ? torque_permille[i] : 0.0;
+      if (!std::isfinite(torque)) {
+        ++stats_.setpoints_rejected;
+        torque = 0.0;
+      } else if (torque > limit || torque < -limit) {
+        ++stats_.setpoints_clipped;
+        torque = torque > limit ? limit : -limit;
+      }
+    }
+    if (fb.state != cia402::State::kFault) node.fault_reset_requested = false;
+    canopen::value(out, PdoSignal::kControlword) = cw;
+    canopen::value(out, PdoSignal::kTargetTorque) = torque;
+    CanFrame frame;
+    canopen::encode_pdo(settings_.rpdo1, node.node_id, out, frame);
+    if (bus_.send(frame) != SendResult::kSent) ++stats_.rpdo_send_failures;
+    node.last_controlword = cw;
+    node.last_target_torque = static_cast<std::int16_t>(std::lround(torque));
+  }
+}
+
+void CanopenMaster::request_enable() {
+  for (auto& n : nodes_) n.target = cia402::Target::kEnabled;
+}
+void CanopenMaster::request_disable() {
+  for (auto& n : nodes_) n.target = cia402::Target::kDisabled;
+}
+void CanopenMaster::request_quick_stop() {
+  for (auto& n : nodes_) n.target = cia402::Target::kQuickStop;
+}
+void CanopenMaster::request_fault_reset() {
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
+    if (feedback_[i].state == cia402::State::kFault) nodes_[i].fault_reset_requested = true;
+    nodes_[i].emcy_active = false;
+  }
+}
+
+bool CanopenMaster::all_in(cia402::State state) const {
+  for (const auto& fb : feedback_)
+    if (fb.state != state) return false;
+  return true;
+}
+
+std::uint32_t CanopenMaster::fault_mask() const {
+  std::uint32_t mask = 0;
+  for (std::size_t i = 0; i < nodes_.size(); ++i) {
+    const NodeStatus& n = nodes_[i];
+    const bool fault = feedback_[i].state == cia402::State::kFault ||
+                       feedback_[i].state == cia402::State::kFaultReactionActive || n.emcy_active ||
+                       n.heartbeat_lost || n.pdo_timeout;
+    if (fault) mask |= 1u << i;
+  }
+  return mask;
+}
+
+// --- start-up ---
+
+void CanopenMaster::send_nmt(NmtCommand command, std::uint8_t node) {
+  (void)bus_.send(canopen::make_nmt(settings_.nmt_cob_id, command, node));
+}
+
+SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& request,
+                                      SdoMessage& response, std::uint32_t* abort_code) {
+  const int index = index_of(node);
+  if (index < 0) return SdoStatus::kUnexpected;
+  for (std::uint32_t attempt = 0; attempt <= settings_.sdo_retries; ++attempt) {
+    sdo_node_index_ = index;
+    sdo_answered_ = false;
+    if (bus_.send(canopen::make_sdo(settings_.sdo_request_cob_id_base + node, request)) !=
+        SendResult::kSent) {
+      sdo_node_index_ = -1;
+      return SdoStatus::kBusError;
+    }
+    const std::int64_t deadline =
+        bus_.now_ns() + static_cast<std::int64_t>(settings_.sdo_timeout_ms) * kMs;
+    while (!sdo_answered_ && bus_.now_ns() < deadline) drain(deadline, false);
+    sdo_node_index_ = -1;
+    if (!sdo_answered_) {
+      ++stats_.sdo_timeouts;
+      continue;
+    }
+    response = sdo_answer_;
+    if (response.command == SdoCommand::kAbort) {
+      ++stats_.sdo_aborts;
+      if (abort_code) *abort_code = response.value;
+      return SdoStatus::kAborted;
+    }
+    if (response.index != request.index || response.subindex != request.subindex)
+      return SdoStatus::kUnexpected;
+    return SdoStatus::kOk;
+  }
+  return SdoStatus::kTimeout;
+}
+
+SdoStatus CanopenMaster::sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                                   std::uint32_t value, std::uint8_t size,
+                                   std::uint32_t* abort_code) {
+  SdoMessage req{SdoCommand::kDownloadRequest, index, subindex, size, value};
+  SdoMessage resp;
+  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
+  if (s == SdoStatus::kOk && resp.command != SdoCommand::kDownloadResponse)
+    return SdoStatus::kUnexpected;
+  return s;
+}
+
+SdoStatus CanopenMaster::sdo_read(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                                  std::uint32_t& value, std::uint32_t* abort_code) {
+  SdoMessage req{SdoCommand::kUploadRequest, index, subindex, 0, 0};
+  SdoMessage resp;
+  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
+  if (s != SdoStatus::kOk) return s;
+  if (resp.command != SdoCommand::kUploadResponse) return SdoStatus::kUnexpected;
+  value = resp.value;
+  return SdoStatus::kOk;
+}
+
+bool CanopenMaster::all_booted() const {
+  // State was cleared and stale frames dropped at the reset: any heartbeat since proves life
+  // (the boot-up message itself may have been lost).
+  for (const auto& n : nodes_)
+    if (!n.boot_up_seen && n.last_heartbeat_ns == 0) return false;
+  return true;
+}
+
+bool CanopenMaster::all_operational() const {
+  for (const auto& n : nodes_)
+    if (n.nmt != NmtState::kOperational) return false;
+  return true;
+}
+
+bool CanopenMaster::wait_for(std::int64_t deadline_ns, bool (CanopenMaster::*done)() const) {
+  while (!(this->*done)()) {
+    if (bus_.now_ns() >= deadline_ns) return false;
+    drain(deadline_ns, false);
+  }
+  return true;
+}
+
+StartUpResult CanopenMaster::start_up() {
+  StartUpResult result;
+  while (drain(bus_.now_ns(), false) == rx_.size()) {
+  }  // whatever was said before the reset is stale
+  const std::int64_t boot_timeout = static_cast<std::int64_t>(settings_.boot_timeout_ms) * kMs;
+  for (auto& n : nodes_) {
+    const std::uint8_t id = n.node_id;
+    n = NodeStatus{};
+    n.node_id = id;
+  }
+  for (auto& fb : feedback_) fb = DriveFeedback{};
+  if (settings_.reset_nodes_on_start) send_nmt(NmtCommand::kResetNode, 0);
+  if (!wait_for(bus_.now_ns() + boot_timeout, &CanopenMaster::all_booted)) {
+    // Without a reset, a node already running shows up by its heartbeat instead.
+    for (auto& n : nodes_) {
+      if (n.boot_up_seen || n.last_heartbeat_ns != 0) continue;
+      result.status = StartUpStatus::kBootTimeout;
+      result.node_id = n.node_id;
+      return result;
+    }
+  }
+  const auto fail = [&](std::uint8_t node, std::uint16_t index, SdoStatus s, std::uint32_t abort) {
+    result.status = StartUpStatus::kSdoFailed;
+    result.node_id = node;
+    result.index = index;
+    result.sdo = s;
+    result.abort_code = abort;
+    return result;
+  };
+  for (auto& n : nodes_) {
+    const std::uint8_t id = n.node_id;
+    std::uint32_t abort = 0;
+    SdoStatus s = sdo_write(id, canopen::od::kModesOfOperation, 0,
+                            static_cast<std::uint8_t>(settings_.operation_mode), 1, &abort);
+    if (s != SdoStatus::kOk) return fail(id, canopen::od::kModesOfOperation, s, abort);
+    s = sdo_write(id, canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2,
+                  &abort);
+    if (s != SdoStatus::kOk) return fail(id, canopen::od::kProducerHeartbeatTime, s, abort);
+    const std::uint32_t consumer = (static_cast<std::uint32_t>(settings_.master_node_id) << 16) |
+                                   settings_.heartbeat_consumer_ms;
+    s = sdo_write(id, canopen::od::kConsumerHeartbeatTime, 1, consumer, 4, &abort);
+    if (s != SdoStatus::kOk) return fail(id, canopen::od::kConsumerHeartbeatTime, s, abort);
+    std::uint32_t mode = 0;
+    s = sdo_read(id, canopen::od::kModesOfOperationDisplay, 0, mode, &abort);
+    if (s != SdoStatus::kOk) return fail(id, canopen::od::kModesOfOperationDisplay, s, abort);
+    if (static_cast<std::int8_t>(mode & 0xFF) != settings_.operation_mode) {
+      result.status = StartUpStatus::kModeMismatch;
+      result.node_id = id;
+      result.index = canopen::od::kModesOfOperationDisplay;
+      return result;
+    }
+    s = sdo_read(id, canopen::od::kMotorRatedTorque, 0, n.rated_torque_mNm, &abort);
+    if (s != SdoStatus::kOk) return fail(id, canopen::od::kMotorRatedTorque, s, abort);
+  }
+  send_nmt(NmtCommand::kStart, 0);
+  if (!wait_for(bus_.now_ns() + boot_timeout, &CanopenMaster::all_operational)) {
+    for (const auto& n : nodes_) {
+      if (n.nmt == NmtState::kOperational) continue;
+      result.status = StartUpStatus::kNotOperational;
+      result.node_id = n.node_id;
+      return result;
+    }
+  }
+  next_heartbeat_ns_ = 0;
+  return result;
+}
+
+}  // namespace cablecue::drivers

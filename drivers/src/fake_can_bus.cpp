@@ -1,0 +1,167 @@
+#include "cablecue/drivers/fake_can_bus.hpp"
+
+#include <algorithm>
+
+namespace cablecue::drivers {
+
+FakeCanBus::FakeCanBus(FakeCanNetwork& network, int index, std::size_t queue_capacity)
+    : network_(network), index_(index), ring_(queue_capacity) {}
+
+std::int64_t FakeCanBus::now_ns() const {
+  return network_.now_ns();
+}
+
+SendResult FakeCanBus::send(const CanFrame& frame) {
+  SendResult result = SendResult::kSent;
+  if (frame.len > 8 || frame.id > ((frame.flags & CanFrame::kExtended) ? 0x1FFFFFFFu : 0x7FFu)) {
+    result = SendResult::kInvalidFrame;
+  } else if (state_ == BusState::kBusOff) {
+    result = SendResult::kBusDown;
+  } else if (fail_sends_ > 0) {
+    --fail_sends_;
+    result = SendResult::kQueueFull;
+  }
+  if (state_ == BusState::kBusOff) {
+    if (result == SendResult::kBusDown) ++stats_.tx_failed;
+    return result;  // stays bus-off until restarted
+  }
+  account_send(stats_, state_, result, 20);
+  if (result == SendResult::kSent) network_.submit(index_, frame);
+  return result;
+}
+
+void FakeCanBus::deliver(const CanFrame& frame) {
+  if (state_ == BusState::kBusOff) return;
+  if (handler_) {
+    ++stats_.rx_frames;
+    handler_(frame);
+    return;
+  }
+  if (count_ == ring_.size()) {
+    ++overflows_;
+    ++stats_.rx_dropped;
+    return;
+  }
+  ring_[(head_ + count_) % ring_.size()] = frame;
+  ++count_;
+}
+
+std::size_t FakeCanBus::receive(std::int64_t deadline_ns, std::span<CanFrame> out) {
+  for (;;) {
+    if (count_ > 0 || network_.now_ns() >= deadline_ns) break;
+    // Step to the next event (delivery, tick or the deadline) on the simulated clock.
+    network_.advance_to(network_.next_event(deadline_ns));
+  }
+  std::size_t n = 0;
+  while (count_ > 0 && n < out.size()) {
+    out[n++] = ring_[head_];
+    head_ = (head_ + 1) % ring_.size();
+    --count_;
+    ++stats_.rx_frames;
+  }
+  return n;
+}
+
+void FakeCanBus::flush_pending() {
+  network_.flush_from(index_, stats_);
+}
+
+void FakeCanBus::set_bus_off(bool bus_off) {
+  if (bus_off && state_ != BusState::kBusOff) {
+    ++stats_.bus_off;
+    state_ = BusState::kBusOff;
+  } else if (!bus_off && state_ == BusState::kBusOff) {
+    ++stats_.restarted;
+    state_ = BusState::kActive;
+  }
+}
+
+FakeCanNetwork::FakeCanNetwork(std::size_t capacity) : capacity_(capacity) {
+  in_flight_.reserve(capacity);
+}
+
+FakeCanBus& FakeCanNetwork::add_endpoint() {
+  endpoints_.push_back(
+      std::make_unique<FakeCanBus>(*this, static_cast<int>(endpoints_.size()), capacity_));
+  return *endpoints_.back();
+}
+
+void FakeCanNetwork::add_ticker(std::function<void(std::int64_t)> ticker) {
+  tickers_.push_back(std::move(ticker));
+}
+
+void FakeCanNetwork::set_loss_probability(double p, std::uint64_t seed) {
+  loss_ = p;
+  rng_ = seed == 0 ? 1 : seed;
+}
+
+double FakeCanNetwork::uniform() {
+  // xorshift64*
+  rng_ ^= rng_ >> 12;
+  rng_ ^= rng_ << 25;
+  rng_ ^= rng_ >> 27;
+  return static_cast<double>((rng_ * 2685821657736338717ull) >> 11) * 0x1.0p-53;
+}
+
+void FakeCanNetwork::submit(int source, const CanFrame& frame) {
+  ++sent_;
+  if (loss_ > 0.0 && uniform() < loss_) {
+    ++lost_;
+    if (frame.id < lost_by_id_.size()) ++lost_by_id_[frame.id];
+    return;
+  }
+  if (in_flight_.size() == in_flight_.capacity()) {
+    ++lost_;
+    return;
+  }
+  InFlight item{now_ns_ + delay_ns_, source, frame};
+  item.frame.timestamp_ns = item.due_ns;
+  auto pos = std::upper_bound(in_flight_.begin(), in_flight_.end(), item.due_ns,
+                              [](std::int64_t t, const InFlight& f) { return t < f.due_ns; });
+  in_flight_.insert(pos, item);
+  // With no delay and nobody advancing the clock, deliver right away.
+  if (delay_ns_ == 0 && !in_advance_) deliver_due(now_ns_);
+}
+
+void FakeCanNetwork::flush_from(int source, BusStatistics& stats) {
+  const auto before = in_flight_.size();
+  std::erase_if(in_flight_, [source](const InFlight& f) { return f.source == source; });
+  stats.flushed += before - in_flight_.size();
+}
+
+bool FakeCanNetwork::deliver_due(std::int64_t t) {
+  bool any = false;
+  const bool was = in_advance_;
+  in_advance_ = true;
+  while (!in_flight_.empty() && in_flight_.front().due_ns <= t) {
+    const InFlight item = in_flight_.front();
+    in_flight_.erase(in_flight_.begin());
+    now_ns_ = std::max(now_ns_, item.due_ns);
+    for (auto& e : endpoints_)
+      if (e->index_ != item.source) e->deliver(item.frame);
+    any = true;
+  }
+  in_advance_ = was;
+  return any;
+}
+
+std::int64_t FakeCanNetwork::next_event(std::int64_t limit) const {
+  std::int64_t next = std::min(limit, (now_ns_ / tick_ns_ + 1) * tick_ns_);
+  if (!in_flight_.empty()) next = std::min(next, std::max(in_flight_.front().due_ns, now_ns_));
+  return std::max(next, now_ns_);
+}
+
+void FakeCanNetwork::advance_to(std::int64_t t) {
+  do {
+    const std::int64_t step = next_event(t);
+    deliver_due(step);
+    now_ns_ = std::max(now_ns_, step);
+    const bool was = in_advance_;
+    in_advance_ = true;
+    for (auto& tick : tickers_) tick(now_ns_);
+    in_advance_ = was;
+    deliver_due(now_ns_);
+  } while (now_ns_ < t);
+}
+
+}  // namespace cablecue::drivers

@@ -1,0 +1,19 @@
+# HIL tests (label hil): cablecue-sim and a test master on a real vcan — natively, or inside
+# User-Mode Linux where the kernel has no CAN (tests/hil/run-on-vcan) — checked from candump.
+add_executable(hil_master hil_master.cpp)
+target_link_libraries(hil_master PRIVATE cablecue_drivers cablecue_core CLI11::CLI11 cablecue_options)
+set_target_properties(hil_master PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+
+foreach(scenario run loss heartbeat-loss emcy bus-off kill)
+  add_test(NAME hil_${scenario}
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hil-test ${scenario} $<TARGET_FILE:cablecue-sim>
+                   $<TARGET_FILE:hil_master> ${CMAKE_CURRENT_BINARY_DIR}/${scenario})
+  # One vcan0 per machine when native; UML runs share the 2 cores badly: one at a time.
+  set_tests_properties(hil_${scenario} PROPERTIES LABELS hil RESOURCE_LOCK vcan TIMEOUT 300)
+endforeach()
+
+# The same emulator and master over the unix link (no kernel CAN needed), on the host.
+add_test(NAME hil_unix_link
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unix-link-test $<TARGET_FILE:cablecue-sim>
+                 $<TARGET_FILE:hil_master> ${CMAKE_CURRENT_BINARY_DIR}/unix-link)
+set_tests_properties(hil_unix_link PROPERTIES LABELS hil TIMEOUT 120)

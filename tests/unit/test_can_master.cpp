@@ -1,0 +1,414 @@
+// CANopen master against eight emulated drives on the fake bus: start-up, enable/run/disable,
+// malformed frames, heartbeat loss, EMCY, SDO timeout and abort, frame loss, bus-off, full queues,
+// late TPDOs, sensor range checks, and no allocation in the per-cycle calls.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <limits>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include "../support/allocation_counter.hpp"
+#include "cablecue/drivers/canopen_master.hpp"
+#include "cablecue/drivers/drive_emulator.hpp"
+#include "cablecue/drivers/fake_can_bus.hpp"
+
+namespace cablecue::drivers {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+constexpr std::int64_t kCycle = 50 * kMs;
+
+class MasterRig {
+ public:
+  explicit MasterRig(const CanSettings& s = CanSettings{})
+      : settings(s),
+        master_bus(net.add_endpoint()),
+        injector(net.add_endpoint()),
+        master(master_bus, settings) {
+    net.set_delay_ns(100'000);
+    for (std::uint8_t id : settings.node_ids) {
+      FakeCanBus& bus = net.add_endpoint();
+      drives.push_back(std::make_unique<EmulatedDrive>(bus, settings, id, 150000));
+      EmulatedDrive* d = drives.back().get();
+      bus.set_handler([this, d](const CanFrame& f) {
+        if (d->handle(f, net.now_ns()) == DriveEvent::kSync) d->send_tpdos(measure(*d));
+      });
+    }
+    net.add_ticker([this](std::int64_t t) {
+      for (auto& d : drives) d->update(t);
+    });
+    for (auto& d : drives) d->power_on(0);
+  }
+
+  DriveMeasurement measure(const EmulatedDrive& d) const {
+    DriveMeasurement m;
+    m.position_counts = 1000.0 * d.node_id() + static_cast<double>(master.statistics().cycles);
+    m.velocity_counts_s = -10.0 * d.node_id();
+    m.torque_actual_permille = d.torque_permille();
+    m.cable_force_N = force_N + d.node_id();
+    return m;
+  }
+
+  CollectResult cycle(const std::vector<double>& torques) {
+    const std::int64_t t0 = net.now_ns();
+    master.begin_cycle();
+    const CollectResult r = master.collect(t0 + settings.tpdo_window_us * 1000);
+    master.send_setpoints(torques);
+    net.advance_to(t0 + kCycle);
+    return r;
+  }
+
+  void start_and_enable() {
+    ASSERT_EQ(master.start_up().status, StartUpStatus::kOk);
+    master.request_enable();
+    for (int k = 0; k < 6 && !master.all_in(cia402::State::kOperationEnabled); ++k) cycle(zeros);
+    ASSERT_TRUE(master.all_in(cia402::State::kOperationEnabled));
+  }
+
+  CanSettings settings;
+  FakeCanNetwork net{4096};
+  FakeCanBus& master_bus;
+  FakeCanBus& injector;  ///< sends hand-made frames
+  CanopenMaster master;
+  std::vector<std::unique_ptr<EmulatedDrive>> drives;
+  std::vector<double> zeros = std::vector<double>(8, 0.0);
+  double force_N = 5000.0;
+};
+
+TEST(CanopenMaster, StartUpConfiguresEveryDrive) {
+  MasterRig rig;
+  const StartUpResult r = rig.master.start_up();
+  ASSERT_EQ(r.status, StartUpStatus::kOk) << to_string(r.status) << " node " << int(r.node_id);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_EQ(rig.drives[i]->mode_of_operation(), 10);
+    EXPECT_EQ(rig.drives[i]->nmt(), canopen::NmtState::kOperational);
+    EXPECT_EQ(rig.master.node(i).rated_torque_mNm, 150000u);
+    EXPECT_TRUE(rig.master.node(i).boot_up_seen);
+    EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 5u);
+  }
+}
+
+TEST(CanopenMaster, EnablesWithPreloadedZeroTorqueRunsAndDisables) {
+  MasterRig rig;
+  ASSERT_EQ(rig.master.start_up().status, StartUpStatus::kOk);
+  rig.master.request_enable();
+  const std::vector<double> torques{100, 200, 300, 400, 500, 600, 700, 800};
+  int cycles = 0;
+  while (!rig.master.all_in(cia402::State::kOperationEnabled) && cycles < 10) {
+    // The daemon may already send non-zero setpoints: they must not reach a drive not enabled.
+    rig.cycle(torques);
+    ++cycles;
+    for (auto& d : rig.drives) {
+      if (d->state() != cia402::State::kOperationEnabled) {
+        EXPECT_EQ(d->torque_permille(), 0.0);
+      }
+    }
+  }
+  // SYNC → statusword "switch on disabled" is seen in cycle 1; three transitions follow, and the
+  // last one is visible in the TPDO of cycle 4.
+  EXPECT_EQ(cycles, 4);
+  for (auto& d : rig.drives) EXPECT_EQ(d->statistics().safety_stops, 0u);
+  for (int k = 0; k < 20; ++k) {
+    const CollectResult r = rig.cycle(torques);
+    EXPECT_TRUE(r.complete);
+    EXPECT_EQ(r.missing_tpdo1 | r.missing_tpdo2, 0u);
+    EXPECT_EQ(r.received, 16u);
+  }
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_EQ(rig.drives[i]->torque_permille(), torques[i]);
+    EXPECT_EQ(rig.master.node(i).last_target_torque, static_cast<std::int16_t>(torques[i]));
+    EXPECT_EQ(rig.master.feedback(i).torque_actual_permille, torques[i]);
+    EXPECT_EQ(rig.master.feedback(i).velocity_counts_s, -10.0 * static_cast<double>(i + 1));
+    EXPECT_NEAR(rig.master.feedback(i).cable_force_N, 5000.0 + static_cast<double>(i + 1), 0.05);
+    EXPECT_TRUE(rig.master.feedback(i).force_in_range);
+  }
+  rig.master.request_disable();
+  for (int k = 0; k < 4; ++k) rig.cycle(torques);
+  for (auto& d : rig.drives) {
+    EXPECT_EQ(d->state(), cia402::State::kSwitchOnDisabled);
+    EXPECT_EQ(d->torque_permille(), 0.0);
+  }
+  EXPECT_EQ(rig.master.fault_mask(), 0u);
+}
+
+TEST(CanopenMaster, MalformedAndUnknownFramesAreCountedAndIgnored) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.cycle(rig.zeros);
+  const double position = rig.master.feedback(0).position_counts;
+  const auto before = rig.master.statistics();
+  CanFrame short_tpdo;
+  short_tpdo.id = 0x181;
+  short_tpdo.len = 6;
+  CanFrame unknown;
+  unknown.id = 0x123;
+  unknown.len = 8;
+  CanFrame long_heartbeat;
+  long_heartbeat.id = 0x702;
+  long_heartbeat.len = 2;
+  CanFrame short_emcy;
+  short_emcy.id = 0x083;
+  short_emcy.len = 3;
+  for (const CanFrame& f : {short_tpdo, unknown, long_heartbeat, short_emcy})
+    ASSERT_EQ(rig.injector.send(f), SendResult::kSent);
+  rig.net.advance_to(rig.net.now_ns() + kMs);
+  rig.master.begin_cycle();
+  const CollectResult r = rig.master.collect(rig.net.now_ns() + 5 * kMs);
+  EXPECT_EQ(rig.master.statistics().malformed_frames - before.malformed_frames, 3u);
+  EXPECT_EQ(rig.master.statistics().unknown_frames - before.unknown_frames, 1u);
+  EXPECT_TRUE(r.complete);
+  EXPECT_EQ(rig.master.node(2).emcy_count, 0u);
+  EXPECT_NE(rig.master.feedback(0).position_counts, 0.0);
+  EXPECT_GT(rig.master.feedback(0).position_counts, position);  // the real TPDO won
+}
+
+TEST(CanopenMaster, HeartbeatLossDetectedWithinTimeoutAndDriveQuickStops) {
+  MasterRig rig;
+  rig.start_and_enable();
+  for (int k = 0; k < 5; ++k) rig.cycle(rig.zeros);
+  EXPECT_FALSE(rig.master.node(2).heartbeat_lost);
+  const std::int64_t silent_since = rig.net.now_ns();
+  rig.drives[2]->set_silent(true);
+  std::int64_t detected = 0;
+  for (int k = 0; k < 20 && detected == 0; ++k) {
+    const CollectResult r = rig.cycle(rig.zeros);
+    EXPECT_EQ(r.missing_tpdo1, 1u << 2);
+    if (rig.master.node(2).heartbeat_lost) detected = rig.net.now_ns();
+  }
+  ASSERT_NE(detected, 0);
+  // Last heartbeat at most one producer period before silence; detection at a cycle boundary.
+  EXPECT_LE(
+      detected - silent_since,
+      (rig.settings.heartbeat_consumer_ms + rig.settings.heartbeat_producer_ms) * kMs + kCycle);
+  EXPECT_TRUE(rig.master.node(2).pdo_timeout);
+  EXPECT_EQ(rig.master.fault_mask(), 1u << 2);
+  EXPECT_EQ(rig.master.node(2).heartbeat_timeouts, 1u);
+  // The unplugged drive hears neither RPDOs nor master heartbeats and stopped by itself.
+  EXPECT_NE(rig.drives[2]->safety_stop(), SafetyStop::kNone);
+  EXPECT_EQ(rig.drives[2]->state(), cia402::State::kQuickStopActive);
+  EXPECT_TRUE(rig.drives[2]->brake_engaged());
+  EXPECT_EQ(rig.drives[3]->safety_stop(), SafetyStop::kNone);
+}
+
+TEST(CanopenMaster, DrivesQuickStopWhenMasterFallsSilent) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.cycle(rig.zeros);
+  const std::int64_t last = rig.net.now_ns();
+  rig.net.advance_to(last + 400 * kMs);  // the master sends nothing any more
+  for (auto& d : rig.drives) {
+    EXPECT_EQ(d->state(), cia402::State::kQuickStopActive);
+    EXPECT_EQ(d->safety_stop(), SafetyStop::kRpdoTimeout);  // 250 ms < 300 ms heartbeat timeout
+    EXPECT_LE(d->safety_stop_time_ns() - last, 300 * kMs);
+  }
+}
+
+TEST(CanopenMaster, EmcyReportedWithCodeAndFaultResetRecovers) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.drives[4]->inject_fault(canopen::emcy_code::kOverCurrent, rig.net.now_ns());
+  rig.cycle(rig.zeros);
+  rig.cycle(rig.zeros);
+  const NodeStatus& n = rig.master.node(4);
+  EXPECT_TRUE(n.emcy_active);
+  EXPECT_EQ(n.last_emcy.error_code, 0x2310);
+  EXPECT_EQ(n.last_emcy.error_register, 0x01);
+  EXPECT_EQ(rig.master.feedback(4).state, cia402::State::kFault);
+  EXPECT_EQ(rig.master.fault_mask(), 1u << 4);
+  rig.master.request_fault_reset();
+  for (int k = 0; k < 8; ++k) rig.cycle(rig.zeros);
+  EXPECT_EQ(rig.drives[4]->state(), cia402::State::kOperationEnabled);
+  EXPECT_EQ(n.last_emcy.error_code, 0x0000);  // error reset EMCY
+  EXPECT_FALSE(n.emcy_active);
+  EXPECT_EQ(rig.master.fault_mask(), 0u);
+}
+
+TEST(CanopenMaster, SdoTimeoutAndAbort) {
+  MasterRig rig;
+  rig.net.advance_to(10 * kMs);  // boot-ups of the power-on are queued at the master by now
+  rig.drives[1]->set_silent(true);
+  const StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kBootTimeout);
+  EXPECT_EQ(r.node_id, 2);
+  std::uint32_t value = 0;
+  const std::int64_t t0 = rig.net.now_ns();
+  EXPECT_EQ(rig.master.sdo_read(2, 0x6076, 0, value), SdoStatus::kTimeout);
+  EXPECT_EQ(rig.master.statistics().sdo_timeouts, rig.settings.sdo_retries + 1);
+  EXPECT_GE(rig.net.now_ns() - t0, static_cast<std::int64_t>((rig.settings.sdo_retries + 1) *
+                                                             rig.settings.sdo_timeout_ms) *
+                                       kMs);
+  std::uint32_t abort = 0;
+  EXPECT_EQ(rig.master.sdo_read(1, 0x2222, 0, value, &abort), SdoStatus::kAborted);
+  EXPECT_EQ(abort, canopen::sdo_abort::kNoObject);
+  EXPECT_EQ(rig.master.sdo_write(1, 0x6076, 0, 5, 4, &abort), SdoStatus::kAborted);
+  EXPECT_EQ(abort, canopen::sdo_abort::kReadOnly);
+  EXPECT_EQ(rig.master.sdo_write(1, 0x6060, 0, 3, 1, &abort), SdoStatus::kAborted);
+  EXPECT_EQ(abort, canopen::sdo_abort::kValueRange);
+  EXPECT_EQ(rig.master.sdo_read(1, 0x6076, 0, value), SdoStatus::kOk);
+  EXPECT_EQ(value, 150000u);
+}
+
+TEST(CanopenMaster, FrameLossMissingCountsMatchInjectedLoss) {
+  MasterRig rig;
+  rig.start_and_enable();
+  std::vector<NodeStatus> before;
+  for (std::size_t i = 0; i < 8; ++i) before.push_back(rig.master.node(i));
+  rig.net.set_loss_probability(0.05, 7);
+  rig.net.reset_loss_counts();
+  constexpr int kCycles = 200;
+  for (int k = 0; k < kCycles; ++k) rig.cycle(rig.zeros);
+  rig.net.set_loss_probability(0.0);
+  const std::uint32_t lost_syncs = rig.net.lost_frames_with_id(0x080);
+  std::uint64_t total_missing = 0;
+  for (std::size_t i = 0; i < 8; ++i) {
+    const std::uint8_t id = rig.settings.node_ids[i];
+    const NodeStatus& n = rig.master.node(i);
+    EXPECT_EQ(n.missing_tpdo1 - before[i].missing_tpdo1,
+              rig.net.lost_frames_with_id(0x180 + id) + lost_syncs);
+    EXPECT_EQ(n.missing_tpdo2 - before[i].missing_tpdo2,
+              rig.net.lost_frames_with_id(0x280 + id) + lost_syncs);
+    total_missing +=
+        n.missing_tpdo1 + n.missing_tpdo2 - before[i].missing_tpdo1 - before[i].missing_tpdo2;
+    EXPECT_EQ(rig.drives[i]->state(), cia402::State::kOperationEnabled);
+  }
+  // A TPDO is missing when it or its SYNC is lost: 1 − 0.95² = 9.75 % of 3200, σ ≈ 17 + SYNCs.
+  EXPECT_GT(total_missing, 240u);
+  EXPECT_LT(total_missing, 390u);
+}
+
+TEST(CanopenMaster, BusOffDetectedAndRecovered) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.master_bus.set_bus_off(true);
+  const CollectResult r = rig.cycle(rig.zeros);
+  EXPECT_EQ(r.received, 0u);
+  EXPECT_EQ(rig.master_bus.state(), BusState::kBusOff);
+  EXPECT_EQ(rig.master.statistics().sync_send_failures, 1u);
+  EXPECT_EQ(rig.master.statistics().rpdo_send_failures, 8u);
+  rig.master_bus.set_bus_off(false);
+  EXPECT_EQ(rig.master_bus.statistics().restarted, 1u);
+  const CollectResult after = rig.cycle(rig.zeros);
+  EXPECT_TRUE(after.complete);
+  EXPECT_EQ(rig.master_bus.state(), BusState::kActive);
+}
+
+TEST(CanopenMaster, FullTransmitQueueCountedNeverBlocks) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.master_bus.fail_next_sends(3);
+  rig.cycle(rig.zeros);
+  EXPECT_EQ(rig.master_bus.statistics().tx_queue_full, 3u);
+  EXPECT_EQ(rig.master.statistics().sync_send_failures +
+                rig.master.statistics().rpdo_send_failures +
+                rig.master.statistics().heartbeat_send_failures,
+            3u);
+  EXPECT_EQ(rig.master_bus.state(), BusState::kActive);
+}
+
+TEST(CanopenMaster, LateTpdosAreCountedNotUsed) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.net.set_delay_ns(8 * kMs);  // beyond the 5 ms window
+  const CollectResult r = rig.cycle(rig.zeros);
+  EXPECT_EQ(r.received, 0u);
+  EXPECT_EQ(r.missing_tpdo1, 0xFFu);
+  rig.master.begin_cycle();
+  EXPECT_EQ(rig.master.statistics().late_frames, 16u);
+  EXPECT_EQ(rig.master.node(0).late_tpdos, 2u);  // TPDO1 and TPDO2
+}
+
+TEST(CanopenMaster, SetpointsValidatedAndForceRangeChecked) {
+  MasterRig rig;
+  rig.start_and_enable();
+  std::vector<double> t(8, 100.0);
+  t[0] = std::numeric_limits<double>::quiet_NaN();
+  t[1] = 5000.0;
+  t[2] = -1e9;
+  rig.force_N = 25000.0;  // beyond the load cell's plausible range
+  rig.cycle(t);
+  rig.cycle(t);
+  EXPECT_EQ(rig.drives[0]->torque_permille(), 0.0);
+  EXPECT_EQ(rig.drives[1]->torque_permille(), 1500.0);
+  EXPECT_EQ(rig.drives[2]->torque_permille(), -1500.0);
+  EXPECT_EQ(rig.drives[3]->torque_permille(), 100.0);
+  EXPECT_EQ(rig.master.statistics().setpoints_rejected, 2u);
+  EXPECT_EQ(rig.master.statistics().setpoints_clipped, 4u);
+  EXPECT_FALSE(rig.master.feedback(0).force_in_range);
+  // Wrong number of setpoints: all zero.
+  rig.cycle(std::vector<double>(3, 100.0));
+  EXPECT_EQ(rig.drives[3]->torque_permille(), 0.0);
+}
+
+TEST(CanopenMaster, ImuPdosDecodedWithRangeCheck) {
+  CanSettings s;
+  s.imu.enabled = true;
+  MasterRig rig(s);
+  double az = -9.81;
+  FakeCanBus& imu_bus = rig.net.add_endpoint();
+  imu_bus.set_handler([&](const CanFrame& f) {
+    if (f.id != 0x080 || f.len != 0) return;
+    canopen::PdoValues v{};
+    canopen::value(v, PdoSignal::kImuAccelZ) = az;
+    canopen::value(v, PdoSignal::kImuGyroX) = 0.5;
+    CanFrame out;
+    canopen::encode_pdo(rig.settings.imu.accel, 0, v, out);
+    (void)imu_bus.send(out);
+    canopen::encode_pdo(rig.settings.imu.gyro, 0, v, out);
+    (void)imu_bus.send(out);
+  });
+  rig.start_and_enable();
+  CollectResult r = rig.cycle(rig.zeros);
+  EXPECT_EQ(r.expected, 18u);
+  EXPECT_TRUE(r.complete);
+  EXPECT_NEAR(rig.master.imu().specific_force[2], -9.81, 1e-3);
+  EXPECT_NEAR(rig.master.imu().angular_velocity[0], 0.5, 1e-4);
+  EXPECT_TRUE(rig.master.imu().in_range);
+  az = -31.0;
+  rig.cycle(rig.zeros);
+  EXPECT_FALSE(rig.master.imu().in_range);
+}
+
+TEST(CanopenMaster, PerCycleCallsDoNotAllocate) {
+  MasterRig rig;
+  rig.start_and_enable();
+  const std::vector<double> torques(8, 250.0);
+  rig.cycle(torques);
+  std::size_t allocations = 0;
+  {
+    const cablecue::testing::AllocationCounter counter;
+    for (int k = 0; k < 50; ++k) {
+      const std::int64_t t0 = rig.net.now_ns();
+      rig.master.begin_cycle();
+      (void)rig.master.collect(t0 + 5 * kMs);
+      rig.master.send_setpoints(torques);
+      rig.net.advance_to(t0 + kCycle);
+    }
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_EQ(rig.drives[7]->torque_permille(), 250.0);
+}
+
+TEST(FakeCanBus, FlushPendingDropsFramesInFlight) {
+  FakeCanNetwork net;
+  FakeCanBus& a = net.add_endpoint();
+  FakeCanBus& b = net.add_endpoint();
+  net.set_delay_ns(10 * kMs);
+  CanFrame f;
+  f.id = 0x201;
+  f.len = 4;
+  ASSERT_EQ(a.send(f), SendResult::kSent);
+  ASSERT_EQ(a.send(f), SendResult::kSent);
+  a.flush_pending();
+  EXPECT_EQ(a.statistics().flushed, 2u);
+  std::array<CanFrame, 4> out;
+  EXPECT_EQ(b.receive(20 * kMs, out), 0u);
+  ASSERT_EQ(a.send(f), SendResult::kSent);
+  EXPECT_EQ(b.receive(100 * kMs, out), 1u);
+  EXPECT_EQ(out[0].timestamp_ns, 30 * kMs);
+}
+
+}  // namespace
+}  // namespace cablecue::drivers

@@ -1,0 +1,279 @@
+#include "drive_simulator.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+
+#include "cablecue/core/robot_model.hpp"
+#include "cablecue/core/winch.hpp"
+
+namespace cablecue::sim {
+
+using drivers::CanFrame;
+using drivers::DriveEvent;
+using drivers::EmulatedDrive;
+
+namespace {
+constexpr double kNsToS = 1e-9;
+
+const char* to_string(drivers::SafetyStop s) {
+  switch (s) {
+    case drivers::SafetyStop::kNone:
+      return "none";
+    case drivers::SafetyStop::kMasterHeartbeat:
+      return "master-heartbeat";
+    case drivers::SafetyStop::kRpdoTimeout:
+      return "rpdo-timeout";
+    case drivers::SafetyStop::kNmt:
+      return "nmt";
+  }
+  return "?";
+}
+}  // namespace
+
+DriveSimulator::DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings& can,
+                               const MachineParameters& machine, const PlantSettings& plant,
+                               const SimulatorOptions& options)
+    : bus_(bus), impaired_(bus, options.seed), can_(can), options_(options) {
+  const RobotModel model(machine);
+  const WinchCalibration calibration = calibration_at_pose(model, neutral_state());
+  plant_ = std::make_unique<DrivesPlant>(machine, plant, calibration);
+  const auto rated_mNm = static_cast<std::uint32_t>(machine.winch.rated_torque * 1000.0 + 0.5);
+  for (std::uint8_t id : can_.node_ids)
+    drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, rated_mNm));
+  braked_.assign(drives_.size(), true);
+  brake_opens_ns_.assign(drives_.size(), std::numeric_limits<std::int64_t>::max());
+}
+
+int DriveSimulator::cable_of_node(int node) const {
+  for (std::size_t i = 0; i < drives_.size(); ++i)
+    if (drives_[i]->node_id() == node) return static_cast<int>(i);
+  return -1;
+}
+
+void DriveSimulator::start(std::int64_t now_ns) {
+  start_ns_ = plant_ns_ = now_ns;
+  next_step_ns_ = now_ns;
+  next_record_ns_ = now_ns;
+  next_release_ns_ = std::numeric_limits<std::int64_t>::max();
+  const Input s = plant_->calibration().winding_sign;
+  lock_angle_in_ = -s.cwiseProduct(plant_->motor_angles());
+  for (auto& d : drives_) d->power_on(now_ns);
+}
+
+void DriveSimulator::advance_plant(std::int64_t now_ns) {
+  const double dt = static_cast<double>(now_ns - plant_ns_) * kNsToS;
+  if (dt < 2e-5) return;
+  const Input s = plant_->calibration().winding_sign;
+  const Input angle_in = -s.cwiseProduct(plant_->motor_angles());
+  const Input rate_in = -s.cwiseProduct(plant_->motor_rates());
+  const Input tension = plant_->cable_tensions();
+  const WinchModel& winch = plant_->winch();
+  const double r_over_g = winch.parameters().drum_radius / winch.parameters().gear_ratio;
+  Input torque;
+  for (std::size_t i = 0; i < drives_.size(); ++i) {
+    const auto c = static_cast<Eigen::Index>(i);
+    const bool commanded = drives_[i]->brake_engaged();
+    if (commanded) {
+      brake_opens_ns_[i] = std::numeric_limits<std::int64_t>::max();
+    } else if (brake_opens_ns_[i] == std::numeric_limits<std::int64_t>::max()) {
+      brake_opens_ns_[i] = now_ns + static_cast<std::int64_t>(options_.brake_release_s * 1e9);
+    }
+    const bool brake = commanded || now_ns < brake_opens_ns_[i];
+    if (brake && !braked_[i]) lock_angle_in_[c] = angle_in[c];  // brake closes here
+    braked_[i] = brake;
+    torque[c] = brake ? r_over_g * tension[c] +
+                            options_.brake_stiffness * (lock_angle_in_[c] - angle_in[c]) -
+                            options_.brake_damping * rate_in[c]
+                      : winch.permille_to_torque(drives_[i]->torque_permille());
+  }
+  const std::int64_t t0 = bus_.now_ns();
+  plant_status_ = plant_->step(torque, dt);
+  const std::int64_t spent = bus_.now_ns() - t0;
+  ++plant_steps_;
+  plant_step_ns_total_ += spent;
+  plant_step_ns_max_ = std::max(plant_step_ns_max_, spent);
+  if (plant_status_ != PlantStatus::kOk) ++plant_failures_;
+  plant_ns_ = now_ns;
+}
+
+void DriveSimulator::handle(const CanFrame& f, std::int64_t now_ns) {
+  if (f.id == can_.sync_cob_id || f.id == can_.nmt_cob_id ||
+      f.id == static_cast<std::uint32_t>(can_.heartbeat_cob_id_base + can_.master_node_id) ||
+      (f.id & 0x780) == (can_.rpdo1.cob_id_base & 0x780))
+    last_master_frame_ns_ = now_ns;
+  const bool sync = f.id == can_.sync_cob_id;
+  // A new command acts from this instant: integrate up to now under the previous torques first.
+  if (!sync) advance_plant(now_ns);
+  const DriveMeasurements& m = plant_->measurements();
+  for (std::size_t i = 0; i < drives_.size(); ++i) {
+    EmulatedDrive& d = *drives_[i];
+    if (d.handle(f, now_ns) != DriveEvent::kSync) continue;
+    const auto c = static_cast<Eigen::Index>(i);
+    drivers::DriveMeasurement dm;
+    dm.position_counts = m.position_counts[c];
+    dm.velocity_counts_s = m.velocity_counts_per_s[c];
+    dm.torque_actual_permille = d.brake_engaged() ? 0.0 : m.torque_permille[c];
+    dm.cable_force_N = m.cable_force[c];
+    d.send_tpdos(dm);
+  }
+  next_release_ns_ = impaired_.release(now_ns);
+}
+
+void DriveSimulator::tick(std::int64_t now_ns) {
+  if (now_ns >= next_step_ns_) {
+    advance_plant(now_ns);
+    next_step_ns_ = now_ns + static_cast<std::int64_t>(options_.step_s * 1e9);
+  }
+  for (auto& d : drives_) d->update(now_ns);
+  if (record_.is_open() && now_ns >= next_record_ns_) {
+    record_row();
+    next_record_ns_ += static_cast<std::int64_t>(options_.record_period_s * 1e9);
+    if (next_record_ns_ < now_ns) next_record_ns_ = now_ns;
+  }
+  next_release_ns_ = impaired_.release(now_ns);
+}
+
+std::int64_t DriveSimulator::next_wakeup() const {
+  return std::min(next_step_ns_, next_release_ns_);
+}
+
+bool DriveSimulator::open_record(const std::string& path) {
+  record_.open(path);
+  if (!record_) return false;
+  record_ << "t,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz";
+  for (int i = 1; i <= 8; ++i) record_ << ",tension_" << i;
+  for (int i = 1; i <= 8; ++i) record_ << ",torque_" << i;
+  for (int i = 1; i <= 8; ++i) record_ << ",state_" << i;
+  record_ << '\n';
+  return true;
+}
+
+void DriveSimulator::record_row() {
+  const State x = plant_->platform_state();
+  const Input t = plant_->cable_tensions();
+  const Input tau = plant_->applied_torques();
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.4f", static_cast<double>(plant_ns_ - start_ns_) * kNsToS);
+  record_ << buf;
+  for (int k = 0; k < kNx; ++k) {
+    std::snprintf(buf, sizeof buf, ",%.9g", x[k]);
+    record_ << buf;
+  }
+  for (int k = 0; k < 8; ++k) {
+    std::snprintf(buf, sizeof buf, ",%.3f", t[k]);
+    record_ << buf;
+  }
+  for (int k = 0; k < 8; ++k) {
+    std::snprintf(buf, sizeof buf, ",%.4f", tau[k]);
+    record_ << buf;
+  }
+  for (const auto& d : drives_) record_ << ',' << static_cast<int>(d->state());
+  record_ << '\n';
+}
+
+std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns) {
+  std::istringstream in(line);
+  std::string cmd;
+  in >> cmd;
+  if (cmd.empty()) return "error empty command";
+  if (cmd == "status") {
+    std::ostringstream out;
+    out << "ok t=" << static_cast<double>(now_ns - start_ns_) * kNsToS
+        << " loss=" << impaired_.loss_probability()
+        << " delay_ms=" << static_cast<double>(impaired_.delay_ns()) * 1e-6;
+    for (const auto& d : drives_)
+      out << " node" << int(d->node_id()) << '=' << drivers::cia402::to_string(d->state());
+    return out.str();
+  }
+  if (cmd == "loss") {
+    double p = -1;
+    if (!(in >> p) || p < 0.0 || p > 1.0) return "error loss needs a probability in [0, 1]";
+    impaired_.set_loss_probability(p);
+    return "ok";
+  }
+  if (cmd == "delay") {
+    double ms = -1;
+    if (!(in >> ms) || ms < 0.0 || ms > 10000.0) return "error delay needs milliseconds";
+    impaired_.set_delay_ns(static_cast<std::int64_t>(ms * 1e6));
+    return "ok";
+  }
+  if (cmd == "clear") {
+    plant_->clear_faults();
+    impaired_.set_loss_probability(0.0);
+    impaired_.set_delay_ns(0);
+    for (auto& d : drives_) d->set_silent(false);
+    return "ok";
+  }
+  int node = 0;
+  if (!(in >> node)) return "error " + cmd + " needs a node id";
+  const int cable = cable_of_node(node);
+  if (cable < 0) return "error no node " + std::to_string(node);
+  EmulatedDrive& d = *drives_[static_cast<std::size_t>(cable)];
+  if (cmd == "silent") {
+    std::string onoff = "on";
+    in >> onoff;
+    d.set_silent(onoff != "off");
+    return "ok";
+  }
+  if (cmd == "fault") {
+    std::string code_text;
+    if (!(in >> code_text)) return "error fault needs an EMCY code";
+    const unsigned long code = std::stoul(code_text, nullptr, 0);
+    if (code == 0 || code > 0xFFFF) return "error EMCY code must be in 0x0001 … 0xFFFF";
+    d.inject_fault(static_cast<std::uint16_t>(code), now_ns);
+    return "ok";
+  }
+  double value = 0.0;
+  if (!(in >> value)) return "error " + cmd + " needs a value";
+  PlantStatus s = PlantStatus::kInvalidArgument;
+  if (cmd == "force-stuck")
+    s = plant_->set_stuck(DriveSensor::kCableForce, cable, value);
+  else if (cmd == "force-bias")
+    s = plant_->add_bias(DriveSensor::kCableForce, cable, value);
+  else if (cmd == "encoder-jump")
+    s = plant_->jump_encoder(cable, value);
+  else
+    return "error unknown command " + cmd;
+  if (s != PlantStatus::kOk) return std::string("error ") + to_string(s);
+  plant_->refresh_measurements();
+  return "ok";
+}
+
+void DriveSimulator::write_statistics(std::ostream& out) const {
+  const double t_end = static_cast<double>(plant_ns_ - start_ns_) * kNsToS;
+  out << "duration_s=" << t_end << '\n';
+  out << "plant_failures=" << plant_failures_ << '\n';
+  out << "plant_steps=" << plant_steps_ << '\n';
+  out << "plant_step_us.mean="
+      << (plant_steps_
+              ? static_cast<double>(plant_step_ns_total_) * 1e-3 / static_cast<double>(plant_steps_)
+              : 0.0)
+      << '\n';
+  out << "plant_step_us.max=" << static_cast<double>(plant_step_ns_max_) * 1e-3 << '\n';
+  out << "dropped_total=" << impaired_.dropped_total() << '\n';
+  out << "last_master_frame_s=" << static_cast<double>(last_master_frame_ns_ - start_ns_) * kNsToS
+      << '\n';
+  for (const auto& d : drives_) {
+    const std::string p = "node." + std::to_string(d->node_id()) + '.';
+    const auto& st = d->statistics();
+    out << p << "state=" << static_cast<int>(d->state()) << '\n';
+    out << p << "syncs=" << st.syncs << '\n';
+    out << p << "rpdos=" << st.rpdos << '\n';
+    out << p << "tpdos_sent=" << st.tpdos_sent << '\n';
+    out << p << "tpdo1_dropped=" << impaired_.dropped(can_.tpdo1.cob_id(d->node_id())) << '\n';
+    out << p << "tpdo2_dropped=" << impaired_.dropped(can_.tpdo2.cob_id(d->node_id())) << '\n';
+    out << p << "emcys_sent=" << st.emcys_sent << '\n';
+    out << p << "safety_stop=" << to_string(d->safety_stop()) << '\n';
+    out << p << "safety_stop_s="
+        << (d->safety_stop() == drivers::SafetyStop::kNone
+                ? -1.0
+                : static_cast<double>(d->safety_stop_time_ns() - start_ns_) * kNsToS)
+        << '\n';
+  }
+  const State x = plant_->platform_state();
+  out << "final_position=" << x[0] << ',' << x[1] << ',' << x[2] << '\n';
+}
+
+}  // namespace cablecue::sim

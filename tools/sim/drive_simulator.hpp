@@ -1,0 +1,92 @@
+#pragma once
+/// @file
+/// Eight emulated CiA 402 winch drives with load cells around the high-fidelity CVODES plant,
+/// in real time on a CAN bus (`cablecue-sim`). Drives hold their winch with a brake whenever they
+/// are not in operation enabled (after quick stop too); the brake opens `brake_release_s` after
+/// operation enabled (as real drives delay it), then the plant gets the received torque.
+/// TPDOs answer a SYNC at once with the measurements of the latest plant step (at most `step_s`
+/// old), so the answer time does not include a plant step. Fault injection by text commands (see
+/// `command`).
+
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cablecue/core/drives_plant.hpp"
+#include "cablecue/core/machine.hpp"
+#include "cablecue/core/plant_settings.hpp"
+#include "cablecue/drivers/can_settings.hpp"
+#include "cablecue/drivers/drive_emulator.hpp"
+#include "impaired_bus.hpp"
+
+namespace cablecue::sim {
+
+struct SimulatorOptions {
+  double step_s = 0.002;           ///< plant step between events, s
+  double record_period_s = 0.01;   ///< CSV row period, s
+  double brake_stiffness = 100.0;  ///< N m/rad at the motor shaft (engaged brake)
+  double brake_damping = 4.0;      ///< N m s/rad
+  double brake_release_s = 0.12;   ///< the brake opens this long after operation enabled
+  std::uint64_t seed = 1;          ///< loss generator
+};
+
+class DriveSimulator {
+ public:
+  DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings& can,
+                 const MachineParameters& machine, const PlantSettings& plant,
+                 const SimulatorOptions& options);
+
+  /// Powers the drives on (boot-up) at `now_ns`.
+  void start(std::int64_t now_ns);
+  /// Handles a frame received from the bus.
+  void handle(const drivers::CanFrame& frame, std::int64_t now_ns);
+  /// Advances the plant when a step is due, runs the drives' timers, records, releases delayed
+  /// frames.
+  void tick(std::int64_t now_ns);
+  /// When `tick` next has something to do.
+  std::int64_t next_wakeup() const;
+
+  /// Executes one control command; returns the reply ("ok …" or "error …"). Commands:
+  /// `loss P`, `delay MS`, `silent NODE [on|off]`, `fault NODE CODE`, `force-stuck NODE N`,
+  /// `force-bias NODE N`, `encoder-jump NODE COUNTS`, `clear`, `status`.
+  std::string command(const std::string& line, std::int64_t now_ns);
+
+  /// Opens the CSV of the plant's true state (t, r, q, v, ω, tensions, torques, drive states).
+  bool open_record(const std::string& path);
+  /// key=value statistics (loss per COB-ID, safety stops, …).
+  void write_statistics(std::ostream& out) const;
+
+  ImpairedBus& impaired() { return impaired_; }
+  const DrivesPlant& plant() const { return *plant_; }
+  PlantStatus last_plant_status() const { return plant_status_; }
+
+ private:
+  void advance_plant(std::int64_t now_ns);
+  void record_row();
+  int cable_of_node(int node) const;
+
+  drivers::CanBus& bus_;
+  ImpairedBus impaired_;
+  drivers::CanSettings can_;
+  SimulatorOptions options_;
+  std::unique_ptr<DrivesPlant> plant_;
+  std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives_;
+  std::vector<bool> braked_;
+  std::vector<std::int64_t> brake_opens_ns_;  ///< when an enabled drive's brake opens
+  Input lock_angle_in_ = Input::Zero();       ///< wind-in motor angle held by each brake
+  std::int64_t start_ns_ = 0;
+  std::int64_t plant_ns_ = 0;
+  std::int64_t next_step_ns_ = 0;
+  std::int64_t next_record_ns_ = 0;
+  std::int64_t last_master_frame_ns_ = 0;
+  std::int64_t next_release_ns_ = 0;
+  PlantStatus plant_status_ = PlantStatus::kOk;
+  std::uint64_t plant_failures_ = 0;
+  std::uint64_t plant_steps_ = 0;
+  std::int64_t plant_step_ns_total_ = 0;
+  std::int64_t plant_step_ns_max_ = 0;
+  std::ofstream record_;
+};
+
+}  // namespace cablecue::sim
