@@ -17,7 +17,10 @@ add_library(cablecue_plant STATIC src/rigid_body_plant.cpp src/drives_plant.cpp)
 target_link_libraries(cablecue_plant PUBLIC cablecue_core cablecue_options PRIVATE cablecue_sundials)
 # (plant library block)
 
-# Links cablecue_plant only for the winch model (src/winch.cpp) until that moves into cablecue_core.
+# --- cablecue_estimator: state estimation (forward kinematics, twist, EKF, health) ---
+add_library(cablecue_estimator STATIC src/state_estimator.cpp src/estimator_kinematics.cpp
+  src/estimator_ekf.cpp)
+target_link_libraries(cablecue_estimator PUBLIC cablecue_core cablecue_options)
 # (estimator library block)
 
 # (control library block)

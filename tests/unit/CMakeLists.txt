@@ -12,6 +12,9 @@ cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS ca
 # (can tests)
 cablecue_add_test(test_maneuver unit SOURCES test_maneuver.cpp LIBS cablecue_maneuver cablecue_core)
 # (maneuver tests)
+cablecue_add_test(test_state_estimator unit
+  SOURCES test_state_estimator.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_estimator cablecue_plant)
 # (estimator tests)
 # The tools are exercised end to end against the real components.
 # (daemon-io tests)
