@@ -1,0 +1,8 @@
+# cablecue configuration: entry point (DESIGN §12). Programs read this file unless given
+# --config FILE. Each included file (resolved relative to this one) provides its own sections:
+#   machine     the robot: platform, cable geometry, winches, cables, physical limits
+#   controller  the MPC motion-cueing controller (paper Table 2, DESIGN §4) and its QP solver
+#   plant       the verification plants (CVODES)
+# Keys are documented in docs/configuration.md. Units are SI unless a key says otherwise
+# (_kN, _deg, _deg_s).
+include: [machine.yaml, controller.yaml, plant.yaml]

@@ -1,0 +1,548 @@
+// Configuration loader: one test per error class with the exact message, the shipped defaults,
+// live reload and the default path rule. Test YAML is written into a temporary directory.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "cablecue/config/config_path.hpp"
+#include "cablecue/config/configuration.hpp"
+#include "cablecue/config/live_settings.hpp"
+#include "cablecue/config/yaml_reader.hpp"
+
+namespace cablecue::config {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A valid machine section; line numbers matter to the expected messages (line 1 = "machine:").
+constexpr const char* kMachine = R"(machine:
+  mass: 190
+  inertia: [[82.88, -6.42, 1.33], [-6.42, 82.49, 2.20], [1.33, 2.20, 94.98]]
+  gravity: [0, 0, -9.81]
+  cables:
+    - {outlet: [-5.247, 7.865, 6.262], anchor: [-1.383, 0.528, -0.747]}
+    - {outlet: [-5.246, 7.853, -1.035], anchor: [-0.799, 1.2448, 0.7457]}
+    - {outlet: [5.263, 7.581, 6.309], anchor: [1.4535, 0.3697, -0.7482]}
+    - {outlet: [5.267, 7.568, -0.486], anchor: [0.9539, 1.1471, 0.745]}
+    - {outlet: [5.140, -6.415, 6.338], anchor: [0.8187, -1.2676, -0.7465]}
+    - {outlet: [5.148, -6.430, -0.458], anchor: [1.4027, -0.5507, 0.7464]}
+    - {outlet: [-5.638, -6.503, 6.326], anchor: [-0.9346, -1.1698, -0.7458]}
+    - {outlet: [-5.636, -6.517, -0.969], anchor: [-1.4342, -0.3925, 0.7475]}
+  cable_force_min: 1000
+  cable_force_max: 14000
+  workspace_min: [-2, -2.5, 0]
+  workspace_max: [2, 2.5, 5]
+  max_linear_velocity: 5
+  max_angular_velocity_deg_s: 100
+  max_linear_acceleration: 14
+  max_angular_acceleration_deg_s2: 100
+  max_attitude_deg: [40, 40, 5]
+  winch: {drum_radius: 0.1, gear_ratio: 10, rated_torque: 150, max_torque: 225, motor_inertia: 0.008, drum_inertia: 0.15, viscous_friction: 0.02, coulomb_friction: 1, encoder_counts_per_rev: 131072}
+  cable: {axial_stiffness: 1e7, damping_ratio: 0.05}
+)";
+
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const std::size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) {
+    text.replace(at, from.size(), to);
+  }
+  return text;
+}
+
+class ConfigTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("cablecue_test_config_" + std::to_string(::getpid()) + '_' +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  /// Name of `file` in the temp dir as messages show it.
+  [[nodiscard]] std::string at(const std::string& file) const {
+    return (dir_ / file).lexically_normal().string();
+  }
+  void write(const std::string& file, const std::string& text) const {
+    std::ofstream(dir_ / file) << text;
+  }
+  /// cablecue.yaml including machine.yaml (kMachine unless given) and controller.yaml.
+  ConfigResult<Configuration> load(const std::string& controller,
+                                   const std::string& machine = kMachine) const {
+    write("cablecue.yaml", "include: [machine.yaml, controller.yaml]\n");
+    write("machine.yaml", machine);
+    write("controller.yaml", controller);
+    return load_configuration(dir_ / "cablecue.yaml");
+  }
+  /// The single error of a failed load, formatted.
+  static std::string only_error(const ConfigResult<Configuration>& result) {
+    EXPECT_FALSE(result.ok());
+    EXPECT_EQ(result.errors().size(), 1u) << result.error_text();
+    return result.errors().empty() ? std::string() : format_diagnostic(result.errors().front());
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(ConfigTest, UnknownKeyIsAnErrorWithSuggestion) {
+  const auto r = load("controller:\n  horizn: 40\n");
+  EXPECT_EQ(only_error(r),
+            at("controller.yaml") + ":2:3: controller.horizn: unknown key (did you mean horizon?)");
+}
+
+TEST_F(ConfigTest, WrongTypeNamesExpectedAndFound) {
+  const auto r = load("", replaced(kMachine, "mass: 190", "mass: heavy"));
+  EXPECT_EQ(only_error(r),
+            at("machine.yaml") + ":2:9: machine.mass: expected a real number > 0, got heavy");
+}
+
+TEST_F(ConfigTest, MissingRequiredKeyIsLocatedAtItsMap) {
+  const auto r = load("", replaced(kMachine, "  mass: 190\n", ""));
+  EXPECT_EQ(only_error(r), at("machine.yaml") +
+                               ":1:1: machine.mass: missing required key (expected a real "
+                               "number > 0)");
+}
+
+TEST_F(ConfigTest, OutOfRangeInteger) {
+  const auto r = load("controller:\n  horizon: 1\n");
+  EXPECT_EQ(
+      only_error(r),
+      at("controller.yaml") + ":2:12: controller.horizon: expected an integer in [2, 1000], got 1");
+}
+
+TEST_F(ConfigTest, IntegerAcceptedWhereRealExpected) {
+  const auto r = load("controller:\n  velocity_max: 4\n  cable_force_max_kN: 8\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  EXPECT_EQ(r.value().controller.velocity_max, 4.0);
+  EXPECT_EQ(r.value().controller.cable_force_max_kN, 8.0);
+  EXPECT_EQ(r.value().machine.mass, 190.0);  // "mass: 190" in kMachine
+}
+
+TEST_F(ConfigTest, RealRejectedWhereIntegerExpected) {
+  const auto r = load("controller:\n  horizon: 40.0\n");
+  EXPECT_EQ(only_error(r),
+            at("controller.yaml") +
+                ":2:12: controller.horizon: expected an integer in [2, 1000], got 40.0");
+}
+
+TEST_F(ConfigTest, QuotedNumberIsAString) {
+  const auto r = load("controller:\n  sample_time: \"0.05\"\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:16: controller.sample_time: expected a real number in "
+                               "[0.001, 1], got \"0.05\"");
+}
+
+TEST_F(ConfigTest, WrongVectorLength) {
+  const auto r = load("controller:\n  output_weight: [1, 1, 1, 100, 100]\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:18: controller.output_weight: expected a list of 6 real "
+                               "numbers >= 0, got a list of 5 elements");
+}
+
+TEST_F(ConfigTest, BadVectorElementIsNamedByIndex) {
+  const auto r = load("controller:\n  position_min: [-2, x, 1]\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:22: controller.position_min[1]: expected a real number, got x");
+}
+
+TEST_F(ConfigTest, BadEnumListsTheChoices) {
+  const auto r = load("controller:\n  input_reference: equilibrium\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:20: controller.input_reference: expected one of "
+                               "static_equilibrium, uniform, got equilibrium");
+  const auto p = load("controller:\n  prediction: constnat\n");
+  EXPECT_EQ(only_error(p), at("controller.yaml") +
+                               ":2:15: controller.prediction: expected one of constant, oracle, "
+                               "got constnat (did you mean constant?)");
+}
+
+TEST_F(ConfigTest, BooleanIsTrueOrFalse) {
+  const auto r = load("controller:\n  rotational_workspace: yes\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:25: controller.rotational_workspace: expected true or false, "
+                               "got yes");
+}
+
+TEST_F(ConfigTest, YamlSyntaxErrorHasPosition) {
+  const auto r = load("controller:\n  horizon: 40\n position_min: [1, 2, 3]\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") + ":3:2: YAML syntax error: end of map not found");
+}
+
+TEST_F(ConfigTest, OneDocumentPerFile) {
+  const auto r = load("controller:\n  horizon: 40\n---\nplant: {}\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") + ":3:1: expected one YAML document, got more");
+}
+
+TEST_F(ConfigTest, StrayFlowIndicatorTerminates) {
+  // yaml-cpp 0.7's LoadAll never returns on this input; the loader must.
+  const auto r = load(", horizon: 40\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") + ":1:1: expected one YAML document, got more");
+}
+
+TEST_F(ConfigTest, MissingIncludeFile) {
+  write("machine.yaml", kMachine);
+  write("cablecue.yaml", "include: [machine.yaml, can.yaml]\n");
+  const auto r = load_configuration(dir_ / "cablecue.yaml");
+  EXPECT_EQ(only_error(r), at("cablecue.yaml") + ":1:25: include: " + at("can.yaml") +
+                               " cannot be opened: No such file or directory");
+}
+
+TEST_F(ConfigTest, MissingEntryFile) {
+  const auto r = load_configuration(dir_ / "nothing.yaml");
+  EXPECT_EQ(only_error(r),
+            at("nothing.yaml") + ": file cannot be opened: No such file or directory");
+}
+
+TEST_F(ConfigTest, DuplicateSectionAcrossFiles) {
+  write("plant.yaml", "plant:\n  seed: 2\n");
+  write("cablecue.yaml",
+        "include: [machine.yaml, controller.yaml, plant.yaml]\nplant:\n  seed: 3\n");
+  write("machine.yaml", kMachine);
+  write("controller.yaml", "");
+  const auto r = load_configuration(dir_ / "cablecue.yaml");
+  EXPECT_EQ(only_error(r), at("plant.yaml") + ":1:1: plant: duplicate section (first defined at " +
+                               at("cablecue.yaml") + ":2:1)");
+}
+
+TEST_F(ConfigTest, DuplicateKeyInAMap) {
+  const auto r = load("controller:\n  horizon: 40\n  horizon: 50\n");
+  EXPECT_EQ(only_error(r),
+            at("controller.yaml") +
+                ":3:3: controller.horizon: duplicate key (first at line 2, column 3)");
+}
+
+TEST_F(ConfigTest, IncludeCycleIsAnError) {
+  write("cablecue.yaml", "include: [machine.yaml]\n");
+  write("machine.yaml", std::string(kMachine) + "include: cablecue.yaml\n");
+  const auto r = load_configuration(dir_ / "cablecue.yaml");
+  EXPECT_EQ(only_error(r), at("machine.yaml") + ":25:10: include: " + at("cablecue.yaml") +
+                               " includes itself (include cycle)");
+}
+
+TEST_F(ConfigTest, UnknownAndMissingSections) {
+  write("cablecue.yaml", "contoller:\n  horizon: 40\n");
+  const auto r = load_configuration(dir_ / "cablecue.yaml");
+  ASSERT_EQ(r.errors().size(), 2u) << r.error_text();
+  EXPECT_EQ(r.error_text(), at("cablecue.yaml") + ": machine: missing required section\n" +
+                                at("cablecue.yaml") +
+                                ":1:1: contoller: unknown section (did you mean controller?)\n");
+}
+
+TEST_F(ConfigTest, MinNotBelowMax) {
+  const auto r = load(
+      "controller:\n  cable_force_min_kN: 9\n  cable_force_max_kN: 9\n  "
+      "uniform_input_reference_kN: 9\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:23: controller.cable_force_min_kN: expected less than "
+                               "controller.cable_force_max_kN (9), got 9");
+}
+
+TEST_F(ConfigTest, BoundOutsideMachineLimitMarksDefaults) {
+  // The controller's default 9 kN exceeds a machine limited to 8 kN.
+  const auto r = load("controller:\n  horizon: 40\n",
+                      replaced(kMachine, "cable_force_max: 14000", "cable_force_max: 8000"));
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":1:1: controller.cable_force_max_kN: expected at most 8 "
+                               "(machine.cable_force_max in kN), got 9 (default)");
+}
+
+TEST_F(ConfigTest, PositionBoxInsideWorkspace) {
+  const auto r = load("controller:\n  position_max: [2, 3, 4]\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:17: controller.position_max[1]: expected at most 2.5 "
+                               "(machine.workspace_max[1]), got 3");
+}
+
+TEST_F(ConfigTest, InfeasibleForceDistribution) {
+  const auto r = load(
+      "controller:\n  cable_force_min_kN: 1\n  cable_force_max_kN: 2\n"
+      "  uniform_input_reference_kN: 1.5\n");
+  EXPECT_EQ(only_error(r), at("controller.yaml") +
+                               ":2:23: controller.cable_force_min_kN, "
+                               "controller.cable_force_max_kN: no static cable-force distribution "
+                               "within [1, 2] kN holds the platform at "
+                               "controller.neutral_position [0, 0, 2.5] m (load: machine.mass, "
+                               "machine.gravity; geometry: machine.cables)");
+}
+
+TEST_F(ConfigTest, InertiaMustBePositiveDefinite) {
+  const auto r = load("", replaced(kMachine, "[1.33, 2.20, 94.98]]", "[1.33, 2.20, -94.98]]"));
+  ASSERT_EQ(r.errors().size(), 1u) << r.error_text();
+  EXPECT_EQ(r.errors()[0].key, "machine.inertia");
+  EXPECT_EQ(r.errors()[0].where.line, 3);
+  EXPECT_EQ(r.errors()[0].where.column, 12);
+  EXPECT_TRUE(r.errors()[0].message.starts_with(
+      "expected a positive-definite matrix, got principal moments [-"))
+      << r.errors()[0].message;
+}
+
+TEST_F(ConfigTest, InertiaMustBeSymmetric) {
+  const auto r = load("", replaced(kMachine, "[-6.42, 82.49, 2.20]", "[-6.4, 82.49, 2.20]"));
+  EXPECT_EQ(only_error(r), at("machine.yaml") +
+                               ":3:12: machine.inertia: expected a symmetric matrix, got "
+                               "machine.inertia[0][1] = -6.42 but machine.inertia[1][0] = -6.4");
+}
+
+TEST_F(ConfigTest, WinchMustHoldTheLargestCableForce) {
+  const auto r = load("", replaced(kMachine, "drum_radius: 0.1", "drum_radius: 0.2"));
+  EXPECT_EQ(only_error(r), at("machine.yaml") +
+                               ":23:76: machine.winch.max_torque: expected at least 280 "
+                               "(machine.cable_force_max · drum_radius / gear_ratio, to hold the "
+                               "largest force), got 225");
+}
+
+TEST_F(ConfigTest, MissingRequiredMapIsReportedOnce) {
+  const auto r =
+      load("", replaced(kMachine, "  cable: {axial_stiffness: 1e7, damping_ratio: 0.05}\n", ""));
+  EXPECT_EQ(only_error(r),
+            at("machine.yaml") + ":1:1: machine.cable: missing required key (expected a map)");
+}
+
+TEST_F(ConfigTest, WrongCableCount) {
+  const auto r = load(
+      "", replaced(kMachine,
+                   "    - {outlet: [-5.636, -6.517, -0.969], anchor: [-1.4342, -0.3925, 0.7475]}\n",
+                   ""));
+  EXPECT_EQ(only_error(r), at("machine.yaml") +
+                               ":6:5: machine.cables: expected a list of 8 elements, got a list "
+                               "of 7 elements");
+}
+
+TEST_F(ConfigTest, AllErrorsOfAFileAreCollectedInOrder) {
+  const auto r = load("controller:\n  horizon: 0\n  bogus: 1\n  sample_time: -1\n");
+  ASSERT_EQ(r.errors().size(), 3u) << r.error_text();
+  EXPECT_EQ(r.errors()[0].where.line, 2);
+  EXPECT_EQ(r.errors()[1].where.line, 3);
+  EXPECT_EQ(r.errors()[2].where.line, 4);
+  EXPECT_EQ(r.errors()[1].key, "controller.bogus");
+}
+
+TEST_F(ConfigTest, NullValueIsAnErrorAtItsKey) {
+  const auto r = load("controller:\n  horizon:\n  sample_time: 0.05\n");
+  EXPECT_EQ(only_error(r),
+            at("controller.yaml") +
+                ":2:3: controller.horizon: expected an integer in [2, 1000], got null");
+}
+
+TEST_F(ConfigTest, ShortHorizonWarns) {
+  const auto r = load("controller:\n  horizon: 10\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  ASSERT_EQ(r.value().warnings.size(), 1u);
+  EXPECT_EQ(r.value().warnings[0].key, "controller.horizon");
+  EXPECT_TRUE(format_diagnostic(r.value().warnings[0])
+                  .starts_with(at("controller.yaml") + ":2:12: warning: controller.horizon: "
+                                                       "horizon · sample_time = 0.5 s"));
+}
+
+void expect_machine_equal(const MachineParameters& a, const MachineParameters& b) {
+  EXPECT_EQ(a.mass, b.mass);
+  EXPECT_TRUE(a.inertia == b.inertia);
+  EXPECT_TRUE(a.gravity == b.gravity);
+  EXPECT_TRUE(a.outlets == b.outlets);
+  EXPECT_TRUE(a.anchors == b.anchors);
+  EXPECT_EQ(a.cable_force_min, b.cable_force_min);
+  EXPECT_EQ(a.cable_force_max, b.cable_force_max);
+  EXPECT_TRUE(a.workspace_min == b.workspace_min);
+  EXPECT_TRUE(a.workspace_max == b.workspace_max);
+  EXPECT_EQ(a.max_linear_velocity, b.max_linear_velocity);
+  EXPECT_EQ(a.max_angular_velocity_deg_s, b.max_angular_velocity_deg_s);
+  EXPECT_EQ(a.max_linear_acceleration, b.max_linear_acceleration);
+  EXPECT_EQ(a.max_angular_acceleration_deg_s2, b.max_angular_acceleration_deg_s2);
+  EXPECT_TRUE(a.max_attitude_deg == b.max_attitude_deg);
+  EXPECT_EQ(a.winch.drum_radius, b.winch.drum_radius);
+  EXPECT_EQ(a.winch.gear_ratio, b.winch.gear_ratio);
+  EXPECT_EQ(a.winch.rated_torque, b.winch.rated_torque);
+  EXPECT_EQ(a.winch.max_torque, b.winch.max_torque);
+  EXPECT_EQ(a.winch.motor_inertia, b.winch.motor_inertia);
+  EXPECT_EQ(a.winch.drum_inertia, b.winch.drum_inertia);
+  EXPECT_EQ(a.winch.viscous_friction, b.winch.viscous_friction);
+  EXPECT_EQ(a.winch.coulomb_friction, b.winch.coulomb_friction);
+  EXPECT_EQ(a.winch.encoder_counts_per_rev, b.winch.encoder_counts_per_rev);
+  EXPECT_EQ(a.cable.axial_stiffness, b.cable.axial_stiffness);
+  EXPECT_EQ(a.cable.damping_ratio, b.cable.damping_ratio);
+}
+
+void expect_controller_equal(const ControllerSettings& a, const ControllerSettings& b) {
+  EXPECT_EQ(a.sample_time, b.sample_time);
+  EXPECT_EQ(a.horizon, b.horizon);
+  EXPECT_TRUE(a.output_weight == b.output_weight);
+  EXPECT_TRUE(a.state_weight == b.state_weight);
+  EXPECT_TRUE(a.terminal_state_weight == b.terminal_state_weight);
+  EXPECT_TRUE(a.input_weight == b.input_weight);
+  EXPECT_TRUE(a.position_min == b.position_min);
+  EXPECT_TRUE(a.position_max == b.position_max);
+  EXPECT_EQ(a.velocity_max, b.velocity_max);
+  EXPECT_EQ(a.angular_velocity_max_deg_s, b.angular_velocity_max_deg_s);
+  EXPECT_EQ(a.terminal_velocity_max, b.terminal_velocity_max);
+  EXPECT_EQ(a.terminal_angular_velocity_max, b.terminal_angular_velocity_max);
+  EXPECT_EQ(a.cable_force_min_kN, b.cable_force_min_kN);
+  EXPECT_EQ(a.cable_force_max_kN, b.cable_force_max_kN);
+  EXPECT_EQ(a.rotational_workspace, b.rotational_workspace);
+  EXPECT_TRUE(a.attitude_max_deg == b.attitude_max_deg);
+  EXPECT_EQ(a.input_reference, b.input_reference);
+  EXPECT_EQ(a.uniform_input_reference_kN, b.uniform_input_reference_kN);
+  EXPECT_TRUE(a.neutral_position == b.neutral_position);
+  EXPECT_EQ(a.prediction, b.prediction);
+  EXPECT_EQ(a.qp.max_iterations, b.qp.max_iterations);
+  EXPECT_EQ(a.qp.tol_stationarity, b.qp.tol_stationarity);
+  EXPECT_EQ(a.qp.tol_equality, b.qp.tol_equality);
+  EXPECT_EQ(a.qp.tol_inequality, b.qp.tol_inequality);
+  EXPECT_EQ(a.qp.tol_complementarity, b.qp.tol_complementarity);
+  EXPECT_EQ(a.qp.initial_barrier, b.qp.initial_barrier);
+  EXPECT_EQ(a.qp.step_fraction, b.qp.step_fraction);
+  EXPECT_EQ(a.qp.initial_slack_min, b.qp.initial_slack_min);
+  EXPECT_EQ(a.qp.pivot_tolerance, b.qp.pivot_tolerance);
+  EXPECT_EQ(a.qp.infeasibility_min_multiplier, b.qp.infeasibility_min_multiplier);
+  EXPECT_EQ(a.qp.tol_infeasibility, b.qp.tol_infeasibility);
+  EXPECT_EQ(a.qp.tol_infeasibility_gap, b.qp.tol_infeasibility_gap);
+}
+
+void expect_plant_equal(const PlantSettings& a, const PlantSettings& b) {
+  EXPECT_EQ(a.relative_tolerance, b.relative_tolerance);
+  EXPECT_EQ(a.absolute_tolerance, b.absolute_tolerance);
+  EXPECT_EQ(a.drives_relative_tolerance, b.drives_relative_tolerance);
+  EXPECT_EQ(a.drives_absolute_tolerance, b.drives_absolute_tolerance);
+  EXPECT_EQ(a.force_noise_std, b.force_noise_std);
+  EXPECT_EQ(a.force_bias_max, b.force_bias_max);
+  EXPECT_EQ(a.quantize_encoders, b.quantize_encoders);
+  EXPECT_EQ(a.quantize_torque, b.quantize_torque);
+  EXPECT_EQ(a.seed, b.seed);
+}
+
+TEST(ShippedConfig, ValidatesAndEqualsBuiltInDefaults) {
+  const auto r = load_configuration(source_tree_config_path());
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  const Configuration& cfg = r.value();
+  EXPECT_TRUE(cfg.warnings.empty()) << format_errors(cfg.warnings);
+  EXPECT_EQ(cfg.files.size(), 4u);
+  expect_machine_equal(cfg.machine, default_machine());
+  expect_controller_equal(cfg.controller, ControllerSettings{});
+  expect_plant_equal(cfg.plant, PlantSettings{});
+  // The files state every value: nothing came from a built-in default.
+  for (const auto& [path, record] : cfg.keys.records()) {
+    EXPECT_TRUE(record.from_file) << path << " is not in the shipped files";
+  }
+}
+
+TEST_F(ConfigTest, LiveReloadAcceptsWeightsAndRejectsOtherChanges) {
+  const auto running = load("controller:\n  horizon: 40\n");
+  ASSERT_TRUE(running.ok()) << running.error_text();
+
+  write("controller.yaml", "controller:\n  horizon: 40\n  output_weight: [2, 2, 2, 50, 50, 50]\n");
+  const auto live = load_live_settings(dir_ / "cablecue.yaml", running.value());
+  ASSERT_TRUE(live.ok()) << live.error_text();
+  EXPECT_EQ(live.value().output_weight(3), 50.0);
+  ControllerSettings applied = running.value().controller;
+  apply_live_settings(live.value(), applied);
+  EXPECT_EQ(applied.output_weight(0), 2.0);
+
+  // An explicit value equal to the running default is no change.
+  write("controller.yaml", "controller:\n  horizon: 40\n  sample_time: 0.050\n");
+  EXPECT_TRUE(load_live_settings(dir_ / "cablecue.yaml", running.value()).ok());
+
+  write("controller.yaml",
+        "controller:\n  horizon: 60\n  input_weight: [1, 1, 1, 1, 1, 1, 1, 1]\n");
+  const auto rejected = load_live_settings(dir_ / "cablecue.yaml", running.value());
+  ASSERT_EQ(rejected.errors().size(), 1u) << rejected.error_text();
+  EXPECT_EQ(format_diagnostic(rejected.errors()[0]),
+            at("controller.yaml") +
+                ":2:12: controller.horizon: cannot change while running (restart to apply): "
+                "running 40, file 60");
+
+  write("controller.yaml", "controller:\n  horizon: 1\n");
+  EXPECT_EQ(load_live_settings(dir_ / "cablecue.yaml", running.value()).errors().size(), 1u);
+}
+
+TEST(ConfigPath, DefaultRule) {
+  const fs::path src = "/home/dev/cablecue";
+  const fs::path installed(kInstalledConfigPath);
+  const fs::path in_tree = src / "config" / "cablecue.yaml";
+  // A program in the build tree uses the source tree's file even if one is installed.
+  EXPECT_EQ(choose_default_config_path(src / "build/bin/cablecued", src, true, true), in_tree);
+  // An installed program uses /etc/cablecue when it exists, else falls back to the source tree.
+  EXPECT_EQ(choose_default_config_path("/usr/bin/cablecued", src, true, true), installed);
+  EXPECT_EQ(choose_default_config_path("/usr/bin/cablecued", src, false, true), in_tree);
+  EXPECT_EQ(choose_default_config_path("/usr/bin/cablecued", src, false, false), installed);
+  // A sibling directory whose name starts like the source dir is not inside it.
+  EXPECT_EQ(choose_default_config_path("/home/dev/cablecue2/bin/x", src, true, true), installed);
+  EXPECT_EQ(resolve_config_path("my.yaml"), fs::path("my.yaml"));
+  // This process: a build inside the source tree uses the source tree's file.
+  const fs::path exe = fs::read_symlink("/proc/self/exe");
+  const fs::path source_dir =
+      fs::weakly_canonical(source_tree_config_path()).parent_path().parent_path();
+  const auto rel = exe.lexically_relative(source_dir);
+  if (!rel.empty() && *rel.begin() != "..") {
+    EXPECT_EQ(resolve_config_path(""), source_tree_config_path());
+  } else {
+    const fs::path chosen = resolve_config_path("");
+    EXPECT_TRUE(chosen == source_tree_config_path() || chosen == installed) << chosen;
+  }
+}
+
+TEST(ReaderLayer, ArraysHexAndKeyRecords) {
+  Diagnostics diagnostics;
+  KeyIndex keys;
+  ReadContext context{diagnostics, keys};
+  const YAML::Node root = YAML::Load("ids: [1, 0x7F, 3]\nbad: [1, 200]\nname: can0\n");
+  std::array<int, 3> ids{};
+  std::array<std::uint8_t, 2> bad{7, 7};
+  std::string name;
+  double period = 0.05;
+  {
+    MapReader r(ValueNode(root, "can", "t.yaml", YAML::Mark(), context));
+    EXPECT_TRUE(r.required("ids", ids, IntRange{1, 127}));
+    EXPECT_FALSE(r.optional("bad", bad, IntRange{1, 127}));
+    EXPECT_TRUE(r.optional("name", name));
+    EXPECT_TRUE(r.optional("period", period, RealRange::positive()));
+  }
+  EXPECT_EQ(ids, (std::array<int, 3>{1, 127, 3}));
+  EXPECT_EQ(bad, (std::array<std::uint8_t, 2>{7, 7}));  // unchanged on error
+  EXPECT_EQ(name, "can0");
+  ASSERT_EQ(diagnostics.errors().size(), 1u);
+  EXPECT_EQ(format_diagnostic(diagnostics.errors()[0]),
+            "t.yaml:2:10: can.bad[1]: expected an integer in [1, 127], got 200");
+  const KeyRecord* ids_record = keys.find("can.ids");
+  ASSERT_NE(ids_record, nullptr);
+  EXPECT_EQ(ids_record->value, "[1, 127, 3]");
+  EXPECT_TRUE(ids_record->from_file);
+  const KeyRecord* period_record = keys.find("can.period");
+  ASSERT_NE(period_record, nullptr);
+  EXPECT_FALSE(period_record->from_file);
+  EXPECT_EQ(period_record->value, "0.05");
+}
+
+TEST(ScalarSyntax, NumbersAndBooleans) {
+  EXPECT_EQ(parse_real("1e-10"), 1e-10);
+  EXPECT_EQ(parse_real("+.5"), 0.5);
+  EXPECT_FALSE(parse_real(".inf"));
+  EXPECT_FALSE(parse_real("nan"));
+  EXPECT_FALSE(parse_real("1e999"));
+  EXPECT_FALSE(parse_real("0x10"));
+  EXPECT_FALSE(parse_real(""));
+  const auto hex = parse_integer("0x1F");
+  ASSERT_TRUE(hex);
+  EXPECT_EQ(hex->magnitude, 31u);
+  const auto neg = parse_integer("-9223372036854775808");
+  ASSERT_TRUE(neg);
+  EXPECT_EQ(to_int64(*neg), std::numeric_limits<std::int64_t>::min());
+  EXPECT_FALSE(parse_integer("1.0"));
+  EXPECT_FALSE(parse_integer("1e3"));
+  EXPECT_FALSE(parse_integer("--1"));
+  EXPECT_FALSE(parse_integer("18446744073709551616"));  // 2^64
+  EXPECT_TRUE(IntRange{}.clamped_to<std::uint8_t>().contains({false, 255}));
+  EXPECT_FALSE(IntRange{}.clamped_to<std::uint8_t>().contains({false, 256}));
+  EXPECT_FALSE(IntRange{}.clamped_to<std::uint8_t>().contains({true, 1}));
+  EXPECT_TRUE(IntRange{}.clamped_to<std::int8_t>().contains({true, 128}));
+  EXPECT_FALSE(IntRange{}.clamped_to<std::int8_t>().contains({true, 129}));
+  EXPECT_EQ(parse_bool("True"), true);
+  EXPECT_FALSE(parse_bool("yes"));
+}
+
+}  // namespace
+}  // namespace cablecue::config
