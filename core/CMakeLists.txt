@@ -1,4 +1,5 @@
 # core/: pure computation, no I/O, nothing of ours below it. One library per part:
+# cablecue_core (model, RK4, force distribution, winch model), cablecue_qp, cablecue_plant
 add_library(cablecue_core STATIC
   src/machine.cpp
   src/quaternion.cpp
@@ -10,6 +11,11 @@ add_library(cablecue_core STATIC
 target_include_directories(cablecue_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_core PUBLIC Eigen3::Eigen cablecue_options)
 
+# --- cablecue_qp: interior-point OCP-QP solver (generic sizes, Eigen only) ---
+add_library(cablecue_qp STATIC src/ocp_qp.cpp src/qp_solver.cpp src/qp_solver_fixed.cpp
+  src/qp_solver_dynamic.cpp)
+target_include_directories(cablecue_qp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cablecue_qp PUBLIC Eigen3::Eigen cablecue_options)
 # (qp library block)
 
 # --- cablecue_plant: CVODES plants ---

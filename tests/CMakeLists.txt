@@ -9,6 +9,11 @@ function(cablecue_add_test name label)
   gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+# The cable-robot QP generator, shared by the QP tests and bench_qp.
+add_library(cablecue_bench_support STATIC support/cable_robot_qp.cpp)
+target_include_directories(cablecue_bench_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(cablecue_bench_support PUBLIC cablecue_qp cablecue_core cablecue_options)
+
 add_subdirectory(unit)
 add_subdirectory(hil)
 # (hil tests)

@@ -1,4 +1,10 @@
 # (daemon tools block)
+add_library(cablecue_qpdump STATIC qp_dump.cpp)
+target_include_directories(cablecue_qpdump PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cablecue_qpdump PUBLIC cablecue_qp nlohmann_json::nlohmann_json
+                      cablecue_options)
+add_executable(cablecue-qpbench qpbench.cpp)
+target_link_libraries(cablecue-qpbench PRIVATE cablecue_qpdump CLI11::CLI11 cablecue_options)
 # (qp tools block)
 add_library(cablecue_maneuver STATIC
   maneuver/signal_tools.cpp maneuver/vehicle_motion.cpp maneuver/reference_csv.cpp

@@ -1,9 +1,23 @@
 cablecue_add_test(test_model unit SOURCES test_model.cpp LIBS cablecue_core)
+cablecue_add_test(test_qp unit SOURCES test_qp.cpp qp_test_support.cpp
+  LIBS cablecue_qp cablecue_bench_support)
+cablecue_add_test(test_qp_dump unit SOURCES test_qp_dump.cpp qp_test_support.cpp
+  LIBS cablecue_qpdump cablecue_bench_support)
+target_compile_definitions(test_qp_dump PRIVATE CABLECUE_QPBENCH="$<TARGET_FILE:cablecue-qpbench>")
+add_dependencies(test_qp_dump cablecue-qpbench)
 # Eigen's allocation check is an assertion: the solver's sources again, with it enabled.
+set(CABLECUE_QP_SOURCES ocp_qp.cpp qp_solver.cpp qp_solver_fixed.cpp qp_solver_dynamic.cpp)
+list(TRANSFORM CABLECUE_QP_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/core/src/)
+cablecue_add_test(test_qp_no_malloc unit
+  SOURCES test_qp_no_malloc.cpp qp_test_support.cpp ${CABLECUE_QP_SOURCES} LIBS Eigen3::Eigen)
+target_include_directories(test_qp_no_malloc PRIVATE ${PROJECT_SOURCE_DIR}/core/include)
+target_compile_definitions(test_qp_no_malloc PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+target_compile_options(test_qp_no_malloc PRIVATE -UNDEBUG)
 # (qp tests)
 cablecue_add_test(test_plant unit SOURCES test_plant.cpp LIBS cablecue_plant)
 # (plant tests)
 cablecue_add_test(test_config unit SOURCES test_config.cpp LIBS cablecue_config)
+cablecue_add_test(test_config_sections unit SOURCES test_config_sections.cpp LIBS cablecue_config)
 # (config tests)
 cablecue_add_test(test_can_codec unit SOURCES test_can_codec.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_can_cia402 unit SOURCES test_can_cia402.cpp LIBS cablecue_drivers)

@@ -1,0 +1,151 @@
+// cablecue-qpbench [--json] [--repeat K] DIR…  (DESIGN §12): solves every dumped QP (*.json) in
+// the directories with the project's solver, K times each, and reports per QP and in total:
+// iterations, solve time (median over the repeats, thread CPU time) and time per iteration.
+#include <time.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cablecue/core/qp_solver.hpp"
+#include "qp_dump.hpp"
+
+namespace {
+
+using namespace cablecue;
+namespace fs = std::filesystem;
+
+double thread_us() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e6 * static_cast<double>(t.tv_sec) + 1e-3 * static_cast<double>(t.tv_nsec);
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
+struct QpResult {
+  std::string file;
+  int horizon = 0;
+  QpStatus status = QpStatus::kInvalidInput;
+  int iterations = 0;
+  double solve_us = 0.0;  // median over the repeats
+  double residual = 0.0;  // largest final residual
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Times the OCP-QP solver on QP dumps (DESIGN §12)", "cablecue-qpbench"};
+  bool as_json = false;
+  int repeat = 20;
+  std::vector<std::string> dirs;
+  app.add_flag("--json", as_json, "print the summary as JSON");
+  app.add_option("--repeat", repeat, "solves per QP (median taken)")->check(CLI::Range(1, 1000000));
+  app.add_option("dirs", dirs, "directories with QP dumps (*.json)")->required();
+  CLI11_PARSE(app, argc, argv);
+
+  std::vector<fs::path> files;
+  bool read_errors = false;
+  for (const std::string& d : dirs) {
+    std::error_code ec;
+    if (!fs::is_directory(d, ec)) {
+      std::cerr << "cablecue-qpbench: " << d << ": not a directory\n";
+      return 2;
+    }
+    std::vector<fs::path> in_dir;
+    for (const auto& e : fs::directory_iterator(d, ec))
+      if (e.is_regular_file() && e.path().extension() == ".json") in_dir.push_back(e.path());
+    std::sort(in_dir.begin(), in_dir.end());
+    files.insert(files.end(), in_dir.begin(), in_dir.end());
+  }
+
+  std::vector<QpResult> results;
+  int failed = 0;
+  for (const fs::path& f : files) {
+    std::string error;
+    const std::optional<OcpQp> qp = tools::read_qp_dump(f, error);
+    if (!qp) {
+      std::cerr << "cablecue-qpbench: " << error << '\n';
+      read_errors = true;
+      ++failed;
+      continue;
+    }
+    OcpQpSolver solver(qp->dims());
+    OcpQpSolution sol(qp->dims());
+    std::vector<double> times;
+    for (int r = 0; r < repeat; ++r) {
+      const double t0 = thread_us();
+      solver.solve(*qp, sol);
+      times.push_back(thread_us() - t0);
+    }
+    QpResult res{f.string(),
+                 qp->horizon(),
+                 sol.status,
+                 sol.iterations,
+                 median(times),
+                 std::max({sol.residuals.stationarity, sol.residuals.equality,
+                           sol.residuals.inequality, sol.residuals.complementarity})};
+    if (res.status != QpStatus::kSolved) ++failed;
+    results.push_back(res);
+  }
+  if (files.empty()) {
+    std::cerr << "cablecue-qpbench: no *.json QP dumps in the given directories\n";
+    return 2;
+  }
+
+  std::vector<double> solve_us, per_iter_us;
+  double it_sum = 0.0, solve_max = 0.0;
+  int it_max = 0;
+  for (const QpResult& r : results) {
+    solve_us.push_back(r.solve_us);
+    if (r.iterations > 0) per_iter_us.push_back(r.solve_us / r.iterations);
+    it_sum += r.iterations;
+    it_max = std::max(it_max, r.iterations);
+    solve_max = std::max(solve_max, r.solve_us);
+  }
+  const double it_mean = results.empty() ? 0.0 : it_sum / static_cast<double>(results.size());
+
+  if (as_json) {
+    nlohmann::json out;
+    out["qps"] = static_cast<int>(files.size());
+    out["failed"] = failed;
+    out["repeat"] = repeat;
+    out["iterations"] = {{"mean", it_mean}, {"max", it_max}};
+    out["solve_us"] = {{"median", median(solve_us)}, {"max", solve_max}};
+    out["per_iteration_us"] = {{"median", median(per_iter_us)}};
+    nlohmann::json per = nlohmann::json::array();
+    for (const QpResult& r : results)
+      per.push_back({{"file", r.file},
+                     {"N", r.horizon},
+                     {"status", to_string(r.status)},
+                     {"iterations", r.iterations},
+                     {"solve_us", r.solve_us},
+                     {"residual", r.residual}});
+    out["per_qp"] = std::move(per);
+    std::cout << out.dump(2) << '\n';
+  } else {
+    std::printf("%-40s %5s %-18s %6s %12s %12s %10s\n", "qp", "N", "status", "iters", "solve_us",
+                "us/iter", "residual");
+    for (const QpResult& r : results)
+      std::printf("%-40s %5d %-18s %6d %12.1f %12.2f %10.2e\n",
+                  fs::path(r.file).filename().string().c_str(), r.horizon, to_string(r.status),
+                  r.iterations, r.solve_us, r.iterations > 0 ? r.solve_us / r.iterations : 0.0,
+                  r.residual);
+    std::printf(
+        "total: %zu QPs, %d failed; iterations mean %.2f max %d; solve_us median %.1f max "
+        "%.1f; per_iteration_us median %.2f (median of %d repeats, thread CPU time)\n",
+        files.size(), failed, it_mean, it_max, median(solve_us), solve_max, median(per_iter_us),
+        repeat);
+  }
+  return read_errors ? 1 : 0;
+}
