@@ -1,5 +1,6 @@
 # core/: pure computation, no I/O, nothing of ours below it. One library per part:
 # cablecue_core (model, RK4, force distribution, winch model), cablecue_qp, cablecue_plant
+# (CVODES), cablecue_estimator, cablecue_control (OCP, RTI, reference prediction).
 add_library(cablecue_core STATIC
   src/machine.cpp
   src/quaternion.cpp
@@ -29,4 +30,7 @@ add_library(cablecue_estimator STATIC src/state_estimator.cpp src/estimator_kine
 target_link_libraries(cablecue_estimator PUBLIC cablecue_core cablecue_options)
 # (estimator library block)
 
+# --- cablecue_control: OCP, RTI controller, reference prediction ---
+add_library(cablecue_control STATIC src/reference_prediction.cpp src/rti_controller.cpp)
+target_link_libraries(cablecue_control PUBLIC cablecue_core cablecue_qp cablecue_options)
 # (control library block)

@@ -19,4 +19,14 @@ add_executable(cablecue-sim sim/main.cpp sim/drive_simulator.cpp sim/impaired_bu
 target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant CLI11::CLI11 cablecue_options)
 # (can tools block)
 
+add_library(cablecue_tools_common STATIC common/reference_csv.cpp)
+target_include_directories(cablecue_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+target_link_libraries(cablecue_tools_common PUBLIC cablecue_control cablecue_options)
+
+add_library(cablecue_replay STATIC replay/replay.cpp)
+target_include_directories(cablecue_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/replay)
+target_link_libraries(cablecue_replay PUBLIC cablecue_tools_common cablecue_config cablecue_plant
+                      cablecue_qpdump nlohmann_json::nlohmann_json)
+add_executable(cablecue-replay replay/main.cpp)
+target_link_libraries(cablecue-replay PRIVATE cablecue_replay CLI11::CLI11 cablecue_options)
 # (replay tools block)

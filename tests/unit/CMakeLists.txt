@@ -25,6 +25,9 @@ cablecue_add_test(test_can_master unit
   SOURCES test_can_master.cpp ../support/allocation_counter.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS cablecue_drivers)
 # (can tests)
+cablecue_add_test(test_rti_controller unit
+  SOURCES test_rti_controller.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_control cablecue_plant)
 cablecue_add_test(test_maneuver unit SOURCES test_maneuver.cpp LIBS cablecue_maneuver cablecue_core)
 # (maneuver tests)
 cablecue_add_test(test_state_estimator unit
@@ -33,4 +36,7 @@ cablecue_add_test(test_state_estimator unit
 # (estimator tests)
 # The tools are exercised end to end against the real components.
 # (daemon-io tests)
+cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
+cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_realtime unit SOURCES test_realtime.cpp LIBS cablecue_daemon)
 # (control tests)

@@ -1,0 +1,181 @@
+// cablecue-replay's engine and the reference CSV reader: contract form of the summary, errors
+// with file and line, violations on the ideal plant, QP dumps that read back.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "cablecue/config/configuration.hpp"
+#include "qp_dump.hpp"
+#include "reference_csv.hpp"
+#include "replay.hpp"
+
+namespace cablecue::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kSource = CABLECUE_SOURCE_DIR;
+const fs::path kChecker = kSource / ".." / "shared" / "tools" / "check_contract.py";
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("cablecue_test_replay_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+int check_contract(const std::string& kind, const fs::path& file) {
+  const std::string cmd =
+      "/usr/bin/python3 " + kChecker.string() + " " + kind + " " + file.string() + " > /dev/null";
+  return std::system(cmd.c_str());
+}
+
+config::Configuration default_configuration() {
+  auto loaded = config::load_configuration(kSource / "config" / "cablecue.yaml");
+  EXPECT_TRUE(loaded.ok()) << loaded.error_text();
+  return loaded.value();
+}
+
+ReferenceSignal read(const fs::path& p) {
+  ReferenceSignal s;
+  std::string error;
+  EXPECT_TRUE(read_reference_csv(p, s, error)) << error;
+  return s;
+}
+
+TEST(ReferenceCsv, ErrorsNameFileAndLine) {
+  const fs::path d = temp_dir("csv");
+  auto write = [&](const std::string& text) {
+    std::ofstream(d / "r.csv") << text;
+    ReferenceSignal s;
+    std::string error;
+    EXPECT_FALSE(read_reference_csv(d / "r.csv", s, error));
+    return error;
+  };
+  const std::string f = (d / "r.csv").string();
+  EXPECT_EQ(write("t,f_x\n0,1\n"),
+            f + ":1: expected the header 't,f_x,f_y,f_z,omega_x,omega_y,omega_z', got 't,f_x'");
+  EXPECT_EQ(write("# c\nt,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,0,0,-9.81,0,0\n"),
+            f + ":3: expected 7 fields, got 6");
+  EXPECT_EQ(write("t,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,0,0,-9.81,0,0,0\n0,0,0,-9.81,0,0,0\n"),
+            f + ":3: t must increase: 0.000000 after 0.000000");
+  EXPECT_EQ(write("t,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,nan,0,-9.81,0,0,0\n"),
+            f + ":2: field 2: expected a finite number, got 'nan'");
+}
+
+TEST(ReferenceCsv, ResamplesLinearlyOntoTheGrid) {
+  ReferenceSignal s;
+  s.t = {0.0, 0.1};
+  s.y = ReferenceHorizon::Zero(kNy, 2);
+  s.y(0, 1) = 1.0;
+  const ReferenceHorizon g = resample(s, 0.0, 0.05, 4);
+  EXPECT_DOUBLE_EQ(g(0, 0), 0.0);
+  EXPECT_DOUBLE_EQ(g(0, 1), 0.5);
+  EXPECT_DOUBLE_EQ(g(0, 2), 1.0);
+  EXPECT_DOUBLE_EQ(g(0, 3), 1.0);  // held at the end
+  EXPECT_EQ(grid_points(s, 0.05), 3);
+}
+
+TEST(Replay, IdealPlantSummaryHasTheContractFormAndNoViolations) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
+  ReplayOptions o;
+  o.horizon = 20;
+  nlohmann::json summary;
+  std::string error;
+  ASSERT_TRUE(run_replay(cfg, ref, o, summary, error)) << error;
+  const fs::path d = temp_dir("ideal");
+  std::ofstream(d / "summary.json") << summary.dump();
+  EXPECT_EQ(check_contract("replay", d / "summary.json"), 0);
+  EXPECT_EQ(summary["horizon"], 20);
+  EXPECT_EQ(summary["plant"], "ideal");
+  EXPECT_EQ(summary["qp_status"]["failed"], 0);
+  EXPECT_EQ(summary["violations"]["cable_force"], 0);
+  EXPECT_EQ(summary["violations"]["workspace"], 0);
+  EXPECT_EQ(summary["violations"]["velocity"], 0);
+  // The controller does better than a platform standing still.
+  EXPECT_LT(summary["rms"]["e_y"].get<double>(),
+            summary["still_platform_rms"]["e_y"].get<double>());
+  EXPECT_GE(summary["cable_force_N"]["min"].get<double>(), 1000.0 - 1e-6);
+  EXPECT_LE(summary["cable_force_N"]["max"].get<double>(), 9000.0 + 1e-6);
+}
+
+TEST(Replay, OracleBeatsConstantOnTheStep) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
+  double e[2];
+  int i = 0;
+  for (const char* strategy : {"constant", "oracle"}) {
+    ReplayOptions o;
+    o.horizon = 30;
+    o.strategy = strategy;
+    nlohmann::json summary;
+    std::string error;
+    ASSERT_TRUE(run_replay(cfg, ref, o, summary, error)) << error;
+    e[i++] = summary["rms"]["e_y"].get<double>();
+  }
+  EXPECT_LT(e[1], e[0]);
+}
+
+TEST(Replay, DrivesPlantRunsThroughTheTorquePath) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "still.csv");
+  ReplayOptions o;
+  o.horizon = 20;
+  o.plant = "drives";
+  nlohmann::json summary;
+  std::string error;
+  ASSERT_TRUE(run_replay(cfg, ref, o, summary, error)) << error;
+  EXPECT_EQ(summary["plant"], "drives");
+  EXPECT_EQ(summary["qp_status"]["failed"], 0);
+  // At rest the load cells see the holding forces (within friction, noise and bias).
+  EXPECT_GT(summary["cable_force_N"]["min"].get<double>(), 2000.0);
+  EXPECT_LT(summary["cable_force_N"]["max"].get<double>(), 7000.0);
+  EXPECT_LT(summary["rms"]["e_f"].get<double>(), 0.1);
+}
+
+TEST(Replay, RejectsBadOptionsWithAMessage) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
+  nlohmann::json summary;
+  std::string error;
+  ReplayOptions o;
+  o.plant = "moon";
+  EXPECT_FALSE(run_replay(cfg, ref, o, summary, error));
+  EXPECT_EQ(error, "--plant: expected ideal or drives, got 'moon'");
+  o = ReplayOptions{};
+  o.strategy = "psychic";
+  EXPECT_FALSE(run_replay(cfg, ref, o, summary, error));
+  EXPECT_EQ(error, "--strategy: unknown prediction strategy 'psychic'");
+  o = ReplayOptions{};
+  o.horizon = 1;
+  EXPECT_FALSE(run_replay(cfg, ref, o, summary, error));
+  EXPECT_EQ(error, "--horizon: expected an integer in [2, 1000], got 1");
+}
+
+TEST(Replay, DumpsQpsThatReadBackAndPassTheContract) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
+  const fs::path d = temp_dir("dump");
+  ReplayOptions o;
+  o.horizon = 10;
+  o.dump_dir = d;
+  o.dump_every = 50;
+  nlohmann::json summary;
+  std::string error;
+  ASSERT_TRUE(run_replay(cfg, ref, o, summary, error)) << error;
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(d)) {
+    ++files;
+    EXPECT_EQ(check_contract("qpdump", e.path()), 0) << e.path();
+    const auto qp = read_qp_dump(e.path(), error);
+    ASSERT_TRUE(qp.has_value()) << error;
+    EXPECT_EQ(qp->horizon(), 10);
+  }
+  EXPECT_EQ(files, (summary["steps"].get<int>() + 49) / 50);
+}
+
+}  // namespace
+}  // namespace cablecue::tools

@@ -1,0 +1,191 @@
+// RTI controller: holding still, the û drift of the paper's problem, live weight changes,
+// oracle vs constant, fallback on QP failure, no allocation after set-up.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "../support/allocation_counter.hpp"
+#include "cablecue/core/rigid_body_plant.hpp"
+#include "cablecue/core/rk4.hpp"
+#include "cablecue/core/rti_controller.hpp"
+
+namespace cablecue {
+namespace {
+
+ControllerSettings short_horizon(int n = 20) {
+  ControllerSettings s;
+  s.horizon = n;
+  return s;
+}
+
+Output at_rest() {
+  Output y = Output::Zero();
+  y(2) = -9.81;
+  return y;
+}
+
+/// Closed loop on the rigid-body plant with a constant reference; returns the final state.
+State hold(RtiController& mpc, RigidBodyPlant& plant, const Output& y_ref, int steps,
+           int* failures = nullptr) {
+  ReferenceHorizon ref(kNy, mpc.horizon() + 1);
+  ref.colwise() = y_ref;
+  mpc.set_reference(ref);
+  mpc.prepare();
+  for (int k = 0; k < steps; ++k) {
+    const FeedbackResult fb = mpc.feedback(plant.state());
+    if (failures && fb.used_fallback) ++*failures;
+    EXPECT_EQ(plant.step(fb.u0, mpc.sample_time()), PlantStatus::kOk);
+    mpc.set_reference(ref);
+    mpc.prepare();
+  }
+  return plant.state();
+}
+
+TEST(RtiController, StillReferenceHoldsNeutralPose) {
+  const MachineParameters machine = default_machine();
+  RtiController mpc(machine, short_horizon());
+  RigidBodyPlant plant(machine, PlantSettings{});
+  const State x0 = neutral_state();
+  ASSERT_EQ(plant.reset(x0), PlantStatus::kOk);
+  int failures = 0;
+  const State x = hold(mpc, plant, at_rest(), 1200, &failures);  // 60 s
+  EXPECT_EQ(failures, 0);
+  const double drift = (x.head<3>() - x0.head<3>()).norm();
+  EXPECT_LT(drift, 1e-3) << "drift over 60 s: " << drift << " m";
+}
+
+TEST(RtiController, PaperUniformInputReferenceDrifts) {
+  // The paper's û = 5 kN is not a static equilibrium (DESIGN §4): the cost optimum is off the
+  // neutral pose. This documents by how much the platform drifts in 60 s.
+  const MachineParameters machine = default_machine();
+  ControllerSettings s = short_horizon();
+  s.input_reference = InputReferenceMode::kUniform;
+  RtiController mpc(machine, s);
+  RigidBodyPlant plant(machine, PlantSettings{});
+  ASSERT_EQ(plant.reset(neutral_state()), PlantStatus::kOk);
+  const State x = hold(mpc, plant, at_rest(), 1200);
+  const double drift = (x.head<3>() - neutral_state().head<3>()).norm();
+  std::printf("paper u_hat = 5 kN: drift after 60 s = %.3f m\n", drift);
+  EXPECT_GT(drift, 0.05);  // clearly off the neutral pose, unlike the default
+}
+
+TEST(RtiController, WeightChangeTakesEffectAtNextFeedback) {
+  const MachineParameters machine = default_machine();
+  RtiController a(machine, short_horizon());
+  RtiController b(machine, short_horizon());
+  Output y = at_rest();
+  y(0) = 2.0;  // ask for a surge cue
+  ReferenceHorizon ref(kNy, a.horizon() + 1);
+  ref.colwise() = y;
+  for (RtiController* c : {&a, &b}) {
+    c->set_reference(ref);
+    c->prepare();
+  }
+  CostWeights w = b.weights();
+  w.output.head<3>() *= 0.0;  // after prepare(): no specific-force tracking any more
+  ASSERT_TRUE(b.set_weights(w));
+  const State x0 = neutral_state();
+  const FeedbackResult fa = a.feedback(x0);
+  const FeedbackResult fb = b.feedback(x0);
+  ASSERT_FALSE(fa.used_fallback);
+  ASSERT_FALSE(fb.used_fallback);
+  const RobotModel& m = a.model();
+  const double fx_a = output(m, x0, fa.u0)(0);
+  const double fx_b = output(m, x0, fb.u0)(0);
+  EXPECT_GT(fx_a, 0.5);             // tracking the surge cue
+  EXPECT_LT(std::abs(fx_b), 0.05);  // weight set to zero: no cue
+  CostWeights bad = w;
+  bad.input(0) = std::nan("");
+  EXPECT_FALSE(b.set_weights(bad));
+}
+
+/// Mean squared total error e_y over a step maneuver for a strategy.
+double step_error(const std::string& strategy) {
+  const MachineParameters machine = default_machine();
+  ControllerSettings s = short_horizon(30);
+  RtiController mpc(machine, s);
+  RigidBodyPlant plant(machine, PlantSettings{});
+  EXPECT_EQ(plant.reset(neutral_state()), PlantStatus::kOk);
+  auto predictor = make_predictor(strategy);
+  const int steps = 80;
+  const int total = steps + s.horizon + 1;
+  ReferenceHorizon signal(kNy, total);
+  for (int k = 0; k < total; ++k) {
+    signal.col(k) = at_rest();
+    if (k >= 30 && k < 50) signal(0, k) = 3.0;  // 1 s surge step
+  }
+  ReferenceHorizon horizon(kNy, s.horizon + 1);
+  double sum = 0.0;
+  for (int k = 0; k < steps; ++k) {
+    const double* now = signal.data() + kNy * k;
+    const ReferenceKnowledge known(now, 1, now, s.horizon + 1);
+    predictor->predict(known, horizon);
+    mpc.set_reference(horizon);
+    if (k == 0) mpc.prepare();
+    const FeedbackResult fb = mpc.feedback(plant.state());
+    const Output e = output(mpc.model(), plant.state(), fb.u0) - signal.col(k);
+    sum += e.cwiseAbs2().dot(s.output_weight);
+    EXPECT_EQ(plant.step(fb.u0, s.sample_time), PlantStatus::kOk);
+    mpc.prepare();
+  }
+  return sum / steps;
+}
+
+TEST(RtiController, OracleBeatsConstantOnAStep) {
+  const double constant = step_error("constant");
+  const double oracle = step_error("oracle");
+  EXPECT_LT(oracle, 0.9 * constant) << "constant " << constant << " oracle " << oracle;
+}
+
+TEST(RtiController, NonFiniteStateFallsBackToShiftedSolution) {
+  const MachineParameters machine = default_machine();
+  RtiController mpc(machine, short_horizon());
+  mpc.prepare();
+  State x = neutral_state();
+  x(0) = std::nan("");
+  const FeedbackResult fb = mpc.feedback(x);
+  EXPECT_TRUE(fb.used_fallback);
+  EXPECT_TRUE(fb.u0.allFinite());
+  EXPECT_LT((fb.u0 - mpc.input_reference()).norm(), 1e-9);
+}
+
+TEST(RtiController, InfeasibleQpFallsBackWithFiniteBoundedInput) {
+  // Start far outside the position box: the QP cannot meet the bounds at k = 1.
+  const MachineParameters machine = default_machine();
+  RtiController mpc(machine, short_horizon());
+  mpc.prepare();
+  State x = neutral_state();
+  x(0) = 3.5;
+  x(7) = 4.9;  // and moving outward fast
+  const FeedbackResult fb = mpc.feedback(x);
+  EXPECT_TRUE(fb.u0.allFinite());
+  EXPECT_GE(fb.u0.minCoeff(), 1000.0 - 1e-9);
+  EXPECT_LE(fb.u0.maxCoeff(), 9000.0 + 1e-9);
+  if (fb.qp_status != QpStatus::kSolved && fb.qp_status != QpStatus::kMaxIterations) {
+    EXPECT_TRUE(fb.used_fallback);
+  }
+}
+
+TEST(RtiController, NoAllocationAfterSetUp) {
+  const MachineParameters machine = default_machine();
+  RtiController mpc(machine, short_horizon(40));
+  ReferenceHorizon ref(kNy, 41);
+  ref.colwise() = at_rest();
+  ref.row(0).setConstant(1.5);
+  State x = neutral_state();
+  CostWeights w = mpc.weights();
+  mpc.prepare();
+  testing::AllocationCounter counter;
+  for (int k = 0; k < 5; ++k) {
+    mpc.set_reference(ref);
+    const FeedbackResult fb = mpc.feedback(x);
+    x = rk4_step(mpc.model(), x, fb.u0, 0.05);
+    w.output(0) *= 1.01;
+    mpc.set_weights(w);
+    mpc.prepare();
+  }
+  EXPECT_EQ(counter.count(), 0u);
+}
+
+}  // namespace
+}  // namespace cablecue

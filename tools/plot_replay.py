@@ -1,0 +1,46 @@
+#!/usr/bin/python3
+"""plot_replay.py LOG.csv OUT.png — reference vs. achieved specific force and angular velocity,
+and the cable forces, from a cablecue-replay --log file."""
+import csv
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def main():
+    if len(sys.argv) != 3:
+        print(__doc__)
+        return 2
+    rows = list(csv.DictReader(open(sys.argv[1])))
+    if not rows:
+        print(f"{sys.argv[1]}: no rows")
+        return 1
+    t = [float(r["t"]) for r in rows]
+    fig, ax = plt.subplots(4, 1, figsize=(11, 11), sharex=True)
+    for i, c in enumerate("xyz"):
+        ax[0].plot(t, [float(r[f"f_ref_{c}"]) for r in rows], "--", color=f"C{i}", lw=1)
+        ax[0].plot(t, [float(r[f"f_{c}"]) for r in rows], color=f"C{i}", lw=1, label=f"f_{c}")
+        ax[1].plot(t, [float(r[f"omega_ref_{c}"]) for r in rows], "--", color=f"C{i}", lw=1)
+        ax[1].plot(t, [float(r[f"omega_{c}"]) for r in rows], color=f"C{i}", lw=1,
+                   label=f"omega_{c}")
+        ax[2].plot(t, [float(r[f"r_{c}"]) for r in rows], color=f"C{i}", lw=1, label=f"r_{c}")
+    for k in range(1, 9):
+        ax[3].plot(t, [float(r[f"u{k}"]) / 1000 for r in rows], lw=0.8, label=f"u{k}")
+    ax[0].set_ylabel("specific force [m/s²]\n(dashed: reference)")
+    ax[1].set_ylabel("angular velocity [rad/s]")
+    ax[2].set_ylabel("position [m]")
+    ax[3].set_ylabel("cable force [kN]")
+    ax[3].set_xlabel("t [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(loc="upper right", fontsize=7, ncol=4)
+    fig.tight_layout()
+    fig.savefig(sys.argv[2], dpi=90)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

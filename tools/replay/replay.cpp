@@ -1,0 +1,299 @@
+#include "replay.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <vector>
+
+#include "cablecue/core/drives_plant.hpp"
+#include "cablecue/core/force_distribution.hpp"
+#include "cablecue/core/quaternion.hpp"
+#include "cablecue/core/rigid_body_plant.hpp"
+#include "cablecue/core/rti_controller.hpp"
+#include "cablecue/core/winch.hpp"
+#include "qp_dump.hpp"
+
+namespace cablecue::tools {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
+nlohmann::json stats(std::vector<double> v) {
+  if (v.empty()) return {{"mean", 0.0}, {"p99", 0.0}, {"max", 0.0}};
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  std::sort(v.begin(), v.end());
+  const auto i99 = static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(v.size()))) - 1;
+  return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
+}
+
+/// L̇_i: rate of change of the cable lengths at x.
+Input cable_length_rates(const RobotModel& model, const State& x) {
+  const Matrix3 rot = rotation_matrix(x.segment<4>(idx::kQuaternion));
+  const CablePoints l = cable_vectors(model, x);
+  const Vector3 v = x.segment<3>(idx::kVelocity);
+  const Vector3 w = x.segment<3>(idx::kAngularVelocity);
+  Input rates;
+  for (int i = 0; i < kCables; ++i) {
+    const Vector3 ldot = -v - rot * w.cross(model.anchors.col(i));
+    rates(i) = l.col(i).normalized().dot(ldot);
+  }
+  return rates;
+}
+
+/// Everything measured in one run, per step.
+struct RunRecord {
+  std::vector<double> preparation_ms, feedback_ms;
+  std::vector<int> iterations;
+  int solved = 0, max_iter = 0, failed = 0;
+  double force_min = 1e300, force_max = -1e300;
+  int violations_force = 0, violations_workspace = 0, violations_velocity = 0;
+  double sum_ef2 = 0, sum_ew2 = 0, sum_ey2 = 0;
+  double still_ef2 = 0, still_ew2 = 0, still_ey2 = 0;
+};
+
+}  // namespace
+
+bool run_replay(const config::Configuration& configuration, const ReferenceSignal& reference,
+                const ReplayOptions& options, nlohmann::json& summary, std::string& error) {
+  ControllerSettings settings = configuration.controller;
+  if (options.horizon != 0) settings.horizon = options.horizon;
+  if (!options.strategy.empty()) settings.prediction = options.strategy;
+  if (options.controller != "mpc") {
+    error = "--controller: expected mpc, got '" + options.controller + "'";
+    return false;
+  }
+  if (options.plant != "ideal" && options.plant != "drives") {
+    error = "--plant: expected ideal or drives, got '" + options.plant + "'";
+    return false;
+  }
+  if (settings.horizon < 2 || settings.horizon > 1000) {
+    error = "--horizon: expected an integer in [2, 1000], got " + std::to_string(settings.horizon);
+    return false;
+  }
+  if (!make_predictor(settings.prediction)) {
+    error = "--strategy: unknown prediction strategy '" + settings.prediction + "'";
+    return false;
+  }
+  const MachineParameters& machine = configuration.machine;
+  const double T = settings.sample_time;
+  const int n = settings.horizon;
+  const int steps = grid_points(reference, T);
+  const ReferenceHorizon grid = resample(reference, reference.t.front(), T, steps + n + 1);
+  const Eigen::Index history_needed = 64;  // samples kept for causal predictors
+
+  const Vector6 wy = settings.output_weight;
+  const double omega_max = settings.angular_velocity_max_deg_s * kPi / 180.0;
+  Vector3 attitude_max;
+  for (int i = 0; i < 3; ++i) attitude_max(i) = settings.attitude_max_deg(i) * kPi / 180.0;
+  const double f_lo = settings.cable_force_min_kN * 1000.0 - 1.0;
+  const double f_hi = settings.cable_force_max_kN * 1000.0 + 1.0;
+
+  std::vector<double> best_prep(static_cast<std::size_t>(steps), 1e300);
+  std::vector<double> best_fb(static_cast<std::size_t>(steps), 1e300);
+  RunRecord rec;
+  std::unique_ptr<std::ofstream> log;
+
+  for (int rep = 0; rep < std::max(1, options.repeat); ++rep) {
+    const bool first = rep == 0;
+    std::unique_ptr<RtiController> mpc;
+    try {
+      mpc = std::make_unique<RtiController>(machine, settings);
+    } catch (const std::exception& e) {
+      error = e.what();
+      return false;
+    }
+    auto predictor = make_predictor(settings.prediction);
+    const State x_start = mpc->state_reference();
+    const Input u_start = mpc->input_reference();
+    std::unique_ptr<RigidBodyPlant> ideal;
+    std::unique_ptr<DrivesPlant> drives;
+    std::unique_ptr<WinchModel> winch;
+    if (options.plant == "ideal") {
+      ideal = std::make_unique<RigidBodyPlant>(machine, configuration.plant);
+      if (ideal->reset(x_start) != PlantStatus::kOk) {
+        error = "plant: reset failed";
+        return false;
+      }
+    } else {
+      const RobotModel& model = mpc->model();
+      drives = std::make_unique<DrivesPlant>(machine, configuration.plant,
+                                             calibration_at_pose(model, x_start));
+      if (drives->reset(x_start, u_start) != PlantStatus::kOk) {
+        error = "plant: reset failed";
+        return false;
+      }
+      winch = std::make_unique<WinchModel>(machine.winch);
+    }
+    mpc->initialize(x_start);
+    if (first && !options.log_csv.empty()) {
+      log = std::make_unique<std::ofstream>(options.log_csv);
+      if (!*log) {
+        error = options.log_csv.string() + ": cannot write";
+        return false;
+      }
+      *log << "k,t,f_ref_x,f_ref_y,f_ref_z,omega_ref_x,omega_ref_y,omega_ref_z,f_x,f_y,f_z,"
+              "omega_x,omega_y,omega_z,r_x,r_y,r_z,q0,q1,q2,q3,v_x,v_y,v_z,w_x,w_y,w_z,"
+              "u1,u2,u3,u4,u5,u6,u7,u8,qp_status,qp_iterations,preparation_ms,feedback_ms\n";
+    }
+    ReferenceHorizon horizon(kNy, n + 1);
+    double p0 = thread_cpu_ms();
+    mpc->prepare();
+    double prep = thread_cpu_ms() - p0;
+    for (int k = 0; k < steps; ++k) {
+      const State x = ideal ? ideal->state() : drives->platform_state();
+      const Eigen::Index hist = std::min<Eigen::Index>(k + 1, history_needed);
+      const double* now = grid.data() + static_cast<Eigen::Index>(kNy) * k;
+      const ReferenceKnowledge known(now - kNy * (hist - 1), hist, now, n + 1);
+
+      const double f0 = thread_cpu_ms();
+      predictor->predict(known, horizon);
+      mpc->set_reference(horizon);
+      const FeedbackResult fb = mpc->feedback(x);
+      const double fbt = thread_cpu_ms() - f0;
+
+      // Apply, through the chosen plant; u_applied is what acts on the platform now.
+      Input u_applied = fb.u0;
+      PlantStatus ps;
+      if (ideal) {
+        ps = ideal->step(fb.u0, T);
+      } else {
+        u_applied = drives->cable_tensions();
+        const Input l_rate = cable_length_rates(mpc->model(), x);
+        const Input l_rate_next = cable_length_rates(mpc->model(), mpc->predicted_state(1));
+        const Input torques = winch->torque_setpoints(fb.u0, l_rate, (l_rate_next - l_rate) / T);
+        ps = drives->step(torques, T);
+      }
+      if (ps != PlantStatus::kOk) {
+        error =
+            "plant: integration failed at step " + std::to_string(k) + " (" + to_string(ps) + ")";
+        return false;
+      }
+
+      best_prep[static_cast<std::size_t>(k)] =
+          std::min(best_prep[static_cast<std::size_t>(k)], prep);
+      best_fb[static_cast<std::size_t>(k)] = std::min(best_fb[static_cast<std::size_t>(k)], fbt);
+
+      if (first) {
+        const Output y = output(mpc->model(), x, u_applied);
+        const Output e = y - grid.col(k);
+        rec.sum_ef2 += e.head<3>().squaredNorm();
+        rec.sum_ew2 += e.tail<3>().squaredNorm();
+        rec.sum_ey2 += e.cwiseAbs2().dot(wy);
+        Output still = Output::Zero();
+        still.head<3>() = machine.gravity;
+        const Output es = still - grid.col(k);
+        rec.still_ef2 += es.head<3>().squaredNorm();
+        rec.still_ew2 += es.tail<3>().squaredNorm();
+        rec.still_ey2 += es.cwiseAbs2().dot(wy);
+        rec.iterations.push_back(fb.qp_iterations);
+        switch (fb.qp_status) {
+          case QpStatus::kSolved:
+            ++rec.solved;
+            break;
+          case QpStatus::kMaxIterations:
+            ++rec.max_iter;
+            break;
+          default:
+            ++rec.failed;
+            break;
+        }
+        rec.force_min = std::min(rec.force_min, u_applied.minCoeff());
+        rec.force_max = std::max(rec.force_max, u_applied.maxCoeff());
+        if (u_applied.minCoeff() < f_lo || u_applied.maxCoeff() > f_hi) ++rec.violations_force;
+        const Vector3 r = x.segment<3>(idx::kPosition);
+        bool outside = ((r - settings.position_min).array() < -0.005).any() ||
+                       ((r - settings.position_max).array() > 0.005).any();
+        if (settings.rotational_workspace) {
+          for (int i = 0; i < 3; ++i) {
+            const double angle =
+                2.0 * std::asin(std::min(1.0, std::abs(x(idx::kQuaternion + 1 + i))));
+            if (angle > attitude_max(i) + 0.5 * kPi / 180.0) outside = true;
+          }
+        }
+        if (outside) ++rec.violations_workspace;
+        if ((x.segment<3>(idx::kVelocity).array().abs() > 1.01 * settings.velocity_max).any() ||
+            (x.segment<3>(idx::kAngularVelocity).array().abs() > 1.01 * omega_max).any())
+          ++rec.violations_velocity;
+        if (log) {
+          char buf[64];
+          *log << k << ',' << k * T;
+          for (int i = 0; i < kNy; ++i) *log << ',' << grid(i, k);
+          for (int i = 0; i < kNy; ++i) *log << ',' << y(i);
+          for (int i = 0; i < kNx; ++i) *log << ',' << x(i);
+          for (int i = 0; i < kNu; ++i) *log << ',' << u_applied(i);
+          std::snprintf(buf, sizeof buf, ",%s,%d,%.4f", to_string(fb.qp_status), fb.qp_iterations,
+                        prep);
+          *log << buf;
+          std::snprintf(buf, sizeof buf, ",%.4f\n", fbt);
+          *log << buf;
+        }
+        if (!options.dump_dir.empty() && k % std::max(1, options.dump_every) == 0) {
+          char name[32];
+          std::snprintf(name, sizeof name, "qp_%06d.json", k);
+          std::string dump_error;
+          if (!write_qp_dump(options.dump_dir / name, mpc->qp(), dump_error)) {
+            error = dump_error;
+            return false;
+          }
+        }
+      }
+      p0 = thread_cpu_ms();
+      mpc->prepare();
+      prep = thread_cpu_ms() - p0;
+      if (options.progress && k % 200 == 0)
+        options.progress((rep + static_cast<double>(k) / steps) / std::max(1, options.repeat));
+    }
+  }
+  if (options.progress) options.progress(1.0);
+
+  std::vector<double> total(best_prep.size());
+  for (std::size_t i = 0; i < total.size(); ++i) total[i] = best_prep[i] + best_fb[i];
+  double it_sum = 0.0;
+  int it_max = 0;
+  for (int it : rec.iterations) {
+    it_sum += it;
+    it_max = std::max(it_max, it);
+  }
+  const double ns = std::max(1, steps);
+  summary = {
+      {"reference", reference.source},
+      {"controller", options.controller},
+      {"strategy", settings.prediction},
+      {"horizon", n},
+      {"plant", options.plant},
+      {"steps", steps},
+      {"repeat", std::max(1, options.repeat)},
+      {"rms",
+       {{"e_f", std::sqrt(rec.sum_ef2 / ns)},
+        {"e_omega", std::sqrt(rec.sum_ew2 / ns)},
+        {"e_y", std::sqrt(rec.sum_ey2 / ns)}}},
+      {"still_platform_rms",
+       {{"e_f", std::sqrt(rec.still_ef2 / ns)},
+        {"e_omega", std::sqrt(rec.still_ew2 / ns)},
+        {"e_y", std::sqrt(rec.still_ey2 / ns)}}},
+      {"timing_ms",
+       {{"preparation", stats(best_prep)}, {"feedback", stats(best_fb)}, {"total", stats(total)}}},
+      {"qp_iterations", {{"mean", it_sum / ns}, {"max", it_max}}},
+      {"qp_status", {{"solved", rec.solved}, {"max_iter", rec.max_iter}, {"failed", rec.failed}}},
+      {"cable_force_N", {{"min", rec.force_min}, {"max", rec.force_max}}},
+      {"violations",
+       {{"cable_force", rec.violations_force},
+        {"workspace", rec.violations_workspace},
+        {"velocity", rec.violations_velocity}}},
+  };
+  return true;
+}
+
+}  // namespace cablecue::tools
