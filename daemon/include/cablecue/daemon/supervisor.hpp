@@ -1,0 +1,154 @@
+#pragma once
+/// @file
+/// The daemon's state machine and safety supervisor (DESIGN §7): pure logic, stepped once per
+/// cycle with what the cycle observed; no I/O, no allocation, no exceptions.
+///
+///   connecting → disabled → enabling → holding ⇄ running, running → stopping → holding,
+///   holding → parking → disabled, and from any state: fault-stop → fault (or fault directly).
+///
+/// Every fault has a named cause and a reaction: with trusted sensors and actuators the MPC
+/// itself brings the platform to rest (fault-stop, terminal constraints make it feasible);
+/// otherwise the drives get a quick stop.
+
+#include <array>
+#include <cstdint>
+
+namespace cablecue::daemon {
+
+enum class DaemonState : std::uint8_t {
+  kConnecting,  ///< bringing the drives up (NMT, SDO configuration)
+  kDisabled,    ///< drives configured, power stage off
+  kEnabling,    ///< CiA 402 power-up, one transition per cycle, torque preloaded
+  kHolding,     ///< MPC holds the neutral pose
+  kRunning,     ///< MPC tracks the reference
+  kStopping,    ///< reference faded to neutral, waiting for rest, then holding
+  kParking,     ///< moving to the park pose, then disabled
+  kFaultStop,   ///< a fault: the MPC brings the platform to rest
+  kFault,       ///< drives quick-stopped / disabled; waits for fault-reset
+};
+
+enum class FaultCause : std::uint8_t {
+  kNone,
+  kStartUpFailed,          ///< NMT/SDO configuration of a drive failed (node)
+  kDriveHeartbeatLost,     ///< a drive's heartbeat timed out (node)
+  kDriveEmergency,         ///< EMCY from a drive (node, code)
+  kDriveFault,             ///< statusword shows fault (node)
+  kPdoMissing,             ///< TPDOs of a drive missing for too many cycles (node)
+  kBusOff,                 ///< CAN controller bus-off
+  kBusDown,                ///< interface down or sends failing persistently
+  kEstimatorResidual,      ///< pose estimate inconsistent with the cable lengths (cable)
+  kSensorOutOfRange,       ///< a sensor reading outside its range or non-finite (cable)
+  kCableForceOutOfBounds,  ///< measured cable force outside the machine's limits (cable)
+  kQpFailure,              ///< QP failed or non-finite for too many consecutive cycles
+  kCycleOverrun,           ///< the cycle overran for too many consecutive cycles
+  kEnableTimeout,          ///< drives did not reach operation enabled in time
+  kStopTimeout,            ///< the platform did not come to rest in time
+  kWorkspace,              ///< estimated pose outside the safe workspace
+};
+
+/// "start_up_failed", "drive_heartbeat_lost", ... (stable names used in logs and status).
+const char* to_string(FaultCause cause);
+const char* to_string(DaemonState state);
+
+enum class FaultReaction : std::uint8_t {
+  kMpcStop,    ///< sensors and actuators trusted: the MPC stops the motion
+  kQuickStop,  ///< drives quick-stop and brake
+};
+
+/// The reaction a cause calls for.
+FaultReaction reaction_for(FaultCause cause);
+
+/// A fault with its cause and where it came from.
+struct Fault {
+  FaultCause cause = FaultCause::kNone;
+  int source = -1;          ///< node id or cable index (0-based), −1 if none
+  std::uint32_t code = 0;   ///< e.g. EMCY error code
+  std::uint64_t cycle = 0;  ///< cycle number it was detected in
+};
+
+enum class OperatorCommand : std::uint8_t {
+  kNone,
+  kEnable,
+  kStart,
+  kStop,
+  kPark,
+  kFaultReset,
+  kDisable,
+};
+const char* to_string(OperatorCommand command);
+
+/// What the drives should do.
+enum class DriveCommand : std::uint8_t { kDisable, kEnable, kQuickStop };
+/// What the controller should do.
+enum class ControlMode : std::uint8_t {
+  kOff,    ///< no setpoints (drives not enabled)
+  kHold,   ///< still reference at the neutral pose
+  kTrack,  ///< the (shaped) reference
+  kStop,   ///< reference faded to neutral, come to rest
+  kPark,   ///< move to the park pose
+};
+
+struct SupervisorSettings {
+  int enable_timeout_cycles = 100;  ///< 5 s at 50 ms
+  int stop_timeout_cycles = 200;    ///< 10 s to come to rest
+};
+
+/// What the cycle observed, for one supervisor step.
+struct SupervisorInput {
+  bool drives_configured = false;  ///< start-up done (all drives operational, configured)
+  bool drives_enabled = false;     ///< every drive in operation enabled
+  bool drives_disabled = false;    ///< every drive at or below switch on disabled/ready
+  bool platform_at_rest = false;   ///< estimated velocities below the rest thresholds
+  bool at_park_pose = false;       ///< estimated pose at the park pose
+  bool reference_faded = true;     ///< the shaped reference has reached neutral
+  OperatorCommand command = OperatorCommand::kNone;
+  Fault fault;  ///< the first fault detected this cycle, if any
+};
+
+struct SupervisorOutput {
+  DaemonState state = DaemonState::kConnecting;
+  DriveCommand drives = DriveCommand::kDisable;
+  ControlMode control = ControlMode::kOff;
+  bool command_accepted = true;  ///< false when the operator command is not allowed now
+};
+
+/// One recorded transition.
+struct Transition {
+  std::uint64_t cycle = 0;
+  DaemonState from = DaemonState::kConnecting;
+  DaemonState to = DaemonState::kConnecting;
+  FaultCause cause = FaultCause::kNone;              ///< for fault transitions
+  OperatorCommand command = OperatorCommand::kNone;  ///< for operator transitions
+};
+
+class Supervisor {
+ public:
+  static constexpr int kHistory = 64;
+
+  explicit Supervisor(const SupervisorSettings& settings = {}) : settings_(settings) {}
+
+  /// One step; `cycle` is the cycle counter (for the records).
+  SupervisorOutput update(const SupervisorInput& input, std::uint64_t cycle);
+
+  DaemonState state() const { return state_; }
+  /// The fault that led to fault-stop/fault (cause kNone otherwise).
+  const Fault& active_fault() const { return fault_; }
+  /// Transitions, newest last; `transition_count()` may exceed kHistory (the ring keeps the
+  /// newest).
+  std::uint64_t transition_count() const { return transitions_; }
+  const Transition& transition(std::uint64_t i) const { return history_[i % kHistory]; }
+
+ private:
+  void go(DaemonState to, std::uint64_t cycle, FaultCause cause, OperatorCommand command);
+  SupervisorOutput output(bool accepted) const;
+
+  SupervisorSettings settings_;
+  DaemonState state_ = DaemonState::kConnecting;
+  Fault fault_;
+  FaultReaction reaction_ = FaultReaction::kQuickStop;
+  int cycles_in_state_ = 0;
+  std::array<Transition, kHistory> history_{};
+  std::uint64_t transitions_ = 0;
+};
+
+}  // namespace cablecue::daemon

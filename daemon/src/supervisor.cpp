@@ -1,0 +1,240 @@
+#include "cablecue/daemon/supervisor.hpp"
+
+namespace cablecue::daemon {
+
+const char* to_string(FaultCause cause) {
+  switch (cause) {
+    case FaultCause::kNone:
+      return "none";
+    case FaultCause::kStartUpFailed:
+      return "start_up_failed";
+    case FaultCause::kDriveHeartbeatLost:
+      return "drive_heartbeat_lost";
+    case FaultCause::kDriveEmergency:
+      return "drive_emergency";
+    case FaultCause::kDriveFault:
+      return "drive_fault";
+    case FaultCause::kPdoMissing:
+      return "pdo_missing";
+    case FaultCause::kBusOff:
+      return "bus_off";
+    case FaultCause::kBusDown:
+      return "bus_down";
+    case FaultCause::kEstimatorResidual:
+      return "estimator_residual";
+    case FaultCause::kSensorOutOfRange:
+      return "sensor_out_of_range";
+    case FaultCause::kCableForceOutOfBounds:
+      return "cable_force_out_of_bounds";
+    case FaultCause::kQpFailure:
+      return "qp_failure";
+    case FaultCause::kCycleOverrun:
+      return "cycle_overrun";
+    case FaultCause::kEnableTimeout:
+      return "enable_timeout";
+    case FaultCause::kStopTimeout:
+      return "stop_timeout";
+    case FaultCause::kWorkspace:
+      return "workspace";
+  }
+  return "unknown";
+}
+
+const char* to_string(DaemonState state) {
+  switch (state) {
+    case DaemonState::kConnecting:
+      return "connecting";
+    case DaemonState::kDisabled:
+      return "disabled";
+    case DaemonState::kEnabling:
+      return "enabling";
+    case DaemonState::kHolding:
+      return "holding";
+    case DaemonState::kRunning:
+      return "running";
+    case DaemonState::kStopping:
+      return "stopping";
+    case DaemonState::kParking:
+      return "parking";
+    case DaemonState::kFaultStop:
+      return "fault-stop";
+    case DaemonState::kFault:
+      return "fault";
+  }
+  return "unknown";
+}
+
+const char* to_string(OperatorCommand command) {
+  switch (command) {
+    case OperatorCommand::kNone:
+      return "none";
+    case OperatorCommand::kEnable:
+      return "enable";
+    case OperatorCommand::kStart:
+      return "start";
+    case OperatorCommand::kStop:
+      return "stop";
+    case OperatorCommand::kPark:
+      return "park";
+    case OperatorCommand::kFaultReset:
+      return "fault-reset";
+    case OperatorCommand::kDisable:
+      return "disable";
+  }
+  return "unknown";
+}
+
+FaultReaction reaction_for(FaultCause cause) {
+  switch (cause) {
+    // Sensors, estimate and all eight drives still trusted: stop with the MPC.
+    case FaultCause::kCableForceOutOfBounds:
+    case FaultCause::kWorkspace:
+    case FaultCause::kCycleOverrun:  // occasional overruns: the loop still runs
+      return FaultReaction::kMpcStop;
+    // A drive, the bus, the estimate or the controller cannot be trusted: quick stop.
+    default:
+      return FaultReaction::kQuickStop;
+  }
+}
+
+void Supervisor::go(DaemonState to, std::uint64_t cycle, FaultCause cause,
+                    OperatorCommand command) {
+  history_[transitions_ % kHistory] = Transition{cycle, state_, to, cause, command};
+  ++transitions_;
+  state_ = to;
+  cycles_in_state_ = 0;
+}
+
+SupervisorOutput Supervisor::output(bool accepted) const {
+  SupervisorOutput out;
+  out.state = state_;
+  out.command_accepted = accepted;
+  switch (state_) {
+    case DaemonState::kConnecting:
+    case DaemonState::kDisabled:
+      out.drives = DriveCommand::kDisable;
+      out.control = ControlMode::kOff;
+      break;
+    case DaemonState::kEnabling:  // holding torques preloaded while the drives power up
+    case DaemonState::kHolding:
+      out.drives = DriveCommand::kEnable;
+      out.control = ControlMode::kHold;
+      break;
+    case DaemonState::kRunning:
+      out.drives = DriveCommand::kEnable;
+      out.control = ControlMode::kTrack;
+      break;
+    case DaemonState::kStopping:
+    case DaemonState::kFaultStop:
+      out.drives = DriveCommand::kEnable;
+      out.control = ControlMode::kStop;
+      break;
+    case DaemonState::kParking:
+      out.drives = DriveCommand::kEnable;
+      out.control = ControlMode::kPark;
+      break;
+    case DaemonState::kFault:
+      out.drives = DriveCommand::kQuickStop;
+      out.control = ControlMode::kOff;
+      break;
+  }
+  return out;
+}
+
+SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cycle) {
+  ++cycles_in_state_;
+  Fault fault = in.fault;
+  if (fault.cause == FaultCause::kNone) {
+    const bool enabling_late =
+        state_ == DaemonState::kEnabling && cycles_in_state_ > settings_.enable_timeout_cycles;
+    const bool stop_late = (state_ == DaemonState::kStopping || state_ == DaemonState::kParking ||
+                            state_ == DaemonState::kFaultStop) &&
+                           cycles_in_state_ > settings_.stop_timeout_cycles;
+    if (enabling_late) fault = Fault{FaultCause::kEnableTimeout, -1, 0, cycle};
+    if (stop_late) fault = Fault{FaultCause::kStopTimeout, -1, 0, cycle};
+  }
+
+  if (fault.cause != FaultCause::kNone && state_ != DaemonState::kFault) {
+    const FaultReaction reaction = reaction_for(fault.cause);
+    const bool moving = state_ == DaemonState::kHolding || state_ == DaemonState::kRunning ||
+                        state_ == DaemonState::kStopping || state_ == DaemonState::kParking;
+    if (state_ != DaemonState::kFaultStop) {
+      fault_ = fault;
+      reaction_ = reaction;
+    }
+    if (moving && reaction == FaultReaction::kMpcStop) {
+      go(DaemonState::kFaultStop, cycle, fault.cause, OperatorCommand::kNone);
+    } else if (state_ != DaemonState::kFaultStop || reaction == FaultReaction::kQuickStop ||
+               fault.cause == FaultCause::kStopTimeout) {
+      reaction_ = FaultReaction::kQuickStop;
+      go(DaemonState::kFault, cycle, fault.cause, OperatorCommand::kNone);
+    }
+    return output(in.command == OperatorCommand::kNone);
+  }
+
+  const OperatorCommand cmd = in.command;
+  bool accepted = cmd == OperatorCommand::kNone;
+  auto accept = [&](DaemonState to) {
+    accepted = true;
+    go(to, cycle, FaultCause::kNone, cmd);
+  };
+  switch (state_) {
+    case DaemonState::kConnecting:
+      if (in.drives_configured) go(DaemonState::kDisabled, cycle, FaultCause::kNone, cmd);
+      break;
+    case DaemonState::kDisabled:
+      if (cmd == OperatorCommand::kEnable) accept(DaemonState::kEnabling);
+      if (cmd == OperatorCommand::kDisable) accepted = true;
+      break;
+    case DaemonState::kEnabling:
+      if (cmd == OperatorCommand::kDisable || cmd == OperatorCommand::kStop) {
+        accept(DaemonState::kDisabled);
+      } else if (in.drives_enabled) {
+        go(DaemonState::kHolding, cycle, FaultCause::kNone, OperatorCommand::kNone);
+      }
+      break;
+    case DaemonState::kHolding:
+      if (cmd == OperatorCommand::kStart) accept(DaemonState::kRunning);
+      if (cmd == OperatorCommand::kPark) accept(DaemonState::kParking);
+      if (cmd == OperatorCommand::kStop) accepted = true;
+      if (cmd == OperatorCommand::kDisable && in.platform_at_rest) accept(DaemonState::kDisabled);
+      break;
+    case DaemonState::kRunning:
+      if (cmd == OperatorCommand::kStop) accept(DaemonState::kStopping);
+      if (cmd == OperatorCommand::kPark) accept(DaemonState::kParking);
+      if (cmd == OperatorCommand::kStart) accepted = true;
+      break;
+    case DaemonState::kStopping:
+      if (cmd == OperatorCommand::kStart) {
+        accept(DaemonState::kRunning);
+      } else if (cmd == OperatorCommand::kPark) {
+        accept(DaemonState::kParking);
+      } else {
+        if (cmd == OperatorCommand::kStop) accepted = true;
+        if (in.platform_at_rest && in.reference_faded)
+          go(DaemonState::kHolding, cycle, FaultCause::kNone, OperatorCommand::kNone);
+      }
+      break;
+    case DaemonState::kParking:
+      if (cmd == OperatorCommand::kStop) {
+        accept(DaemonState::kStopping);
+      } else {
+        if (cmd == OperatorCommand::kPark) accepted = true;
+        if (in.at_park_pose && in.platform_at_rest)
+          go(DaemonState::kDisabled, cycle, FaultCause::kNone, OperatorCommand::kNone);
+      }
+      break;
+    case DaemonState::kFaultStop:
+      if (in.platform_at_rest) go(DaemonState::kFault, cycle, fault_.cause, OperatorCommand::kNone);
+      break;
+    case DaemonState::kFault:
+      if (cmd == OperatorCommand::kFaultReset) {
+        fault_ = Fault{};
+        accept(in.drives_configured ? DaemonState::kDisabled : DaemonState::kConnecting);
+      }
+      break;
+  }
+  return output(accepted);
+}
+
+}  // namespace cablecue::daemon

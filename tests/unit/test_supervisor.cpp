@@ -1,0 +1,208 @@
+// The daemon's state machine: normal life cycle, every fault's reaction, timeouts, refusals.
+#include <gtest/gtest.h>
+
+#include "cablecue/daemon/supervisor.hpp"
+
+namespace cablecue::daemon {
+namespace {
+
+class SupervisorTest : public ::testing::Test {
+ protected:
+  Supervisor sup{SupervisorSettings{10, 20}};
+  std::uint64_t cycle = 0;
+  SupervisorInput in;
+
+  SupervisorOutput step(OperatorCommand cmd = OperatorCommand::kNone, Fault fault = {}) {
+    SupervisorInput i = in;
+    i.command = cmd;
+    i.fault = fault;
+    return sup.update(i, ++cycle);
+  }
+  void bring_to_holding() {
+    in.drives_configured = true;
+    step();
+    ASSERT_EQ(sup.state(), DaemonState::kDisabled);
+    step(OperatorCommand::kEnable);
+    ASSERT_EQ(sup.state(), DaemonState::kEnabling);
+    in.drives_enabled = true;
+    const SupervisorOutput out = step();
+    ASSERT_EQ(sup.state(), DaemonState::kHolding);
+    EXPECT_EQ(out.drives, DriveCommand::kEnable);
+    EXPECT_EQ(out.control, ControlMode::kHold);
+  }
+};
+
+TEST_F(SupervisorTest, StartsConnectingWithDrivesOff) {
+  const SupervisorOutput out = step();
+  EXPECT_EQ(out.state, DaemonState::kConnecting);
+  EXPECT_EQ(out.drives, DriveCommand::kDisable);
+  EXPECT_EQ(out.control, ControlMode::kOff);
+}
+
+TEST_F(SupervisorTest, FullLifeCycle) {
+  bring_to_holding();
+  EXPECT_EQ(step(OperatorCommand::kStart).control, ControlMode::kTrack);
+  EXPECT_EQ(sup.state(), DaemonState::kRunning);
+  EXPECT_EQ(step(OperatorCommand::kStop).control, ControlMode::kStop);
+  EXPECT_EQ(sup.state(), DaemonState::kStopping);
+  in.platform_at_rest = false;
+  step();
+  EXPECT_EQ(sup.state(), DaemonState::kStopping);  // still moving
+  in.platform_at_rest = true;
+  in.reference_faded = true;
+  step();
+  EXPECT_EQ(sup.state(), DaemonState::kHolding);
+  step(OperatorCommand::kDisable);
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
+  // Every transition was recorded with its command.
+  ASSERT_GE(sup.transition_count(), 6u);
+  const Transition& last = sup.transition(sup.transition_count() - 1);
+  EXPECT_EQ(last.from, DaemonState::kHolding);
+  EXPECT_EQ(last.to, DaemonState::kDisabled);
+  EXPECT_EQ(last.command, OperatorCommand::kDisable);
+}
+
+TEST_F(SupervisorTest, CommandsNotAllowedAreRefused) {
+  in.drives_configured = true;
+  step();
+  EXPECT_FALSE(step(OperatorCommand::kStart).command_accepted);  // disabled: enable first
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
+  bring_to_holding();
+  step(OperatorCommand::kStart);
+  EXPECT_FALSE(step(OperatorCommand::kDisable).command_accepted);  // running: stop first
+  EXPECT_EQ(sup.state(), DaemonState::kRunning);
+  EXPECT_FALSE(step(OperatorCommand::kFaultReset).command_accepted);
+}
+
+TEST_F(SupervisorTest, DisableWhileHoldingNeedsRest) {
+  bring_to_holding();
+  in.platform_at_rest = false;
+  EXPECT_FALSE(step(OperatorCommand::kDisable).command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kHolding);
+}
+
+TEST_F(SupervisorTest, TrustedFaultStopsWithTheMpcThenFaults) {
+  bring_to_holding();
+  step(OperatorCommand::kStart);
+  in.platform_at_rest = false;
+  const SupervisorOutput out =
+      step(OperatorCommand::kNone, Fault{FaultCause::kCableForceOutOfBounds, 3, 0, 0});
+  EXPECT_EQ(out.state, DaemonState::kFaultStop);
+  EXPECT_EQ(out.drives, DriveCommand::kEnable);
+  EXPECT_EQ(out.control, ControlMode::kStop);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kCableForceOutOfBounds);
+  EXPECT_EQ(sup.active_fault().source, 3);
+  in.platform_at_rest = true;
+  const SupervisorOutput done = step();
+  EXPECT_EQ(done.state, DaemonState::kFault);
+  EXPECT_EQ(done.drives, DriveCommand::kQuickStop);
+}
+
+TEST_F(SupervisorTest, UntrustedFaultsQuickStopAtOnce) {
+  for (FaultCause cause :
+       {FaultCause::kDriveHeartbeatLost, FaultCause::kDriveEmergency, FaultCause::kDriveFault,
+        FaultCause::kPdoMissing, FaultCause::kBusOff, FaultCause::kBusDown,
+        FaultCause::kEstimatorResidual, FaultCause::kSensorOutOfRange, FaultCause::kQpFailure}) {
+    Supervisor s(SupervisorSettings{10, 20});
+    SupervisorInput i;
+    i.drives_configured = true;
+    s.update(i, 1);
+    i.command = OperatorCommand::kEnable;
+    s.update(i, 2);
+    i.command = OperatorCommand::kNone;
+    i.drives_enabled = true;
+    s.update(i, 3);
+    i.command = OperatorCommand::kStart;
+    s.update(i, 4);
+    ASSERT_EQ(s.state(), DaemonState::kRunning);
+    i.command = OperatorCommand::kNone;
+    i.fault = Fault{cause, 5, 0x2310, 5};
+    const SupervisorOutput out = s.update(i, 5);
+    EXPECT_EQ(out.state, DaemonState::kFault) << to_string(cause);
+    EXPECT_EQ(out.drives, DriveCommand::kQuickStop) << to_string(cause);
+    EXPECT_EQ(s.active_fault().cause, cause);
+    EXPECT_EQ(s.active_fault().code, 0x2310u);
+  }
+}
+
+TEST_F(SupervisorTest, QuickStopFaultEscalatesAnMpcStop) {
+  bring_to_holding();
+  in.platform_at_rest = false;
+  step(OperatorCommand::kNone, Fault{FaultCause::kWorkspace, -1, 0, 0});
+  ASSERT_EQ(sup.state(), DaemonState::kFaultStop);
+  step(OperatorCommand::kNone, Fault{FaultCause::kDriveHeartbeatLost, 4, 0, 0});
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kWorkspace);  // the first cause stays named
+  const Transition& t = sup.transition(sup.transition_count() - 1);
+  EXPECT_EQ(t.cause, FaultCause::kDriveHeartbeatLost);
+}
+
+TEST_F(SupervisorTest, FaultStopTimesOutIntoQuickStop) {
+  bring_to_holding();
+  in.platform_at_rest = false;
+  step(OperatorCommand::kNone, Fault{FaultCause::kWorkspace, -1, 0, 0});
+  for (int i = 0; i < 20; ++i) step();
+  EXPECT_EQ(sup.state(), DaemonState::kFaultStop);
+  step();
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.transition(sup.transition_count() - 1).cause, FaultCause::kStopTimeout);
+}
+
+TEST_F(SupervisorTest, EnableTimeout) {
+  in.drives_configured = true;
+  step();
+  step(OperatorCommand::kEnable);
+  for (int i = 0; i < 10; ++i) step();
+  EXPECT_EQ(sup.state(), DaemonState::kEnabling);
+  step();
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kEnableTimeout);
+}
+
+TEST_F(SupervisorTest, FaultResetReturnsToDisabledAndClearsTheFault) {
+  bring_to_holding();
+  step(OperatorCommand::kNone, Fault{FaultCause::kBusOff, -1, 0, 0});
+  ASSERT_EQ(sup.state(), DaemonState::kFault);
+  step(OperatorCommand::kNone, Fault{FaultCause::kPdoMissing, 2, 0, 0});  // ignored in fault
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kBusOff);
+  EXPECT_TRUE(step(OperatorCommand::kFaultReset).command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kNone);
+}
+
+TEST_F(SupervisorTest, ParkEndsDisabled) {
+  bring_to_holding();
+  EXPECT_EQ(step(OperatorCommand::kPark).control, ControlMode::kPark);
+  in.platform_at_rest = true;
+  in.at_park_pose = false;
+  step();
+  EXPECT_EQ(sup.state(), DaemonState::kParking);
+  in.at_park_pose = true;
+  const SupervisorOutput out = step();
+  EXPECT_EQ(out.state, DaemonState::kDisabled);
+  EXPECT_EQ(out.drives, DriveCommand::kDisable);
+}
+
+TEST_F(SupervisorTest, HistoryRingKeepsTheNewest) {
+  bring_to_holding();
+  for (int i = 0; i < 100; ++i) {
+    step(OperatorCommand::kStart);
+    step(OperatorCommand::kStop);
+    in.platform_at_rest = true;
+    step();
+  }
+  EXPECT_GT(sup.transition_count(), static_cast<std::uint64_t>(Supervisor::kHistory));
+  const Transition& t = sup.transition(sup.transition_count() - 1);
+  EXPECT_EQ(t.to, DaemonState::kHolding);
+  EXPECT_EQ(t.cycle, cycle);
+}
+
+TEST(FaultNames, AreStableAndDistinct) {
+  EXPECT_STREQ(to_string(FaultCause::kDriveHeartbeatLost), "drive_heartbeat_lost");
+  EXPECT_STREQ(to_string(DaemonState::kFaultStop), "fault-stop");
+  EXPECT_EQ(reaction_for(FaultCause::kWorkspace), FaultReaction::kMpcStop);
+  EXPECT_EQ(reaction_for(FaultCause::kEstimatorResidual), FaultReaction::kQuickStop);
+}
+
+}  // namespace
+}  // namespace cablecue::daemon
