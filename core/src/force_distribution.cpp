@@ -1,17 +1,20 @@
 #include "cablecue/core/force_distribution.hpp"
 
 #include <Eigen/Cholesky>
-#include <cmath>
 #include <Eigen/SVD>
+#include <cmath>
 #include <limits>
 
 namespace cablecue {
 
 const char* to_string(ForceDistributionStatus status) {
   switch (status) {
-    case ForceDistributionStatus::kFeasible: return "feasible";
-    case ForceDistributionStatus::kInfeasible: return "infeasible";
-    case ForceDistributionStatus::kSingular: return "singular";
+    case ForceDistributionStatus::kFeasible:
+      return "feasible";
+    case ForceDistributionStatus::kInfeasible:
+      return "infeasible";
+    case ForceDistributionStatus::kSingular:
+      return "singular";
   }
   return "unknown";
 }
@@ -20,8 +23,8 @@ ForceDistribution distribute_forces(const StructureMatrix& w, const Vector6& wre
                                     const Input& u_ref, double u_min, double u_max) {
   ForceDistribution result;
   // Wᵀ = U Σ Vᵀ (8×6): range(Wᵀ) = first 6 columns of U, null(W) = the last two.
-  Eigen::JacobiSVD<Eigen::Matrix<double, kCables, 6>> svd(w.transpose(), Eigen::ComputeFullU |
-                                                                             Eigen::ComputeFullV);
+  Eigen::JacobiSVD<Eigen::Matrix<double, kCables, 6>> svd(
+      w.transpose(), Eigen::ComputeFullU | Eigen::ComputeFullV);
   const auto& sigma = svd.singularValues();
   if (!(sigma(5) > 1e-9 * sigma(0))) {
     result.status = ForceDistributionStatus::kSingular;

@@ -50,7 +50,8 @@ State state_derivative(const RobotModel& model, const State& x, const Input& u) 
   Vector3 force = Vector3::Zero();
   Vector3 torque = Vector3::Zero();
   for (int i = 0; i < kCables; ++i) {
-    const Vector3 l = model.outlets.col(i) - x.segment<3>(idx::kPosition) - rot * model.anchors.col(i);
+    const Vector3 l =
+        model.outlets.col(i) - x.segment<3>(idx::kPosition) - rot * model.anchors.col(i);
     const Vector3 f = l * (u(i) / l.norm());
     force += f;
     torque += model.anchors.col(i).cross(rot.transpose() * f);
@@ -82,8 +83,8 @@ struct WrenchDerivatives {
   Eigen::Matrix<double, 3, kNu> dtorque_du;
 };
 
-void wrench_derivatives(const RobotModel& model, const State& x, const Input& u,
-                        const Matrix3& rot, WrenchDerivatives& d) {
+void wrench_derivatives(const RobotModel& model, const State& x, const Input& u, const Matrix3& rot,
+                        WrenchDerivatives& d) {
   const Vector4 q = x.segment<4>(idx::kQuaternion);
   d.force.setZero();
   d.torque.setZero();
@@ -115,8 +116,8 @@ void wrench_derivatives(const RobotModel& model, const State& x, const Input& u,
 
 }  // namespace
 
-void state_derivative_jacobian(const RobotModel& model, const State& x, const Input& u,
-                               State& xdot, StateMatrix& dfdx, InputMatrix& dfdu) {
+void state_derivative_jacobian(const RobotModel& model, const State& x, const Input& u, State& xdot,
+                               StateMatrix& dfdx, InputMatrix& dfdu) {
   const Vector4 q = x.segment<4>(idx::kQuaternion);
   const Vector3 omega = x.segment<3>(idx::kAngularVelocity);
   const Matrix3 rot = rotation_matrix(q);
@@ -131,8 +132,8 @@ void state_derivative_jacobian(const RobotModel& model, const State& x, const In
   // q̇ = ½ Ω(ω) q = ½ G(q)ᵀ ω
   Eigen::Matrix4d big_omega;
   big_omega << 0.0, -omega(0), -omega(1), -omega(2),  //
-      omega(0), 0.0, omega(2), -omega(1),              //
-      omega(1), -omega(2), 0.0, omega(0),              //
+      omega(0), 0.0, omega(2), -omega(1),             //
+      omega(1), -omega(2), 0.0, omega(0),             //
       omega(2), omega(1), -omega(0), 0.0;
   Eigen::Matrix<double, 4, 3> gt;
   gt << -q(1), -q(2), -q(3),  //
@@ -149,10 +150,10 @@ void state_derivative_jacobian(const RobotModel& model, const State& x, const In
   dfdu.block<3, kNu>(idx::kVelocity, 0) = model.inverse_mass * d.dforce_du;
   // ω̇ = I⁻¹ (τ − ω × I ω)
   const Vector3 i_omega = model.inertia * omega;
-  xdot.segment<3>(idx::kAngularVelocity) = model.inverse_inertia * (d.torque - omega.cross(i_omega));
+  xdot.segment<3>(idx::kAngularVelocity) =
+      model.inverse_inertia * (d.torque - omega.cross(i_omega));
   dfdx.block<3, 3>(idx::kAngularVelocity, idx::kPosition) = model.inverse_inertia * d.dtorque_dr;
-  dfdx.block<3, 4>(idx::kAngularVelocity, idx::kQuaternion) =
-      model.inverse_inertia * d.dtorque_dq;
+  dfdx.block<3, 4>(idx::kAngularVelocity, idx::kQuaternion) = model.inverse_inertia * d.dtorque_dq;
   dfdx.block<3, 3>(idx::kAngularVelocity, idx::kAngularVelocity) =
       -model.inverse_inertia * (skew(omega) * model.inertia - skew(i_omega));
   dfdu.block<3, kNu>(idx::kAngularVelocity, 0) = model.inverse_inertia * d.dtorque_du;
@@ -162,7 +163,8 @@ Output output(const RobotModel& model, const State& x, const Input& u) {
   const Matrix3 rot = rotation_matrix(x.segment<4>(idx::kQuaternion));
   Vector3 force = Vector3::Zero();
   for (int i = 0; i < kCables; ++i) {
-    const Vector3 l = model.outlets.col(i) - x.segment<3>(idx::kPosition) - rot * model.anchors.col(i);
+    const Vector3 l =
+        model.outlets.col(i) - x.segment<3>(idx::kPosition) - rot * model.anchors.col(i);
     force += l * (u(i) / l.norm());
   }
   Output y;

@@ -40,9 +40,8 @@ double rel_error(const A& a, const B& b) {
 
 TEST_F(ModelTest, AtRestUprightSpecificForceIsMinusG) {
   const State x = neutral_state();
-  const ForceDistribution fd = distribute_forces(structure_matrix(model, x),
-                                                 static_wrench(model, x),
-                                                 Input::Constant(5000.0), 1000.0, 9000.0);
+  const ForceDistribution fd = distribute_forces(
+      structure_matrix(model, x), static_wrench(model, x), Input::Constant(5000.0), 1000.0, 9000.0);
   ASSERT_EQ(fd.status, ForceDistributionStatus::kFeasible);
   const Output y = output(model, x, fd.forces);
   EXPECT_NEAR(y(0), 0.0, 1e-9);
@@ -55,9 +54,9 @@ TEST_F(ModelTest, AtRestUprightSpecificForceIsMinusG) {
 TEST_F(ModelTest, NeutralForceDistributionIsInsideDesignRange) {
   // DESIGN §2: the distribution nearest to 5 kN lies in [2.8, 6.3] kN (one decimal).
   const State x = neutral_state();
-  const ForceDistribution fd = distribute_forces(structure_matrix(model, x),
-                                                 static_wrench(model, x),
-                                                 Input::Constant(5000.0), 1000.0, 14000.0);
+  const ForceDistribution fd =
+      distribute_forces(structure_matrix(model, x), static_wrench(model, x),
+                        Input::Constant(5000.0), 1000.0, 14000.0);
   ASSERT_EQ(fd.status, ForceDistributionStatus::kFeasible);
   EXPECT_GE(fd.forces.minCoeff(), 2750.0);
   EXPECT_LE(fd.forces.maxCoeff(), 6350.0);
@@ -77,7 +76,8 @@ TEST_F(ModelTest, ForceDistributionRespectsActiveBounds) {
   const State x = neutral_state();
   const StructureMatrix w = structure_matrix(model, x);
   const Vector6 wrench = static_wrench(model, x);
-  const ForceDistribution fd = distribute_forces(w, wrench, Input::Constant(9000.0), 1000.0, 9000.0);
+  const ForceDistribution fd =
+      distribute_forces(w, wrench, Input::Constant(9000.0), 1000.0, 9000.0);
   ASSERT_EQ(fd.status, ForceDistributionStatus::kFeasible);
   EXPECT_LT((w * fd.forces - wrench).norm(), 1e-6);
   EXPECT_LE(fd.forces.maxCoeff(), 9000.0 + 1e-9);

@@ -12,7 +12,8 @@ namespace cablecue {
 
 /// Which û the cost tracks (DESIGN §4).
 enum class InputReferenceMode {
-  kStaticEquilibrium,  ///< static force distribution at the neutral pose nearest to the uniform value
+  kStaticEquilibrium,  ///< static force distribution at the neutral pose nearest to the uniform
+                       ///< value
   kUniform,            ///< the paper's û = uniform value on every cable
 };
 
@@ -27,9 +28,9 @@ struct ControllerSettings {
   Input input_weight = Input::Constant(0.01);
 
   // Bounds at k = 1 … N−1 (Table 2).
-  Vector3 position_min{-2.0, -2.0, 1.0};  ///< m
-  Vector3 position_max{2.0, 2.0, 4.0};    ///< m
-  double velocity_max = 5.0;               ///< m/s, each component
+  Vector3 position_min{-2.0, -2.0, 1.0};      ///< m
+  Vector3 position_max{2.0, 2.0, 4.0};        ///< m
+  double velocity_max = 5.0;                  ///< m/s, each component
   double angular_velocity_max_deg_s = 100.0;  ///< °/s, each component
   // Terminal bounds at k = N.
   double terminal_velocity_max = 0.01;          ///< m/s

@@ -39,8 +39,8 @@ Vector6 static_wrench(const RobotModel& model, const State& x);
 State state_derivative(const RobotModel& model, const State& x, const Input& u);
 
 /// ẋ and its Jacobians ∂f/∂x (13×13) and ∂f/∂u (13×8).
-void state_derivative_jacobian(const RobotModel& model, const State& x, const Input& u,
-                               State& xdot, StateMatrix& dfdx, InputMatrix& dfdu);
+void state_derivative_jacobian(const RobotModel& model, const State& x, const Input& u, State& xdot,
+                               StateMatrix& dfdx, InputMatrix& dfdu);
 
 /// y = [f, ω] with the specific force f = Rᵀ(g − v̇), paper eq. (5)–(6).
 Output output(const RobotModel& model, const State& x, const Input& u);
