@@ -7,10 +7,16 @@ add_library(cablecue_config STATIC
   src/machine_section.cpp
   src/controller_section.cpp
   src/plant_section.cpp
+  src/estimator_section.cpp
+  src/can_section.cpp
+  src/daemon_section.cpp
   src/configuration.cpp
   src/live_settings.cpp
   src/config_path.cpp
 )
-target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_config PUBLIC cablecue_core yaml-cpp cablecue_options)
+# daemon/include: the header-only DaemonSettings (the daemon's libraries do not depend on config).
+target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                           ${PROJECT_SOURCE_DIR}/daemon/include)
+target_link_libraries(cablecue_config PUBLIC cablecue_core cablecue_estimator cablecue_drivers
+                      yaml-cpp cablecue_options)
 # (config library block)

@@ -3,6 +3,9 @@
 #   machine     the robot: platform, cable geometry, winches, cables, physical limits
 #   controller  the MPC motion-cueing controller (paper Table 2, DESIGN §4) and its QP solver
 #   plant       the verification plants (CVODES)
+#   estimator   the state estimator (forward kinematics, EKF, health checks)
+#   can         the CAN link and the CANopen network: ids, PDO layouts, timing
+#   daemon      the daemon: real-time thread, supervisor, safety thresholds, sockets
 # Keys are documented in docs/configuration.md. Units are SI unless a key says otherwise
 # (_kN, _deg, _deg_s).
-include: [machine.yaml, controller.yaml, plant.yaml]
+include: [machine.yaml, controller.yaml, plant.yaml, estimator.yaml, can.yaml, daemon.yaml]

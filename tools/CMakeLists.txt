@@ -16,7 +16,8 @@ add_executable(cablecue-maneuver maneuver/main.cpp)
 target_link_libraries(cablecue-maneuver PRIVATE cablecue_maneuver cablecue_options)
 # (maneuver tools block)
 add_executable(cablecue-sim sim/main.cpp sim/drive_simulator.cpp sim/impaired_bus.cpp)
-target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant CLI11::CLI11 cablecue_options)
+target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant cablecue_config CLI11::CLI11
+                      cablecue_options)
 # (can tools block)
 
 add_library(cablecue_tools_common STATIC common/reference_csv.cpp)

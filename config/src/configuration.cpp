@@ -2,8 +2,11 @@
 
 #include <array>
 
+#include "cablecue/config/can_section.hpp"
 #include "cablecue/config/controller_section.hpp"
+#include "cablecue/config/daemon_section.hpp"
 #include "cablecue/config/document.hpp"
+#include "cablecue/config/estimator_section.hpp"
 #include "cablecue/config/machine_section.hpp"
 #include "cablecue/config/plant_section.hpp"
 #include "cablecue/config/validation.hpp"
@@ -28,6 +31,12 @@ constexpr std::array kSections{
                 [](MapReader& r, Configuration& c) { read_controller_section(r, c.controller); }},
     SectionSpec{"plant", Presence::kOptional,
                 [](MapReader& r, Configuration& c) { read_plant_section(r, c.plant); }},
+    SectionSpec{"estimator", Presence::kOptional,
+                [](MapReader& r, Configuration& c) { read_estimator_section(r, c.estimator); }},
+    SectionSpec{"can", Presence::kOptional,
+                [](MapReader& r, Configuration& c) { read_can_section(r, c.can); }},
+    SectionSpec{"daemon", Presence::kOptional,
+                [](MapReader& r, Configuration& c) { read_daemon_section(r, c.daemon); }},
 };
 constexpr std::size_t kSectionCount = kSections.size();
 
@@ -96,8 +105,23 @@ ConfigResult<Configuration> load(const std::filesystem::path& path) {
     validate_machine(cfg.machine, validator);
   }
   const bool machine_valid = machine_clean && diagnostics.error_count() == errors_before;
-  if (machine_valid && clean[section_index("controller")]) {
+  const bool controller_clean = clean[section_index("controller")];
+  if (machine_valid && controller_clean) {
     validate_controller(cfg.controller, cfg.machine, validator);
+  }
+  // Checks against other sections run when those read cleanly (null otherwise).
+  const MachineParameters* machine = machine_valid ? &cfg.machine : nullptr;
+  const ControllerSettings* controller = controller_clean ? &cfg.controller : nullptr;
+  const bool can_clean = clean[section_index("can")];
+  const drivers::CanSettings* can = can_clean ? &cfg.can : nullptr;
+  if (clean[section_index("estimator")]) {
+    validate_estimator(cfg.estimator, controller, can, validator);
+  }
+  if (can_clean) {
+    validate_can(cfg.can, machine, controller, validator);
+  }
+  if (clean[section_index("daemon")]) {
+    validate_daemon(cfg.daemon, controller, validator);
   }
 
   diagnostics.sort(cfg.files);

@@ -30,7 +30,7 @@ void read_controller_section(MapReader& r, ControllerSettings& s) {
   r.optional("input_reference", s.input_reference, kInputReferenceNames);
   r.optional("uniform_input_reference_kN", s.uniform_input_reference_kN, RealRange::positive());
   r.optional("neutral_position", s.neutral_position);
-  r.optional("prediction", s.prediction, OneOf{kPredictionStrategies});
+  r.optional("prediction", s.prediction, OneOf{kPredictorNames});
 
   MapReader q = r.map("qp", Presence::kOptional);
   QpSettings& qp = s.qp;

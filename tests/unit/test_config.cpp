@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <string_view>
+#include <tuple>
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
@@ -415,15 +417,114 @@ void expect_plant_equal(const PlantSettings& a, const PlantSettings& b) {
   EXPECT_EQ(a.seed, b.seed);
 }
 
+void expect_estimator_equal(const EstimatorSettings& a, const EstimatorSettings& b) {
+  EXPECT_EQ(a.sample_time, b.sample_time);
+  EXPECT_EQ(a.max_iterations, b.max_iterations);
+  EXPECT_EQ(a.cold_start_iterations, b.cold_start_iterations);
+  EXPECT_EQ(a.step_tolerance, b.step_tolerance);
+  EXPECT_EQ(a.initial_damping, b.initial_damping);
+  EXPECT_EQ(a.compensate_cable_stretch, b.compensate_cable_stretch);
+  EXPECT_EQ(a.compensate_stretch_rate, b.compensate_stretch_rate);
+  EXPECT_EQ(a.force_min, b.force_min);
+  EXPECT_EQ(a.force_max, b.force_max);
+  EXPECT_EQ(a.residual_rms_max, b.residual_rms_max);
+  EXPECT_EQ(a.normalized_residual_max, b.normalized_residual_max);
+  EXPECT_EQ(a.position_rate_mismatch_max, b.position_rate_mismatch_max);
+  EXPECT_EQ(a.position_rate_mismatch_std, b.position_rate_mismatch_std);
+  EXPECT_EQ(a.rate_residual_rms_max, b.rate_residual_rms_max);
+  EXPECT_EQ(a.isolate_faulty_cable, b.isolate_faulty_cable);
+  EXPECT_EQ(a.filter, b.filter);
+  EXPECT_EQ(a.enable_imu, b.enable_imu);
+  EXPECT_EQ(a.length_noise_std, b.length_noise_std);
+  EXPECT_EQ(a.length_rate_noise_std, b.length_rate_noise_std);
+  EXPECT_EQ(a.force_noise_std, b.force_noise_std);
+  EXPECT_EQ(a.force_bias_std, b.force_bias_std);
+  EXPECT_EQ(a.force_bias_random_walk, b.force_bias_random_walk);
+  EXPECT_EQ(a.acceleration_noise_std, b.acceleration_noise_std);
+  EXPECT_EQ(a.angular_acceleration_noise_std, b.angular_acceleration_noise_std);
+  EXPECT_EQ(a.gyro_noise_std, b.gyro_noise_std);
+  EXPECT_EQ(a.accelerometer_noise_std, b.accelerometer_noise_std);
+  EXPECT_EQ(a.innovation_gate, b.innovation_gate);
+}
+
+void expect_pdo_equal(const drivers::PdoLayout& a, const drivers::PdoLayout& b) {
+  EXPECT_EQ(a.cob_id_base, b.cob_id_base);
+  EXPECT_EQ(a.per_node, b.per_node);
+  ASSERT_EQ(a.fields.size(), b.fields.size());
+  for (std::size_t i = 0; i < a.fields.size(); ++i) {
+    const drivers::PdoField& f = a.fields[i];
+    const drivers::PdoField& g = b.fields[i];
+    EXPECT_EQ(std::tie(f.signal, f.index, f.subindex, f.size_bytes, f.is_signed, f.scale),
+              std::tie(g.signal, g.index, g.subindex, g.size_bytes, g.is_signed, g.scale))
+        << "field " << i << " of the PDO at " << a.cob_id_base;
+  }
+}
+
+void expect_can_equal(const drivers::CanSettings& a, const drivers::CanSettings& b) {
+  EXPECT_EQ(a.backend, b.backend);
+  EXPECT_EQ(a.interface, b.interface);
+  EXPECT_EQ(a.unix_link_path, b.unix_link_path);
+  EXPECT_EQ(a.bitrate, b.bitrate);
+  EXPECT_EQ(a.node_ids, b.node_ids);
+  EXPECT_EQ(a.master_node_id, b.master_node_id);
+  EXPECT_EQ(std::tie(a.nmt_cob_id, a.sync_cob_id, a.emcy_cob_id_base, a.heartbeat_cob_id_base,
+                     a.sdo_request_cob_id_base, a.sdo_response_cob_id_base),
+            std::tie(b.nmt_cob_id, b.sync_cob_id, b.emcy_cob_id_base, b.heartbeat_cob_id_base,
+                     b.sdo_request_cob_id_base, b.sdo_response_cob_id_base));
+  expect_pdo_equal(a.tpdo1, b.tpdo1);
+  expect_pdo_equal(a.tpdo2, b.tpdo2);
+  expect_pdo_equal(a.rpdo1, b.rpdo1);
+  EXPECT_EQ(a.imu.enabled, b.imu.enabled);
+  expect_pdo_equal(a.imu.accel, b.imu.accel);
+  expect_pdo_equal(a.imu.gyro, b.imu.gyro);
+  EXPECT_EQ(a.imu.accel_range, b.imu.accel_range);
+  EXPECT_EQ(a.imu.gyro_range, b.imu.gyro_range);
+  EXPECT_EQ(a.operation_mode, b.operation_mode);
+  EXPECT_EQ(std::tie(a.heartbeat_producer_ms, a.heartbeat_consumer_ms, a.drive_rpdo_timeout_ms),
+            std::tie(b.heartbeat_producer_ms, b.heartbeat_consumer_ms, b.drive_rpdo_timeout_ms));
+  EXPECT_EQ(std::tie(a.sdo_timeout_ms, a.sdo_retries, a.boot_timeout_ms, a.reset_nodes_on_start),
+            std::tie(b.sdo_timeout_ms, b.sdo_retries, b.boot_timeout_ms, b.reset_nodes_on_start));
+  EXPECT_EQ(std::tie(a.tpdo_window_us, a.missing_pdo_fault_count, a.send_failures_down),
+            std::tie(b.tpdo_window_us, b.missing_pdo_fault_count, b.send_failures_down));
+  EXPECT_EQ(a.torque_limit_permille, b.torque_limit_permille);
+  EXPECT_EQ(a.cable_force_min_N, b.cable_force_min_N);
+  EXPECT_EQ(a.cable_force_max_N, b.cable_force_max_N);
+}
+
+void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSettings& b) {
+  EXPECT_EQ(std::tie(a.realtime.priority, a.realtime.cpu, a.realtime.allow_non_realtime,
+                     a.realtime.lock_memory, a.realtime.stack_prefault_kib),
+            std::tie(b.realtime.priority, b.realtime.cpu, b.realtime.allow_non_realtime,
+                     b.realtime.lock_memory, b.realtime.stack_prefault_kib));
+  EXPECT_EQ(a.supervisor.enable_timeout_cycles, b.supervisor.enable_timeout_cycles);
+  EXPECT_EQ(a.supervisor.stop_timeout_cycles, b.supervisor.stop_timeout_cycles);
+  const daemon::SafetySettings& s = a.safety;
+  const daemon::SafetySettings& t = b.safety;
+  EXPECT_EQ(
+      std::tie(s.qp_failure_cycles, s.overrun_cycles, s.rest_velocity, s.rest_angular_velocity,
+               s.workspace_margin, s.force_margin, s.park_tolerance),
+      std::tie(t.qp_failure_cycles, t.overrun_cycles, t.rest_velocity, t.rest_angular_velocity,
+               t.workspace_margin, t.force_margin, t.park_tolerance));
+  EXPECT_TRUE(s.park_position == t.park_position);
+  EXPECT_EQ(a.command_socket, b.command_socket);
+  EXPECT_EQ(a.telemetry_directory, b.telemetry_directory);
+}
+
 TEST(ShippedConfig, ValidatesAndEqualsBuiltInDefaults) {
   const auto r = load_configuration(source_tree_config_path());
   ASSERT_TRUE(r.ok()) << r.error_text();
   const Configuration& cfg = r.value();
   EXPECT_TRUE(cfg.warnings.empty()) << format_errors(cfg.warnings);
-  EXPECT_EQ(cfg.files.size(), 4u);
+  EXPECT_EQ(cfg.files.size(), 7u);
   expect_machine_equal(cfg.machine, default_machine());
   expect_controller_equal(cfg.controller, ControllerSettings{});
   expect_plant_equal(cfg.plant, PlantSettings{});
+  expect_estimator_equal(cfg.estimator, EstimatorSettings{});
+  expect_can_equal(cfg.can, drivers::CanSettings{});
+  expect_daemon_equal(cfg.daemon, daemon::DaemonSettings{});
+  for (std::string_view section : {"estimator", "can", "daemon"}) {
+    EXPECT_NE(cfg.keys.location(section).line, 0) << section << " is not in the shipped files";
+  }
   // The files state every value: nothing came from a built-in default.
   for (const auto& [path, record] : cfg.keys.records()) {
     EXPECT_TRUE(record.from_file) << path << " is not in the shipped files";

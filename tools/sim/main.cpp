@@ -1,5 +1,6 @@
 // cablecue-sim: eight emulated CiA 402 winch drives around the high-fidelity plant, in real time
-// on SocketCAN or on the unix link (the simulator is then the hub).
+// on SocketCAN or on the unix link (the simulator is then the hub). Machine, plant and CAN
+// settings come from the configuration (--config); --iface, --unix and --rpdo-timeout-ms override.
 #include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -18,6 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "cablecue/config/config_path.hpp"
+#include "cablecue/config/configuration.hpp"
 #include "cablecue/core/machine.hpp"
 #include "cablecue/core/plant_settings.hpp"
 #include "cablecue/drivers/can_settings.hpp"
@@ -106,9 +109,15 @@ int main(int argc, char** argv) {
   double loss = 0.0;
   double delay_ms = 0.0;
   std::vector<std::string> at;
+  std::string config_file;
   cablecue::sim::SimulatorOptions options;
-  app.add_option("--iface", iface, "SocketCAN interface (e.g. vcan0)");
-  app.add_option("--unix", unix_path, "serve the unix link at this path (hub)");
+  app.add_option("--config", config_file, cablecue::config::config_option_help());
+  app.add_option("--iface", iface,
+                 "SocketCAN interface (e.g. vcan0); default: can.interface when can.backend is "
+                 "socketcan");
+  app.add_option("--unix", unix_path,
+                 "serve the unix link at this path (hub); default: can.unix_link_path when "
+                 "can.backend is unix_link");
   app.add_option("--control", control_path, "control socket (unix datagram, @name = abstract)");
   app.add_option("--record", record_path, "CSV of the plant's true state");
   app.add_option("--stats", stats_path, "key=value statistics written at exit");
@@ -121,9 +130,11 @@ int main(int argc, char** argv) {
   app.add_option("--at", at, "'T:command' runs a control command T s after start (repeatable)");
   app.add_option("--seed", options.seed, "seed of the loss generator");
   int rpdo_timeout_ms = 250;
-  app.add_option("--rpdo-timeout-ms", rpdo_timeout_ms,
-                 "quick stop when no RPDO arrives this long while enabled")
-      ->check(CLI::Range(10, 60000));
+  const CLI::Option* rpdo_timeout_option =
+      app.add_option("--rpdo-timeout-ms", rpdo_timeout_ms,
+                     "quick stop when no RPDO arrives this long while enabled (default: "
+                     "can.drive_rpdo_timeout_ms)")
+          ->check(CLI::Range(10, 60000));
   app.add_option("--step", options.step_s, "plant step between bus events, s")
       ->check(CLI::Range(1e-4, 0.02));
   app.add_option("--command", client_command,
@@ -137,9 +148,28 @@ int main(int argc, char** argv) {
     }
     return send_command(control_path, client_command);
   }
-  if (iface.empty() == unix_path.empty()) {
-    std::cerr << "cablecue-sim: give exactly one of --iface and --unix\n";
+  if (!iface.empty() && !unix_path.empty()) {
+    std::cerr << "cablecue-sim: give at most one of --iface and --unix\n";
     return 2;
+  }
+  const auto config_path = cablecue::config::resolve_config_path(config_file);
+  const auto loaded = cablecue::config::load_configuration(config_path);
+  if (!loaded) {
+    std::cerr << loaded.error_text();
+    return 1;
+  }
+  const cablecue::config::Configuration& config = loaded.value();
+  std::cerr << cablecue::config::format_errors(config.warnings);
+  cablecue::drivers::CanSettings can = config.can;
+  if (iface.empty() && unix_path.empty()) {
+    if (can.backend == cablecue::drivers::CanBackend::kSocketCan) {
+      iface = can.interface;
+    } else {
+      unix_path = can.unix_link_path;
+    }
+  }
+  if (rpdo_timeout_option->count() > 0) {
+    can.drive_rpdo_timeout_ms = static_cast<std::uint16_t>(rpdo_timeout_ms);
   }
   std::vector<Scheduled> schedule;
   for (const auto& s : at) {
@@ -151,8 +181,6 @@ int main(int argc, char** argv) {
     schedule.push_back({std::stod(s.substr(0, colon)), s.substr(colon + 1)});
   }
 
-  cablecue::drivers::CanSettings can;  // DESIGN §6 defaults
-  can.drive_rpdo_timeout_ms = static_cast<std::uint16_t>(rpdo_timeout_ms);
   cablecue::drivers::SocketCanBus socketcan;
   cablecue::drivers::UnixLinkHub hub;
   cablecue::drivers::CanBus* bus = nullptr;
@@ -177,8 +205,8 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<cablecue::sim::DriveSimulator> sim;
   try {
-    sim = std::make_unique<cablecue::sim::DriveSimulator>(*bus, can, cablecue::default_machine(),
-                                                          cablecue::PlantSettings{}, options);
+    sim = std::make_unique<cablecue::sim::DriveSimulator>(*bus, can, config.machine,
+                                                          config.plant, options);
   } catch (const std::exception& e) {
     std::cerr << "cablecue-sim: plant set-up failed: " << e.what() << '\n';
     return 1;

@@ -12,8 +12,9 @@
 /// const cablecue::config::Configuration& cfg = result.value();
 /// ```
 ///
-/// Sections: `machine` (required), `controller` and `plant` (optional: their keys default to the
-/// built-in values). Adding a section (e.g. `can`, `daemon`): give Configuration a member, write
+/// Sections: `machine` (required), `controller`, `plant`, `estimator`, `can` and `daemon`
+/// (optional: their keys default to the built-in values). Adding a section: give Configuration a
+/// member, write
 /// `read_<name>_section(MapReader&, Settings&)` (and checks with a Validator if needed) in its own
 /// file, and add one row to the section table in configuration.cpp.
 
@@ -29,6 +30,9 @@
 #include "cablecue/core/controller_settings.hpp"
 #include "cablecue/core/machine.hpp"
 #include "cablecue/core/plant_settings.hpp"
+#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/daemon/daemon_settings.hpp"
+#include "cablecue/drivers/can_settings.hpp"
 
 namespace cablecue::config {
 
@@ -37,6 +41,9 @@ struct Configuration {
   MachineParameters machine;
   ControllerSettings controller;
   PlantSettings plant;
+  EstimatorSettings estimator;
+  drivers::CanSettings can;
+  cablecue::daemon::DaemonSettings daemon;  // (qualified: the member hides the namespace)
 
   std::vector<std::string> files;    ///< entry file first, then included files in reading order
   KeyIndex keys;                     ///< every key read: location, default or not, value

@@ -2,7 +2,8 @@
 /// @file
 /// Section `controller` → ControllerSettings (core/controller_settings.hpp), with `qp:` →
 /// QpSettings. Every key is optional and defaults to the struct's value (paper Table 2,
-/// DESIGN §4). Weights are lists of the diagonal entries.
+/// DESIGN §4). Weights are lists of the diagonal entries. `prediction` is one of
+/// cablecue::kPredictorNames (core/reference_prediction.hpp).
 
 #include <array>
 #include <string_view>
@@ -11,6 +12,7 @@
 #include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/core/controller_settings.hpp"
 #include "cablecue/core/machine.hpp"
+#include "cablecue/core/reference_prediction.hpp"
 
 namespace cablecue::config {
 
@@ -19,12 +21,6 @@ inline constexpr std::array<EnumName<InputReferenceMode>, 2> kInputReferenceName
     {InputReferenceMode::kStaticEquilibrium, "static_equilibrium"},
     {InputReferenceMode::kUniform, "uniform"},
 }};
-
-/// Accepted values of `controller.prediction` (reference prediction strategies, paper §4.1):
-/// `constant` holds the latest sample, `oracle` uses the true future of a predefined motion.
-/// Keep equal to cablecue::predictor_names() (core/reference_prediction.hpp, library
-/// cablecue_control) when strategies are added there.
-inline constexpr std::array<std::string_view, 2> kPredictionStrategies{"constant", "oracle"};
 
 /// Limit of the prediction time horizon · sample_time, s.
 inline constexpr double kMaxPredictionTime = 60.0;

@@ -12,6 +12,7 @@
 ///   r.optional("mode", s.mode, kModeNames);                            // enum by name
 ///   r.optional("offset", s.offset);                                    // Eigen vector: [x, y, z]
 ///   r.optional("node_ids", s.node_ids, IntRange{1, 127});              // std::array<int, 8>
+///   r.optional("drive_ids", s.ids, ListOf<IntRange>{1, 16, {1, 127}}); // std::vector, 1 … 16
 ///   MapReader sub = r.map("limits", Presence::kOptional);              // nested map
 ///   sub.optional("max", s.max, RealRange::at_least(0.0));
 ///   if (std::optional<ValueNode> list = r.sequence("drives", Presence::kRequired, 1, 8)) {
@@ -347,6 +348,50 @@ std::string format_value(const std::array<T, N>& value, const Spec&... spec) {
   std::string text = "[";
   for (std::size_t i = 0; i < N; ++i) {
     text += (i > 0 ? ", " : "") + format_value(value[i], spec...);
+  }
+  return text + ']';
+}
+
+// Variable-length lists of a readable type ([a, b], min_size … max_size elements).
+/// Spec of a std::vector value: its allowed length and the spec of each element.
+template <class ElementSpec>
+struct ListOf {
+  std::size_t min_size = 0;
+  std::size_t max_size = std::numeric_limits<std::size_t>::max();
+  ElementSpec element{};
+};
+template <class T, class ElementSpec>
+std::string describe_value(const std::vector<T>&, const ListOf<ElementSpec>& spec) {
+  const std::string each = ", each " + describe_value(T{}, spec.element);
+  if (spec.min_size == spec.max_size) {
+    return "a list of " + std::to_string(spec.min_size) + " elements" + each;
+  }
+  if (spec.max_size == std::numeric_limits<std::size_t>::max()) {
+    return "a list of at least " + std::to_string(spec.min_size) + " elements" + each;
+  }
+  return "a list of " + std::to_string(spec.min_size) + " to " + std::to_string(spec.max_size) +
+         " elements" + each;
+}
+template <class T, class ElementSpec>
+bool parse_value(const ValueNode& node, std::vector<T>& out, const ListOf<ElementSpec>& spec) {
+  if (!node.is_sequence() || node.size() < spec.min_size || node.size() > spec.max_size) {
+    return node.expected(describe_value(out, spec));
+  }
+  std::vector<T> parsed(node.size());
+  bool ok = true;
+  for (std::size_t i = 0; i < parsed.size(); ++i) {
+    ok = parse_value(node.element(i), parsed[i], spec.element) && ok;
+  }
+  if (ok) {
+    out = std::move(parsed);
+  }
+  return ok;
+}
+template <class T, class ElementSpec>
+std::string format_value(const std::vector<T>& value, const ListOf<ElementSpec>& spec) {
+  std::string text = "[";
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    text += (i > 0 ? ", " : "") + format_value(value[i], spec.element);
   }
   return text + ']';
 }

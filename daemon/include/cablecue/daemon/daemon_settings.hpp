@@ -29,7 +29,6 @@ struct DaemonSettings {
   RealtimeSettings realtime;
   SupervisorSettings supervisor;
   SafetySettings safety;
-  double tpdo_window_ms = 5.0;  ///< after SYNC, wait this long for the TPDOs
   std::string command_socket = "/run/cablecue/cablecued.sock";
   std::string telemetry_directory = "/var/log/cablecue";
 };
