@@ -205,8 +205,8 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<cablecue::sim::DriveSimulator> sim;
   try {
-    sim = std::make_unique<cablecue::sim::DriveSimulator>(*bus, can, config.machine,
-                                                          config.plant, options);
+    sim = std::make_unique<cablecue::sim::DriveSimulator>(*bus, can, config.machine, config.plant,
+                                                          options);
   } catch (const std::exception& e) {
     std::cerr << "cablecue-sim: plant set-up failed: " << e.what() << '\n';
     return 1;
