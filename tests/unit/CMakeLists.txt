@@ -1,5 +1,5 @@
 cablecue_add_test(test_model unit SOURCES test_model.cpp LIBS cablecue_core)
-cablecue_add_test(test_qp unit SOURCES test_qp.cpp qp_test_support.cpp
+cablecue_add_test(test_qp unit SOURCES test_qp.cpp qp_test_support.cpp ../support/allocation_counter.cpp
   LIBS cablecue_qp cablecue_bench_support)
 cablecue_add_test(test_qp_dump unit SOURCES test_qp_dump.cpp qp_test_support.cpp
   LIBS cablecue_qpdump cablecue_bench_support)

@@ -1,7 +1,7 @@
 // Interior-point OCP-QP solver: agreement with an independent dense solver, LQR without
 // bounds, robustness (infeasible, iteration caps, NaN, invalid input), no heap allocation in
-// solve (operator new counted here; Eigen's allocations in test_qp_no_malloc.cpp), linear growth
-// in N. The QP dump I/O tests are in test_qp_dump.cpp.
+// solve (operator new counted by tests/support/allocation_counter; Eigen's allocations in
+// test_qp_no_malloc.cpp), linear growth in N. The QP dump I/O tests are in test_qp_dump.cpp.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,77 +11,17 @@
 #include <new>
 #include <random>
 
+#include "../support/allocation_counter.hpp"
 #include "cable_robot_qp.hpp"
 #include "cablecue/core/qp_solver.hpp"
 #include "qp_test_support.hpp"
-
-// Replaced global allocation functions: count the calls made by this thread while enabled.
-namespace {
-thread_local bool g_counting = false;
-thread_local long g_allocations = 0;
-void* counted_malloc(std::size_t n, std::size_t align) {
-  if (g_counting) ++g_allocations;
-  void* p = align > alignof(std::max_align_t)
-                ? std::aligned_alloc(align, (n + align - 1) / align * align)
-                : std::malloc(n ? n : 1);
-  if (!p) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-void* operator new(std::size_t n) {
-  return counted_malloc(n, 0);
-}
-void* operator new[](std::size_t n) {
-  return counted_malloc(n, 0);
-}
-void* operator new(std::size_t n, std::align_val_t a) {
-  return counted_malloc(n, static_cast<std::size_t>(a));
-}
-void* operator new[](std::size_t n, std::align_val_t a) {
-  return counted_malloc(n, static_cast<std::size_t>(a));
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
 
 namespace cablecue {
 namespace {
 
 using testing::DenseQp;
 
-// Allocations (operator new) by this thread inside a scope.
-class AllocationScope {
- public:
-  AllocationScope() {
-    g_allocations = 0;
-    g_counting = true;
-  }
-  ~AllocationScope() { g_counting = false; }
-  AllocationScope(const AllocationScope&) = delete;
-  AllocationScope& operator=(const AllocationScope&) = delete;
-  long count() const { return g_allocations; }
-};
+using AllocationScope = testing::AllocationCounter;
 using testing::DenseSolution;
 
 // Largest difference of the primal solutions (x_k, u_k) of the solver and the dense solver.
