@@ -1,4 +1,15 @@
 # daemon/: cablecued and its parts.
+# --- cablecue_daemon_io: the daemon's non-real-time I/O (reference input, telemetry, command socket) ---
+add_library(cablecue_daemon_io STATIC
+  src/reference_datagram.cpp
+  src/reference_input.cpp
+  src/telemetry.cpp
+  src/command_protocol.cpp
+  src/command_server.cpp
+)
+target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cablecue_daemon_io PUBLIC cablecue_core cablecue_tools_common
+  nlohmann_json::nlohmann_json Threads::Threads cablecue_options)
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp)
 target_include_directories(cablecue_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,3 +1,9 @@
+# Command-line tools: cablecue-replay, cablecue-sim, cablecue-qpbench, cablecue-maneuver, ...
+add_executable(cablecuectl cablecuectl.cpp)
+target_link_libraries(cablecuectl PRIVATE cablecue_daemon_io CLI11::CLI11 cablecue_options)
+add_executable(cablecue-send send/cablecue_send.cpp)
+target_link_libraries(cablecue-send PRIVATE cablecue_daemon_io cablecue_tools_common CLI11::CLI11
+                      cablecue_options)
 # (daemon tools block)
 add_library(cablecue_qpdump STATIC qp_dump.cpp)
 target_include_directories(cablecue_qpdump PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -19,7 +25,6 @@ add_executable(cablecue-sim sim/main.cpp sim/drive_simulator.cpp sim/impaired_bu
 target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant cablecue_config CLI11::CLI11
                       cablecue_options)
 # (can tools block)
-
 add_library(cablecue_tools_common STATIC common/reference_csv.cpp)
 target_include_directories(cablecue_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_link_libraries(cablecue_tools_common PUBLIC cablecue_control cablecue_options)

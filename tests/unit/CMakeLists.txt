@@ -34,7 +34,21 @@ cablecue_add_test(test_state_estimator unit
   SOURCES test_state_estimator.cpp ../support/allocation_counter.cpp
   LIBS cablecue_estimator cablecue_plant)
 # (estimator tests)
+cablecue_add_test(test_reference_datagram unit SOURCES test_reference_datagram.cpp
+  LIBS cablecue_daemon_io)
+cablecue_add_test(test_reference_input unit
+  SOURCES test_reference_input.cpp ../support/allocation_counter.cpp LIBS cablecue_daemon_io)
+cablecue_add_test(test_telemetry unit
+  SOURCES test_telemetry.cpp ../support/allocation_counter.cpp LIBS cablecue_daemon_io)
+cablecue_add_test(test_command_protocol unit SOURCES test_command_protocol.cpp
+  LIBS cablecue_daemon_io)
+cablecue_add_test(test_command_server unit SOURCES test_command_server.cpp LIBS cablecue_daemon_io)
 # The tools are exercised end to end against the real components.
+target_compile_definitions(test_reference_input PRIVATE
+  CABLECUE_SEND_EXE="$<TARGET_FILE:cablecue-send>")
+add_dependencies(test_reference_input cablecue-send)
+target_compile_definitions(test_command_server PRIVATE CABLECUECTL_EXE="$<TARGET_FILE:cablecuectl>")
+add_dependencies(test_command_server cablecuectl)
 # (daemon-io tests)
 cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)

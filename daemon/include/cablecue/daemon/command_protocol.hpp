@@ -1,0 +1,98 @@
+#pragma once
+/// @file
+/// The operator command protocol (DESIGN §7, cablecuectl ↔ cablecued over a Unix stream
+/// socket): one JSON object per line each way.
+///
+/// Requests: `{"command":"status"}`, `enable`, `start`, `stop`, `park`, `fault-reset`, `reload`,
+/// and `{"command":"set-weights","output_weight":[6],"state_weight":[13],
+/// "terminal_state_weight":[13],"input_weight":[8]}` (at least one of the four; the diagonals of
+/// W_y, W_x, W_xN, W_u; finite, ≥ 0, input weights > 0; integers accepted as reals).
+/// Unknown commands or keys, wrong types or sizes and non-finite numbers are refused with an
+/// error naming the key, what was expected and what was found.
+///
+/// Replies: `{"ok":true,"command":NAME,...}` with the command's data (status: the daemon's
+/// state and statistics), or `{"ok":false,"error":"..."}`.
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json.hpp>
+
+#include "cablecue/core/types.hpp"
+
+namespace cablecue::daemon {
+
+/// Default path of the command socket (config: `daemon.command.socket_path`).
+inline constexpr const char* kDefaultCommandSocket = "/run/cablecue/cablecued.sock";
+/// Requests longer than this (bytes, without the newline) are refused by default.
+inline constexpr std::size_t kDefaultMaxRequestBytes = 8192;
+
+enum class CommandKind : std::uint8_t {
+  kStatus,
+  kEnable,
+  kStart,
+  kStop,
+  kPark,
+  kFaultReset,
+  kReload,
+  kSetWeights,
+};
+inline constexpr int kCommandKindCount = 8;
+
+/// The wire name ("status", "fault-reset", ...).
+const char* to_string(CommandKind kind);
+/// The kind for a wire name; nullopt when unknown.
+std::optional<CommandKind> command_kind(std::string_view name);
+
+/// Weights named in a set-weights request (the others stay as they are). Fixed size, so a
+/// request can be handed to the cycle thread by value through a lock-free queue
+/// (`SpscRing<CommandRequest>` of telemetry.hpp) without allocating.
+struct WeightUpdate {
+  std::optional<Vector6> output_weight;        ///< W_y diagonal
+  std::optional<State> state_weight;           ///< W_x diagonal
+  std::optional<State> terminal_state_weight;  ///< W_xN diagonal
+  std::optional<Input> input_weight;           ///< W_u diagonal (kN⁻² scale of the OCP)
+
+  bool empty() const {
+    return !output_weight && !state_weight && !terminal_state_weight && !input_weight;
+  }
+};
+
+/// A validated request.
+struct CommandRequest {
+  CommandKind kind = CommandKind::kStatus;
+  WeightUpdate weights;  ///< set-weights only
+};
+
+/// Parses and validates one request line (without its newline). On failure returns false and
+/// sets `error` to the message the reply carries. Never throws.
+bool parse_command_request(std::string_view line, CommandRequest& out, std::string& error);
+
+/// The request as JSON (what cablecuectl sends).
+nlohmann::json command_request_json(const CommandRequest& request);
+
+/// What a handler answers.
+struct CommandReply {
+  bool ok = true;
+  std::string error;                               ///< when !ok
+  nlohmann::json data = nlohmann::json::object();  ///< extra keys of the reply when ok
+
+  static CommandReply success(nlohmann::json data = nlohmann::json::object()) {
+    return CommandReply{true, {}, std::move(data)};
+  }
+  static CommandReply failure(std::string error) {
+    return CommandReply{false, std::move(error), nlohmann::json::object()};
+  }
+};
+
+/// The reply line (without the newline): {"ok":true,"command":...,<data>} or
+/// {"ok":false,"error":...}. `command` may be null when the request could not be parsed.
+std::string format_command_reply(const CommandReply& reply, const CommandKind* command);
+
+/// Parses a reply line (cablecuectl). False with `error` when it is not a reply object.
+bool parse_command_reply(std::string_view line, CommandReply& out, std::string& error);
+
+}  // namespace cablecue::daemon

@@ -1,0 +1,136 @@
+#pragma once
+/// @file
+/// The operator command socket (DESIGN §7): a Unix stream socket (mode 0660, group
+/// configurable) served on its own thread. Each connecting peer's credentials (SO_PEERCRED) are
+/// checked by a `PeerCredentialPolicy` (root always allowed, else an allow-list of uids and
+/// gids) before anything is read; a refused peer gets one error reply and is disconnected.
+/// Requests (one JSON line each, command_protocol.hpp) are validated and handed to the daemon's
+/// `CommandHandler` on the server thread, whose reply goes back as one line.
+///
+/// The server never touches the cycle thread: the handler is the daemon's, and must hand
+/// commands over without blocking the cycle (e.g. a lock-free queue the cycle polls).
+
+#include <sys/types.h>
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cablecue/daemon/command_protocol.hpp"
+
+namespace cablecue::daemon {
+
+/// Credentials of a connected peer, as the kernel reports them.
+struct PeerCredentials {
+  pid_t pid = 0;
+  uid_t uid = 0;
+  gid_t gid = 0;
+  std::vector<gid_t> groups;  ///< supplementary groups (SO_PEERGROUPS)
+};
+
+/// Who may use the command socket: root (unless disabled), a listed user, or a member (primary
+/// or supplementary) of a listed group.
+struct PeerCredentialPolicy {
+  bool allow_root = true;           ///< uid 0 always allowed
+  std::vector<uid_t> allowed_uids;  ///< users allowed
+  std::vector<gid_t> allowed_gids;  ///< groups allowed
+
+  bool allows(const PeerCredentials& peer) const;
+};
+
+/// Reads the peer's credentials of a connected socket; false when they cannot be read.
+using CredentialReader = std::function<bool(int fd, PeerCredentials& out)>;
+/// The kernel's view: SO_PEERCRED and SO_PEERGROUPS.
+bool read_peer_credentials(int fd, PeerCredentials& out);
+
+/// Settings of the command server (config: `daemon.command`).
+struct CommandServerSettings {
+  std::filesystem::path socket_path = kDefaultCommandSocket;
+  std::uint32_t socket_mode = 0660;  ///< never world-accessible (validated)
+  std::string socket_group;          ///< group name or number of the socket; empty: unchanged
+  PeerCredentialPolicy policy;
+  std::size_t max_request_bytes = kDefaultMaxRequestBytes;
+  int max_clients = 8;                  ///< further connections are refused with an error
+  double client_idle_timeout_s = 60.0;  ///< idle clients are disconnected
+};
+
+/// Empty when valid, else what is wrong.
+std::string validate(const CommandServerSettings& settings);
+
+/// The daemon's side: called on the server thread, one request at a time.
+class CommandHandler {
+ public:
+  virtual ~CommandHandler() = default;
+  /// Acts on a validated request (for set-weights, `request.weights` holds the new diagonals)
+  /// and returns the reply (status: data with the daemon's state, faults, statistics).
+  virtual CommandReply handle(const CommandRequest& request, const PeerCredentials& peer) = 0;
+};
+
+/// What the server did (snapshot of relaxed atomics).
+struct CommandServerCounters {
+  std::uint64_t connections = 0;    ///< accepted and allowed
+  std::uint64_t refused_peers = 0;  ///< refused by the credential policy
+  std::uint64_t refused_busy = 0;   ///< refused above max_clients
+  std::uint64_t requests = 0;       ///< lines received
+  std::uint64_t invalid_requests = 0;
+  std::uint64_t oversized_requests = 0;
+  std::uint64_t idle_disconnects = 0;
+};
+
+/// For the daemon's status reply.
+void to_json(nlohmann::json& j, const CommandServerCounters& c);
+
+class CommandServer {
+ public:
+  /// `handler` must outlive the server. `reader` replaces SO_PEERCRED (tests).
+  CommandServer(CommandServerSettings settings, CommandHandler& handler,
+                CredentialReader reader = read_peer_credentials);
+  ~CommandServer();
+  CommandServer(const CommandServer&) = delete;
+  CommandServer& operator=(const CommandServer&) = delete;
+
+  /// Validates the settings, creates the socket (an existing socket file nobody listens on is
+  /// replaced; one in use is an error), sets its mode and group, and starts the thread. False
+  /// with `error` on failure (nothing left behind).
+  bool start(std::string& error);
+  /// Closes every connection, joins the thread, removes the socket file. Idempotent.
+  void stop();
+  bool running() const { return thread_.joinable(); }
+
+  const CommandServerSettings& settings() const { return settings_; }
+  CommandServerCounters counters() const noexcept;
+
+ private:
+  struct Client {
+    int fd = -1;
+    PeerCredentials peer;
+    std::string in;
+    std::string out;
+    bool closing = false;  // close once `out` is sent
+    std::int64_t last_active_ns = 0;
+  };
+
+  void run();
+  void accept_clients();
+  void read_client(Client& client);
+  void write_client(Client& client);
+  void handle_line(Client& client, std::string_view line);
+  void queue_reply(Client& client, const CommandReply& reply, const CommandKind* kind);
+
+  CommandServerSettings settings_;
+  CommandHandler& handler_;
+  CredentialReader reader_;
+  int listen_fd_ = -1;
+  int wake_fd_ = -1;
+  std::thread thread_;
+  std::vector<Client> clients_;  // server thread only
+
+  std::atomic<std::uint64_t> connections_{0}, refused_peers_{0}, refused_busy_{0}, requests_{0},
+      invalid_requests_{0}, oversized_requests_{0}, idle_disconnects_{0};
+};
+
+}  // namespace cablecue::daemon

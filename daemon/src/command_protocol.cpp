@@ -1,0 +1,225 @@
+#include "cablecue/daemon/command_protocol.hpp"
+
+#include <cmath>
+
+namespace cablecue::daemon {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
+    CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,  CommandKind::kStop,
+    CommandKind::kPark,   CommandKind::kFaultReset, CommandKind::kReload, CommandKind::kSetWeights};
+
+constexpr std::array<const char*, 4> kWeightKeys = {"output_weight", "state_weight",
+                                                    "terminal_state_weight", "input_weight"};
+
+std::string kind_list() {
+  std::string s;
+  for (auto k : kKinds) s += std::string(s.empty() ? "" : ", ") + to_string(k);
+  return s;
+}
+
+std::string got(const json& value) {
+  if (value.is_array()) return "an array of " + std::to_string(value.size());
+  if (value.is_number()) return value.dump();
+  return value.type_name();
+}
+
+// Reads a weight vector: `size` finite numbers, each >= 0 (> 0 when `positive`).
+template <class Vector>
+bool read_weights(const json& value, const char* key, bool positive, std::optional<Vector>& out,
+                  std::string& error) {
+  const auto size = static_cast<std::size_t>(Vector::RowsAtCompileTime);
+  const std::string k(key);
+  if (!value.is_array() || value.size() != size) {
+    error = "key '" + k + "': expected an array of " + std::to_string(size) + " numbers, got " +
+            got(value);
+    return false;
+  }
+  Vector v;
+  for (std::size_t i = 0; i < size; ++i) {
+    const json& e = value[i];
+    const std::string where = "key '" + k + "[" + std::to_string(i) + "]'";
+    if (!e.is_number()) {
+      error = where + ": expected a number, got " + got(e);
+      return false;
+    }
+    const double d = e.get<double>();
+    if (!std::isfinite(d)) {
+      error = where + ": expected a finite number, got a non-finite number";
+      return false;
+    }
+    if (positive ? !(d > 0.0) : !(d >= 0.0)) {
+      error = where + ": expected a number " + (positive ? "> 0" : ">= 0") + ", got " + e.dump();
+      return false;
+    }
+    v(static_cast<Eigen::Index>(i)) = d;
+  }
+  out = v;
+  return true;
+}
+
+template <class Vector>
+json to_array(const Vector& v) {
+  json a = json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v(i));
+  return a;
+}
+
+}  // namespace
+
+const char* to_string(CommandKind kind) {
+  switch (kind) {
+    case CommandKind::kStatus:
+      return "status";
+    case CommandKind::kEnable:
+      return "enable";
+    case CommandKind::kStart:
+      return "start";
+    case CommandKind::kStop:
+      return "stop";
+    case CommandKind::kPark:
+      return "park";
+    case CommandKind::kFaultReset:
+      return "fault-reset";
+    case CommandKind::kReload:
+      return "reload";
+    case CommandKind::kSetWeights:
+      return "set-weights";
+  }
+  return "unknown";
+}
+
+std::optional<CommandKind> command_kind(std::string_view name) {
+  for (auto k : kKinds)
+    if (name == to_string(k)) return k;
+  return std::nullopt;
+}
+
+bool parse_command_request(std::string_view line, CommandRequest& out, std::string& error) {
+  json request;
+  try {
+    request = json::parse(line.begin(), line.end());
+  } catch (const json::exception& e) {
+    std::string what = e.what();
+    // "[json.exception.parse_error.101] parse error at ..." → "parse error at ..."
+    if (const auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    error = "invalid JSON: " + what;
+    return false;
+  }
+  if (!request.is_object()) {
+    error = std::string("request must be a JSON object, got ") + request.type_name();
+    return false;
+  }
+  const auto command = request.find("command");
+  if (command == request.end()) {
+    error = "missing key 'command'";
+    return false;
+  }
+  if (!command->is_string()) {
+    error = "key 'command': expected a string, got " + got(*command);
+    return false;
+  }
+  const auto name = command->get<std::string>();
+  const auto kind = command_kind(name);
+  if (!kind) {
+    error = "unknown command '" + name + "'; expected one of: " + kind_list();
+    return false;
+  }
+  CommandRequest r;
+  r.kind = *kind;
+  for (const auto& [key, value] : request.items()) {
+    if (key == "command") continue;
+    bool known = false;
+    if (r.kind == CommandKind::kSetWeights) {
+      for (const char* w : kWeightKeys) known = known || key == w;
+    }
+    if (!known) {
+      std::string allowed = "command";
+      if (r.kind == CommandKind::kSetWeights)
+        for (const char* w : kWeightKeys) allowed += std::string(", ") + w;
+      error = "unknown key '" + key + "' for command '" + name + "'; allowed: " + allowed;
+      return false;
+    }
+  }
+  if (r.kind == CommandKind::kSetWeights) {
+    auto& w = r.weights;
+    const json& j = request;
+    if (j.contains("output_weight") &&
+        !read_weights(j["output_weight"], "output_weight", false, w.output_weight, error))
+      return false;
+    if (j.contains("state_weight") &&
+        !read_weights(j["state_weight"], "state_weight", false, w.state_weight, error))
+      return false;
+    if (j.contains("terminal_state_weight") &&
+        !read_weights(j["terminal_state_weight"], "terminal_state_weight", false,
+                      w.terminal_state_weight, error))
+      return false;
+    if (j.contains("input_weight") &&
+        !read_weights(j["input_weight"], "input_weight", true, w.input_weight, error))
+      return false;
+    if (w.empty()) {
+      error =
+          "command 'set-weights' needs at least one of: output_weight, state_weight, "
+          "terminal_state_weight, input_weight";
+      return false;
+    }
+  }
+  out = r;
+  return true;
+}
+
+json command_request_json(const CommandRequest& request) {
+  json j = {{"command", to_string(request.kind)}};
+  if (request.kind == CommandKind::kSetWeights) {
+    const auto& w = request.weights;
+    if (w.output_weight) j["output_weight"] = to_array(*w.output_weight);
+    if (w.state_weight) j["state_weight"] = to_array(*w.state_weight);
+    if (w.terminal_state_weight) j["terminal_state_weight"] = to_array(*w.terminal_state_weight);
+    if (w.input_weight) j["input_weight"] = to_array(*w.input_weight);
+  }
+  return j;
+}
+
+std::string format_command_reply(const CommandReply& reply, const CommandKind* command) {
+  json j = json::object();
+  j["ok"] = reply.ok;
+  if (command != nullptr) j["command"] = to_string(*command);
+  if (reply.ok) {
+    if (reply.data.is_object())
+      for (const auto& [key, value] : reply.data.items())
+        if (key != "ok" && key != "command") j[key] = value;
+  } else {
+    j["error"] = reply.error;
+  }
+  // Replace invalid UTF-8 rather than throwing on a handler's odd error text.
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+bool parse_command_reply(std::string_view line, CommandReply& out, std::string& error) {
+  json j;
+  try {
+    j = json::parse(line.begin(), line.end());
+  } catch (const json::exception& e) {
+    error = std::string("invalid reply from the daemon: ") + e.what();
+    return false;
+  }
+  if (!j.is_object() || !j.contains("ok") || !j["ok"].is_boolean()) {
+    error = "invalid reply from the daemon: expected an object with a boolean 'ok'";
+    return false;
+  }
+  out = CommandReply{};
+  out.ok = j["ok"].get<bool>();
+  if (!out.ok) {
+    out.error = j.contains("error") && j["error"].is_string() ? j["error"].get<std::string>()
+                                                              : std::string("(no error text)");
+  }
+  j.erase("ok");
+  j.erase("error");
+  out.data = std::move(j);
+  return true;
+}
+
+}  // namespace cablecue::daemon

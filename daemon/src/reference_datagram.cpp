@@ -1,0 +1,170 @@
+#include "cablecue/daemon/reference_datagram.hpp"
+
+#include <bit>
+#include <cmath>
+
+namespace cablecue::daemon {
+
+namespace {
+
+// Byte-order independent little-endian access.
+template <class T>
+T load_le(const std::byte* p) {
+  static_assert(std::is_unsigned_v<T>);
+  T v = 0;
+  for (std::size_t i = 0; i < sizeof(T); ++i)
+    v = static_cast<T>(v | (static_cast<T>(std::to_integer<unsigned>(p[i])) << (8 * i)));
+  return v;
+}
+
+double load_f64(const std::byte* p) {
+  return std::bit_cast<double>(load_le<std::uint64_t>(p));
+}
+
+template <class T>
+void store_le(std::byte* p, T v) {
+  static_assert(std::is_unsigned_v<T>);
+  for (std::size_t i = 0; i < sizeof(T); ++i) p[i] = static_cast<std::byte>((v >> (8 * i)) & 0xFF);
+}
+
+void store_f64(std::byte* p, double v) {
+  store_le(p, std::bit_cast<std::uint64_t>(v));
+}
+
+}  // namespace
+
+const char* to_string(DatagramStatus status) {
+  switch (status) {
+    case DatagramStatus::kAccepted:
+      return "accepted";
+    case DatagramStatus::kTooShort:
+      return "too_short";
+    case DatagramStatus::kBadMagic:
+      return "bad_magic";
+    case DatagramStatus::kBadVersion:
+      return "bad_version";
+    case DatagramStatus::kCountOutOfRange:
+      return "count_out_of_range";
+    case DatagramStatus::kSizeMismatch:
+      return "size_mismatch";
+    case DatagramStatus::kNonFinite:
+      return "non_finite";
+    case DatagramStatus::kOutOfRange:
+      return "out_of_range";
+    case DatagramStatus::kBadSpacing:
+      return "bad_spacing";
+    case DatagramStatus::kOldSequence:
+      return "old_sequence";
+  }
+  return "unknown";
+}
+
+bool ReferenceBounds::is_valid() const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  return positive(specific_force_max) && positive(angular_velocity_max) &&
+         positive(sample_spacing_min) && positive(sample_spacing_max) &&
+         sample_spacing_min <= sample_spacing_max;
+}
+
+DatagramStatus parse_reference_datagram(std::span<const std::byte> bytes,
+                                        const ReferenceBounds& bounds, ReferenceDatagram& out) {
+  if (bytes.size() < kDatagramHeaderBytes) return DatagramStatus::kTooShort;
+  const std::byte* p = bytes.data();
+  if (load_le<std::uint32_t>(p) != kDatagramMagic) return DatagramStatus::kBadMagic;
+  if (load_le<std::uint16_t>(p + 4) != kDatagramVersion) return DatagramStatus::kBadVersion;
+  const int count = load_le<std::uint16_t>(p + 6);
+  if (count < 1 || count > kDatagramMaxSamples) return DatagramStatus::kCountOutOfRange;
+  if (bytes.size() != datagram_size(count)) return DatagramStatus::kSizeMismatch;
+
+  out.sequence = load_le<std::uint64_t>(p + 8);
+  out.t0 = load_f64(p + 16);
+  out.dt = count > 1 ? load_f64(p + 24) : 0.0;
+  out.count = count;
+  if (!std::isfinite(out.t0) || !std::isfinite(out.dt)) return DatagramStatus::kNonFinite;
+
+  const std::byte* s = p + kDatagramHeaderBytes;
+  const std::size_t n_values = static_cast<std::size_t>(kSampleValues * count);
+  bool finite = true;
+  bool in_range = true;
+  for (std::size_t i = 0; i < n_values; ++i) {
+    const double v = load_f64(s + 8 * i);
+    out.values[i] = v;
+    finite = finite && std::isfinite(v);
+    const double bound =
+        (i % kSampleValues) < 3 ? bounds.specific_force_max : bounds.angular_velocity_max;
+    in_range = in_range && std::abs(v) <= bound;
+  }
+  if (!finite) return DatagramStatus::kNonFinite;
+  if (!in_range) return DatagramStatus::kOutOfRange;
+  if (count > 1 && !(out.dt >= bounds.sample_spacing_min && out.dt <= bounds.sample_spacing_max))
+    return DatagramStatus::kBadSpacing;
+  return DatagramStatus::kAccepted;
+}
+
+std::size_t encode_reference_datagram(std::uint64_t sequence, double t0, double dt,
+                                      std::span<const double> samples, int count,
+                                      std::span<std::byte> out) {
+  if (count < 1 || count > kDatagramMaxSamples) return 0;
+  const std::size_t n_values = static_cast<std::size_t>(kSampleValues * count);
+  const std::size_t size = datagram_size(count);
+  if (samples.size() < n_values || out.size() < size) return 0;
+  std::byte* p = out.data();
+  store_le<std::uint32_t>(p, kDatagramMagic);
+  store_le<std::uint16_t>(p + 4, kDatagramVersion);
+  store_le<std::uint16_t>(p + 6, static_cast<std::uint16_t>(count));
+  store_le<std::uint64_t>(p + 8, sequence);
+  store_f64(p + 16, t0);
+  store_f64(p + 24, dt);
+  for (std::size_t i = 0; i < n_values; ++i)
+    store_f64(p + kDatagramHeaderBytes + 8 * i, samples[i]);
+  return size;
+}
+
+std::vector<std::byte> encode_reference_datagram(std::uint64_t sequence, double t0, double dt,
+                                                 std::span<const double> samples, int count) {
+  if (count < 1 || count > kDatagramMaxSamples) return {};
+  std::vector<std::byte> out(datagram_size(count));
+  if (encode_reference_datagram(sequence, t0, dt, samples, count, out) == 0) return {};
+  return out;
+}
+
+const SequenceTracker::Sender* SequenceTracker::find(std::uint32_t address,
+                                                     std::uint16_t port) const noexcept {
+  for (const auto& s : senders_)
+    if (s.used && s.address == address && s.port == port) return &s;
+  return nullptr;
+}
+
+SequenceTracker::Sender* SequenceTracker::find(std::uint32_t address, std::uint16_t port) noexcept {
+  for (auto& s : senders_)
+    if (s.used && s.address == address && s.port == port) return &s;
+  return nullptr;
+}
+
+bool SequenceTracker::would_accept(std::uint32_t address, std::uint16_t port,
+                                   std::uint64_t sequence, std::int64_t now_ns) const noexcept {
+  const Sender* s = find(address, port);
+  if (s == nullptr || now_ns - s->last_heard_ns > forget_after_ns_) return true;
+  return sequence > s->last_sequence;
+}
+
+bool SequenceTracker::accept(std::uint32_t address, std::uint16_t port, std::uint64_t sequence,
+                             std::int64_t now_ns) noexcept {
+  if (!would_accept(address, port, sequence, now_ns)) return false;
+  Sender* slot = find(address, port);
+  if (slot == nullptr) {
+    // A free slot, else the one heard least recently.
+    slot = &senders_[0];
+    for (auto& s : senders_) {
+      if (!s.used) {
+        slot = &s;
+        break;
+      }
+      if (s.last_heard_ns < slot->last_heard_ns) slot = &s;
+    }
+  }
+  *slot = Sender{true, address, port, sequence, now_ns};
+  return true;
+}
+
+}  // namespace cablecue::daemon

@@ -1,0 +1,450 @@
+#include "cablecue/daemon/reference_input.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <pthread.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+#include "reference_csv.hpp"
+
+namespace cablecue::daemon {
+
+namespace {
+
+bool parse_network(const std::string& text, std::uint32_t& address, std::uint32_t& mask) {
+  const auto slash = text.find('/');
+  const std::string host = text.substr(0, slash);
+  int prefix = 32;
+  if (slash != std::string::npos) {
+    const std::string p = text.substr(slash + 1);
+    if (p.empty() || p.size() > 2 ||
+        !std::all_of(p.begin(), p.end(), [](char c) { return c >= '0' && c <= '9'; }))
+      return false;
+    prefix = std::stoi(p);
+    if (prefix > 32) return false;
+  }
+  in_addr a{};
+  if (inet_pton(AF_INET, host.c_str(), &a) != 1) return false;
+  mask = prefix == 0 ? 0u : ~std::uint32_t{0} << (32 - prefix);
+  address = ntohl(a.s_addr) & mask;
+  return true;
+}
+
+std::string positive_error(const char* key, double value) {
+  if (std::isfinite(value) && value > 0.0) return {};
+  return std::string(key) + ": expected a finite number > 0, got " + std::to_string(value);
+}
+
+void bump(std::atomic<std::uint64_t>& counter) {
+  counter.fetch_add(1, std::memory_order_relaxed);
+}
+
+}  // namespace
+
+std::int64_t monotonic_now_ns() noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+std::string validate(const ReferenceInputSettings& s) {
+  in_addr a{};
+  if (inet_pton(AF_INET, s.address.c_str(), &a) != 1)
+    return "address: expected an IPv4 address, got '" + s.address + "'";
+  for (const auto& sender : s.allowed_senders) {
+    std::uint32_t address = 0, mask = 0;
+    if (!parse_network(sender, address, mask))
+      return "allowed_senders: expected IPv4 addresses (optionally /prefix), got '" + sender + "'";
+  }
+  for (const auto& e : {positive_error("rate_limit_hz", s.rate_limit_hz),
+                        positive_error("sample_time", s.sample_time),
+                        positive_error("stale_timeout", s.stale_timeout)})
+    if (!e.empty()) return e;
+  if (!(std::isfinite(s.rate_burst) && s.rate_burst >= 1.0))
+    return "rate_burst: expected a finite number >= 1, got " + std::to_string(s.rate_burst);
+  if (!(std::isfinite(s.sequence_forget_after) && s.sequence_forget_after >= 0.0))
+    return "sequence_forget_after: expected a finite number >= 0, got " +
+           std::to_string(s.sequence_forget_after);
+  if (s.receive_buffer_bytes < 0)
+    return "receive_buffer_bytes: expected >= 0, got " + std::to_string(s.receive_buffer_bytes);
+  if (!s.bounds.is_valid())
+    return "bounds: expected finite positive bounds with sample_spacing_min <= sample_spacing_max";
+  return {};
+}
+
+std::uint64_t ReferenceInputCounters::rejected_total() const {
+  std::uint64_t total = 0;
+  for (auto r : rejected) total += r;
+  return total;
+}
+
+void to_json(nlohmann::json& j, const ReferenceInputCounters& c) {
+  nlohmann::json rejected = nlohmann::json::object();
+  for (int i = 1; i < kDatagramStatusCount; ++i)
+    rejected[to_string(static_cast<DatagramStatus>(i))] = c.rejected[static_cast<std::size_t>(i)];
+  j = {{"received", c.received},
+       {"accepted", c.accepted},
+       {"refused_sender", c.refused_sender},
+       {"rate_limited", c.rate_limited},
+       {"receive_errors", c.receive_errors},
+       {"stale_events", c.stale_events},
+       {"rejected", rejected}};
+}
+
+ReferenceInput::ReferenceInput(ReferenceInputSettings settings)
+    : settings_(std::move(settings)), frames_(std::make_unique<TripleBuffer<ReferenceFrame>>()) {}
+
+ReferenceInput::~ReferenceInput() {
+  stop();
+}
+
+bool ReferenceInput::start(std::string& error) {
+  if (running()) {
+    error = "reference input already running";
+    return false;
+  }
+  error = validate(settings_);
+  if (!error.empty()) return false;
+  allowed_.clear();
+  for (const auto& sender : settings_.allowed_senders) {
+    AllowedNetwork n{};
+    parse_network(sender, n.address, n.mask);
+    allowed_.push_back(n);
+  }
+  auto fail = [&](const std::string& what) {
+    error = what + ": " + std::strerror(errno);
+    if (socket_fd_ >= 0) close(socket_fd_);
+    if (wake_fd_ >= 0) close(wake_fd_);
+    socket_fd_ = wake_fd_ = -1;
+    return false;
+  };
+  socket_fd_ = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (socket_fd_ < 0) return fail("reference input: socket");
+  if (settings_.receive_buffer_bytes > 0)
+    setsockopt(socket_fd_, SOL_SOCKET, SO_RCVBUF, &settings_.receive_buffer_bytes,
+               sizeof(settings_.receive_buffer_bytes));
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(settings_.port);
+  inet_pton(AF_INET, settings_.address.c_str(), &addr.sin_addr);
+  if (bind(socket_fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0)
+    return fail("reference input: bind " + settings_.address + ":" +
+                std::to_string(settings_.port));
+  socklen_t len = sizeof(addr);
+  if (getsockname(socket_fd_, reinterpret_cast<sockaddr*>(&addr), &len) != 0)
+    return fail("reference input: getsockname");
+  bound_port_ = ntohs(addr.sin_port);
+  wake_fd_ = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (wake_fd_ < 0) return fail("reference input: eventfd");
+
+  if (!receive_buffer_) receive_buffer_ = std::make_unique<std::byte[]>(kDatagramMaxBytes + 1);
+  if (!datagram_) datagram_ = std::make_unique<ReferenceDatagram>();
+  sequences_ = SequenceTracker(static_cast<std::int64_t>(settings_.sequence_forget_after * 1e9));
+  tokens_ = settings_.rate_burst;
+  tokens_time_ns_ = monotonic_now_ns();
+  thread_ = std::thread([this] { receive_loop(); });
+  pthread_setname_np(thread_.native_handle(), "cc-refinput");
+  return true;
+}
+
+void ReferenceInput::stop() {
+  if (thread_.joinable()) {
+    const std::uint64_t one = 1;
+    [[maybe_unused]] const ssize_t w = write(wake_fd_, &one, sizeof(one));
+    thread_.join();
+  }
+  if (socket_fd_ >= 0) close(socket_fd_);
+  if (wake_fd_ >= 0) close(wake_fd_);
+  socket_fd_ = wake_fd_ = -1;
+}
+
+void ReferenceInput::receive_loop() {
+  pollfd fds[2] = {{socket_fd_, POLLIN, 0}, {wake_fd_, POLLIN, 0}};
+  constexpr std::size_t kBufferBytes = kDatagramMaxBytes + 1;
+  for (;;) {
+    const int r = poll(fds, 2, -1);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      bump(counters_.receive_errors);
+      return;
+    }
+    if (fds[1].revents != 0) return;
+    if ((fds[0].revents & POLLIN) == 0) continue;
+    // Drain what is queued, bounded so that a stop request is seen soon under a flood.
+    for (int batch = 0; batch < 1024; ++batch) {
+      sockaddr_in from{};
+      socklen_t from_len = sizeof(from);
+      const ssize_t n = recvfrom(socket_fd_, receive_buffer_.get(), kBufferBytes, MSG_TRUNC,
+                                 reinterpret_cast<sockaddr*>(&from), &from_len);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        if (errno != EAGAIN && errno != EWOULDBLOCK) bump(counters_.receive_errors);
+        break;
+      }
+      // A datagram longer than the buffer is reported with its true size (MSG_TRUNC); the
+      // parser sees the truncated bytes and rejects the size.
+      const std::size_t size = std::min(static_cast<std::size_t>(n), kBufferBytes);
+      handle_datagram(size, ntohl(from.sin_addr.s_addr), ntohs(from.sin_port), monotonic_now_ns());
+    }
+  }
+}
+
+bool ReferenceInput::sender_allowed(std::uint32_t address) const {
+  return std::any_of(allowed_.begin(), allowed_.end(),
+                     [&](const AllowedNetwork& n) { return (address & n.mask) == n.address; });
+}
+
+bool ReferenceInput::take_token(std::int64_t now_ns) {
+  tokens_ = std::min(
+      settings_.rate_burst,
+      tokens_ + 1e-9 * static_cast<double>(now_ns - tokens_time_ns_) * settings_.rate_limit_hz);
+  tokens_time_ns_ = now_ns;
+  if (tokens_ < 1.0) return false;
+  tokens_ -= 1.0;
+  return true;
+}
+
+void ReferenceInput::handle_datagram(std::size_t size, std::uint32_t address, std::uint16_t port,
+                                     std::int64_t now_ns) {
+  bump(counters_.received);
+  if (!sender_allowed(address)) {
+    bump(counters_.refused_sender);
+    return;
+  }
+  if (!take_token(now_ns)) {
+    bump(counters_.rate_limited);
+    return;
+  }
+  ReferenceDatagram& d = *datagram_;
+  DatagramStatus status =
+      parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds, d);
+  if (status == DatagramStatus::kAccepted && !sequences_.accept(address, port, d.sequence, now_ns))
+    status = DatagramStatus::kOldSequence;
+  if (status != DatagramStatus::kAccepted) {
+    bump(counters_.rejected[static_cast<std::size_t>(status)]);
+    return;
+  }
+  ReferenceFrame& frame = frames_->write_buffer();
+  frame.received_ns = now_ns;
+  frame.sequence = d.sequence;
+  frame.sender_t0 = d.t0;
+  frame.columns =
+      resample_onto_grid(d, settings_.sample_time, frame.samples.data(), kMaxReferenceColumns);
+  frames_->publish();
+  bump(counters_.accepted);
+}
+
+ReferenceView ReferenceInput::latest(std::int64_t now_ns) noexcept {
+  frames_->update();
+  const ReferenceFrame& f = frames_->read_buffer();
+  ReferenceView view;
+  view.source = ReferenceSource::kUdp;
+  if (f.columns > 0) {
+    view.age_s = std::max(0.0, 1e-9 * static_cast<double>(now_ns - f.received_ns));
+    const int offset = f.columns > 1
+                           ? static_cast<int>(std::min<double>(
+                                 f.columns - 1, std::floor(view.age_s / settings_.sample_time)))
+                           : 0;
+    view.samples = f.samples.data() + kSampleValues * offset;
+    view.columns = f.columns - offset;
+    view.stale = view.age_s > settings_.stale_timeout;
+    view.sequence = f.sequence;
+    view.sender_t0 = f.sender_t0;
+  }
+  if (was_fresh_ && view.stale)
+    counters_.stale_events.store(counters_.stale_events.load(std::memory_order_relaxed) + 1,
+                                 std::memory_order_relaxed);
+  was_fresh_ = !view.stale;
+  return view;
+}
+
+ReferenceInputCounters ReferenceInput::counters() const noexcept {
+  ReferenceInputCounters c;
+  constexpr auto r = std::memory_order_relaxed;
+  c.received = counters_.received.load(r);
+  c.accepted = counters_.accepted.load(r);
+  c.refused_sender = counters_.refused_sender.load(r);
+  c.rate_limited = counters_.rate_limited.load(r);
+  c.receive_errors = counters_.receive_errors.load(r);
+  c.stale_events = counters_.stale_events.load(r);
+  for (std::size_t i = 0; i < c.rejected.size(); ++i) c.rejected[i] = counters_.rejected[i].load(r);
+  return c;
+}
+
+int resample_onto_grid(const ReferenceDatagram& d, double sample_time, double* out,
+                       int max_columns) noexcept {
+  if (max_columns < 1 || d.count < 1) return 0;
+  if (d.count == 1 || !(d.dt > 0.0)) {
+    std::copy_n(d.sample(0), kSampleValues, out);
+    return 1;
+  }
+  const double span = (d.count - 1) * d.dt;
+  const int columns =
+      static_cast<int>(std::min<double>(max_columns, std::floor(span / sample_time + 1e-9) + 1.0));
+  for (int j = 0; j < columns; ++j) {
+    const double s = j * sample_time / d.dt;
+    const int i = std::min(static_cast<int>(s), d.count - 2);
+    const double a = std::clamp(s - i, 0.0, 1.0);
+    const double* lo = d.sample(i);
+    const double* hi = d.sample(i + 1);
+    for (int v = 0; v < kSampleValues; ++v)
+      out[kSampleValues * j + v] = (1.0 - a) * lo[v] + a * hi[v];
+  }
+  return columns;
+}
+
+bool ReferencePlayback::load(const std::filesystem::path& path, double sample_time,
+                             const ReferenceBounds& bounds, bool loop, int future_columns,
+                             std::string& error) {
+  length_ = 0;
+  if (!(std::isfinite(sample_time) && sample_time > 0.0) || future_columns < 1) {
+    error = path.string() + ": playback needs sample_time > 0 and future_columns >= 1";
+    return false;
+  }
+  tools::ReferenceSignal signal;
+  if (!tools::read_reference_csv(path, signal, error)) return false;
+  for (Eigen::Index k = 0; k < signal.y.cols(); ++k) {
+    for (int i = 0; i < kSampleValues; ++i) {
+      const double bound = i < 3 ? bounds.specific_force_max : bounds.angular_velocity_max;
+      if (std::abs(signal.y(i, k)) > bound) {
+        error = path.string() + ": sample at t = " + std::to_string(signal.t[k]) +
+                ": expected |value| <= " + std::to_string(bound) + ", got " +
+                std::to_string(signal.y(i, k));
+        return false;
+      }
+    }
+  }
+  const int length = tools::grid_points(signal, sample_time);
+  const ReferenceHorizon pass = tools::resample(signal, signal.t.front(), sample_time, length);
+  const Eigen::Index total = loop ? length + future_columns : length;
+  samples_.resize(kNy, total);
+  for (Eigen::Index k = 0; k < total; ++k) samples_.col(k) = pass.col(k % length);
+  length_ = length;
+  sample_time_ = sample_time;
+  loop_ = loop;
+  source_ = path.string();
+  return true;
+}
+
+ReferenceView ReferencePlayback::at(std::int64_t step) const noexcept {
+  ReferenceView view;
+  view.source = ReferenceSource::kPlayback;
+  if (length_ == 0) return view;
+  step = std::max<std::int64_t>(step, 0);
+  const std::int64_t s = loop_ ? step % length_ : std::min(step, length_ - 1);
+  view.samples = samples_.data() + kSampleValues * s;
+  view.columns = static_cast<int>(samples_.cols() - s);
+  view.age_s = 0.0;
+  view.stale = false;
+  view.sequence = static_cast<std::uint64_t>(step);
+  view.sender_t0 = static_cast<double>(step) * sample_time_;
+  return view;
+}
+
+std::string validate(const ReferenceShaperSettings& s) {
+  if (!(std::isfinite(s.sample_time) && s.sample_time > 0.0))
+    return "sample_time: expected a finite number > 0, got " + std::to_string(s.sample_time);
+  if (!(std::isfinite(s.fade_time) && s.fade_time >= 0.0))
+    return "fade_time: expected a finite number >= 0, got " + std::to_string(s.fade_time);
+  if (s.horizon_columns < 1 || s.horizon_columns > kMaxReferenceColumns)
+    return "horizon_columns: expected 1 ... " + std::to_string(kMaxReferenceColumns) + ", got " +
+           std::to_string(s.horizon_columns);
+  if (s.history_columns < 1)
+    return "history_columns: expected >= 1, got " + std::to_string(s.history_columns);
+  if (!s.neutral.allFinite()) return "neutral: expected finite values";
+  return {};
+}
+
+const char* to_string(ShaperPhase phase) {
+  switch (phase) {
+    case ShaperPhase::kNeutral:
+      return "neutral";
+    case ShaperPhase::kFadingIn:
+      return "fading_in";
+    case ShaperPhase::kTracking:
+      return "tracking";
+    case ShaperPhase::kFadingOut:
+      return "fading_out";
+  }
+  return "unknown";
+}
+
+ReferenceShaper::ReferenceShaper(const ReferenceShaperSettings& settings) : settings_(settings) {
+  auto& s = settings_;
+  if (!(std::isfinite(s.sample_time) && s.sample_time > 0.0)) s.sample_time = 0.05;
+  if (!(std::isfinite(s.fade_time) && s.fade_time >= 0.0)) s.fade_time = 0.0;
+  s.horizon_columns = std::clamp(s.horizon_columns, 1, kMaxReferenceColumns);
+  s.history_columns = std::max(s.history_columns, 1);
+  if (!s.neutral.allFinite()) s.neutral << 0.0, 0.0, -9.81, 0.0, 0.0, 0.0;
+  // A whole number of cycles, so a fade ends exactly after fade_time (rounded up to T).
+  fade_steps_ = std::max(1, static_cast<int>(std::ceil(s.fade_time / s.sample_time - 1e-9)));
+  held_.resize(kNy, s.horizon_columns);
+  horizon_.resize(kNy, s.horizon_columns);
+  history_.resize(kNy, s.history_columns);
+  reset();
+}
+
+void ReferenceShaper::reset() noexcept {
+  held_.colwise() = settings_.neutral;
+  horizon_.colwise() = settings_.neutral;
+  history_.colwise() = settings_.neutral;
+  level_ = 0;
+  gain_ = 0.0;
+  phase_ = ShaperPhase::kNeutral;
+}
+
+void ReferenceShaper::update(const ReferenceView& view, bool track) noexcept {
+  const int n = settings_.horizon_columns;
+  const bool fresh = view.samples != nullptr && view.columns > 0 && !view.stale;
+  if (fresh) {
+    for (int k = 0; k < n; ++k) {
+      const Eigen::Map<const Vector6> sample(view.samples +
+                                             kSampleValues * std::min(k, view.columns - 1));
+      if (sample.allFinite()) {
+        held_.col(k) = sample;
+      } else {
+        held_.col(k) = settings_.neutral;
+        ++non_finite_replaced_;
+      }
+    }
+  }
+  const bool towards_reference = track && fresh;
+  level_ = std::clamp(level_ + (towards_reference ? 1 : -1), 0, fade_steps_);
+  if (level_ == 0)
+    phase_ = ShaperPhase::kNeutral;
+  else if (level_ == fade_steps_)
+    phase_ = ShaperPhase::kTracking;
+  else
+    phase_ = towards_reference ? ShaperPhase::kFadingIn : ShaperPhase::kFadingOut;
+
+  const int direction = towards_reference ? 1 : -1;
+  for (int k = 0; k < n; ++k) {
+    const int level = std::clamp(level_ + direction * k, 0, fade_steps_);
+    const double p = static_cast<double>(level) / fade_steps_;
+    const double g = 0.5 - 0.5 * std::cos(std::numbers::pi * p);
+    horizon_.col(k) = settings_.neutral + g * (held_.col(k) - settings_.neutral);
+    if (k == 0) gain_ = g;
+  }
+
+  const int h = settings_.history_columns;
+  if (h > 1)
+    std::memmove(history_.data(), history_.data() + kSampleValues,
+                 sizeof(double) * kSampleValues * static_cast<std::size_t>(h - 1));
+  history_.col(h - 1) = horizon_.col(0);
+}
+
+ReferenceKnowledge ReferenceShaper::knowledge() const {
+  return ReferenceKnowledge(history_.data(), history_.cols(), horizon_.data(), horizon_.cols());
+}
+
+}  // namespace cablecue::daemon

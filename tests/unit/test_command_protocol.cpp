@@ -1,0 +1,160 @@
+// Command protocol: every command parses, and every kind of bad request is refused with its
+// exact message; replies are formatted and parsed back.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "cablecue/daemon/command_protocol.hpp"
+#include "cablecue/daemon/telemetry.hpp"
+
+namespace cablecue::daemon {
+namespace {
+
+std::string error_of(const std::string& line) {
+  CommandRequest r;
+  std::string error;
+  EXPECT_FALSE(parse_command_request(line, r, error)) << line;
+  return error;
+}
+
+CommandRequest parsed(const std::string& line) {
+  CommandRequest r;
+  std::string error;
+  EXPECT_TRUE(parse_command_request(line, r, error)) << line << ": " << error;
+  return r;
+}
+
+TEST(CommandProtocol, ParsesEveryCommand) {
+  for (int i = 0; i < kCommandKindCount; ++i) {
+    const auto kind = static_cast<CommandKind>(i);
+    if (kind == CommandKind::kSetWeights) continue;
+    const std::string name = to_string(kind);
+    EXPECT_EQ(parsed(R"({"command":")" + name + R"("})").kind, kind);
+    EXPECT_EQ(command_kind(name), kind);
+  }
+  EXPECT_EQ(std::string(to_string(CommandKind::kFaultReset)), "fault-reset");
+  EXPECT_FALSE(command_kind("fault_reset").has_value());
+}
+
+TEST(CommandProtocol, ParsesSetWeightsPartiallyAcceptingIntegers) {
+  const auto r = parsed(
+      R"({"command":"set-weights","output_weight":[1,1,1,100,100,100.5],"input_weight":[0.01,0.01,0.01,0.01,0.01,0.01,0.01,2]})");
+  EXPECT_EQ(r.kind, CommandKind::kSetWeights);
+  ASSERT_TRUE(r.weights.output_weight.has_value());
+  EXPECT_EQ((*r.weights.output_weight)(5), 100.5);
+  EXPECT_EQ((*r.weights.output_weight)(0), 1.0);
+  ASSERT_TRUE(r.weights.input_weight.has_value());
+  EXPECT_EQ((*r.weights.input_weight)(7), 2.0);
+  EXPECT_FALSE(r.weights.state_weight.has_value());
+  EXPECT_FALSE(r.weights.terminal_state_weight.has_value());
+
+  std::string zeros13 = "[0,0,0,0,0,0,0,0,0,0,0,0,0]";
+  const auto s = parsed(R"({"command":"set-weights","state_weight":)" + zeros13 +
+                        R"(,"terminal_state_weight":)" + zeros13 + "}");
+  ASSERT_TRUE(s.weights.state_weight && s.weights.terminal_state_weight);
+  EXPECT_EQ(*s.weights.state_weight, State::Zero());
+}
+
+TEST(CommandProtocol, RefusesMalformedRequestsWithExactMessages) {
+  EXPECT_EQ(error_of("{\"command\":"),
+            "invalid JSON: parse error at line 1, column 12: syntax error while parsing value - "
+            "unexpected end of input; expected '[', '{', or a literal");
+  EXPECT_EQ(error_of(R"(["status"])"), "request must be a JSON object, got array");
+  EXPECT_EQ(error_of(R"("status")"), "request must be a JSON object, got string");
+  EXPECT_EQ(error_of("{}"), "missing key 'command'");
+  EXPECT_EQ(error_of(R"({"command":3})"), "key 'command': expected a string, got 3");
+  EXPECT_EQ(error_of(R"({"command":null})"), "key 'command': expected a string, got null");
+  EXPECT_EQ(error_of(R"({"command":"launch"})"),
+            "unknown command 'launch'; expected one of: status, enable, start, stop, park, "
+            "fault-reset, reload, set-weights");
+  EXPECT_EQ(error_of(R"({"command":"status","verbose":true})"),
+            "unknown key 'verbose' for command 'status'; allowed: command");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","outputweight":[1]})"),
+            "unknown key 'outputweight' for command 'set-weights'; allowed: command, "
+            "output_weight, state_weight, terminal_state_weight, input_weight");
+}
+
+TEST(CommandProtocol, RefusesBadWeightsNamingKeyExpectedAndGot) {
+  EXPECT_EQ(error_of(R"({"command":"set-weights"})"),
+            "command 'set-weights' needs at least one of: output_weight, state_weight, "
+            "terminal_state_weight, input_weight");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":[1,1,1,1,1]})"),
+            "key 'output_weight': expected an array of 6 numbers, got an array of 5");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":"1,1,1,1,1,1"})"),
+            "key 'output_weight': expected an array of 6 numbers, got string");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","state_weight":{"r":1}})"),
+            "key 'state_weight': expected an array of 13 numbers, got object");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":[1,1,"1",1,1,1]})"),
+            "key 'output_weight[2]': expected a number, got string");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":[1,1,true,1,1,1]})"),
+            "key 'output_weight[2]': expected a number, got boolean");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":[1,1,1,1,-0.5,1]})"),
+            "key 'output_weight[4]': expected a number >= 0, got -0.5");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","input_weight":[1,1,1,1,1,1,1,0]})"),
+            "key 'input_weight[7]': expected a number > 0, got 0");
+  // JSON cannot spell NaN or infinity: such numbers fail as JSON, naming the text.
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":[1,1,1,1,1,1e400]})"),
+            "invalid JSON: number overflow parsing '1e400'");
+  EXPECT_EQ(error_of(R"({"command":"set-weights","output_weight":[1,1,1,1,1,NaN]})").substr(0, 26),
+            "invalid JSON: parse error ");
+  // One bad key fails the whole request, even with good ones beside it.
+  EXPECT_EQ(
+      error_of(R"({"command":"set-weights","output_weight":[1,1,1,1,1,1],"input_weight":[1]})"),
+      "key 'input_weight': expected an array of 8 numbers, got an array of 1");
+}
+
+TEST(CommandProtocol, RequestJsonRoundTrips) {
+  CommandRequest r;
+  r.kind = CommandKind::kSetWeights;
+  r.weights.state_weight = State::Constant(0.25);
+  r.weights.input_weight = Input::Constant(0.5);
+  const auto back = parsed(command_request_json(r).dump());
+  EXPECT_EQ(back.kind, CommandKind::kSetWeights);
+  EXPECT_EQ(*back.weights.state_weight, State::Constant(0.25));
+  EXPECT_EQ(*back.weights.input_weight, Input::Constant(0.5));
+  EXPECT_FALSE(back.weights.output_weight.has_value());
+  CommandRequest status;
+  EXPECT_EQ(command_request_json(status).dump(), R"({"command":"status"})");
+}
+
+TEST(CommandProtocol, RequestsTravelByValueThroughALockFreeQueue) {
+  SpscRing<CommandRequest> queue(4);  // server thread → cycle thread
+  CommandRequest r;
+  r.kind = CommandKind::kSetWeights;
+  r.weights.output_weight = (Vector6() << 1, 2, 3, 4, 5, 6).finished();
+  ASSERT_TRUE(queue.push(r));
+  CommandRequest out;
+  ASSERT_TRUE(queue.pop(out));
+  EXPECT_EQ(out.kind, CommandKind::kSetWeights);
+  ASSERT_TRUE(out.weights.output_weight.has_value());
+  EXPECT_EQ(*out.weights.output_weight, *r.weights.output_weight);
+  EXPECT_FALSE(out.weights.input_weight.has_value());
+  EXPECT_FALSE(queue.pop(out));
+}
+
+TEST(CommandProtocol, FormatsAndParsesReplies) {
+  const CommandKind kind = CommandKind::kStatus;
+  EXPECT_EQ(format_command_reply(CommandReply::success({{"state", "holding"}}), &kind),
+            R"({"command":"status","ok":true,"state":"holding"})");
+  EXPECT_EQ(format_command_reply(CommandReply::failure("not allowed in state fault"), nullptr),
+            R"({"error":"not allowed in state fault","ok":false})");
+  // The handler's data may not override ok or command.
+  EXPECT_EQ(format_command_reply(CommandReply::success({{"ok", false}, {"command", "x"}}), &kind),
+            R"({"command":"status","ok":true})");
+
+  CommandReply reply;
+  std::string error;
+  ASSERT_TRUE(
+      parse_command_reply(R"({"ok":true,"command":"status","state":"running"})", reply, error));
+  EXPECT_TRUE(reply.ok);
+  EXPECT_EQ(reply.data["state"], "running");
+  ASSERT_TRUE(parse_command_reply(R"({"ok":false,"error":"no"})", reply, error));
+  EXPECT_FALSE(reply.ok);
+  EXPECT_EQ(reply.error, "no");
+  EXPECT_FALSE(parse_command_reply(R"({"state":1})", reply, error));
+  EXPECT_EQ(error, "invalid reply from the daemon: expected an object with a boolean 'ok'");
+  EXPECT_FALSE(parse_command_reply("garbage", reply, error));
+}
+
+}  // namespace
+}  // namespace cablecue::daemon

@@ -1,0 +1,187 @@
+// cablecuectl: the operator's command-line client of cablecued's command socket (DESIGN §7).
+//   cablecuectl [--socket PATH] [--json] status|enable|start|stop|park|fault-reset|reload|
+//               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
+//               [--terminal-state-weight ...13] [--input-weight ...8]
+// Exit status: 0 ok, 1 the daemon refused (its error is printed), 2 no answer from the daemon.
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "cablecue/daemon/command_protocol.hpp"
+
+namespace {
+
+using cablecue::daemon::CommandReply;
+using nlohmann::json;
+
+// Sends one request line and reads one reply line. False with `error` on a transport failure.
+bool exchange(const std::string& socket_path, const std::string& request, double timeout_s,
+              std::string& reply, std::string& error) {
+  const int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) {
+    error = std::string("socket: ") + std::strerror(errno);
+    return false;
+  }
+  sockaddr_un address{};
+  address.sun_family = AF_UNIX;
+  if (socket_path.size() >= sizeof(address.sun_path)) {
+    error = socket_path + ": path too long";
+    close(fd);
+    return false;
+  }
+  std::strncpy(address.sun_path, socket_path.c_str(), sizeof(address.sun_path) - 1);
+  timeval tv{};
+  tv.tv_sec = static_cast<time_t>(timeout_s);
+  tv.tv_usec = static_cast<suseconds_t>((timeout_s - static_cast<double>(tv.tv_sec)) * 1e6);
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof(tv));
+  if (connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof(address)) != 0) {
+    const int e = errno;
+    error = "cannot connect to " + socket_path + ": " + std::strerror(e);
+    if (e == ENOENT || e == ECONNREFUSED) error += " (is cablecued running?)";
+    if (e == EACCES) error += " (operators need to be in the socket's group)";
+    close(fd);
+    return false;
+  }
+  const std::string line = request + "\n";
+  // A refused peer may be disconnected before the request is written; its reply is still read.
+  [[maybe_unused]] const ssize_t sent = send(fd, line.data(), line.size(), MSG_NOSIGNAL);
+  reply.clear();
+  char buffer[4096];
+  for (;;) {
+    const ssize_t n = recv(fd, buffer, sizeof(buffer), 0);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    reply.append(buffer, static_cast<std::size_t>(n));
+    if (reply.find('\n') != std::string::npos) break;
+  }
+  close(fd);
+  const auto nl = reply.find('\n');
+  if (nl == std::string::npos) {
+    error = "no reply from the daemon on " + socket_path +
+            (reply.empty() ? std::string(" (timed out or closed)") : " (incomplete reply)");
+    return false;
+  }
+  reply.resize(nl);
+  return true;
+}
+
+void print_human(const json& value, const std::string& prefix) {
+  if (value.is_object()) {
+    for (const auto& [key, item] : value.items())
+      print_human(item, prefix.empty() ? key : prefix + "." + key);
+    return;
+  }
+  const std::string text = value.is_string() ? value.get<std::string>() : value.dump();
+  std::printf("%s: %s\n", prefix.c_str(), text.c_str());
+}
+
+template <class Vector>
+bool parse_list(const std::vector<double>& values, const char* option, std::optional<Vector>& out) {
+  if (values.empty()) return true;
+  const auto n = static_cast<std::size_t>(Vector::RowsAtCompileTime);
+  if (values.size() != n) {
+    std::fprintf(stderr, "cablecuectl: %s: expected %zu comma-separated numbers, got %zu\n", option,
+                 n, values.size());
+    return false;
+  }
+  Vector v;
+  for (std::size_t i = 0; i < n; ++i) v(static_cast<Eigen::Index>(i)) = values[i];
+  out = v;
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace cablecue::daemon;
+  CLI::App app{
+      "cablecuectl: operate cablecued (status, enable, start, stop, park, fault-reset, "
+      "reload, set-weights) over its command socket."};
+  const char* env_socket = std::getenv("CABLECUE_SOCKET");
+  std::string socket_path = env_socket != nullptr ? env_socket : kDefaultCommandSocket;
+  bool raw_json = false;
+  double timeout_s = 5.0;
+  app.add_option(
+      "--socket", socket_path,
+      "Command socket (default: $CABLECUE_SOCKET or " + std::string(kDefaultCommandSocket) + ")");
+  app.add_flag("--json", raw_json, "Print the daemon's JSON reply as is (for scripts)");
+  app.add_option("--timeout", timeout_s, "Seconds to wait for the reply")
+      ->check(CLI::Range(0.1, 600.0));
+  app.require_subcommand(1);
+
+  const std::vector<std::pair<CommandKind, const char*>> simple = {
+      {CommandKind::kStatus, "State, faults, statistics and reference source"},
+      {CommandKind::kEnable, "Power the drives and hold the platform at the neutral pose"},
+      {CommandKind::kStart, "Start tracking the reference (fades in)"},
+      {CommandKind::kStop, "Fade the reference out, come to rest, hold"},
+      {CommandKind::kPark, "Bring the platform to its parking pose and disable the drives"},
+      {CommandKind::kFaultReset, "Clear a fault whose cause is gone"},
+      {CommandKind::kReload, "Reload the live settings from the configuration (like SIGHUP)"}};
+  std::vector<std::pair<CLI::App*, CommandKind>> subcommands;
+  for (const auto& [kind, help] : simple)
+    subcommands.emplace_back(app.add_subcommand(to_string(kind), help), kind);
+  CLI::App* weights_cmd =
+      app.add_subcommand("set-weights", "Change cost weights while running (diagonals)");
+  subcommands.emplace_back(weights_cmd, CommandKind::kSetWeights);
+  std::vector<double> output_w, state_w, terminal_w, input_w;
+  weights_cmd->add_option("--output-weight", output_w, "W_y: 6 values f_x,f_y,f_z,ω_x,ω_y,ω_z")
+      ->delimiter(',');
+  weights_cmd->add_option("--state-weight", state_w, "W_x: 13 values")->delimiter(',');
+  weights_cmd->add_option("--terminal-state-weight", terminal_w, "W_xN: 13 values")->delimiter(',');
+  weights_cmd->add_option("--input-weight", input_w, "W_u: 8 values (> 0)")->delimiter(',');
+  CLI11_PARSE(app, argc, argv);
+
+  CommandRequest request;
+  for (const auto& [sub, kind] : subcommands)
+    if (sub->parsed()) request.kind = kind;
+  if (request.kind == CommandKind::kSetWeights) {
+    auto& w = request.weights;
+    if (!parse_list(output_w, "--output-weight", w.output_weight) ||
+        !parse_list(state_w, "--state-weight", w.state_weight) ||
+        !parse_list(terminal_w, "--terminal-state-weight", w.terminal_state_weight) ||
+        !parse_list(input_w, "--input-weight", w.input_weight))
+      return 2;
+  }
+  // Validate locally with the daemon's own rules, for an immediate, precise message.
+  const std::string line = command_request_json(request).dump();
+  CommandRequest checked;
+  std::string error;
+  if (!parse_command_request(line, checked, error)) {
+    std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
+    return 2;
+  }
+
+  std::string reply_line;
+  if (!exchange(socket_path, line, timeout_s, reply_line, error)) {
+    std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
+    return 2;
+  }
+  CommandReply reply;
+  if (!parse_command_reply(reply_line, reply, error)) {
+    std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
+    return 2;
+  }
+  if (raw_json) {
+    std::printf("%s\n", reply_line.c_str());
+    return reply.ok ? 0 : 1;
+  }
+  if (!reply.ok) {
+    std::fprintf(stderr, "cablecuectl: %s: %s\n", to_string(request.kind), reply.error.c_str());
+    return 1;
+  }
+  reply.data.erase("command");
+  if (reply.data.empty())
+    std::printf("%s: ok\n", to_string(request.kind));
+  else
+    print_human(reply.data, "");
+  return 0;
+}
