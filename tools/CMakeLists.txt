@@ -27,11 +27,11 @@ target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant cable
 # (can tools block)
 add_library(cablecue_tools_common STATIC common/reference_csv.cpp)
 target_include_directories(cablecue_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
-target_link_libraries(cablecue_tools_common PUBLIC cablecue_control cablecue_options)
+target_link_libraries(cablecue_tools_common PUBLIC cablecue_core cablecue_options)
 
 add_library(cablecue_replay STATIC replay/replay.cpp)
 target_include_directories(cablecue_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/replay)
-target_link_libraries(cablecue_replay PUBLIC cablecue_tools_common cablecue_config cablecue_plant
+target_link_libraries(cablecue_replay PUBLIC cablecue_tools_common cablecue_control cablecue_config cablecue_plant
                       cablecue_qpdump nlohmann_json::nlohmann_json)
 add_executable(cablecue-replay replay/main.cpp)
 target_link_libraries(cablecue-replay PRIVATE cablecue_replay CLI11::CLI11 cablecue_options)
