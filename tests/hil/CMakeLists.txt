@@ -9,7 +9,9 @@ foreach(scenario run loss heartbeat-loss emcy bus-off kill)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hil-test ${scenario} $<TARGET_FILE:cablecue-sim>
                    $<TARGET_FILE:hil_master> ${CMAKE_CURRENT_BINARY_DIR}/${scenario})
   # One vcan0 per machine when native; UML runs share the 2 cores badly: one at a time.
-  set_tests_properties(hil_${scenario} PROPERTIES LABELS hil RESOURCE_LOCK vcan TIMEOUT 300)
+  # Label vcan: they need a vcan (under User-Mode Linux here, where ASan cannot run).
+  set_tests_properties(hil_${scenario} PROPERTIES LABELS "hil;vcan" RESOURCE_LOCK vcan
+                       TIMEOUT 300)
 endforeach()
 
 # The same emulator and master over the unix link (no kernel CAN needed), on the host.
