@@ -34,13 +34,7 @@ HelicopterTrack::HelicopterTrack(double duration_s, double rate_hz, double initi
 }
 
 void HelicopterTrack::add(std::vector<double>& channel, double t0, const Profile& p) {
-  const double t_end = t0 + p.duration();
-  const auto first = static_cast<std::size_t>(std::max(0.0, std::ceil(t0 * rate_hz_)));
-  for (std::size_t i = first; i < channel.size(); ++i) {
-    const double t = static_cast<double>(i) / rate_hz_;
-    if (t > t_end && p.end_value() == 0.0) break;
-    channel[i] += p.value(t - t0);
-  }
+  add_profile(channel, rate_hz_, t0, p);
 }
 
 void HelicopterTrack::add_forward(double t0, const Profile& p) {

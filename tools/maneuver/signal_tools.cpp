@@ -252,4 +252,14 @@ SecondOrderResponse second_order_response(const std::vector<double>& u, double d
   return r;
 }
 
+void add_profile(std::vector<double>& channel, double rate_hz, double t0, const Profile& p) {
+  const double t_end = t0 + p.duration();
+  const auto first = static_cast<std::size_t>(std::max(0.0, std::ceil(t0 * rate_hz)));
+  for (std::size_t i = first; i < channel.size(); ++i) {
+    const double t = static_cast<double>(i) / rate_hz;
+    if (t > t_end && p.end_value() == 0.0) break;
+    channel[i] += p.value(t - t0);
+  }
+}
+
 }  // namespace cablecue::maneuver

@@ -64,6 +64,10 @@ class Profile {
   double integral_ = 0.0;
 };
 
+/// Adds profile `p`, starting at t0 (s), onto `channel` sampled at `rate_hz`: samples before t0
+/// are untouched; once the profile has ended it keeps adding its end value (unless that is 0).
+void add_profile(std::vector<double>& channel, double rate_hz, double t0, const Profile& p);
+
 /// Acceleration profile changing a speed from `from` to `to`: raised-cosine ramps of `ramp_s` to
 /// ±accel, a hold, and back to zero; its integral is exactly to − from. Gentler (no hold) when the
 /// change is too small for the ramps at full acceleration; empty below 0.05 m/s.
