@@ -14,9 +14,10 @@ add_library(cablecue_config STATIC
   src/live_settings.cpp
   src/config_path.cpp
 )
-# daemon/include: the header-only DaemonSettings (the daemon's libraries do not depend on config).
-target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                           ${PROJECT_SOURCE_DIR}/daemon/include)
+# cablecue_daemon_io: the settings structs of DaemonSettings and their validate() functions (the
+# daemon's libraries do not depend on config, so there is no cycle). Its include directory also
+# provides the header-only parts of DaemonSettings (realtime.hpp, supervisor.hpp).
+target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_config PUBLIC cablecue_core cablecue_estimator cablecue_drivers
-                      yaml-cpp cablecue_options)
+                      cablecue_daemon_io yaml-cpp cablecue_options)
 # (config library block)

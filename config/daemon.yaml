@@ -1,6 +1,7 @@
-# The daemon cablecued (DESIGN §7): its cycle thread, the supervisor, the safety thresholds and
-# where its non-real-time threads listen and write. Every key is optional (the values below are
-# the built-in defaults).
+# The daemon cablecued (DESIGN §7): its cycle thread, the supervisor, the safety thresholds, the
+# reference input, telemetry and the operator command socket. Every key is optional (the values
+# below are the built-in defaults). No key of this section may change on a reload (SIGHUP):
+# restart the daemon to apply a change. Reference: docs/configuration.md.
 daemon:
   realtime:
     priority: 80               # SCHED_FIFO priority of the cycle thread, 1 … 99
@@ -20,5 +21,51 @@ daemon:
     force_margin: 200.0            # N beyond the machine's cable force limits → force fault
     park_position: [0.0, 0.0, 1.2] # m, where `park` brings the platform (inside the box)
     park_tolerance: 0.01           # m
-  command_socket: /run/cablecue/cablecued.sock  # operator commands (unix socket)
-  telemetry_directory: /var/log/cablecue
+  # m: where the platform rests (brakes closed) when the daemon starts; the encoders are
+  # calibrated there, level attitude. Inside the controller's position box.
+  calibration_position: [0.0, 0.0, 2.5]
+  # Enable the drives as soon as they are configured: the service is READY once the platform is
+  # held at the neutral pose. false: READY once configured (disabled); `cablecuectl enable`.
+  enable_at_start: true
+  reference:                       # what the controller tracks (DESIGN §12)
+    source: udp                    # udp: datagrams from a vehicle simulation; playback: a file
+    address: 127.0.0.1             # IPv4 address the UDP input binds
+    port: 47800                    # UDP port, 0 … 65535 (0: any free port)
+    allowed_senders: [127.0.0.1]   # addresses or networks (a.b.c.d/prefix) allowed to send
+    rate_limit_hz: 200.0           # datagrams/s accepted on average (token bucket)
+    rate_burst: 20.0               # datagrams accepted at once above the average, >= 1
+    stale_timeout: 0.2             # s: an older reference is stale (fade to neutral)
+    sequence_forget_after: 1.0     # s: a sender silent this long may restart its sequence
+    receive_buffer_bytes: 1048576  # SO_RCVBUF, 4096 … 64 MiB
+    specific_force_max: 50.0       # m/s²: datagrams with a larger |f_i| are rejected
+    angular_velocity_max: 10.0     # rad/s: datagrams with a larger |ω_i| are rejected
+    sample_spacing_min: 0.001      # s: smallest dt of a horizon datagram
+    sample_spacing_max: 1.0        # s: largest dt of a horizon datagram
+    fade_time: 2.0                 # s: fade in when running starts, out on stop or stale input
+    playback_file: ""              # reference CSV (required with source: playback), relative
+                                   # to this file's directory
+    playback_loop: false           # start the file again at its end (else hold the last sample)
+  telemetry:                       # one record per cycle (DESIGN §7)
+    log_enabled: true              # write log files
+    directory: /var/log/cablecue   # where (created 0750 if missing)
+    file_prefix: telemetry         # file names: PREFIX-STAMP-N.csv / .bin (no '/')
+    format: csv                    # csv or binary
+    max_file_bytes: 67108864       # rotate before a file exceeds this (64 MiB), >= 4096
+    max_files: 10                  # files of one run kept (oldest deleted), 0: all
+    flush_interval_s: 1.0          # s: buffered rows written at least this often
+    poll_interval_s: 0.01          # s: writer's sleep when the ring is empty, (0, 1]
+    ring_capacity: 4096            # records between the cycle and the writer, 16 … 1048576
+    stream_enabled: false          # UDP JSON stream (PlotJuggler "UDP server / JSON")
+    stream_address: 127.0.0.1      # its destination
+    stream_port: 9870
+    stream_every: 1                # stream every k-th record
+  command:                         # operator commands (cablecuectl, unix socket)
+    socket_path: /run/cablecue/cablecued.sock  # 1 … 107 bytes
+    socket_mode: "0660"            # octal; never world-accessible (mode & 0007 = 0)
+    socket_group: ""               # group name or gid of the socket, "": unchanged
+    allow_root: true               # uid 0 may always connect
+    allowed_users: []              # user names or uids that may connect
+    allowed_groups: []             # group names or gids whose members may connect
+    max_clients: 8                 # further connections are refused, 1 … 64
+    client_idle_timeout_s: 60.0    # s: idle clients are disconnected
+    max_request_bytes: 8192        # longest request line, 256 … 1 MiB

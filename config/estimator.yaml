@@ -21,7 +21,7 @@ estimator:
   normalized_residual_max: 0.3e-3      # m, per cable
   position_rate_mismatch_max: 2.0e-3   # m, encoder position step vs. its velocity
   position_rate_mismatch_std: 2.5e-4   # m, its noise (names a faulty cable)
-  rate_residual_rms_max: 0.03          # m/s, RMS residual of the twist fit
+  rate_residual_rms_max: 0.1           # m/s, RMS residual of the twist fit (HIL max 0.053)
   isolate_faulty_cable: true           # solve again without a cable the checks name
 
   filter: ekf        # kinematic | ekf (cannot change while running)

@@ -1,9 +1,436 @@
 #include "cablecue/config/daemon_section.hpp"
 
-#include <cmath>
+#include <arpa/inet.h>
+#include <grp.h>
+#include <pwd.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <optional>
 #include <string>
+#include <string_view>
+#include <system_error>
+#include <vector>
 
 namespace cablecue::config {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// --- Value specs of system values (found by MapReader through argument-dependent lookup) ------
+
+/// A dotted-quad IPv4 address (std::string).
+struct Ipv4Address {};
+/// An IPv4 address or network "a.b.c.d[/prefix]" (std::string).
+struct Ipv4Network {};
+/// A file mode (std::uint32_t): an octal text ("0660", "0o660") or an integer; never
+/// world-accessible.
+struct SocketMode {};
+/// A user name or numeric uid (uid_t), resolved with getpwnam.
+struct UserId {};
+/// A group name or numeric gid (gid_t), resolved with getgrnam.
+struct GroupId {};
+/// Empty, or a group name or numeric gid that exists (std::string, kept as written).
+struct OptionalGroup {};
+/// Empty, or a readable file, resolved against the directory of the YAML file (fs::path).
+struct ReadableFile {};
+/// A unix socket path of 1 … kUnixSocketPathMax bytes (fs::path).
+struct SocketPath {};
+/// A non-empty directory path (fs::path).
+struct DirectoryPath {};
+/// A non-empty file name prefix without '/' (std::string).
+struct FileNamePrefix {};
+
+std::string describe_value(const std::string& value, const Ipv4Network& spec);
+std::string describe_value(const std::uint32_t& value, const SocketMode& spec);
+std::string describe_value(const fs::path& value, const SocketPath& spec);
+std::string describe_value(const std::string& value, const FileNamePrefix& spec);
+
+bool all_digits(std::string_view text) {
+  return !text.empty() &&
+         std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+bool is_ipv4_address(const std::string& text) {
+  in_addr address{};
+  return inet_pton(AF_INET, text.c_str(), &address) == 1;
+}
+
+bool is_ipv4_network(const std::string& text) {
+  const std::size_t slash = text.find('/');
+  if (slash == std::string::npos) {
+    return is_ipv4_address(text);
+  }
+  const std::string_view prefix = std::string_view(text).substr(slash + 1);
+  if (!all_digits(prefix) || prefix.size() > 2 || std::stoi(std::string(prefix)) > 32) {
+    return false;
+  }
+  return is_ipv4_address(text.substr(0, slash));
+}
+
+/// A numeric id (uid or gid) written in decimal; false when out of range. (id_t)-1 is reserved.
+template <class Id>
+bool parse_numeric_id(std::string_view text, Id& out) {
+  const std::optional<IntegerValue> v = parse_integer(text);
+  if (!v || v->negative || v->magnitude >= std::numeric_limits<Id>::max()) {
+    return false;
+  }
+  out = static_cast<Id>(v->magnitude);
+  return true;
+}
+
+/// getpwnam_r / getgrnam_r with a buffer that grows on ERANGE.
+template <class Entry, class Lookup>
+bool lookup_name(const std::string& name, Entry& entry, Lookup lookup) {
+  std::vector<char> buffer(16384);
+  while (true) {
+    Entry* found = nullptr;
+    const int rc = lookup(name.c_str(), &entry, buffer.data(), buffer.size(), &found);
+    if (rc == ERANGE && buffer.size() < (std::size_t{1} << 24)) {
+      buffer.resize(buffer.size() * 2);
+      continue;
+    }
+    return rc == 0 && found != nullptr;
+  }
+}
+
+bool find_user(const std::string& name, uid_t& uid) {
+  passwd entry{};
+  if (!lookup_name(name, entry, getpwnam_r)) {
+    return false;
+  }
+  uid = entry.pw_uid;
+  return true;
+}
+
+bool find_group(const std::string& name, gid_t& gid) {
+  group entry{};
+  if (!lookup_name(name, entry, getgrnam_r)) {
+    return false;
+  }
+  gid = entry.gr_gid;
+  return true;
+}
+
+std::string octal_mode(std::uint32_t mode) {
+  std::array<char, 16> text{};
+  std::snprintf(text.data(), text.size(), "%04o", mode);
+  return text.data();
+}
+
+bool parse_value(const ValueNode& node, std::string& out, const Ipv4Address&) {
+  if (!node.is_scalar() || !is_ipv4_address(node.scalar())) {
+    return node.expected("an IPv4 address (a.b.c.d)");
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const std::string& value, const Ipv4Address&) {
+  return value;
+}
+std::string describe_value(const std::string&, const Ipv4Address&) {
+  return "an IPv4 address (a.b.c.d)";
+}
+
+bool parse_value(const ValueNode& node, std::string& out, const Ipv4Network& spec) {
+  if (!node.is_scalar() || !is_ipv4_network(node.scalar())) {
+    return node.expected(describe_value(out, spec));
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const std::string& value, const Ipv4Network&) {
+  return value;
+}
+std::string describe_value(const std::string&, const Ipv4Network&) {
+  return "an IPv4 address or network (a.b.c.d or a.b.c.d/prefix, prefix 0 … 32)";
+}
+
+bool parse_value(const ValueNode& node, std::uint32_t& out, const SocketMode& spec) {
+  std::uint64_t mode = 0;
+  bool ok = false;
+  if (node.is_scalar()) {
+    std::string_view text = node.scalar();
+    if (text.starts_with("0o")) {
+      text.remove_prefix(2);
+    }
+    const bool octal =
+        !text.empty() && (text.front() == '0' || text != node.scalar()) &&
+        std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '7'; });
+    if (octal && text.size() <= 8) {
+      mode = std::stoull(std::string(text), nullptr, 8);
+      ok = true;
+    } else if (node.is_plain_scalar() && text == node.scalar()) {
+      const std::optional<IntegerValue> v = parse_integer(text);
+      ok = v && !v->negative;
+      mode = ok ? v->magnitude : 0;
+    }
+  }
+  if (!ok) {
+    return node.expected(describe_value(out, spec));
+  }
+  if (mode > 0777) {
+    return node.error("expected a file mode of at most 0777, got " + node.found());
+  }
+  if ((mode & 0007) != 0) {
+    return node.error(
+        "expected a mode without access for others (mode & 0007 must be 0: the command socket is "
+        "never world-accessible), got " +
+        octal_mode(static_cast<std::uint32_t>(mode)));
+  }
+  out = static_cast<std::uint32_t>(mode);
+  return true;
+}
+std::string format_value(const std::uint32_t& value, const SocketMode&) {
+  return octal_mode(value);
+}
+std::string describe_value(const std::uint32_t&, const SocketMode&) {
+  return "a file mode (octal like \"0660\", or an integer)";
+}
+
+bool parse_value(const ValueNode& node, uid_t& out, const UserId&) {
+  if (!node.is_scalar() || node.scalar().empty()) {
+    return node.expected("a user name or uid");
+  }
+  const std::string& text = node.scalar();
+  if (all_digits(text)) {
+    return parse_numeric_id(text, out) || node.expected("a uid below 4294967295");
+  }
+  if (!find_user(text, out)) {
+    return node.error("expected a user name or uid, got " + node.found() + " (no such user)");
+  }
+  return true;
+}
+std::string format_value(const uid_t& value, const UserId&) {
+  return std::to_string(value);
+}
+std::string describe_value(const uid_t&, const UserId&) {
+  return "a user name or uid";
+}
+
+/// A gid from a group name (getgrnam) or number; false (reported at `node`) when unknown.
+bool resolve_group_text(const ValueNode& node, gid_t& gid) {
+  const std::string& text = node.scalar();
+  if (all_digits(text)) {
+    return parse_numeric_id(text, gid) || node.expected("a gid below 4294967295");
+  }
+  if (!find_group(text, gid)) {
+    return node.error("expected a group name or gid, got " + node.found() + " (no such group)");
+  }
+  return true;
+}
+
+bool parse_value(const ValueNode& node, gid_t& out, const GroupId&) {
+  // uid_t and gid_t are the same type on Linux: the spec selects the lookup.
+  if (!node.is_scalar() || node.scalar().empty()) {
+    return node.expected("a group name or gid");
+  }
+  return resolve_group_text(node, out);
+}
+std::string format_value(const gid_t& value, const GroupId&) {
+  return std::to_string(value);
+}
+std::string describe_value(const gid_t&, const GroupId&) {
+  return "a group name or gid";
+}
+
+bool parse_value(const ValueNode& node, std::string& out, const OptionalGroup&) {
+  if (!node.is_scalar()) {
+    return node.expected("a group name or gid, or \"\" (unchanged)");
+  }
+  gid_t gid = 0;
+  if (!node.scalar().empty() && !resolve_group_text(node, gid)) {
+    return false;
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const std::string& value, const OptionalGroup&) {
+  return value;
+}
+std::string describe_value(const std::string&, const OptionalGroup&) {
+  return "a group name or gid, or \"\" (unchanged)";
+}
+
+bool parse_value(const ValueNode& node, fs::path& out, const ReadableFile&) {
+  if (!node.is_scalar()) {
+    return node.expected("a file name");
+  }
+  if (node.scalar().empty()) {
+    out.clear();
+    return true;
+  }
+  const fs::path name(node.scalar());
+  const fs::path resolved =
+      (name.is_absolute() ? name : fs::path(node.file()).parent_path() / name).lexically_normal();
+  std::error_code ec;
+  std::string problem;
+  if (fs::is_directory(resolved, ec)) {
+    problem = "is a directory";
+  } else if (::access(resolved.c_str(), R_OK) != 0) {
+    problem = std::generic_category().message(errno);
+  }
+  if (!problem.empty()) {
+    return node.error("expected a readable file, got " + resolved.string() + " (" + problem + ")");
+  }
+  out = fs::absolute(resolved, ec);
+  if (ec) {
+    out = resolved;
+  }
+  return true;
+}
+std::string format_value(const fs::path& value, const ReadableFile&) {
+  return value.string();
+}
+std::string describe_value(const fs::path&, const ReadableFile&) {
+  return "a readable file";
+}
+
+bool parse_value(const ValueNode& node, fs::path& out, const SocketPath& spec) {
+  if (!node.is_scalar()) {
+    return node.expected(describe_value(out, spec));
+  }
+  const std::size_t bytes = node.scalar().size();
+  if (bytes == 0 || bytes > kUnixSocketPathMax) {
+    return node.error("expected " + describe_value(out, spec) + ", got " + std::to_string(bytes) +
+                      " bytes");
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const fs::path& value, const SocketPath&) {
+  return value.string();
+}
+std::string describe_value(const fs::path&, const SocketPath&) {
+  return "a unix socket path of 1 to " + std::to_string(kUnixSocketPathMax) + " bytes";
+}
+
+bool parse_value(const ValueNode& node, fs::path& out, const DirectoryPath&) {
+  if (!node.is_scalar() || node.scalar().empty()) {
+    return node.expected("a directory");
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const fs::path& value, const DirectoryPath&) {
+  return value.string();
+}
+std::string describe_value(const fs::path&, const DirectoryPath&) {
+  return "a directory";
+}
+
+bool parse_value(const ValueNode& node, std::string& out, const FileNamePrefix& spec) {
+  if (!node.is_scalar() || node.scalar().empty() || node.scalar().find('/') != std::string::npos) {
+    return node.expected(describe_value(out, spec));
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const std::string& value, const FileNamePrefix&) {
+  return value;
+}
+std::string describe_value(const std::string&, const FileNamePrefix&) {
+  return "a file name prefix without '/'";
+}
+
+// --- Sub-sections -------------------------------------------------------------------------------
+
+constexpr std::array kReferenceSourceNames{
+    EnumName<daemon::ReferenceSourceKind>{daemon::ReferenceSourceKind::kUdp, "udp"},
+    EnumName<daemon::ReferenceSourceKind>{daemon::ReferenceSourceKind::kPlayback, "playback"},
+};
+constexpr std::array kTelemetryFormatNames{
+    EnumName<daemon::TelemetryFormat>{daemon::TelemetryFormat::kCsv, "csv"},
+    EnumName<daemon::TelemetryFormat>{daemon::TelemetryFormat::kBinary, "binary"},
+};
+
+constexpr IntRange kPortRange{0, 65535};
+constexpr std::size_t kMaxAllowedSenders = 64;
+constexpr std::size_t kMaxAllowedIds = 256;
+
+void read_reference(MapReader& r, daemon::ReferenceSettings& s) {
+  daemon::ReferenceInputSettings& in = s.input;
+  r.optional("source", s.source, kReferenceSourceNames);
+  r.optional("address", in.address, Ipv4Address{});
+  r.optional("port", in.port, kPortRange);
+  r.optional("allowed_senders", in.allowed_senders, ListOf<Ipv4Network>{0, kMaxAllowedSenders, {}});
+  r.optional("rate_limit_hz", in.rate_limit_hz, RealRange::positive());
+  r.optional("rate_burst", in.rate_burst, RealRange::at_least(1.0));
+  r.optional("stale_timeout", in.stale_timeout, RealRange::positive());
+  r.optional("sequence_forget_after", in.sequence_forget_after, RealRange::positive());
+  r.optional("receive_buffer_bytes", in.receive_buffer_bytes, IntRange{4096, 64u << 20});
+  r.optional("specific_force_max", in.bounds.specific_force_max, RealRange::positive());
+  r.optional("angular_velocity_max", in.bounds.angular_velocity_max, RealRange::positive());
+  r.optional("sample_spacing_min", in.bounds.sample_spacing_min, RealRange::positive());
+  r.optional("sample_spacing_max", in.bounds.sample_spacing_max, RealRange::positive());
+  r.optional("fade_time", s.fade_time, RealRange::non_negative());
+  r.optional("playback_file", s.playback_file, ReadableFile{});
+  r.optional("playback_loop", s.playback_loop);
+}
+
+void read_telemetry(MapReader& r, daemon::TelemetrySettings& s) {
+  r.optional("log_enabled", s.log_enabled);
+  r.optional("directory", s.directory, DirectoryPath{});
+  r.optional("file_prefix", s.file_prefix, FileNamePrefix{});
+  r.optional("format", s.format, kTelemetryFormatNames);
+  r.optional("max_file_bytes", s.max_file_bytes, IntRange::at_least(4096));
+  r.optional("max_files", s.max_files, IntRange::at_least(0));
+  r.optional("flush_interval_s", s.flush_interval_s, RealRange::positive());
+  r.optional("poll_interval_s", s.poll_interval_s, RealRange::left_open(0.0, 1.0));
+  r.optional("ring_capacity", s.ring_capacity, IntRange{16, 1u << 20});
+  r.optional("stream_enabled", s.stream_enabled);
+  r.optional("stream_address", s.stream_address, Ipv4Address{});
+  r.optional("stream_port", s.stream_port, IntRange{1, 65535});
+  r.optional("stream_every", s.stream_every, IntRange::at_least(1));
+}
+
+void read_command(MapReader& r, daemon::CommandServerSettings& s) {
+  r.optional("socket_path", s.socket_path, SocketPath{});
+  r.optional("socket_mode", s.socket_mode, SocketMode{});
+  r.optional("socket_group", s.socket_group, OptionalGroup{});
+  r.optional("allow_root", s.policy.allow_root);
+  r.optional("allowed_users", s.policy.allowed_uids, ListOf<UserId>{0, kMaxAllowedIds, {}});
+  r.optional("allowed_groups", s.policy.allowed_gids, ListOf<GroupId>{0, kMaxAllowedIds, {}});
+  r.optional("max_clients", s.max_clients, IntRange{1, 64});
+  r.optional("client_idle_timeout_s", s.client_idle_timeout_s, RealRange::positive());
+  r.optional("max_request_bytes", s.max_request_bytes, IntRange{256, 1u << 20});
+}
+
+/// A finding of a daemon I/O validate() ("key: message") at `map.key` when that key was read,
+/// else at the map.
+void report_io_finding(Validator& v, const std::string& map, const std::string& finding) {
+  if (finding.empty()) {
+    return;
+  }
+  const std::size_t colon = finding.find(": ");
+  if (colon != std::string::npos) {
+    const std::string key = map + '.' + finding.substr(0, colon);
+    if (v.keys().find(key) != nullptr) {
+      v.error(key, finding.substr(colon + 2));
+      return;
+    }
+  }
+  v.error(map, finding);
+}
+
+void check_inside_box(const Vector3& position, const std::string& key,
+                      const ControllerSettings& controller, Validator& v) {
+  for (int i = 0; i < 3; ++i) {
+    const std::string index = '[' + std::to_string(i) + ']';
+    v.at_least(key + index, position(i), controller.position_min(i),
+               "controller.position_min" + index);
+    v.at_most(key + index, position(i), controller.position_max(i),
+              "controller.position_max" + index);
+  }
+}
+
+}  // namespace
 
 void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
   {
@@ -31,30 +458,63 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
     sf.optional("park_position", safety.park_position);
     sf.optional("park_tolerance", safety.park_tolerance, RealRange::positive());
   }
-  r.optional("command_socket", s.command_socket);
-  r.optional("telemetry_directory", s.telemetry_directory);
+  r.optional("calibration_position", s.calibration_position);
+  r.optional("enable_at_start", s.enable_at_start);
+  {
+    MapReader reference = r.map("reference", Presence::kOptional);
+    read_reference(reference, s.reference);
+  }
+  {
+    MapReader telemetry = r.map("telemetry", Presence::kOptional);
+    read_telemetry(telemetry, s.telemetry);
+  }
+  {
+    MapReader command = r.map("command", Presence::kOptional);
+    read_command(command, s.command);
+  }
 }
 
-void validate_daemon(const daemon::DaemonSettings& s, const ControllerSettings* controller,
+void validate_daemon(daemon::DaemonSettings& s, const ControllerSettings* controller,
                      Validator& v) {
-  if (s.command_socket.empty() || s.command_socket.size() > kUnixSocketPathMax) {
-    v.expected("daemon.command_socket",
-               "a unix socket path of 1 to " + std::to_string(kUnixSocketPathMax) + " bytes",
-               std::to_string(s.command_socket.size()) + " bytes");
+  const std::size_t errors_before = v.diagnostics().error_count();
+  daemon::ReferenceSettings& reference = s.reference;
+  const daemon::ReferenceBounds& bounds = reference.input.bounds;
+  v.at_most("daemon.reference.sample_spacing_min", bounds.sample_spacing_min,
+            bounds.sample_spacing_max, "daemon.reference.sample_spacing_max");
+  if (reference.source == daemon::ReferenceSourceKind::kPlayback &&
+      reference.playback_file.empty()) {
+    v.expected("daemon.reference.playback_file",
+               "a reference CSV file (daemon.reference.source is playback)", "\"\"");
   }
-  if (s.telemetry_directory.empty()) {
-    v.expected("daemon.telemetry_directory", "a directory", "an empty string");
+  const daemon::PeerCredentialPolicy& policy = s.command.policy;
+  if (!policy.allow_root && policy.allowed_uids.empty() && policy.allowed_gids.empty()) {
+    v.warning("daemon.command.allow_root",
+              "false with no allowed_users and no allowed_groups: nobody may use the command "
+              "socket");
   }
+
   if (controller != nullptr) {
-    for (int i = 0; i < 3; ++i) {
-      const std::string index = '[' + std::to_string(i) + ']';
-      const std::string key = "daemon.safety.park_position" + index;
-      v.at_least(key, s.safety.park_position(i), controller->position_min(i),
-                 "controller.position_min" + index);
-      v.at_most(key, s.safety.park_position(i), controller->position_max(i),
-                "controller.position_max" + index);
+    reference.input.sample_time = controller->sample_time;
+    check_inside_box(s.safety.park_position, "daemon.safety.park_position", *controller, v);
+    check_inside_box(s.calibration_position, "daemon.calibration_position", *controller, v);
+    if (!reference.playback_file.empty() && bounds.is_valid()) {
+      daemon::ReferencePlayback playback;
+      std::string error;
+      if (!playback.load(reference.playback_file, controller->sample_time, bounds,
+                         reference.playback_loop, controller->horizon + 1, error)) {
+        v.error("daemon.reference.playback_file", "not a usable reference file: " + error);
+      }
     }
   }
+
+  // The I/O classes' own checks. The checks above are at least as strict, so these only catch
+  // drift between the two; run only when everything else passed (no duplicate findings).
+  if (v.diagnostics().error_count() != errors_before) {
+    return;
+  }
+  report_io_finding(v, "daemon.reference", daemon::validate(reference.input));
+  report_io_finding(v, "daemon.telemetry", daemon::validate(s.telemetry));
+  report_io_finding(v, "daemon.command", daemon::validate(s.command));
 }
 
 }  // namespace cablecue::config

@@ -14,6 +14,7 @@
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/config/live_settings.hpp"
 #include "cablecue/config/yaml_reader.hpp"
+#include "cablecue/core/robot_model.hpp"
 
 namespace cablecue::config {
 namespace {
@@ -506,8 +507,42 @@ void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSe
       std::tie(t.qp_failure_cycles, t.overrun_cycles, t.rest_velocity, t.rest_angular_velocity,
                t.workspace_margin, t.force_margin, t.park_tolerance));
   EXPECT_TRUE(s.park_position == t.park_position);
-  EXPECT_EQ(a.command_socket, b.command_socket);
-  EXPECT_EQ(a.telemetry_directory, b.telemetry_directory);
+  EXPECT_TRUE(a.calibration_position == b.calibration_position);
+  EXPECT_EQ(a.enable_at_start, b.enable_at_start);
+
+  const daemon::ReferenceSettings& r = a.reference;
+  const daemon::ReferenceSettings& q = b.reference;
+  EXPECT_EQ(r.source, q.source);
+  EXPECT_EQ(std::tie(r.input.address, r.input.port, r.input.allowed_senders, r.input.rate_limit_hz,
+                     r.input.rate_burst, r.input.sample_time, r.input.stale_timeout,
+                     r.input.sequence_forget_after, r.input.receive_buffer_bytes),
+            std::tie(q.input.address, q.input.port, q.input.allowed_senders, q.input.rate_limit_hz,
+                     q.input.rate_burst, q.input.sample_time, q.input.stale_timeout,
+                     q.input.sequence_forget_after, q.input.receive_buffer_bytes));
+  EXPECT_EQ(std::tie(r.input.bounds.specific_force_max, r.input.bounds.angular_velocity_max,
+                     r.input.bounds.sample_spacing_min, r.input.bounds.sample_spacing_max),
+            std::tie(q.input.bounds.specific_force_max, q.input.bounds.angular_velocity_max,
+                     q.input.bounds.sample_spacing_min, q.input.bounds.sample_spacing_max));
+  EXPECT_EQ(std::tie(r.fade_time, r.playback_file, r.playback_loop),
+            std::tie(q.fade_time, q.playback_file, q.playback_loop));
+
+  const daemon::TelemetrySettings& m = a.telemetry;
+  const daemon::TelemetrySettings& n = b.telemetry;
+  EXPECT_EQ(std::tie(m.ring_capacity, m.log_enabled, m.directory, m.file_prefix, m.format,
+                     m.max_file_bytes, m.max_files, m.flush_interval_s, m.poll_interval_s),
+            std::tie(n.ring_capacity, n.log_enabled, n.directory, n.file_prefix, n.format,
+                     n.max_file_bytes, n.max_files, n.flush_interval_s, n.poll_interval_s));
+  EXPECT_EQ(std::tie(m.stream_enabled, m.stream_address, m.stream_port, m.stream_every),
+            std::tie(n.stream_enabled, n.stream_address, n.stream_port, n.stream_every));
+
+  const daemon::CommandServerSettings& c = a.command;
+  const daemon::CommandServerSettings& d = b.command;
+  EXPECT_EQ(std::tie(c.socket_path, c.socket_mode, c.socket_group, c.max_request_bytes,
+                     c.max_clients, c.client_idle_timeout_s),
+            std::tie(d.socket_path, d.socket_mode, d.socket_group, d.max_request_bytes,
+                     d.max_clients, d.client_idle_timeout_s));
+  EXPECT_EQ(std::tie(c.policy.allow_root, c.policy.allowed_uids, c.policy.allowed_gids),
+            std::tie(d.policy.allow_root, d.policy.allowed_uids, d.policy.allowed_gids));
 }
 
 TEST(ShippedConfig, ValidatesAndEqualsBuiltInDefaults) {
@@ -522,6 +557,9 @@ TEST(ShippedConfig, ValidatesAndEqualsBuiltInDefaults) {
   expect_estimator_equal(cfg.estimator, EstimatorSettings{});
   expect_can_equal(cfg.can, drivers::CanSettings{});
   expect_daemon_equal(cfg.daemon, daemon::DaemonSettings{});
+  // The start-up pose defaults to the model's neutral state.
+  EXPECT_TRUE(daemon::DaemonSettings{}.calibration_position ==
+              neutral_state().segment<3>(idx::kPosition));
   for (std::string_view section : {"estimator", "can", "daemon"}) {
     EXPECT_NE(cfg.keys.location(section).line, 0) << section << " is not in the shipped files";
   }

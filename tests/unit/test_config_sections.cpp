@@ -7,7 +7,10 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
@@ -202,10 +205,218 @@ TEST_F(SectionTest, DaemonAgainstControllerAndCan) {
   const auto window = load_with("daemon.yaml", "daemon:\n  tpdo_window_ms: 4\n");
   EXPECT_NE(only_error(window).find("daemon.tpdo_window_ms: unknown key"), std::string::npos)
       << only_error(window);  // the TPDO window is can.tpdo_window_us only
-  const auto socket = load_with("daemon.yaml", "daemon:\n  command_socket: ''\n");
-  EXPECT_EQ(only_error(socket), at("daemon.yaml") +
-                                    ":2:19: daemon.command_socket: expected a unix socket path "
-                                    "of 1 to 107 bytes, got 0 bytes");
+  const auto calibration =
+      load_with("daemon.yaml", "daemon:\n  calibration_position: [0, 2.5, 2]\n");
+  EXPECT_EQ(only_error(calibration), at("daemon.yaml") +
+                                         ":2:25: daemon.calibration_position[1]: expected at "
+                                         "most 2 (controller.position_max[1]), got 2.5");
+  const auto short_vector = load_with("daemon.yaml", "daemon:\n  calibration_position: [0, 0]\n");
+  EXPECT_EQ(only_error(short_vector), at("daemon.yaml") +
+                                          ":2:25: daemon.calibration_position: expected a list of "
+                                          "3 real numbers, got a list of 2 elements");
+}
+
+/// One key of a map of the daemon section with a bad value and the error it must give.
+struct BadDaemonKey {
+  const char* map;  ///< reference, telemetry or command
+  const char* key;
+  const char* value;     ///< as written after "key: "
+  const char* expected;  ///< the message after "daemon.MAP.KEY: "
+};
+
+// Each key of daemon.reference, daemon.telemetry and daemon.command with one bad value.
+constexpr BadDaemonKey kBadDaemonKeys[] = {
+    {"reference", "source", "file", "expected one of udp, playback, got file"},
+    {"reference", "address", "localhost", "expected an IPv4 address (a.b.c.d), got localhost"},
+    {"reference", "port", "70000", "expected an integer in [0, 65535], got 70000"},
+    {"reference", "allowed_senders", "127.0.0.1",
+     "expected a list of 0 to 64 elements, each an IPv4 address or network (a.b.c.d or "
+     "a.b.c.d/prefix, prefix 0 … 32), got 127.0.0.1"},
+    {"reference", "rate_limit_hz", "0", "expected a real number > 0, got 0"},
+    {"reference", "rate_burst", "0.5", "expected a real number >= 1, got 0.5"},
+    {"reference", "stale_timeout", "-0.2", "expected a real number > 0, got -0.2"},
+    {"reference", "sequence_forget_after", "0", "expected a real number > 0, got 0"},
+    {"reference", "receive_buffer_bytes", "1024",
+     "expected an integer in [4096, 67108864], got 1024"},
+    {"reference", "specific_force_max", "0", "expected a real number > 0, got 0"},
+    {"reference", "angular_velocity_max", ".inf", "expected a real number > 0, got .inf"},
+    {"reference", "sample_spacing_min", "0", "expected a real number > 0, got 0"},
+    {"reference", "sample_spacing_max", "-1", "expected a real number > 0, got -1"},
+    {"reference", "fade_time", "-1", "expected a real number >= 0, got -1"},
+    {"reference", "playback_loop", "yes", "expected true or false, got yes"},
+    {"telemetry", "log_enabled", "1", "expected true or false, got 1"},
+    {"telemetry", "directory", "''", "expected a directory, got \"\""},
+    {"telemetry", "file_prefix", "logs/telemetry",
+     "expected a file name prefix without '/', got logs/telemetry"},
+    {"telemetry", "format", "json", "expected one of csv, binary, got json"},
+    {"telemetry", "max_file_bytes", "1000", "expected an integer >= 4096, got 1000"},
+    {"telemetry", "max_files", "-1", "expected an integer in [0, 2147483647], got -1"},
+    {"telemetry", "flush_interval_s", "0", "expected a real number > 0, got 0"},
+    {"telemetry", "poll_interval_s", "2", "expected a real number in (0, 1], got 2"},
+    {"telemetry", "ring_capacity", "8", "expected an integer in [16, 1048576], got 8"},
+    {"telemetry", "stream_enabled", "on", "expected true or false, got on"},
+    {"telemetry", "stream_address", "127.0.0", "expected an IPv4 address (a.b.c.d), got 127.0.0"},
+    {"telemetry", "stream_port", "0", "expected an integer in [1, 65535], got 0"},
+    {"telemetry", "stream_every", "0", "expected an integer in [1, 2147483647], got 0"},
+    {"command", "socket_path", "''", "expected a unix socket path of 1 to 107 bytes, got 0 bytes"},
+    {"command", "socket_mode", "rw-rw----",
+     "expected a file mode (octal like \"0660\", or an integer), got rw-rw----"},
+    {"command", "socket_group", "cablecue_no_such_group",
+     "expected a group name or gid, got cablecue_no_such_group (no such group)"},
+    {"command", "allow_root", "no", "expected true or false, got no"},
+    {"command", "allowed_users", "{root: 1}",
+     "expected a list of 0 to 256 elements, each a user name or uid, got a map"},
+    {"command", "allowed_groups", "root",
+     "expected a list of 0 to 256 elements, each a group name or gid, got root"},
+    {"command", "max_clients", "65", "expected an integer in [1, 64], got 65"},
+    {"command", "client_idle_timeout_s", "0", "expected a real number > 0, got 0"},
+    {"command", "max_request_bytes", "100", "expected an integer in [256, 1048576], got 100"},
+};
+
+TEST_F(SectionTest, DaemonIoKeysAreRangeChecked) {
+  for (const BadDaemonKey& bad : kBadDaemonKeys) {
+    const std::string key = bad.key;
+    SCOPED_TRACE(std::string(bad.map) + '.' + key);
+    const auto r = load_with("daemon.yaml", std::string("daemon:\n  ") + bad.map + ":\n    " + key +
+                                                ": " + bad.value + '\n');
+    // Line 3, the value after "    key: ".
+    EXPECT_EQ(only_error(r), at("daemon.yaml") + ":3:" + std::to_string(key.size() + 7) +
+                                 ": daemon." + bad.map + '.' + key + ": " + bad.expected);
+  }
+}
+
+TEST_F(SectionTest, DaemonListElementsAreCheckedOneByOne) {
+  const auto network = load_with(
+      "daemon.yaml", "daemon:\n  reference:\n    allowed_senders: [127.0.0.1, 10.0.0.0/33]\n");
+  EXPECT_EQ(only_error(network), at("daemon.yaml") +
+                                     ":3:34: daemon.reference.allowed_senders[1]: expected an "
+                                     "IPv4 address or network (a.b.c.d or a.b.c.d/prefix, prefix "
+                                     "0 … 32), got 10.0.0.0/33");
+  const auto user = load_with(
+      "daemon.yaml", "daemon:\n  command:\n    allowed_users: [root, cablecue_no_such_user]\n");
+  EXPECT_EQ(only_error(user), at("daemon.yaml") +
+                                  ":3:27: daemon.command.allowed_users[1]: expected a user name "
+                                  "or uid, got cablecue_no_such_user (no such user)");
+  const auto group = load_with(
+      "daemon.yaml", "daemon:\n  command:\n    allowed_groups: [cablecue_no_such_group]\n");
+  EXPECT_EQ(only_error(group), at("daemon.yaml") +
+                                   ":3:22: daemon.command.allowed_groups[0]: expected a group "
+                                   "name or gid, got cablecue_no_such_group (no such group)");
+}
+
+TEST_F(SectionTest, DaemonUsersAndGroupsResolveToIds) {
+  const auto r = load_with("daemon.yaml",
+                           "daemon:\n  command:\n    allowed_users: [root, 1000]\n"
+                           "    allowed_groups: [root, 27]\n    socket_group: root\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  const daemon::PeerCredentialPolicy& policy = r.value().daemon.command.policy;
+  EXPECT_EQ(policy.allowed_uids, (std::vector<uid_t>{0, 1000}));
+  EXPECT_EQ(policy.allowed_gids, (std::vector<gid_t>{0, 27}));
+  EXPECT_EQ(r.value().daemon.command.socket_group, "root");
+  // The key index holds the resolved ids (what a reload compares).
+  const KeyRecord* users = r.value().keys.find("daemon.command.allowed_users");
+  ASSERT_NE(users, nullptr);
+  EXPECT_EQ(users->value, "[0, 1000]");
+}
+
+TEST_F(SectionTest, DaemonSocketModeIsNeverWorldAccessible) {
+  const auto world = load_with("daemon.yaml", "daemon:\n  command:\n    socket_mode: '0666'\n");
+  EXPECT_EQ(only_error(world), at("daemon.yaml") +
+                                   ":3:18: daemon.command.socket_mode: expected a mode without "
+                                   "access for others (mode & 0007 must be 0: the command socket "
+                                   "is never world-accessible), got 0666");
+  const auto not_octal = load_with("daemon.yaml", "daemon:\n  command:\n    socket_mode: 0o680\n");
+  EXPECT_EQ(only_error(not_octal), at("daemon.yaml") +
+                                       ":3:18: daemon.command.socket_mode: expected a file mode "
+                                       "(octal like \"0660\", or an integer), got 0o680");
+  const auto big = load_with("daemon.yaml", "daemon:\n  command:\n    socket_mode: 1000\n");
+  EXPECT_EQ(only_error(big), at("daemon.yaml") +
+                                 ":3:18: daemon.command.socket_mode: expected a file mode of at "
+                                 "most 0777, got 1000");
+  // Octal text (quoted or plain, with or without 0o) or a plain integer.
+  const std::pair<const char*, std::uint32_t> accepted[] = {
+      {"'0640'", 0640}, {"0600", 0600}, {"0o660", 0660}, {"432", 0660}, {"0x1A0", 0640}};
+  for (const auto& [text, mode] : accepted) {
+    const auto r = load_with("daemon.yaml",
+                             std::string("daemon:\n  command:\n    socket_mode: ") + text + '\n');
+    ASSERT_TRUE(r.ok()) << text << '\n' << r.error_text();
+    EXPECT_EQ(r.value().daemon.command.socket_mode, mode) << text;
+  }
+}
+
+TEST_F(SectionTest, DaemonSocketPathLength) {
+  const std::string path = '/' + std::string(107, 's');
+  const auto r = load_with("daemon.yaml", "daemon:\n  command:\n    socket_path: " + path + '\n');
+  EXPECT_EQ(only_error(r), at("daemon.yaml") +
+                               ":3:18: daemon.command.socket_path: expected a unix socket path of "
+                               "1 to 107 bytes, got 108 bytes");
+}
+
+TEST_F(SectionTest, DaemonSampleSpacingRange) {
+  const auto r = load_with("daemon.yaml", "daemon:\n  reference:\n    sample_spacing_min: 2\n");
+  EXPECT_EQ(only_error(r), at("daemon.yaml") +
+                               ":3:25: daemon.reference.sample_spacing_min: expected at most 1 "
+                               "(daemon.reference.sample_spacing_max), got 2");
+}
+
+TEST_F(SectionTest, DaemonPlaybackFile) {
+  // Required with source playback.
+  const auto missing = load_with("daemon.yaml", "daemon:\n  reference:\n    source: playback\n");
+  EXPECT_EQ(only_error(missing), at("daemon.yaml") +
+                                     ":2:3: daemon.reference.playback_file: expected a reference "
+                                     "CSV file (daemon.reference.source is playback), got \"\" "
+                                     "(default)");
+  // Resolved relative to the file that names it; must exist.
+  const auto absent =
+      load_with("daemon.yaml", "daemon:\n  reference:\n    playback_file: nothing.csv\n");
+  EXPECT_EQ(only_error(absent), at("daemon.yaml") +
+                                    ":3:20: daemon.reference.playback_file: expected a readable "
+                                    "file, got " +
+                                    at("nothing.csv") + " (No such file or directory)");
+  fs::create_directories(dir_ / "maneuvers");
+  std::ofstream(dir_ / "maneuvers" / "ref.csv")
+      << "t,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,0,0,-9.81,0,0,0\n1,1,0,-9.81,0,0,0\n";
+  const auto ok = load_with("daemon.yaml",
+                            "daemon:\n  reference:\n    source: playback\n"
+                            "    playback_file: maneuvers/ref.csv\n    playback_loop: true\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  EXPECT_EQ(ok.value().daemon.reference.source, daemon::ReferenceSourceKind::kPlayback);
+  EXPECT_EQ(ok.value().daemon.reference.playback_file, fs::absolute(dir_ / "maneuvers/ref.csv"));
+  EXPECT_TRUE(ok.value().daemon.reference.playback_loop);
+  // Its samples must respect the reference bounds.
+  const auto strong = load_with("daemon.yaml",
+                                "daemon:\n  reference:\n    playback_file: maneuvers/ref.csv\n"
+                                "    specific_force_max: 5\n");
+  EXPECT_EQ(only_error(strong),
+            at("daemon.yaml") +
+                ":3:20: daemon.reference.playback_file: not a usable reference file: " +
+                fs::absolute(dir_ / "maneuvers/ref.csv").string() +
+                ": sample at t = 0.000000: expected |value| <= 5.000000, got -9.810000");
+}
+
+TEST_F(SectionTest, DaemonReferenceRunsOnTheControllerGrid) {
+  for (const char* file : {"controller.yaml", "estimator.yaml"}) {
+    std::ostringstream buffer;
+    buffer << std::ifstream(dir_ / file).rdbuf();
+    std::string text = buffer.str();
+    const std::size_t at_key = text.find("sample_time: 0.05");
+    ASSERT_NE(at_key, std::string::npos) << file;
+    text.replace(at_key, 17, "sample_time: 0.04");
+    std::ofstream(dir_ / file) << text;
+  }
+  const auto r = load_configuration(dir_ / "cablecue.yaml");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  EXPECT_EQ(r.value().daemon.reference.input.sample_time, 0.04);
+}
+
+TEST_F(SectionTest, CommandSocketNobodyMayUseWarns) {
+  const auto r = load_with("daemon.yaml", "daemon:\n  command:\n    allow_root: false\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  ASSERT_EQ(r.value().warnings.size(), 1u);
+  EXPECT_EQ(format_diagnostic(r.value().warnings[0]),
+            at("daemon.yaml") +
+                ":3:17: warning: daemon.command.allow_root: false with no allowed_users and no "
+                "allowed_groups: nobody may use the command socket");
 }
 
 TEST_F(SectionTest, NewSectionsAreNotLive) {

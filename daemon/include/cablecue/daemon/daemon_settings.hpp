@@ -1,14 +1,18 @@
 #pragma once
 /// @file
 /// Settings of the daemon (config key `daemon`): the cycle thread, the safety thresholds the
-/// supervisor acts on, and where the non-real-time threads listen and write.
+/// supervisor acts on, where the platform rests at start-up, the reference input, telemetry
+/// and the operator command socket. Keys and ranges: docs/configuration.md, section `daemon`.
 
 #include <cstdint>
-#include <string>
+#include <filesystem>
 
 #include "cablecue/core/types.hpp"
-#include "cablecue/daemon/realtime.hpp"
-#include "cablecue/daemon/supervisor.hpp"
+#include "cablecue/daemon/command_server.hpp"   // CommandServerSettings
+#include "cablecue/daemon/realtime.hpp"         // RealtimeSettings
+#include "cablecue/daemon/reference_input.hpp"  // ReferenceInputSettings, ReferenceBounds
+#include "cablecue/daemon/supervisor.hpp"       // SupervisorSettings
+#include "cablecue/daemon/telemetry.hpp"        // TelemetrySettings
 
 namespace cablecue::daemon {
 
@@ -25,12 +29,51 @@ struct SafetySettings {
   double park_tolerance = 0.01;          ///< m
 };
 
+/// Where the reference the controller tracks comes from.
+enum class ReferenceSourceKind : std::uint8_t {
+  kUdp,       ///< datagrams of DESIGN §12 (ReferenceInput)
+  kPlayback,  ///< a reference CSV file played by the daemon (ReferencePlayback)
+};
+
+/// "udp", "playback" (the names of the config key `daemon.reference.source`).
+inline const char* to_string(ReferenceSourceKind kind) {
+  switch (kind) {
+    case ReferenceSourceKind::kUdp:
+      return "udp";
+    case ReferenceSourceKind::kPlayback:
+      return "playback";
+  }
+  return "?";
+}
+
+/// Config key `daemon.reference`: the source and its settings, and the fades.
+struct ReferenceSettings {
+  ReferenceSourceKind source = ReferenceSourceKind::kUdp;
+  /// The UDP input; `input.sample_time` is not a key: the loader sets it to
+  /// controller.sample_time.
+  ReferenceInputSettings input;
+  double fade_time = 2.0;  ///< s, ReferenceShaperSettings::fade_time
+  /// Reference CSV file; required when source = playback. The loader resolves a relative name
+  /// against the directory of the file that sets it and checks that it is readable.
+  std::filesystem::path playback_file;
+  bool playback_loop = false;  ///< start again at the end instead of holding the last sample
+};
+
 struct DaemonSettings {
   RealtimeSettings realtime;
   SupervisorSettings supervisor;
   SafetySettings safety;
-  std::string command_socket = "/run/cablecue/cablecued.sock";
-  std::string telemetry_directory = "/var/log/cablecue";
+  /// m, key `daemon.calibration_position`: where the platform rests (brakes closed) when the
+  /// daemon starts; the encoders are calibrated there at level attitude. Inside the controller's
+  /// position box. Default: the position of cablecue::neutral_state()'s default argument.
+  Vector3 calibration_position{0.0, 0.0, 2.5};
+  /// Key `daemon.enable_at_start`: enable the drives as soon as they are configured, so the
+  /// service reports READY once the platform is held at the neutral pose (DESIGN §7). False:
+  /// READY once the drives are configured (disabled); the operator enables them.
+  bool enable_at_start = true;
+  ReferenceSettings reference;    ///< key `daemon.reference`
+  TelemetrySettings telemetry;    ///< key `daemon.telemetry`
+  CommandServerSettings command;  ///< key `daemon.command`
 };
 
 }  // namespace cablecue::daemon
