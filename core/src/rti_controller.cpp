@@ -124,6 +124,40 @@ bool RtiController::set_reference(const Eigen::Ref<const ReferenceHorizon>& refe
   return true;
 }
 
+bool RtiController::set_neutral_position(const Vector3& position) {
+  return set_references(position, settings_.input_reference, settings_.uniform_input_reference_kN);
+}
+
+bool RtiController::set_input_reference(InputReferenceMode mode, double uniform_kN) {
+  return set_references(x_ref_.head<3>(), mode, uniform_kN);
+}
+
+bool RtiController::set_references(const Vector3& position, InputReferenceMode mode,
+                                   double uniform_kN) {
+  ControllerSettings& s = settings_;
+  if (!position.allFinite() || (position.array() < s.position_min.array()).any() ||
+      (position.array() > s.position_max.array()).any() || !std::isfinite(uniform_kN) ||
+      uniform_kN < s.cable_force_min_kN || uniform_kN > s.cable_force_max_kN) {
+    return false;
+  }
+  const State x_ref = neutral_state(position);
+  Input u_ref_kN = Input::Constant(uniform_kN);
+  if (mode == InputReferenceMode::kStaticEquilibrium) {
+    const ForceDistribution fd = distribute_forces(
+        structure_matrix(model_, x_ref), static_wrench(model_, x_ref),
+        Input::Constant(uniform_kN * kNewtonsPerKilonewton),
+        s.cable_force_min_kN * kNewtonsPerKilonewton, s.cable_force_max_kN * kNewtonsPerKilonewton);
+    if (fd.status != ForceDistributionStatus::kFeasible) return false;
+    u_ref_kN = fd.forces / kNewtonsPerKilonewton;
+  }
+  x_ref_ = x_ref;
+  u_ref_kN_ = u_ref_kN;  // the gradient (built in feedback) is where x̂ and û enter
+  s.neutral_position = position;
+  s.input_reference = mode;
+  s.uniform_input_reference_kN = uniform_kN;
+  return true;
+}
+
 bool RtiController::set_weights(const CostWeights& weights) {
   if (!weights.is_valid()) return false;
   weights_ = weights;

@@ -397,7 +397,12 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
     return e;
   }
 
-  const double dt = cycles_since_previous_ * settings_.sample_time;
+  // The measured interval when the readings carry times and it is plausible, else nominal.
+  const double nominal = cycles_since_previous_ * settings_.sample_time;
+  const double measured = m.time - previous_time_;  // NaN without times
+  const double dt = measured > 0.0 && measured <= (kMaxMissedCycles + 1) * settings_.sample_time
+                        ? measured
+                        : nominal;
   Input force;
   check_forces(m, force);
   Input drum_lengths;
@@ -439,6 +444,7 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
   previous_valid_ = valid;
   have_previous_ = true;
   cycles_since_previous_ = 1;
+  previous_time_ = m.time;
   cold_start_ = false;
   ++e.updates;
   return e;

@@ -54,6 +54,32 @@ TEST(RtiController, StillReferenceHoldsNeutralPose) {
   EXPECT_LT(drift, 1e-3) << "drift over 60 s: " << drift << " m";
 }
 
+TEST(RtiController, NewNeutralPositionIsReachedAndBadOnesRejected) {
+  const MachineParameters machine = default_machine();
+  RtiController mpc(machine, short_horizon());
+  RigidBodyPlant plant(machine, PlantSettings{});
+  ASSERT_EQ(plant.reset(neutral_state()), PlantStatus::kOk);
+  const Vector3 target = neutral_state().head<3>() + Vector3(0.1, -0.05, 0.08);
+  ASSERT_TRUE(mpc.set_neutral_position(target));
+  EXPECT_TRUE(mpc.state_reference().head<3>().isApprox(target));
+  // The cueing weights pull back to neutral weakly (a washout over minutes); a positioning move
+  // (the daemon's park) weighs the pose and the velocities more.
+  CostWeights positioning = mpc.weights();
+  positioning.state.head<7>().setConstant(10.0);
+  positioning.state.tail<6>().setConstant(1.0);
+  positioning.terminal_state = positioning.state;
+  ASSERT_TRUE(mpc.set_weights(positioning));
+  const State x = hold(mpc, plant, at_rest(), 200);  // 10 s
+  EXPECT_LT((x.head<3>() - target).norm(), 2e-3) << x.head<3>().transpose();
+  EXPECT_LT(x.segment<3>(idx::kVelocity).norm(), 1e-3);
+  // Outside the box, or not finite: rejected, nothing changed.
+  const Input u_ref = mpc.input_reference();
+  EXPECT_FALSE(mpc.set_neutral_position(Vector3(0.0, 0.0, 100.0)));
+  EXPECT_FALSE(mpc.set_neutral_position(Vector3(std::nan(""), 0.0, 1.0)));
+  EXPECT_TRUE(mpc.state_reference().head<3>().isApprox(target));
+  EXPECT_TRUE(mpc.input_reference().isApprox(u_ref));
+}
+
 TEST(RtiController, PaperUniformInputReferenceDrifts) {
   // The paper's û = 5 kN is not a static equilibrium (DESIGN §4): the cost optimum is off the
   // neutral pose. This documents by how much the platform drifts in 60 s.

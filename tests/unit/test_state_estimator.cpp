@@ -713,3 +713,35 @@ TEST(StateEstimatorLive, PlantEncoderJumpAndStuckLengthAreNamedInTheSameCycle) {
 
 }  // namespace
 }  // namespace cablecue
+
+namespace cablecue {
+namespace {
+
+TEST_F(RecordedRun, ALateCycleWithTimestampsIsNoEncoderFault) {
+  // A cycle that comes a whole period late delivers readings 2T after the previous ones. Told
+  // when the readings were taken, the estimator integrates over the true interval; assuming T,
+  // the encoders' position steps disagree with their velocities.
+  std::size_t k_fast = 2;
+  double fastest = 0.0;
+  for (std::size_t k = 2; k + 2 < samples_->size(); ++k) {
+    const double v = measured(k).velocity_counts_per_s.cwiseAbs().maxCoeff();
+    if (v > fastest) fastest = v, k_fast = k;
+  }
+  auto run = [&](bool with_times) {
+    StateEstimator estimator = calibrated();
+    for (std::size_t k = 1; k <= k_fast; ++k) {
+      EstimatorMeasurements m = measured(k);
+      if (with_times) m.time = static_cast<double>(k) * kT;
+      estimator.update(m);
+    }
+    EstimatorMeasurements late = measured(k_fast + 2);  // sample k_fast + 1 never taken
+    if (with_times) late.time = static_cast<double>(k_fast + 2) * kT;
+    return estimator.update(late).faults;
+  };
+  EXPECT_TRUE(has_fault(run(false), EstimatorFault::kPositionRateMismatch))
+      << "the recorded motion is too slow to show the mismatch";
+  EXPECT_FALSE(has_fault(run(true), EstimatorFault::kPositionRateMismatch));
+}
+
+}  // namespace
+}  // namespace cablecue

@@ -66,6 +66,15 @@ class RtiController {
   /// New weights, used from the next feedback() on. Invalid weights are rejected (false).
   bool set_weights(const CostWeights& weights);
   const CostWeights& weights() const { return weights_; }
+  /// Moves the neutral pose x̂ (upright, at rest, at `position`) and, with the static-equilibrium
+  /// input reference, û with it; used from the next feedback() on. Rejected (false, nothing
+  /// changed) when the position is not finite, outside the position box, or has no static force
+  /// distribution. Allocation-free: `park` and live reloads call it on the cycle thread.
+  bool set_neutral_position(const Vector3& position);
+  /// How û is chosen (static equilibrium at x̂, or uniform `uniform_kN`), effective from the next
+  /// feedback(). Rejected (false, nothing changed) when not finite, outside the force bounds or
+  /// without a static force distribution. Allocation-free.
+  bool set_input_reference(InputReferenceMode mode, double uniform_kN);
 
   /// Preparation phase.
   void prepare();
@@ -89,6 +98,7 @@ class RtiController {
   void build_cost_hessian();
   void build_cost_gradient();
   void build_bounds();
+  bool set_references(const Vector3& position, InputReferenceMode mode, double uniform_kN);
 
   MachineParameters machine_;
   ControllerSettings settings_;

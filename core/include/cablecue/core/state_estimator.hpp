@@ -34,6 +34,7 @@
 /// `innovation_gate`. Units and defaults below.
 
 #include <cstdint>
+#include <limits>
 
 #include "cablecue/core/machine.hpp"
 #include "cablecue/core/robot_model.hpp"
@@ -77,7 +78,10 @@ struct EstimatorSettings {
   /// test_state_estimator reaches 0.55 mm.
   double position_rate_mismatch_max = 2e-3;
   double position_rate_mismatch_std = 2.5e-4;  ///< m, its noise, used to name a faulty cable
-  double rate_residual_rms_max = 0.03;         ///< m/s, RMS residual of the twist fit
+  /// m/s, RMS residual of the twist fit. The winch–cable modes move the drums against the
+  /// platform during hard manoeuvres: the closed-loop HIL run of car_double-lane-change reaches
+  /// 0.053 m/s (a clean, gentle motion 0.007).
+  double rate_residual_rms_max = 0.1;
   /// When the checks name a faulty cable, solve again without it (7 cables remain) so that the
   /// estimate used for the controlled stop is not bent by the fault. Faults stay set.
   bool isolate_faulty_cable = true;
@@ -120,6 +124,10 @@ struct EstimatorMeasurements {
   /// (0, 0, −9.81). (An accelerometer reads the opposite sign: the driver converts.)
   Vector3 imu_specific_force = Vector3::Zero();
   Vector3 imu_angular_velocity = Vector3::Zero();  ///< rad/s, platform frame
+  /// When the readings were taken, s on any monotonic clock (e.g. the SYNC time); NaN: the
+  /// estimator assumes sample_time per cycle. With it, a late cycle does not look like an
+  /// encoder fault.
+  double time = std::numeric_limits<double>::quiet_NaN();
 };
 
 enum class EstimatorStatus {
@@ -385,6 +393,7 @@ class StateEstimator {
   Input previous_drum_length_ = Input::Zero();
   Input previous_drum_rate_ = Input::Zero();
   Input previous_force_ = Input::Zero();  // last in-range reading per cable
+  double previous_time_ = std::numeric_limits<double>::quiet_NaN();  // of the last update
   CableMask previous_valid_ = 0;
   int isolated_cable_ = -1;
 
