@@ -32,3 +32,20 @@ add_subdirectory(tests)
 if(CABLECUE_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# cmake --install: programs, the configuration (/etc/cablecue with prefix /usr), the systemd
+# unit and its user, the plotting scripts and the operator documentation.
+include(GNUInstallDirs)
+install(TARGETS cablecued cablecuectl cablecue-send cablecue-sim cablecue-replay cablecue-qpbench
+                cablecue-maneuver
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES config/cablecue.yaml config/machine.yaml config/controller.yaml config/plant.yaml
+              config/estimator.yaml config/can.yaml config/daemon.yaml
+        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/cablecue)
+install(FILES systemd/cablecued.service DESTINATION lib/systemd/system)
+install(FILES systemd/cablecue.sysusers DESTINATION lib/sysusers.d RENAME cablecue.conf)
+install(PROGRAMS tools/plot_telemetry.py tools/plot_replay.py
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/cablecue/tools)
+install(DIRECTORY data/maneuvers DESTINATION ${CMAKE_INSTALL_DATADIR}/cablecue)
+install(FILES README.md docs/configuration.md docs/operating.md
+        DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -21,9 +21,12 @@ target_link_libraries(cablecue_maneuver PUBLIC Eigen3::Eigen cablecue_options PR
 add_executable(cablecue-maneuver maneuver/main.cpp)
 target_link_libraries(cablecue-maneuver PRIVATE cablecue_maneuver cablecue_options)
 # (maneuver tools block)
-add_executable(cablecue-sim sim/main.cpp sim/drive_simulator.cpp sim/impaired_bus.cpp)
-target_link_libraries(cablecue-sim PRIVATE cablecue_drivers cablecue_plant cablecue_config CLI11::CLI11
-                      cablecue_options)
+# The emulated drives as a library too: the control-cycle test runs them in a thread of its own.
+add_library(cablecue_sim STATIC sim/drive_simulator.cpp sim/impaired_bus.cpp)
+target_include_directories(cablecue_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/sim)
+target_link_libraries(cablecue_sim PUBLIC cablecue_drivers cablecue_plant cablecue_options)
+add_executable(cablecue-sim sim/main.cpp)
+target_link_libraries(cablecue-sim PRIVATE cablecue_sim cablecue_config CLI11::CLI11 cablecue_options)
 # (can tools block)
 add_library(cablecue_tools_common STATIC common/reference_csv.cpp)
 target_include_directories(cablecue_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)

@@ -147,9 +147,12 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
   if (fault.cause == FaultCause::kNone) {
     const bool enabling_late =
         state_ == DaemonState::kEnabling && cycles_in_state_ > settings_.enable_timeout_cycles;
+    // Parking may cross the whole workspace: twice the time of a stop.
+    const int stop_limit = state_ == DaemonState::kParking ? 2 * settings_.stop_timeout_cycles
+                                                           : settings_.stop_timeout_cycles;
     const bool stop_late = (state_ == DaemonState::kStopping || state_ == DaemonState::kParking ||
                             state_ == DaemonState::kFaultStop) &&
-                           cycles_in_state_ > settings_.stop_timeout_cycles;
+                           cycles_in_state_ > stop_limit;
     if (enabling_late) fault = Fault{FaultCause::kEnableTimeout, -1, 0, cycle};
     if (stop_late) fault = Fault{FaultCause::kStopTimeout, -1, 0, cycle};
   }
@@ -211,7 +214,9 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
         accept(DaemonState::kParking);
       } else {
         if (cmd == OperatorCommand::kStop) accepted = true;
-        if (in.platform_at_rest && in.reference_faded)
+        // Faded out: the reference is the neutral one, as in holding, where the MPC washes the
+        // platform back to the neutral pose below the perception thresholds.
+        if (in.reference_faded)
           go(DaemonState::kHolding, cycle, FaultCause::kNone, OperatorCommand::kNone);
       }
       break;

@@ -61,6 +61,9 @@ void visit(const TelemetryRecord& r, F&& f) {
   array("y_", kOutputNames, r.output);
   array("x_", kStateNames, r.estimated_state);
   f("estimator_residual", "", r.estimator_residual);
+  f("estimator_rate_residual", "", r.estimator_rate_residual);
+  f("estimator_mismatch_max", "", r.estimator_mismatch_max);
+  f("estimator_faults", "", r.estimator_faults);
   array("u_cmd_", kCableNames, r.force_commanded_N);
   array("u_meas_", kCableNames, r.force_measured_N);
   array("torque_", kCableNames, r.torque_setpoint_Nm);

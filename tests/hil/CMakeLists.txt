@@ -19,3 +19,15 @@ add_test(NAME hil_unix_link
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unix-link-test $<TARGET_FILE:cablecue-sim>
                  $<TARGET_FILE:hil_master> ${CMAKE_CURRENT_BINARY_DIR}/unix-link)
 set_tests_properties(hil_unix_link PROPERTIES LABELS hil TIMEOUT 120)
+
+# cablecued end to end (issue 6): life cycle, reload, bad datagrams, SIGTERM, tracking against
+# cablecue-replay. On the unix link on the host, and on a real vcan (UML where the kernel has none).
+add_test(NAME hil_daemon_unix_link
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon-test unix ${CMAKE_BINARY_DIR}/bin
+                 ${CMAKE_CURRENT_BINARY_DIR}/daemon-unix)
+set_tests_properties(hil_daemon_unix_link PROPERTIES LABELS hil TIMEOUT 300)
+add_test(NAME hil_daemon_vcan
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon-test vcan ${CMAKE_BINARY_DIR}/bin
+                 ${CMAKE_CURRENT_BINARY_DIR}/daemon-vcan)
+set_tests_properties(hil_daemon_vcan PROPERTIES LABELS "hil;vcan" RESOURCE_LOCK vcan TIMEOUT 600
+                     ENVIRONMENT CABLECUE_UML_TIMEOUT=500)

@@ -54,4 +54,6 @@ add_dependencies(test_command_server cablecuectl)
 cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_realtime unit SOURCES test_realtime.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_control_cycle unit
+  SOURCES test_control_cycle.cpp ../support/allocation_counter.cpp LIBS cablecue_daemon cablecue_sim)
 # (control tests)

@@ -46,12 +46,15 @@ TEST_F(SupervisorTest, FullLifeCycle) {
   EXPECT_EQ(step(OperatorCommand::kStop).control, ControlMode::kStop);
   EXPECT_EQ(sup.state(), DaemonState::kStopping);
   in.platform_at_rest = false;
+  in.reference_faded = false;
   step();
-  EXPECT_EQ(sup.state(), DaemonState::kStopping);  // still moving
-  in.platform_at_rest = true;
+  EXPECT_EQ(sup.state(), DaemonState::kStopping);  // still fading out
   in.reference_faded = true;
-  step();
+  step();  // faded: holding, while the MPC washes the platform back to neutral
   EXPECT_EQ(sup.state(), DaemonState::kHolding);
+  step(OperatorCommand::kDisable);
+  EXPECT_EQ(sup.state(), DaemonState::kHolding);  // not while it moves
+  in.platform_at_rest = true;
   step(OperatorCommand::kDisable);
   EXPECT_EQ(sup.state(), DaemonState::kDisabled);
   // Every transition was recorded with its command.

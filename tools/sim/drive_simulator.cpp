@@ -1,5 +1,7 @@
 #include "drive_simulator.hpp"
 
+#include <cmath>
+
 #include <algorithm>
 #include <cstdio>
 #include <limits>
@@ -107,12 +109,15 @@ void DriveSimulator::handle(const CanFrame& f, std::int64_t now_ns) {
   // A new command acts from this instant: integrate up to now under the previous torques first.
   if (!sync) advance_plant(now_ns);
   const DriveMeasurements& m = plant_->measurements();
+  const double lag_s = static_cast<double>(now_ns - plant_ns_) * kNsToS;
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     EmulatedDrive& d = *drives_[i];
     if (d.handle(f, now_ns) != DriveEvent::kSync) continue;
     const auto c = static_cast<Eigen::Index>(i);
     drivers::DriveMeasurement dm;
-    dm.position_counts = m.position_counts[c];
+    // Drives latch the encoder at SYNC; the plant's last step is up to step_s older, which at
+    // 1 m/s of cable speed would be millimetres: carry the position forward with the velocity.
+    dm.position_counts = std::round(m.position_counts[c] + m.velocity_counts_per_s[c] * lag_s);
     dm.velocity_counts_s = m.velocity_counts_per_s[c];
     dm.torque_actual_permille = d.brake_engaged() ? 0.0 : m.torque_permille[c];
     dm.cable_force_N = m.cable_force[c];

@@ -21,7 +21,7 @@ enum class DaemonState : std::uint8_t {
   kEnabling,    ///< CiA 402 power-up, one transition per cycle, torque preloaded
   kHolding,     ///< MPC holds the neutral pose
   kRunning,     ///< MPC tracks the reference
-  kStopping,    ///< reference faded to neutral, waiting for rest, then holding
+  kStopping,    ///< reference fading out to neutral, then holding
   kParking,     ///< moving to the park pose, then disabled
   kFaultStop,   ///< a fault: the MPC brings the platform to rest
   kFault,       ///< drives quick-stopped / disabled; waits for fault-reset

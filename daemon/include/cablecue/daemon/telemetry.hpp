@@ -107,7 +107,7 @@ class SpscRing {
 /// One control cycle as the daemon saw it. Trivially copyable, filled by the cycle thread.
 /// Units: SI; times of phases in µs. Unused fields stay 0.
 struct TelemetryRecord {
-  static constexpr std::uint32_t kVersion = 1;
+  static constexpr std::uint32_t kVersion = 2;
 
   std::uint64_t cycle = 0;        ///< cycle counter since start
   double time_s = 0.0;            ///< CLOCK_MONOTONIC at the cycle's wake-up, s since start
@@ -138,7 +138,11 @@ struct TelemetryRecord {
 
   // Estimation.
   std::array<double, kNx> estimated_state{};  ///< x̂ = [r, q, v, ω]
-  double estimator_residual = 0.0;
+  double estimator_residual = 0.0;            ///< m, RMS length residual of the kinematics
+  double estimator_rate_residual = 0.0;       ///< m/s, RMS residual of the twist fit
+  double estimator_mismatch_max = 0.0;        ///< m, largest encoder position/rate mismatch
+  std::uint32_t estimator_faults = 0;         ///< EstimatorFault bits of this cycle
+  std::uint32_t reserved_estimator = 0;
 
   // Forces and setpoints.
   std::array<double, kNu> force_commanded_N{};

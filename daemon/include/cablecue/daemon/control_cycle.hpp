@@ -1,0 +1,302 @@
+#pragma once
+/// @file
+/// One control cycle of cablecued (DESIGN §7), as a read → update → write step that the cycle
+/// thread calls once per period:
+///
+///   requests (operator commands, weights, live settings) at the cycle boundary
+///   → SYNC, TPDOs within the window → state estimate → fault detection → supervisor
+///   → reference (source, shaper, predictor) → RTI feedback → torque setpoints to the drives
+///   → telemetry record → RTI preparation for the next cycle.
+///
+/// Everything is sized in the constructor; `run()` allocates nothing, throws nothing and logs
+/// nothing. What other threads need leaves through lock-free structures only: `CycleEvent`s
+/// (transitions, faults, acknowledgements) through an SPSC ring for the logger, a
+/// `CycleStatus` snapshot through a triple buffer for the status command, telemetry records
+/// through the telemetry ring. Requests come in through an SPSC ring (`post`, one producer).
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+
+#include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/core/rti_controller.hpp"
+#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/core/winch.hpp"
+#include "cablecue/daemon/daemon_settings.hpp"
+#include "cablecue/daemon/realtime.hpp"
+#include "cablecue/daemon/reference_input.hpp"
+#include "cablecue/daemon/supervisor.hpp"
+#include "cablecue/daemon/telemetry.hpp"
+#include "cablecue/drivers/canopen_master.hpp"
+
+namespace cablecue::daemon {
+
+/// A request to the cycle thread; applied at the start of the next cycle.
+struct CycleRequest {
+  enum class Kind : std::uint8_t {
+    kOperator,          ///< `command`
+    kWeights,           ///< `weights` (only the given diagonals change)
+    kLiveSettings,      ///< `weights_all`, `neutral_position`, `input_reference` (SIGHUP reload)
+    kShutdown,          ///< stop the platform safely, disable the drives, then end the loop
+    kInjectQpFailures,  ///< test hook: the next `count` QPs count as failed
+    kInjectStall,       ///< test hook: busy-wait `count` µs in the next cycle
+  };
+  Kind kind = Kind::kOperator;
+  std::uint64_t id = 0;  ///< echoed in the acknowledgement
+  OperatorCommand command = OperatorCommand::kNone;
+  CostWeights weights_all{};
+  std::array<bool, 4> weights_given{};  ///< output, state, terminal state, input
+  Vector3 neutral_position = Vector3::Zero();
+  InputReferenceMode input_reference = InputReferenceMode::kStaticEquilibrium;
+  double uniform_input_reference_kN = 5.0;
+  std::uint32_t count = 0;
+};
+
+/// What the cycle tells the non-real-time side (logged there).
+struct CycleEvent {
+  enum class Kind : std::uint8_t {
+    kTransition,     ///< from → to, with cause or command
+    kAcknowledge,    ///< request `id` accepted or refused (`detail` says why when refused)
+    kStartUpFailed,  ///< start_up result in `code` (StartUpStatus) for node `source`
+    kCalibrated,     ///< the encoders were calibrated at the calibration pose
+    kPlaybackEnded,  ///< the played-back file ended: stop requested
+    kShutdownDone,   ///< the drives are disabled; the loop ends
+  };
+  enum class Detail : std::uint8_t {
+    kNone,
+    kNotAllowedNow,   ///< the state machine refused the operator command
+    kInvalidWeights,  ///< weights not finite / negative / zero input weight
+    kInvalidNeutral,  ///< neutral position outside the box or without static forces
+    kBusy,            ///< another operator command is waiting for this cycle
+  };
+  Kind kind = Kind::kTransition;
+  std::uint64_t cycle = 0;
+  std::uint64_t id = 0;
+  bool accepted = true;
+  Detail detail = Detail::kNone;
+  DaemonState from = DaemonState::kConnecting;
+  DaemonState to = DaemonState::kConnecting;
+  FaultCause cause = FaultCause::kNone;
+  OperatorCommand command = OperatorCommand::kNone;
+  int source = -1;
+  std::uint32_t code = 0;
+};
+const char* to_string(CycleEvent::Detail detail);
+
+/// mean, p99, max of a LatencyHistogram, µs.
+struct LatencySummary {
+  double mean = 0.0;
+  double p99 = 0.0;
+  double max = 0.0;
+  std::uint64_t count = 0;
+};
+LatencySummary summarize(const LatencyHistogram& histogram);
+
+/// Per drive, for status.
+struct DriveStatus {
+  std::uint8_t node_id = 0;
+  std::uint8_t nmt = 0;    ///< canopen::NmtState
+  std::uint8_t power = 0;  ///< cia402::State
+  bool heartbeat_lost = false;
+  bool pdo_timeout = false;
+  bool emcy_active = false;
+  std::uint16_t emcy_code = 0;
+  std::uint64_t missing_tpdo1 = 0;
+  double cable_force_N = 0.0;
+  double torque_setpoint_Nm = 0.0;
+};
+
+/// RMS tracking errors (paper eq. 10) over the cycles spent tracking a fresh reference at full
+/// gain: y(x̂, measured forces) against the source's reference.
+struct TrackingErrors {
+  std::uint64_t samples = 0;
+  double e_f = 0.0;
+  double e_omega = 0.0;
+  double e_y = 0.0;
+};
+
+/// A consistent snapshot of the cycle for the status command (trivially copyable).
+struct CycleStatus {
+  std::uint64_t cycle = 0;
+  double time_s = 0.0;
+  DaemonState state = DaemonState::kConnecting;
+  Fault fault;
+  std::uint64_t transitions = 0;
+  // Reference.
+  ReferenceSource reference_source = ReferenceSource::kNone;
+  ShaperPhase reference_phase = ShaperPhase::kNeutral;
+  double reference_gain = 0.0;
+  double reference_age_s = 0.0;
+  bool reference_stale = true;
+  std::uint64_t reference_sequence = 0;
+  // Estimate.
+  bool calibrated = false;
+  EstimatorStatus estimator_status = EstimatorStatus::kNotCalibrated;
+  EstimatorFaults estimator_faults = 0;
+  double estimator_residual = 0.0;
+  std::uint64_t estimator_warnings = 0;  ///< cycles with only too-few-cables / rate mismatch
+  State estimated_state = State::Zero();
+  // Controller.
+  QpStatus qp_status = QpStatus::kSolved;
+  int qp_iterations = 0;
+  std::uint64_t qp_fallbacks = 0;
+  std::uint64_t qp_solved = 0;
+  std::uint64_t qp_max_iterations = 0;
+  CostWeights weights{};
+  Vector3 neutral_position = Vector3::Zero();
+  TrackingErrors tracking;
+  // Drives and bus.
+  std::array<DriveStatus, 16> drives{};
+  int drive_count = 0;
+  drivers::BusState bus_state = drivers::BusState::kActive;
+  drivers::MasterStatistics master{};
+  // Timing (summaries refreshed once a second).
+  std::uint64_t overruns = 0;
+  std::uint64_t missed_releases = 0;
+  LatencySummary wakeup_latency, period, execution, feedback_latency, preparation_cpu, feedback_cpu;
+  bool realtime = false;
+  bool shutdown_done = false;
+};
+
+/// The parts a cycle works with; all owned by the daemon and alive for the cycle's life.
+struct CycleParts {
+  drivers::CanBus& bus;
+  drivers::CanopenMaster& master;
+  StateEstimator& estimator;
+  RtiController& controller;
+  ReferencePredictor& predictor;
+  ReferenceShaper& shaper;
+  ReferenceInput* udp = nullptr;                // the UDP source, or
+  const ReferencePlayback* playback = nullptr;  // the played-back file
+  TelemetryWriter* telemetry = nullptr;         // may be null (tests)
+};
+
+class ControlCycle {
+ public:
+  static constexpr std::size_t kRequestCapacity = 64;
+  static constexpr std::size_t kEventCapacity = 1024;
+
+  /// Sizes everything. Throws std::invalid_argument (set-up only) when the parts do not fit
+  /// together (drive count, sample times, horizon of the shaper).
+  ControlCycle(CycleParts parts, const MachineParameters& machine, const DaemonSettings& settings,
+               std::uint32_t tpdo_window_us);
+
+  /// One cycle released at `release_ns` (CLOCK_MONOTONIC) and woken at `wakeup_ns`. In state
+  /// connecting it runs the (blocking) start-up of the drives. Returns false once a shutdown has
+  /// completed (drives disabled).
+  bool run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept;
+
+  /// Whether the last run() spent its time in the blocking start-up (no timing statistics).
+  bool was_start_up() const { return was_start_up_; }
+  /// Cycle thread: counts an overrun of the period that just ended (and whole periods skipped).
+  void record_overrun(std::uint64_t skipped_periods) noexcept;
+  /// Cycle thread: no overrun this period.
+  void record_on_time() noexcept;
+
+  /// Any one non-real-time thread (single producer): queue a request; false when full.
+  bool post(const CycleRequest& request) noexcept { return requests_.push(request); }
+  /// Any one non-real-time thread (single consumer): the next event, false when none.
+  bool next_event(CycleEvent& out) noexcept { return events_.pop(out); }
+  std::uint64_t events_dropped() const { return events_.dropped(); }
+  /// One non-real-time thread only (the status reader): the newest status (refreshed every
+  /// cycle).
+  const CycleStatus& status() noexcept {
+    status_buffer_.update();
+    return status_buffer_.read_buffer();
+  }
+  /// Any thread: cycles completed (the watchdog's sign of progress).
+  std::uint64_t progress() const noexcept { return progress_.load(std::memory_order_relaxed); }
+
+  /// Cycle thread / tests.
+  const Supervisor& supervisor() const { return supervisor_; }
+  const CycleStatistics& statistics() const { return stats_; }
+  TrackingErrors tracking() const;
+  void set_realtime(bool realtime) { realtime_ = realtime; }
+
+ private:
+  struct Measured {
+    EstimatorMeasurements measurements;
+    bool complete = false;
+  };
+
+  void apply_requests() noexcept;
+  void apply_request(const CycleRequest& r) noexcept;
+  void start_up() noexcept;
+  void read_measurements(const drivers::CollectResult& collected) noexcept;
+  Fault detect_fault(const StateEstimate& estimate) noexcept;
+  void command_drives(const SupervisorOutput& out) noexcept;
+  void on_mode_change(ControlMode from, ControlMode to) noexcept;
+  ReferenceView reference_view() noexcept;
+  void compute_and_send(const SupervisorOutput& out, const StateEstimate& estimate) noexcept;
+  void accumulate_tracking(const ReferenceView& view, const StateEstimate& estimate) noexcept;
+  void write_telemetry(const StateEstimate& estimate) noexcept;
+  void publish_status() noexcept;
+  void emit(const CycleEvent& event) noexcept { (void)events_.push(event); }
+  void acknowledge(std::uint64_t id, bool accepted, CycleEvent::Detail detail) noexcept;
+
+  CycleParts parts_;
+  MachineParameters machine_;
+  DaemonSettings settings_;
+  WinchModel winch_;
+  std::int64_t window_ns_;
+  int drives_;
+
+  Supervisor supervisor_;
+  CycleStatistics stats_;
+  SpscRing<CycleRequest> requests_;
+  SpscRing<CycleEvent> events_;
+  TripleBuffer<CycleStatus> status_buffer_;
+  std::atomic<std::uint64_t> progress_{0};
+
+  // Cycle state.
+  std::uint64_t cycle_ = 0;
+  std::int64_t first_release_ns_ = 0;
+  std::int64_t previous_wakeup_ns_ = 0;
+  std::int64_t release_ns_ = 0;
+  std::int64_t wakeup_ns_ = 0;
+  bool was_start_up_ = false;
+  bool previous_was_start_up_ = false;
+  bool configured_ = false;
+  drivers::StartUpResult start_up_result_{};
+  Measured measured_;
+  drivers::CollectResult collected_{};
+  OperatorCommand pending_command_ = OperatorCommand::kNone;
+  std::uint64_t pending_command_id_ = 0;
+  bool shutdown_requested_ = false;
+  bool shutdown_done_ = false;
+  int shutdown_wait_cycles_ = 0;     // in holding, waiting for rest
+  int shutdown_disable_cycles_ = 0;  // waiting for the drives to report disabled
+  DriveCommand last_drive_command_ = DriveCommand::kDisable;
+  ControlMode mode_ = ControlMode::kOff;
+  SupervisorOutput output_{};
+  FeedbackResult feedback_{};
+  bool feedback_valid_ = false;
+  int consecutive_qp_failures_ = 0;
+  std::uint32_t injected_qp_failures_ = 0;
+  std::uint32_t injected_stall_us_ = 0;
+  std::uint64_t qp_fallbacks_ = 0, qp_solved_ = 0, qp_max_iterations_ = 0;
+  std::uint64_t estimator_warnings_ = 0;
+  std::int64_t playback_step_ = 0;
+  bool playback_ended_ = false;
+  CostWeights cueing_weights_;
+  Vector3 cueing_neutral_ = Vector3::Zero();
+  ReferenceView view_{};
+  ReferenceHorizon horizon_;
+  Input torque_Nm_ = Input::Zero();
+  std::array<double, 16> torque_permille_{};
+  Input force_measured_ = Input::Zero();
+  double sum_ef2_ = 0.0, sum_ew2_ = 0.0, sum_ey2_ = 0.0;
+  std::uint64_t tracking_samples_ = 0;
+  bool realtime_ = false;
+  // Phase times of this cycle, µs.
+  double bus_us_ = 0.0, estimate_us_ = 0.0, feedback_us_ = 0.0, send_us_ = 0.0,
+         preparation_us_ = 0.0, feedback_latency_us_ = 0.0;
+  LatencySummary summaries_[6]{};
+};
+
+/// The weights a positioning move (park) uses: the cueing weights with the pose and velocity
+/// weights raised, so the platform gets to the park pose within seconds, not a washout time.
+CostWeights positioning_weights(const CostWeights& cueing);
+
+}  // namespace cablecue::daemon

@@ -1,0 +1,136 @@
+#pragma once
+/// @file
+/// cablecued as an object (DESIGN §7): builds every part from a validated Configuration, runs
+/// the cycle on its SCHED_FIFO thread and the non-real-time threads around it, and is the
+/// operator's CommandHandler.
+///
+/// Threads:
+///  - cycle (SCHED_FIFO, verified): ControlCycle::run every period on absolute CLOCK_MONOTONIC
+///    sleeps; touches nothing but the cycle's own lock-free rings and buffers;
+///  - monitor: drains the cycle's events (transitions, faults, acknowledgements) into the log,
+///    notifies systemd (READY once holding, WATCHDOG only while the cycle makes progress);
+///  - reference input (UDP), telemetry writer, command server: owned by their classes;
+///  - the caller's thread: signals (SIGTERM → shutdown, SIGHUP → reload), see main.cpp.
+/// Requests to the cycle from the non-real-time threads are serialised by a mutex on the
+/// producer side only; the cycle never takes a lock.
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "cablecue/config/configuration.hpp"
+#include "cablecue/config/live_settings.hpp"
+#include "cablecue/daemon/command_server.hpp"
+#include "cablecue/daemon/control_cycle.hpp"
+#include "cablecue/drivers/can_bus.hpp"
+
+namespace cablecue::daemon {
+
+/// systemd notification (sd_notify), replaceable in tests.
+class Notifier {
+ public:
+  virtual ~Notifier() = default;
+  virtual void notify(const char* state) = 0;
+  /// Watchdog period requested by the service manager, µs (0: none).
+  virtual std::uint64_t watchdog_usec() = 0;
+};
+/// sd_notify(3) / sd_watchdog_enabled(3); harmless without systemd.
+std::unique_ptr<Notifier> make_systemd_notifier();
+
+/// What a request handed to the cycle came back with.
+struct Acknowledgement {
+  bool received = false;  ///< false: the cycle did not answer in time
+  bool accepted = false;
+  CycleEvent::Detail detail = CycleEvent::Detail::kNone;
+};
+
+class Daemon final : public CommandHandler {
+ public:
+  /// `configuration` must have passed load_configuration; `config_path` is re-read on reload.
+  Daemon(config::Configuration configuration, std::filesystem::path config_path,
+         std::unique_ptr<Notifier> notifier);
+  ~Daemon() override;
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  /// Opens the bus, builds the parts, starts every thread. False with `error` (nothing left
+  /// running) when something cannot be set up, e.g. SCHED_FIFO refused and not allowed to run
+  /// without it.
+  bool start(std::string& error);
+  /// Asks the cycle to bring the platform to rest, disable the drives and end (SIGTERM).
+  void request_shutdown();
+  /// Waits until the cycle thread ended (true) or `timeout_s` passed (false).
+  bool wait_until_ended(double timeout_s);
+  bool cycle_ended() const { return cycle_ended_.load(); }
+  /// Stops and joins every thread (after the cycle ended, or to abort).
+  void stop();
+
+  /// Re-reads the configuration file and hands the live settings to the cycle (SIGHUP and the
+  /// `reload` command). Rejected whole, with the errors in `error`, when the file is invalid
+  /// or changes a key that cannot change live; the running settings stay.
+  bool reload(std::string& error);
+
+  /// The operator's requests (command server thread).
+  CommandReply handle(const CommandRequest& request, const PeerCredentials& peer) override;
+
+  /// The status reply's data: state, fault, reference, estimate, drives, statistics, counters.
+  nlohmann::json status_json();
+  /// The final figures after the cycle ended (timing statistics, tracking errors): same form as
+  /// status_json's "statistics" and "tracking", read from the joined cycle.
+  nlohmann::json summary_json() const;
+
+  const config::Configuration& configuration() const { return configuration_; }
+  /// The UDP port bound (with port 0 in the settings), 0 without UDP.
+  std::uint16_t reference_port() const;
+
+ private:
+  void cycle_thread_main();
+  void monitor_thread_main();
+  void log_event(const CycleEvent& event);
+  Acknowledgement post_and_wait(CycleRequest request, double timeout_s);
+
+  config::Configuration configuration_;
+  std::filesystem::path config_path_;
+  std::unique_ptr<Notifier> notifier_;
+
+  std::unique_ptr<drivers::CanBus> bus_;
+  std::unique_ptr<drivers::CanopenMaster> master_;
+  std::unique_ptr<StateEstimator> estimator_;
+  std::unique_ptr<RtiController> controller_;
+  std::unique_ptr<ReferencePredictor> predictor_;
+  std::unique_ptr<ReferenceShaper> shaper_;
+  std::unique_ptr<ReferenceInput> udp_;
+  std::unique_ptr<ReferencePlayback> playback_;
+  std::unique_ptr<TelemetryWriter> telemetry_;
+  std::unique_ptr<ControlCycle> cycle_;
+  std::unique_ptr<CommandServer> server_;
+
+  std::thread cycle_thread_;
+  std::thread monitor_thread_;
+  std::atomic<bool> monitor_stop_{false};
+  std::atomic<bool> cycle_abort_{false};
+  std::atomic<bool> cycle_ended_{false};
+  std::atomic<int> cycle_setup_{0};  // 0 pending, 1 ok, −1 failed
+  std::string cycle_setup_message_;
+  bool realtime_ = false;
+
+  std::mutex post_mutex_;  // producers of cycle requests (non-real-time threads only)
+  std::uint64_t next_request_id_ = 1;
+  std::mutex ack_mutex_;
+  std::condition_variable ack_cv_;
+  std::map<std::uint64_t, Acknowledgement> acks_;
+
+  std::mutex status_mutex_;  // one reader of the cycle's status buffer at a time
+  std::atomic<bool> ready_notified_{false};
+  std::atomic<int> last_state_{-1};
+};
+
+}  // namespace cablecue::daemon

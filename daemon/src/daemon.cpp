@@ -1,0 +1,520 @@
+#include "cablecue/daemon/daemon.hpp"
+
+#include <systemd/sd-daemon.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <optional>
+
+#include <spdlog/spdlog.h>
+
+#include "cablecue/drivers/socketcan_bus.hpp"
+#include "cablecue/drivers/unix_link_bus.hpp"
+
+namespace cablecue::daemon {
+namespace {
+
+using nlohmann::json;
+
+class SystemdNotifier final : public Notifier {
+ public:
+  void notify(const char* state) override { (void)sd_notify(0, state); }
+  std::uint64_t watchdog_usec() override {
+    std::uint64_t usec = 0;
+    return sd_watchdog_enabled(0, &usec) > 0 ? usec : 0;
+  }
+};
+
+json latency_json(const LatencySummary& s) {
+  return {{"mean", s.mean}, {"p99", s.p99}, {"max", s.max}, {"count", s.count}};
+}
+
+json vector_json(const Eigen::Ref<const Eigen::VectorXd>& v) {
+  json a = json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v(i));
+  return a;
+}
+
+json estimator_faults_json(EstimatorFaults faults) {
+  json a = json::array();
+  for (std::uint32_t bit = 1; bit != 0 && bit <= faults; bit <<= 1)
+    if ((faults & bit) != 0u) a.push_back(to_string(static_cast<EstimatorFault>(bit)));
+  return a;
+}
+
+std::optional<OperatorCommand> operator_command(CommandKind kind) {
+  switch (kind) {
+    case CommandKind::kEnable:
+      return OperatorCommand::kEnable;
+    case CommandKind::kStart:
+      return OperatorCommand::kStart;
+    case CommandKind::kStop:
+      return OperatorCommand::kStop;
+    case CommandKind::kPark:
+      return OperatorCommand::kPark;
+    case CommandKind::kFaultReset:
+      return OperatorCommand::kFaultReset;
+    default:
+      return std::nullopt;
+  }
+}
+
+json statistics_json(const CycleStatus& s) {
+  return {{"cycles", s.cycle},
+          {"overruns", s.overruns},
+          {"missed_releases", s.missed_releases},
+          {"realtime", s.realtime},
+          {"wakeup_latency_us", latency_json(s.wakeup_latency)},
+          {"period_us", latency_json(s.period)},
+          {"execution_us", latency_json(s.execution)},
+          {"feedback_latency_us", latency_json(s.feedback_latency)},
+          {"preparation_cpu_us", latency_json(s.preparation_cpu)},
+          {"feedback_cpu_us", latency_json(s.feedback_cpu)}};
+}
+
+json tracking_json(const TrackingErrors& t) {
+  return {{"samples", t.samples}, {"e_f", t.e_f}, {"e_omega", t.e_omega}, {"e_y", t.e_y}};
+}
+
+}  // namespace
+
+std::unique_ptr<Notifier> make_systemd_notifier() {
+  return std::make_unique<SystemdNotifier>();
+}
+
+Daemon::Daemon(config::Configuration configuration, std::filesystem::path config_path,
+               std::unique_ptr<Notifier> notifier)
+    : configuration_(std::move(configuration)),
+      config_path_(std::move(config_path)),
+      notifier_(notifier ? std::move(notifier) : make_systemd_notifier()) {}
+
+Daemon::~Daemon() {
+  stop();
+}
+
+std::uint16_t Daemon::reference_port() const {
+  return udp_ ? udp_->port() : 0;
+}
+
+bool Daemon::start(std::string& error) {
+  const config::Configuration& cfg = configuration_;
+  const DaemonSettings& ds = cfg.daemon;
+  const double sample_time = cfg.controller.sample_time;
+  try {
+    // Bus.
+    if (cfg.can.backend == drivers::CanBackend::kSocketCan) {
+      auto bus = std::make_unique<drivers::SocketCanBus>();
+      const auto ids = drivers::master_receive_ids(cfg.can);
+      const drivers::OpenStatus st = bus->open(cfg.can.interface, ids, cfg.can.send_failures_down);
+      if (st != drivers::OpenStatus::kOk) {
+        error = "can.interface " + cfg.can.interface + ": " + to_string(st) + " (" +
+                std::strerror(bus->os_error()) + ")";
+        return false;
+      }
+      bus_ = std::move(bus);
+    } else {
+      auto bus = std::make_unique<drivers::UnixLinkBus>();
+      if (bus->open(cfg.can.unix_link_path, cfg.can.send_failures_down) !=
+          drivers::OpenStatus::kOk) {
+        error = "can.unix_link_path " + cfg.can.unix_link_path + ": cannot connect to the hub";
+        return false;
+      }
+      bus_ = std::move(bus);
+    }
+    master_ = std::make_unique<drivers::CanopenMaster>(*bus_, cfg.can);
+    estimator_ = std::make_unique<StateEstimator>(cfg.machine, cfg.estimator);
+    controller_ = std::make_unique<RtiController>(cfg.machine, cfg.controller);
+    predictor_ = make_predictor(cfg.controller.prediction);
+    if (!predictor_) {
+      error = "controller.prediction: unknown predictor " + cfg.controller.prediction;
+      return false;
+    }
+    ReferenceShaperSettings shaper;
+    shaper.sample_time = sample_time;
+    shaper.fade_time = ds.reference.fade_time;
+    shaper.horizon_columns = controller_->horizon() + 1;
+    shaper.history_columns = std::max(1, predictor_->history_length());
+    shaper.neutral.head<3>() = cfg.machine.gravity;
+    shaper.neutral.tail<3>().setZero();
+    if (const std::string e = validate(shaper); !e.empty()) {
+      error = "daemon.reference: " + e;
+      return false;
+    }
+    shaper_ = std::make_unique<ReferenceShaper>(shaper);
+    if (ds.reference.source == ReferenceSourceKind::kUdp) {
+      ReferenceInputSettings in = ds.reference.input;
+      in.sample_time = sample_time;
+      udp_ = std::make_unique<ReferenceInput>(in);
+      if (predictor_->needs_future())
+        spdlog::warn(
+            "controller.prediction {} uses the future of the reference: with UDP input "
+            "it has only the horizon the sender sends",
+            cfg.controller.prediction);
+    } else {
+      playback_ = std::make_unique<ReferencePlayback>();
+      std::string e;
+      if (!playback_->load(ds.reference.playback_file, sample_time, ds.reference.input.bounds,
+                           ds.reference.playback_loop, controller_->horizon() + 1, e)) {
+        error = "daemon.reference.playback_file: " + e;
+        return false;
+      }
+    }
+    telemetry_ = std::make_unique<TelemetryWriter>(ds.telemetry);
+    CycleParts parts{*bus_,    *master_,   *estimator_,     *controller_,    *predictor_,
+                     *shaper_, udp_.get(), playback_.get(), telemetry_.get()};
+    cycle_ = std::make_unique<ControlCycle>(parts, cfg.machine, ds, cfg.can.tpdo_window_us);
+  } catch (const std::exception& e) {
+    error = std::string("set-up failed: ") + e.what();
+    return false;
+  }
+
+  std::string e;
+  if (!telemetry_->start(e)) {
+    error = "daemon.telemetry: " + e;
+    return false;
+  }
+  if (udp_ && !udp_->start(e)) {
+    error = "daemon.reference: " + e;
+    stop();
+    return false;
+  }
+  server_ = std::make_unique<CommandServer>(ds.command, *this);
+  if (!server_->start(e)) {
+    error = "daemon.command: " + e;
+    stop();
+    return false;
+  }
+  cycle_thread_ = std::thread([this] { cycle_thread_main(); });
+  while (cycle_setup_.load() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (cycle_setup_.load() < 0) {
+    error = cycle_setup_message_;
+    stop();
+    return false;
+  }
+  spdlog::info("cycle thread: {}", cycle_setup_message_);
+  monitor_thread_ = std::thread([this] { monitor_thread_main(); });
+  return true;
+}
+
+void Daemon::cycle_thread_main() {
+  const RealtimeSetup rt = prepare_realtime_thread(configuration_.daemon.realtime);
+  cycle_setup_message_ = rt.message;
+  realtime_ = rt.realtime;
+  if (!rt.ok) {
+    cycle_ended_ = true;
+    cycle_setup_ = -1;
+    return;
+  }
+  cycle_->set_realtime(rt.realtime);
+  cycle_setup_ = 1;
+  const auto period =
+      static_cast<std::int64_t>(std::llround(configuration_.controller.sample_time * 1e9));
+  std::int64_t release = monotonic_ns() + period;
+  while (!cycle_abort_.load(std::memory_order_relaxed)) {
+    sleep_until_ns(release);
+    const std::int64_t wakeup = monotonic_ns();
+    if (!cycle_->run(release, wakeup)) break;
+    const std::int64_t end = monotonic_ns();
+    release += period;
+    if (cycle_->was_start_up()) {
+      release = end + period;  // a blocking start-up is not an overrun: start a new phase
+    } else if (end > release) {
+      const std::int64_t skipped = (end - release) / period + 1;
+      cycle_->record_overrun(static_cast<std::uint64_t>(skipped));
+      release += skipped * period;
+    } else {
+      cycle_->record_on_time();
+    }
+  }
+  cycle_ended_ = true;
+}
+
+void Daemon::log_event(const CycleEvent& ev) {
+  switch (ev.kind) {
+    case CycleEvent::Kind::kTransition:
+      if (ev.cause != FaultCause::kNone) {
+        spdlog::error(
+            "cycle {}: {} -> {}: fault {} (source {}, code 0x{:x}), reaction {}", ev.cycle,
+            to_string(ev.from), to_string(ev.to), to_string(ev.cause), ev.source, ev.code,
+            reaction_for(ev.cause) == FaultReaction::kMpcStop ? "stop with the MPC" : "quick stop");
+      } else if (ev.command != OperatorCommand::kNone) {
+        spdlog::info("cycle {}: {} -> {} (command {})", ev.cycle, to_string(ev.from),
+                     to_string(ev.to), to_string(ev.command));
+      } else {
+        spdlog::info("cycle {}: {} -> {}", ev.cycle, to_string(ev.from), to_string(ev.to));
+      }
+      last_state_ = static_cast<int>(ev.to);
+      break;
+    case CycleEvent::Kind::kAcknowledge: {
+      {
+        std::lock_guard lock(ack_mutex_);
+        acks_[ev.id] = Acknowledgement{true, ev.accepted, ev.detail};
+      }
+      ack_cv_.notify_all();
+      break;
+    }
+    case CycleEvent::Kind::kStartUpFailed:
+      spdlog::error("cycle {}: drive start-up failed at node {}: {}", ev.cycle, ev.source,
+                    drivers::to_string(static_cast<drivers::StartUpStatus>(ev.code)));
+      break;
+    case CycleEvent::Kind::kCalibrated:
+      spdlog::info("cycle {}: encoders calibrated at daemon.calibration_position", ev.cycle);
+      break;
+    case CycleEvent::Kind::kPlaybackEnded:
+      spdlog::info("cycle {}: reference playback ended: stopping", ev.cycle);
+      break;
+    case CycleEvent::Kind::kShutdownDone:
+      spdlog::info("cycle {}: drives disabled, cycle ends", ev.cycle);
+      break;
+  }
+}
+
+void Daemon::monitor_thread_main() {
+  const std::uint64_t watchdog_us = notifier_->watchdog_usec();
+  const auto watchdog_period = std::chrono::microseconds(watchdog_us / 2);
+  auto last_ping = std::chrono::steady_clock::now();
+  std::uint64_t last_progress = 0;
+  bool enable_requested = false;
+  CycleEvent ev;
+  while (!monitor_stop_.load()) {
+    while (cycle_->next_event(ev)) log_event(ev);
+    const int state = last_state_.load();
+    if (!enable_requested && configuration_.daemon.enable_at_start &&
+        state == static_cast<int>(DaemonState::kDisabled)) {
+      enable_requested = true;
+      CycleRequest r;
+      r.kind = CycleRequest::Kind::kOperator;
+      r.command = OperatorCommand::kEnable;
+      std::lock_guard lock(post_mutex_);
+      (void)cycle_->post(r);  // id 0: internal
+    }
+    const auto ready_state =
+        configuration_.daemon.enable_at_start ? DaemonState::kHolding : DaemonState::kDisabled;
+    if (!ready_notified_ && state == static_cast<int>(ready_state)) {
+      ready_notified_ = true;
+      notifier_->notify("READY=1\nSTATUS=holding");
+      spdlog::info("ready ({})", to_string(ready_state));
+    }
+    if (watchdog_us > 0) {
+      const auto now = std::chrono::steady_clock::now();
+      const std::uint64_t progress = cycle_->progress();
+      if (now - last_ping >= watchdog_period && progress != last_progress && !cycle_ended_.load()) {
+        notifier_->notify("WATCHDOG=1");
+        last_ping = now;
+        last_progress = progress;
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  while (cycle_->next_event(ev)) log_event(ev);
+}
+
+Acknowledgement Daemon::post_and_wait(CycleRequest request, double timeout_s) {
+  {
+    std::lock_guard lock(post_mutex_);
+    request.id = next_request_id_++;
+    if (!cycle_ || cycle_ended_.load() || !cycle_->post(request)) return Acknowledgement{};
+  }
+  std::unique_lock lock(ack_mutex_);
+  const bool got = ack_cv_.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                                    [&] { return acks_.count(request.id) > 0; });
+  if (!got) return Acknowledgement{};
+  const Acknowledgement a = acks_[request.id];
+  acks_.erase(request.id);
+  return a;
+}
+
+void Daemon::request_shutdown() {
+  CycleRequest r;
+  r.kind = CycleRequest::Kind::kShutdown;
+  std::lock_guard lock(post_mutex_);
+  if (cycle_) (void)cycle_->post(r);
+}
+
+bool Daemon::wait_until_ended(double timeout_s) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (!cycle_ended_.load()) {
+    if (std::chrono::steady_clock::now() > until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return true;
+}
+
+void Daemon::stop() {
+  cycle_abort_ = true;
+  if (cycle_thread_.joinable()) cycle_thread_.join();
+  monitor_stop_ = true;
+  if (monitor_thread_.joinable()) monitor_thread_.join();
+  if (server_) server_->stop();
+  if (udp_) udp_->stop();
+  if (telemetry_) telemetry_->stop();
+}
+
+bool Daemon::reload(std::string& error) {
+  const auto loaded = config::load_live_settings(config_path_, configuration_);
+  if (!loaded) {
+    error = loaded.error_text();
+    return false;
+  }
+  const config::LiveSettings& live = loaded.value();
+  CycleRequest r;
+  r.kind = CycleRequest::Kind::kLiveSettings;
+  r.weights_all.output = live.output_weight;
+  r.weights_all.state = live.state_weight;
+  r.weights_all.terminal_state = live.terminal_state_weight;
+  r.weights_all.input = live.input_weight;
+  r.neutral_position = live.neutral_position;
+  r.input_reference = live.input_reference;
+  r.uniform_input_reference_kN = live.uniform_input_reference_kN;
+  const Acknowledgement a = post_and_wait(r, 2.0);
+  if (!a.received) {
+    error = "the cycle did not take the new settings (not running?)";
+    return false;
+  }
+  if (!a.accepted) {
+    error = to_string(a.detail);
+    return false;
+  }
+  config::apply_live_settings(live, configuration_.controller);
+  return true;
+}
+
+CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials& peer) {
+  if (request.kind == CommandKind::kStatus) return CommandReply::success(status_json());
+  spdlog::info("command {} from uid {} pid {}", to_string(request.kind), peer.uid, peer.pid);
+  if (request.kind == CommandKind::kReload) {
+    std::string error;
+    notifier_->notify("RELOADING=1");
+    const bool ok = reload(error);
+    notifier_->notify("READY=1");
+    if (!ok) {
+      spdlog::error("reload rejected, running settings kept:\n{}", error);
+      return CommandReply::failure("reload rejected: " + error);
+    }
+    spdlog::info("reload: live settings applied");
+    return CommandReply::success();
+  }
+  CycleRequest r;
+  if (request.kind == CommandKind::kSetWeights) {
+    r.kind = CycleRequest::Kind::kWeights;
+    const WeightUpdate& w = request.weights;
+    if (w.output_weight) r.weights_all.output = *w.output_weight;
+    if (w.state_weight) r.weights_all.state = *w.state_weight;
+    if (w.terminal_state_weight) r.weights_all.terminal_state = *w.terminal_state_weight;
+    if (w.input_weight) r.weights_all.input = *w.input_weight;
+    r.weights_given = {w.output_weight.has_value(), w.state_weight.has_value(),
+                       w.terminal_state_weight.has_value(), w.input_weight.has_value()};
+  } else if (const auto command = operator_command(request.kind)) {
+    r.kind = CycleRequest::Kind::kOperator;
+    r.command = *command;
+  } else {
+    return CommandReply::failure(std::string("unsupported command ") + to_string(request.kind));
+  }
+  const Acknowledgement a = post_and_wait(r, 2.0);
+  if (!a.received) return CommandReply::failure("the control cycle did not answer");
+  if (!a.accepted) {
+    const int state = last_state_.load();
+    return CommandReply::failure(
+        std::string(to_string(request.kind)) + " refused: " + to_string(a.detail) +
+        (state >= 0 ? std::string(" (state ") + to_string(static_cast<DaemonState>(state)) + ")"
+                    : std::string()));
+  }
+  return CommandReply::success({{"state", status_json()["state"]}});
+}
+
+json Daemon::status_json() {
+  CycleStatus s;
+  {
+    std::lock_guard lock(status_mutex_);
+    s = cycle_->status();
+  }
+  json j;
+  j["state"] = to_string(s.state);
+  j["cycle"] = s.cycle;
+  j["time_s"] = s.time_s;
+  if (s.fault.cause != FaultCause::kNone) {
+    j["fault"] = {
+        {"cause", to_string(s.fault.cause)},
+        {"source", s.fault.source},
+        {"code", s.fault.code},
+        {"cycle", s.fault.cycle},
+        {"reaction",
+         reaction_for(s.fault.cause) == FaultReaction::kMpcStop ? "mpc_stop" : "quick_stop"}};
+  } else {
+    j["fault"] = nullptr;
+  }
+  json ref = {{"source", to_string(configuration_.daemon.reference.source)},
+              {"phase", to_string(s.reference_phase)},
+              {"gain", s.reference_gain},
+              {"stale", s.reference_stale},
+              {"sequence", s.reference_sequence},
+              {"prediction", configuration_.controller.prediction}};
+  if (std::isfinite(s.reference_age_s)) ref["age_s"] = s.reference_age_s;
+  if (udp_) ref["input"] = udp_->counters();
+  j["reference"] = ref;
+  j["estimator"] = {{"calibrated", s.calibrated},
+                    {"status", to_string(s.estimator_status)},
+                    {"faults", estimator_faults_json(s.estimator_faults)},
+                    {"residual_m", s.estimator_residual},
+                    {"warnings", s.estimator_warnings},
+                    {"state", vector_json(s.estimated_state)}};
+  j["controller"] = {{"qp_status", to_string(s.qp_status)},
+                     {"qp_iterations", s.qp_iterations},
+                     {"qp_solved", s.qp_solved},
+                     {"qp_max_iter", s.qp_max_iterations},
+                     {"fallbacks", s.qp_fallbacks},
+                     {"horizon", configuration_.controller.horizon},
+                     {"neutral_position", vector_json(s.neutral_position)},
+                     {"weights",
+                      {{"output_weight", vector_json(s.weights.output)},
+                       {"state_weight", vector_json(s.weights.state)},
+                       {"terminal_state_weight", vector_json(s.weights.terminal_state)},
+                       {"input_weight", vector_json(s.weights.input)}}}};
+  j["tracking"] = tracking_json(s.tracking);
+  json drives = json::array();
+  for (int i = 0; i < s.drive_count; ++i) {
+    const DriveStatus& d = s.drives[static_cast<std::size_t>(i)];
+    drives.push_back(
+        {{"node", d.node_id},
+         {"nmt", drivers::canopen::to_string(static_cast<drivers::canopen::NmtState>(d.nmt))},
+         {"power", drivers::cia402::to_string(static_cast<drivers::cia402::State>(d.power))},
+         {"heartbeat_lost", d.heartbeat_lost},
+         {"pdo_timeout", d.pdo_timeout},
+         {"emcy_active", d.emcy_active},
+         {"emcy_code", d.emcy_code},
+         {"missing_tpdo1", d.missing_tpdo1},
+         {"cable_force_N", d.cable_force_N},
+         {"torque_setpoint_Nm", d.torque_setpoint_Nm}});
+  }
+  j["drives"] = drives;
+  j["bus"] = {{"state", drivers::to_string(s.bus_state)},
+              {"malformed_frames", s.master.malformed_frames},
+              {"late_frames", s.master.late_frames},
+              {"sync_send_failures", s.master.sync_send_failures},
+              {"rpdo_send_failures", s.master.rpdo_send_failures},
+              {"emcy_received", s.master.emcy_received},
+              {"setpoints_clipped", s.master.setpoints_clipped}};
+  j["statistics"] = statistics_json(s);
+  if (telemetry_) j["telemetry"] = telemetry_->counters();
+  if (server_) j["command"] = server_->counters();
+  j["events_dropped"] = cycle_->events_dropped();
+  return j;
+}
+
+json Daemon::summary_json() const {
+  const CycleStatistics& st = cycle_->statistics();
+  return {{"cycles", st.cycles},
+          {"tracking", tracking_json(cycle_->tracking())},
+          {"overruns", st.overruns},
+          {"missed_releases", st.missed_releases},
+          {"realtime", realtime_},
+          {"wakeup_latency_us", latency_json(summarize(st.wakeup_latency))},
+          {"period_us", latency_json(summarize(st.period))},
+          {"execution_us", latency_json(summarize(st.execution))},
+          {"feedback_latency_us", latency_json(summarize(st.feedback_latency))},
+          {"preparation_cpu_us", latency_json(summarize(st.preparation_cpu))},
+          {"feedback_cpu_us", latency_json(summarize(st.feedback_cpu))}};
+}
+
+}  // namespace cablecue::daemon

@@ -1,0 +1,318 @@
+#!/usr/bin/python3
+"""HIL test of cablecued (issue 6): the real daemon against cablecue-sim's emulated drives, on a
+CAN interface (vcan, natively or under UML) or on the unix link (hosts without kernel CAN).
+
+Life cycle: start -> holding -> running a maneuver sent over UDP by cablecue-send -> stop ->
+holding; reload with new weights (SIGHUP) takes effect, an invalid file is rejected and changes
+nothing; every rejection class of DESIGN §12, random bytes and a flood of 10 000 datagrams/s are
+counted and leave the cycle undisturbed; SIGTERM -> drives disabled, exit 0. The tracking RMS is
+compared with cablecue-replay on the same maneuver (drives plant) when --replay-json is given.
+
+Writes OUT/daemon-check.json with every figure; exits 1 on the first failed check list."""
+import argparse
+import json
+import os
+import random
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+failures = []
+
+
+def check(ok, what):
+    print(("  ok   " if ok else "  FAIL ") + what, flush=True)
+    if not ok:
+        failures.append(what)
+    return ok
+
+
+class Daemon:
+    def __init__(self, bindir, out, sock):
+        self.bindir, self.out, self.sock = bindir, out, sock
+
+    def ctl(self, *args, timeout=5.0):
+        p = subprocess.run([os.path.join(self.bindir, "cablecuectl"), "--socket", self.sock,
+                            "--json", "--timeout", str(timeout), *args],
+                           capture_output=True, text=True, timeout=timeout + 5)
+        try:
+            return json.loads(p.stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            return {"ok": False, "error": "no reply: " + p.stderr.strip()}
+
+    def status(self):
+        return self.ctl("status")
+
+    def wait_state(self, states, timeout):
+        end = time.monotonic() + timeout
+        s = {}
+        while time.monotonic() < end:
+            s = self.status()
+            if s.get("state") in states:
+                return s
+            time.sleep(0.1)
+        return s
+
+
+def datagram(seq, samples, n=None, magic=0x43434652, version=1, t0=0.0, dt=0.05):
+    n = len(samples) if n is None else n
+    body = b"".join(struct.pack("<6d", *s) for s in samples)
+    return struct.pack("<IHHQdd", magic, version, n, seq, t0, dt) + body
+
+
+REST = (0.0, 0.0, -9.81, 0.0, 0.0, 0.0)
+
+
+def bad_datagrams(seq_base):
+    """One datagram per rejection class of DESIGN §12 (name -> bytes)."""
+    good = datagram(seq_base, [REST])
+    return {
+        "too_short": good[:20],
+        "bad_magic": datagram(seq_base + 1, [REST], magic=0xDEADBEEF),
+        "bad_version": datagram(seq_base + 2, [REST], version=7),
+        "count_out_of_range": datagram(seq_base + 3, [REST], n=0)[:32],
+        "size_mismatch": datagram(seq_base + 4, [REST, REST], n=3),
+        "non_finite": datagram(seq_base + 5, [(float("nan"),) + REST[1:]]),
+        "out_of_range": datagram(seq_base + 6, [(500.0,) + REST[1:]]),
+        "bad_spacing": datagram(seq_base + 7, [REST, REST], dt=50.0),
+        "old_sequence": datagram(1, [REST]),  # below the one accepted just before
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bindir", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--config-dir", required=True, help="the repository's config/")
+    ap.add_argument("--maneuver", required=True)
+    ap.add_argument("--iface", help="SocketCAN interface (else the unix link)")
+    ap.add_argument("--iface-from-env", action="store_true",
+                    help="the interface run-on-vcan created ($CAN_IFACE)")
+    ap.add_argument("--replay-json", help="cablecue-replay summary of the same maneuver")
+    ap.add_argument("--window-us", type=int, default=20000)
+    ap.add_argument("--heartbeat-ms", type=int, default=300)
+    ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
+    ap.add_argument("--port", type=int, default=47811)
+    ap.add_argument("--tolerance", type=float, default=0.2)
+    a = ap.parse_args()
+    if a.iface_from_env:
+        a.iface = os.environ.get("CAN_IFACE", "vcan0")
+    a.bindir, a.maneuver = os.path.abspath(a.bindir), os.path.abspath(a.maneuver)
+    if a.replay_json:
+        a.replay_json = os.path.abspath(a.replay_json)
+    cfg = os.path.abspath(a.config_dir)
+    out = os.path.abspath(a.out)
+    os.makedirs(out, exist_ok=True)
+    os.chdir(out)
+    sock = os.path.join(out, "cablecued.sock")
+    link = "@cablecue-hil-%d" % os.getpid()
+
+    can = ["can:"]
+    if a.iface:
+        can += ["  backend: socketcan", "  interface: %s" % a.iface]
+    else:
+        can += ["  backend: unix_link", "  unix_link_path: '%s'" % link]
+    can += ["  tpdo_window_us: %d" % a.window_us,
+            "  heartbeat_consumer_ms: %d" % a.heartbeat_ms,
+            "  drive_rpdo_timeout_ms: %d" % a.rpdo_timeout_ms]
+    daemon_yaml = """daemon:
+  realtime:
+    allow_non_realtime: true
+  reference:
+    port: {port}
+    fade_time: 0.5
+  telemetry:
+    directory: {out}/telemetry
+  command:
+    socket_path: {sock}
+""".format(port=a.port, out=out, sock=sock)
+    with open("can.yaml", "w") as f:
+        f.write("\n".join(can) + "\n")
+    with open("daemon.yaml", "w") as f:
+        f.write(daemon_yaml)
+    with open("controller.yaml", "w") as f:  # the live-reload copy starts as the shipped file
+        f.write(open(os.path.join(cfg, "controller.yaml")).read())
+    with open("cablecue.yaml", "w") as f:
+        f.write("include: ['%s/machine.yaml', controller.yaml, '%s/plant.yaml', "
+                "'%s/estimator.yaml', can.yaml, daemon.yaml]\n" % (cfg, cfg, cfg))
+
+    sim_cmd = [os.path.join(a.bindir, "cablecue-sim"), "--config", "cablecue.yaml",
+               "--record", "sim.csv", "--stats", "sim.stats", "--ready-file", "sim.ready"]
+    if a.iface:
+        sim_cmd += ["--iface", a.iface]
+    else:
+        sim_cmd += ["--unix", link]
+    # The emulated drives stand for hardware: give them real-time priority where we may.
+    if subprocess.run(["chrt", "-f", "70", "true"], capture_output=True).returncode == 0:
+        sim_cmd = ["chrt", "-f", "70"] + sim_cmd
+    for f in ("sim.ready",):
+        if os.path.exists(f):
+            os.remove(f)
+    sim = subprocess.Popen(sim_cmd, stdout=open("sim.out", "w"), stderr=subprocess.STDOUT)
+    for _ in range(100):
+        if os.path.exists("sim.ready"):
+            break
+        time.sleep(0.1)
+    check(os.path.exists("sim.ready"), "cablecue-sim started")
+    dmn = subprocess.Popen([os.path.join(a.bindir, "cablecued"), "--config", "cablecue.yaml",
+                            "--summary", "summary.json"],
+                           stdout=open("daemon.out", "w"), stderr=subprocess.STDOUT)
+    d = Daemon(a.bindir, out, sock)
+    figures = {}
+    try:
+        s = d.wait_state({"holding", "fault"}, 30)
+        if not check(s.get("state") == "holding", "daemon reaches holding (got %s)" % s.get("state")):
+            raise RuntimeError("no holding")
+        check(s["estimator"]["calibrated"], "encoders calibrated")
+
+        # Run a maneuver sent over UDP, as a vehicle simulation would.
+        r = d.ctl("start")
+        check(r.get("ok"), "start accepted: %s" % r)
+        send = subprocess.run([os.path.join(a.bindir, "cablecue-send"), "--port", str(a.port),
+                               a.maneuver], capture_output=True, text=True)
+        check(send.returncode == 0, "cablecue-send streamed the maneuver: " + send.stderr.strip())
+        s = d.status()
+        check(s.get("state") == "running", "still running after the maneuver (%s)" % s.get("state"))
+        figures["tracking"] = s["tracking"]
+        r = d.ctl("stop")
+        check(r.get("ok"), "stop accepted")
+        s = d.wait_state({"holding", "fault"}, 20)
+        check(s.get("state") == "holding", "stop -> holding (got %s)" % s.get("state"))
+        inputs = s["reference"]["input"]
+        figures["reference_input"] = inputs
+        check(inputs["accepted"] > 0.9 * send.stderr.count("\n") or inputs["accepted"] > 100,
+              "datagrams accepted: %d" % inputs["accepted"])
+
+        # Tracking against the offline replay of the same maneuver (drives plant).
+        t = figures["tracking"]
+        if a.replay_json:
+            rep = json.load(open(a.replay_json))["rms"]
+            figures["replay_rms"] = rep
+            ratio = t["e_y"] / rep["e_y"] if rep["e_y"] > 0 else float("inf")
+            figures["e_y_ratio"] = ratio
+            check(abs(ratio - 1.0) <= a.tolerance,
+                  "tracking e_y %.3f within %d %% of the replay's %.3f (ratio %.3f; e_f %.3f vs "
+                  "%.3f, e_omega %.4f vs %.4f)" % (t["e_y"], 100 * a.tolerance, rep["e_y"], ratio,
+                                                   t["e_f"], rep["e_f"], t["e_omega"],
+                                                   rep["e_omega"]))
+
+        # SIGHUP with new weights: in effect at once (the next cycle).
+        ctrl = open("controller.yaml").read()
+        new = ctrl.replace("output_weight: [1, 1, 1, 100, 100, 100]",
+                           "output_weight: [2, 2, 2, 50, 50, 50]")
+        check(new != ctrl, "controller.yaml has the shipped output_weight line")
+        open("controller.yaml", "w").write(new)
+        c0 = d.status()["cycle"]
+        dmn.send_signal(signal.SIGHUP)
+        s = {}
+        for _ in range(100):
+            s = d.status()
+            if s["controller"]["weights"]["output_weight"] == [2, 2, 2, 50, 50, 50]:
+                break
+            time.sleep(0.02)
+        w_ok = s["controller"]["weights"]["output_weight"] == [2.0, 2.0, 2.0, 50.0, 50.0, 50.0]
+        figures["reload_cycles"] = s["cycle"] - c0
+        check(w_ok, "SIGHUP: new output weights in effect %d cycles after the signal was sent"
+              % (s["cycle"] - c0))
+        # An invalid file: rejected, nothing changes, the daemon keeps running.
+        open("controller.yaml", "w").write(new.replace("output_weight: [2, 2, 2, 50, 50, 50]",
+                                                        "output_weight: [2, 2, -1, 50, 50]"))
+        dmn.send_signal(signal.SIGHUP)
+        time.sleep(1.0)
+        s = d.status()
+        check(dmn.poll() is None and s.get("state") == "holding",
+              "invalid reload: daemon still holding")
+        check(s["controller"]["weights"]["output_weight"] == [2.0, 2.0, 2.0, 50.0, 50.0, 50.0],
+              "invalid reload: weights unchanged")
+        log = open("daemon.out").read()
+        check("reload rejected" in log and "controller.output_weight" in log,
+              "invalid reload: the error names controller.output_weight")
+        r = d.ctl("reload")
+        check(not r.get("ok") and "controller.output_weight" in r.get("error", ""),
+              "cablecuectl reload reports the same error")
+        open("controller.yaml", "w").write(ctrl)
+        r = d.ctl("reload")
+        check(r.get("ok"), "reload of the shipped weights accepted")
+
+        # Bad datagrams: each class counted; random bytes; a flood. The cycle is undisturbed.
+        before = d.status()
+        u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        dest = ("127.0.0.1", a.port)
+        u.sendto(datagram(2 * 10**9, [REST]), dest)  # accepted: this sender's sequence is set
+        time.sleep(0.02)
+        for name, data in bad_datagrams(10**9).items():
+            u.sendto(data, dest)
+            time.sleep(0.02)
+        rng = random.Random(7)
+        for _ in range(200):
+            u.sendto(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 400))), dest)
+        time.sleep(0.3)
+        mid = d.status()
+        rej = mid["reference"]["input"]["rejected"]
+        rej0 = before["reference"]["input"]["rejected"]
+        for name in bad_datagrams(0):
+            check(rej.get(name, 0) > rej0.get(name, 0), "rejection class %s counted" % name)
+        t_end = time.monotonic() + 1.0
+        sent = 0
+        payload = datagram(5 * 10**9, [REST])
+        while time.monotonic() < t_end:
+            for _ in range(100):
+                u.sendto(payload, dest)
+                sent += 1
+            time.sleep(0.01)
+        time.sleep(0.3)
+        after = d.status()
+        cnt = after["reference"]["input"]
+        figures["flood"] = {"sent": sent, "counters": cnt}
+        handled = cnt["received"] - mid["reference"]["input"]["received"]
+        check(sent >= 8000, "flood: %d datagrams in 1 s" % sent)
+        check(cnt["rate_limited"] > mid["reference"]["input"]["rate_limited"],
+              "flood: rate limit counted (%d received, %d rate-limited)"
+              % (handled, cnt["rate_limited"]))
+        st0, st1 = before["statistics"], after["statistics"]
+        check(st1["overruns"] == st0["overruns"], "no overrun during the bad input (%d -> %d)"
+              % (st0["overruns"], st1["overruns"]))
+        check(after["state"] == "holding" and after["fault"] is None,
+              "still holding, no fault after the bad input")
+
+        # SIGTERM: safe stop, drives disabled, exit 0.
+        dmn.send_signal(signal.SIGTERM)
+        try:
+            rc = dmn.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            rc = None
+        check(rc == 0, "SIGTERM: cablecued exited with %s" % rc)
+        summary = json.load(open("summary.json"))
+        figures["summary"] = summary["statistics"]
+        figures["final_state"] = summary["status"]["state"]
+        check(summary["status"]["state"] == "disabled", "final state disabled")
+        powers = {x["power"] for x in summary["status"]["drives"]}
+        check(powers <= {"switch on disabled", "ready to switch on", "switched on"},
+              "every drive reports a disabled power state: %s" % sorted(powers))
+    except Exception as e:  # noqa: BLE001 - report and fail
+        check(False, "exception: %r" % e)
+    finally:
+        if dmn.poll() is None:
+            dmn.send_signal(signal.SIGTERM)
+            try:
+                dmn.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                dmn.kill()
+        sim.send_signal(signal.SIGTERM)
+        try:
+            sim.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+    figures["failures"] = failures
+    json.dump(figures, open("daemon-check.json", "w"), indent=2)
+    print("--- daemon log ---")
+    print(open("daemon.out").read()[-6000:])
+    print("figures:", json.dumps({k: figures[k] for k in figures if k != "flood"}, indent=1)[:3000])
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,234 @@
+// The daemon's control cycle against the emulated drives (cablecue-sim's DriveSimulator on a
+// unix link, in a thread of its own), in real time at 50 ms: the life cycle connecting →
+// disabled → enabling → holding → running (played-back maneuver) → stopping → holding →
+// disabled, acknowledgements of requests, and no heap allocation on the cycle's thread once
+// holding is reached.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <thread>
+
+#include "../support/allocation_counter.hpp"
+#include "cablecue/core/machine.hpp"
+#include "cablecue/core/plant_settings.hpp"
+#include "cablecue/daemon/control_cycle.hpp"
+#include "cablecue/drivers/unix_link_bus.hpp"
+#include "drive_simulator.hpp"
+
+namespace cablecue::daemon {
+namespace {
+
+constexpr std::int64_t kPeriodNs = 50'000'000;
+
+/// The emulated drives on the hub side of a unix link, served by their own thread.
+class SimulatorThread {
+ public:
+  SimulatorThread(const std::string& path, const drivers::CanSettings& can,
+                  const MachineParameters& machine) {
+    EXPECT_EQ(hub_.open(path), drivers::OpenStatus::kOk);
+    sim_ = std::make_unique<sim::DriveSimulator>(hub_, can, machine, PlantSettings{},
+                                                 sim::SimulatorOptions{});
+    sim_->start(hub_.now_ns());
+    thread_ = std::thread([this] {
+      std::array<drivers::CanFrame, 64> frames;
+      while (!stop_.load()) {
+        const std::int64_t deadline = std::min(sim_->next_wakeup(), hub_.now_ns() + 5'000'000);
+        const std::size_t n = hub_.receive(deadline, frames);
+        const std::int64_t now = hub_.now_ns();
+        for (std::size_t i = 0; i < n; ++i) sim_->handle(frames[i], now);
+        sim_->tick(now);
+      }
+    });
+  }
+  ~SimulatorThread() {
+    stop_ = true;
+    thread_.join();
+  }
+  const DrivesPlant& plant() const { return sim_->plant(); }
+
+ private:
+  drivers::UnixLinkHub hub_;
+  std::unique_ptr<sim::DriveSimulator> sim_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+struct CycleRig {
+  MachineParameters machine = default_machine();
+  drivers::CanSettings can;
+  ControllerSettings controller;
+  EstimatorSettings estimator_settings;
+  DaemonSettings settings;
+  std::string link = "@cablecue-test-cycle-" + std::to_string(getpid());
+  std::unique_ptr<SimulatorThread> sim;
+  drivers::UnixLinkBus bus;
+  std::unique_ptr<drivers::CanopenMaster> master;
+  std::unique_ptr<StateEstimator> estimator;
+  std::unique_ptr<RtiController> mpc;
+  std::unique_ptr<ReferencePredictor> predictor = make_predictor("oracle");
+  std::unique_ptr<ReferenceShaper> shaper;
+  ReferencePlayback playback;
+  std::unique_ptr<TelemetryWriter> telemetry;
+  std::unique_ptr<ControlCycle> cycle;
+  std::int64_t release = 0;
+
+  CycleRig() {
+    can.tpdo_window_us = 20000;  // the test machine may be busy: the emulator is not real time
+    sim = std::make_unique<SimulatorThread>(link, can, machine);
+    EXPECT_EQ(bus.open(link), drivers::OpenStatus::kOk);
+    master = std::make_unique<drivers::CanopenMaster>(bus, can);
+    estimator = std::make_unique<StateEstimator>(machine, estimator_settings);
+    mpc = std::make_unique<RtiController>(machine, controller);
+    ReferenceShaperSettings shaping;
+    shaping.fade_time = 0.5;
+    shaping.horizon_columns = controller.horizon + 1;
+    shaper = std::make_unique<ReferenceShaper>(shaping);
+    std::string error;
+    EXPECT_TRUE(playback.load(
+        std::filesystem::path(CABLECUE_SOURCE_DIR) / "data/maneuvers/car_double-lane-change.csv",
+        controller.sample_time, ReferenceBounds{}, false, controller.horizon + 1, error))
+        << error;
+    TelemetrySettings ts;
+    ts.directory = std::filesystem::temp_directory_path() /
+                   ("cablecue-test-cycle-" + std::to_string(getpid()));
+    telemetry = std::make_unique<TelemetryWriter>(ts);
+    EXPECT_TRUE(telemetry->start(error)) << error;
+    CycleParts parts{bus,     *master, *estimator, *mpc,           *predictor,
+                     *shaper, nullptr, &playback,  telemetry.get()};
+    cycle = std::make_unique<ControlCycle>(parts, machine, settings, can.tpdo_window_us);
+    release = monotonic_ns() + kPeriodNs;
+  }
+  ~CycleRig() {
+    telemetry->stop();
+    std::filesystem::remove_all(telemetry->settings().directory);
+  }
+
+  /// One period in real time, as the daemon's cycle thread runs it.
+  bool step() {
+    sleep_until_ns(release);
+    const bool more = cycle->run(release, monotonic_ns());
+    const std::int64_t end = monotonic_ns();
+    release += kPeriodNs;
+    if (cycle->was_start_up()) {
+      release = end + kPeriodNs;
+    } else if (end > release) {
+      const std::int64_t skipped = (end - release) / kPeriodNs + 1;
+      cycle->record_overrun(static_cast<std::uint64_t>(skipped));
+      release += skipped * kPeriodNs;
+    } else {
+      cycle->record_on_time();
+    }
+    return more;
+  }
+  /// Steps until `state` (true) or `max_cycles` pass (false).
+  bool run_until(DaemonState state, int max_cycles) {
+    for (int i = 0; i < max_cycles; ++i) {
+      if (cycle->supervisor().state() == state) return true;
+      step();
+    }
+    return cycle->supervisor().state() == state;
+  }
+  void post(OperatorCommand command, std::uint64_t id) {
+    CycleRequest r;
+    r.kind = CycleRequest::Kind::kOperator;
+    r.command = command;
+    r.id = id;
+    ASSERT_TRUE(cycle->post(r));
+  }
+};
+
+TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100)) << "drives not configured";
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100))
+      << to_string(rig.cycle->supervisor().state());
+  for (int i = 0; i < 10; ++i) rig.step();  // warm: every code path of holding has run once
+
+  std::size_t allocations = 0;
+  std::uint64_t tracked = 0;
+  {
+    testing::AllocationCounter counter;
+    rig.post(OperatorCommand::kStart, 2);
+    for (int i = 0; i < 100; ++i) rig.step();  // 5 s of the maneuver
+    tracked = rig.cycle->tracking().samples;
+    CycleRequest weights;
+    weights.kind = CycleRequest::Kind::kWeights;
+    weights.id = 3;
+    weights.weights_all = rig.mpc->weights();
+    weights.weights_all.output(0) = 2.0;
+    weights.weights_given = {true, false, false, false};
+    ASSERT_TRUE(rig.cycle->post(weights));
+    rig.step();
+    rig.post(OperatorCommand::kStop, 4);
+    for (int i = 0; i < 30; ++i) rig.step();
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0u) << "heap allocations on the cycle's thread after holding";
+  EXPECT_GT(tracked, 50u);
+  EXPECT_EQ(rig.mpc->weights().output(0), 2.0);
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kHolding);
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kNone);
+
+  // Every request was acknowledged; the transitions came in order.
+  CycleEvent ev;
+  std::vector<DaemonState> states;
+  std::vector<std::uint64_t> acks;
+  while (rig.cycle->next_event(ev)) {
+    if (ev.kind == CycleEvent::Kind::kTransition) states.push_back(ev.to);
+    if (ev.kind == CycleEvent::Kind::kAcknowledge && ev.accepted) acks.push_back(ev.id);
+  }
+  EXPECT_EQ(acks, (std::vector<std::uint64_t>{1, 2, 3, 4}));
+  EXPECT_EQ(states, (std::vector<DaemonState>{DaemonState::kDisabled, DaemonState::kEnabling,
+                                              DaemonState::kHolding, DaemonState::kRunning,
+                                              DaemonState::kStopping, DaemonState::kHolding}));
+  const CycleStatus& status = rig.cycle->status();
+  EXPECT_EQ(status.state, DaemonState::kHolding);
+  EXPECT_GT(status.qp_solved, 100u);
+  EXPECT_EQ(status.qp_fallbacks, 0u);
+  EXPECT_GE(rig.telemetry->counters().pushed, 141u);  // one record per cycle run
+
+  // A command the state machine does not allow now is refused, and says why.
+  rig.post(OperatorCommand::kFaultReset, 5);
+  rig.step();
+  bool refused = false;
+  while (rig.cycle->next_event(ev))
+    if (ev.kind == CycleEvent::Kind::kAcknowledge && ev.id == 5)
+      refused = !ev.accepted && ev.detail == CycleEvent::Detail::kNotAllowedNow;
+  EXPECT_TRUE(refused);
+
+  // Shutdown: disabled drives, the loop ends.
+  CycleRequest shutdown;
+  shutdown.kind = CycleRequest::Kind::kShutdown;
+  ASSERT_TRUE(rig.cycle->post(shutdown));
+  bool ended = false;
+  for (int i = 0; i < 600 && !ended; ++i) ended = !rig.step();
+  EXPECT_TRUE(ended);
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kDisabled)
+      << to_string(rig.cycle->supervisor().active_fault().cause) << " at cycle "
+      << rig.cycle->supervisor().active_fault().cycle;
+  for (std::size_t i = 0; i < rig.master->drives(); ++i)
+    EXPECT_NE(rig.master->feedback(i).state, drivers::cia402::State::kOperationEnabled);
+}
+
+TEST(ControlCycle, RepeatedQpFailuresAreAFaultWithQuickStop) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  CycleRequest inject;
+  inject.kind = CycleRequest::Kind::kInjectQpFailures;
+  inject.count = 10;
+  ASSERT_TRUE(rig.cycle->post(inject));
+  ASSERT_TRUE(rig.run_until(DaemonState::kFault, 20));
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kQpFailure);
+  for (int i = 0; i < 10; ++i) rig.step();
+  for (std::size_t i = 0; i < rig.master->drives(); ++i)
+    EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
+}
+
+}  // namespace
+}  // namespace cablecue::daemon
