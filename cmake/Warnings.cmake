@@ -19,4 +19,6 @@ if(CABLECUE_SANITIZE)
   target_compile_options(cablecue_options INTERFACE
     -fsanitize=${CABLECUE_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(cablecue_options INTERFACE -fsanitize=${CABLECUE_SANITIZE})
+  # The sanitizers' shadow memory (terabytes reserved) must not be mlockall'ed.
+  target_compile_definitions(cablecue_options INTERFACE CABLECUE_SANITIZED=1)
 endif()

@@ -249,7 +249,7 @@ void Daemon::log_event(const CycleEvent& ev) {
     case CycleEvent::Kind::kAcknowledge: {
       {
         std::lock_guard lock(ack_mutex_);
-        acks_[ev.id] = Acknowledgement{true, ev.accepted, ev.detail};
+        acks_[ev.id] = Acknowledgement{true, ev.accepted, ev.detail, 0, ev.cycle};
       }
       ack_cv_.notify_all();
       break;
@@ -311,17 +311,21 @@ void Daemon::monitor_thread_main() {
 }
 
 Acknowledgement Daemon::post_and_wait(CycleRequest request, double timeout_s) {
+  std::uint64_t posted_after = 0;
   {
     std::lock_guard lock(post_mutex_);
     request.id = next_request_id_++;
-    if (!cycle_ || cycle_ended_.load() || !cycle_->post(request)) return Acknowledgement{};
+    if (!cycle_ || cycle_ended_.load()) return Acknowledgement{};
+    posted_after = cycle_->progress();
+    if (!cycle_->post(request)) return Acknowledgement{};
   }
   std::unique_lock lock(ack_mutex_);
   const bool got = ack_cv_.wait_for(lock, std::chrono::duration<double>(timeout_s),
                                     [&] { return acks_.count(request.id) > 0; });
   if (!got) return Acknowledgement{};
-  const Acknowledgement a = acks_[request.id];
+  Acknowledgement a = acks_[request.id];
   acks_.erase(request.id);
+  a.posted_after_cycle = posted_after;
   return a;
 }
 
@@ -377,7 +381,18 @@ bool Daemon::reload(std::string& error) {
     return false;
   }
   config::apply_live_settings(live, configuration_.controller);
+  {
+    std::lock_guard lock(ack_mutex_);
+    last_reload_ = a;
+  }
+  spdlog::info("reload: live settings applied in cycle {} (posted after cycle {})",
+               a.applied_in_cycle, a.posted_after_cycle);
   return true;
+}
+
+Acknowledgement Daemon::last_reload() const {
+  std::lock_guard lock(ack_mutex_);
+  return last_reload_;
 }
 
 CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials& peer) {

@@ -47,7 +47,13 @@ void sleep_until_ns(std::int64_t t_ns) {
 RealtimeSetup prepare_realtime_thread(const RealtimeSettings& s) {
   RealtimeSetup r;
   std::string notes;
-  if (s.lock_memory) {
+#ifdef CABLECUE_SANITIZED
+  if (s.lock_memory) notes += "memory not locked in a sanitizer build (shadow memory); ";
+  const bool lock = false;
+#else
+  const bool lock = s.lock_memory;
+#endif
+  if (lock) {
     if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
       r.memory_locked = true;
     } else {

@@ -13,12 +13,15 @@ import argparse
 import json
 import os
 import random
+import re
 import signal
 import socket
 import struct
-import subprocess
 import sys
 import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+from cablecue_session import Session  # noqa: E402
 
 failures = []
 
@@ -28,33 +31,6 @@ def check(ok, what):
     if not ok:
         failures.append(what)
     return ok
-
-
-class Daemon:
-    def __init__(self, bindir, out, sock):
-        self.bindir, self.out, self.sock = bindir, out, sock
-
-    def ctl(self, *args, timeout=5.0):
-        p = subprocess.run([os.path.join(self.bindir, "cablecuectl"), "--socket", self.sock,
-                            "--json", "--timeout", str(timeout), *args],
-                           capture_output=True, text=True, timeout=timeout + 5)
-        try:
-            return json.loads(p.stdout.strip().splitlines()[-1])
-        except (ValueError, IndexError):
-            return {"ok": False, "error": "no reply: " + p.stderr.strip()}
-
-    def status(self):
-        return self.ctl("status")
-
-    def wait_state(self, states, timeout):
-        end = time.monotonic() + timeout
-        s = {}
-        while time.monotonic() < end:
-            s = self.status()
-            if s.get("state") in states:
-                return s
-            time.sleep(0.1)
-        return s
 
 
 def datagram(seq, samples, n=None, magic=0x43434652, version=1, t0=0.0, dt=0.05):
@@ -97,6 +73,8 @@ def main():
     ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
     ap.add_argument("--port", type=int, default=47811)
     ap.add_argument("--tolerance", type=float, default=0.2)
+    ap.add_argument("--flood-min-hz", type=float, default=8000.0,
+                    help="the flood rate the sender must reach for the check to mean something")
     a = ap.parse_args()
     if a.iface_from_env:
         a.iface = os.environ.get("CAN_IFACE", "vcan0")
@@ -104,63 +82,15 @@ def main():
     if a.replay_json:
         a.replay_json = os.path.abspath(a.replay_json)
     cfg = os.path.abspath(a.config_dir)
-    out = os.path.abspath(a.out)
-    os.makedirs(out, exist_ok=True)
-    os.chdir(out)
-    sock = os.path.join(out, "cablecued.sock")
-    link = "@cablecue-hil-%d" % os.getpid()
-
-    can = ["can:"]
-    if a.iface:
-        can += ["  backend: socketcan", "  interface: %s" % a.iface]
-    else:
-        can += ["  backend: unix_link", "  unix_link_path: '%s'" % link]
-    can += ["  tpdo_window_us: %d" % a.window_us,
-            "  heartbeat_consumer_ms: %d" % a.heartbeat_ms,
-            "  drive_rpdo_timeout_ms: %d" % a.rpdo_timeout_ms]
-    daemon_yaml = """daemon:
-  realtime:
-    allow_non_realtime: true
-  reference:
-    port: {port}
-    fade_time: 0.5
-  telemetry:
-    directory: {out}/telemetry
-  command:
-    socket_path: {sock}
-""".format(port=a.port, out=out, sock=sock)
-    with open("can.yaml", "w") as f:
-        f.write("\n".join(can) + "\n")
-    with open("daemon.yaml", "w") as f:
-        f.write(daemon_yaml)
-    with open("controller.yaml", "w") as f:  # the live-reload copy starts as the shipped file
-        f.write(open(os.path.join(cfg, "controller.yaml")).read())
-    with open("cablecue.yaml", "w") as f:
-        f.write("include: ['%s/machine.yaml', controller.yaml, '%s/plant.yaml', "
-                "'%s/estimator.yaml', can.yaml, daemon.yaml]\n" % (cfg, cfg, cfg))
-
-    sim_cmd = [os.path.join(a.bindir, "cablecue-sim"), "--config", "cablecue.yaml",
-               "--record", "sim.csv", "--stats", "sim.stats", "--ready-file", "sim.ready"]
-    if a.iface:
-        sim_cmd += ["--iface", a.iface]
-    else:
-        sim_cmd += ["--unix", link]
-    # The emulated drives stand for hardware: give them real-time priority where we may.
-    if subprocess.run(["chrt", "-f", "70", "true"], capture_output=True).returncode == 0:
-        sim_cmd = ["chrt", "-f", "70"] + sim_cmd
-    for f in ("sim.ready",):
-        if os.path.exists(f):
-            os.remove(f)
-    sim = subprocess.Popen(sim_cmd, stdout=open("sim.out", "w"), stderr=subprocess.STDOUT)
-    for _ in range(100):
-        if os.path.exists("sim.ready"):
-            break
-        time.sleep(0.1)
-    check(os.path.exists("sim.ready"), "cablecue-sim started")
-    dmn = subprocess.Popen([os.path.join(a.bindir, "cablecued"), "--config", "cablecue.yaml",
-                            "--summary", "summary.json"],
-                           stdout=open("daemon.out", "w"), stderr=subprocess.STDOUT)
-    d = Daemon(a.bindir, out, sock)
+    duration = max(float(l.split(",")[0]) for l in open(a.maneuver)
+                   if l[:1].isdigit() or l[:1] == "-")
+    d = Session(a.bindir, a.out, cfg, iface=a.iface, window_us=a.window_us,
+                heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
+                fade_time=0.5)
+    os.chdir(d.out)
+    check(d.start_simulator(), "cablecue-sim started")
+    d.start_daemon()
+    dmn = d.daemon
     figures = {}
     try:
         s = d.wait_state({"holding", "fault"}, 30)
@@ -171,8 +101,7 @@ def main():
         # Run a maneuver sent over UDP, as a vehicle simulation would.
         r = d.ctl("start")
         check(r.get("ok"), "start accepted: %s" % r)
-        send = subprocess.run([os.path.join(a.bindir, "cablecue-send"), "--port", str(a.port),
-                               a.maneuver], capture_output=True, text=True)
+        send = d.send(a.maneuver)
         check(send.returncode == 0, "cablecue-send streamed the maneuver: " + send.stderr.strip())
         s = d.status()
         check(s.get("state") == "running", "still running after the maneuver (%s)" % s.get("state"))
@@ -214,9 +143,15 @@ def main():
                 break
             time.sleep(0.02)
         w_ok = s["controller"]["weights"]["output_weight"] == [2.0, 2.0, 2.0, 50.0, 50.0, 50.0]
-        figures["reload_cycles"] = s["cycle"] - c0
-        check(w_ok, "SIGHUP: new output weights in effect %d cycles after the signal was sent"
+        figures["reload_status_cycles"] = s["cycle"] - c0
+        check(w_ok, "SIGHUP: new output weights in status %d cycles after the signal was sent"
               % (s["cycle"] - c0))
+        # Parsed off the cycle; taken at the next cycle boundary once handed over.
+        m = re.search(r"applied in cycle (\d+) \(posted after cycle (\d+)\)", d.log())
+        if check(m is not None, "the reload names the cycle that applied it"):
+            lag = int(m.group(1)) - int(m.group(2))
+            figures["reload_handover_cycles"] = lag
+            check(0 <= lag <= 1, "SIGHUP: applied %d cycle(s) after the hand-over" % lag)
         # An invalid file: rejected, nothing changes, the daemon keeps running.
         open("controller.yaml", "w").write(new.replace("output_weight: [2, 2, 2, 50, 50, 50]",
                                                         "output_weight: [2, 2, -1, 50, 50]"))
@@ -227,7 +162,7 @@ def main():
               "invalid reload: daemon still holding")
         check(s["controller"]["weights"]["output_weight"] == [2.0, 2.0, 2.0, 50.0, 50.0, 50.0],
               "invalid reload: weights unchanged")
-        log = open("daemon.out").read()
+        log = d.log()
         check("reload rejected" in log and "controller.output_weight" in log,
               "invalid reload: the error names controller.output_weight")
         r = d.ctl("reload")
@@ -255,20 +190,21 @@ def main():
         rej0 = before["reference"]["input"]["rejected"]
         for name in bad_datagrams(0):
             check(rej.get(name, 0) > rej0.get(name, 0), "rejection class %s counted" % name)
-        t_end = time.monotonic() + 1.0
-        sent = 0
-        payload = datagram(5 * 10**9, [REST])
-        while time.monotonic() < t_end:
-            for _ in range(100):
-                u.sendto(payload, dest)
-                sent += 1
-            time.sleep(0.01)
+        # The flood: cablecue-send at 10 000 datagrams/s for the last second of the maneuver.
+        t0 = time.monotonic()
+        flood = d.send(a.maneuver, "--rate-hz", "10000", "--start", "%.3f" % (duration - 1.0))
+        flood_s = time.monotonic() - t0
+        m = re.search(r"(\d+) datagrams", flood.stderr)
+        sent = int(m.group(1)) if m else 0
+        figures["flood_rate_hz"] = sent / flood_s
         time.sleep(0.3)
         after = d.status()
         cnt = after["reference"]["input"]
         figures["flood"] = {"sent": sent, "counters": cnt}
         handled = cnt["received"] - mid["reference"]["input"]["received"]
-        check(sent >= 8000, "flood: %d datagrams in 1 s" % sent)
+        # Python and the sender under UML manage fewer system calls per second than the host.
+        check(sent / flood_s >= a.flood_min_hz,
+              "flood: %d datagrams in %.2f s (%.0f/s)" % (sent, flood_s, sent / flood_s))
         check(cnt["rate_limited"] > mid["reference"]["input"]["rate_limited"],
               "flood: rate limit counted (%d received, %d rate-limited)"
               % (handled, cnt["rate_limited"]))
@@ -279,11 +215,7 @@ def main():
               "still holding, no fault after the bad input")
 
         # SIGTERM: safe stop, drives disabled, exit 0.
-        dmn.send_signal(signal.SIGTERM)
-        try:
-            rc = dmn.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            rc = None
+        rc = d.terminate_daemon(60)
         check(rc == 0, "SIGTERM: cablecued exited with %s" % rc)
         summary = json.load(open("summary.json"))
         figures["summary"] = summary["statistics"]
@@ -295,21 +227,11 @@ def main():
     except Exception as e:  # noqa: BLE001 - report and fail
         check(False, "exception: %r" % e)
     finally:
-        if dmn.poll() is None:
-            dmn.send_signal(signal.SIGTERM)
-            try:
-                dmn.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                dmn.kill()
-        sim.send_signal(signal.SIGTERM)
-        try:
-            sim.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            sim.kill()
+        d.close()
     figures["failures"] = failures
     json.dump(figures, open("daemon-check.json", "w"), indent=2)
     print("--- daemon log ---")
-    print(open("daemon.out").read()[-6000:])
+    print(d.log()[-6000:])
     print("figures:", json.dumps({k: figures[k] for k in figures if k != "flood"}, indent=1)[:3000])
     return 1 if failures else 0
 

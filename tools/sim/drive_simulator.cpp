@@ -109,7 +109,9 @@ void DriveSimulator::handle(const CanFrame& f, std::int64_t now_ns) {
   // A new command acts from this instant: integrate up to now under the previous torques first.
   if (!sync) advance_plant(now_ns);
   const DriveMeasurements& m = plant_->measurements();
-  const double lag_s = static_cast<double>(now_ns - plant_ns_) * kNsToS;
+  // At most one plant step: a simulator running late has stale data, not extrapolated data.
+  const double lag_s =
+      std::clamp(static_cast<double>(now_ns - plant_ns_) * kNsToS, 0.0, options_.step_s);
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     EmulatedDrive& d = *drives_[i];
     if (d.handle(f, now_ns) != DriveEvent::kSync) continue;

@@ -50,6 +50,8 @@ struct Acknowledgement {
   bool received = false;  ///< false: the cycle did not answer in time
   bool accepted = false;
   CycleEvent::Detail detail = CycleEvent::Detail::kNone;
+  std::uint64_t posted_after_cycle = 0;  ///< cycles completed when the request was posted
+  std::uint64_t applied_in_cycle = 0;    ///< the cycle that took it
 };
 
 class Daemon final : public CommandHandler {
@@ -77,6 +79,8 @@ class Daemon final : public CommandHandler {
   /// `reload` command). Rejected whole, with the errors in `error`, when the file is invalid
   /// or changes a key that cannot change live; the running settings stay.
   bool reload(std::string& error);
+  /// The acknowledgement of the last successful reload (which cycle applied it).
+  Acknowledgement last_reload() const;
 
   /// The operator's requests (command server thread).
   CommandReply handle(const CommandRequest& request, const PeerCredentials& peer) override;
@@ -124,9 +128,10 @@ class Daemon final : public CommandHandler {
 
   std::mutex post_mutex_;  // producers of cycle requests (non-real-time threads only)
   std::uint64_t next_request_id_ = 1;
-  std::mutex ack_mutex_;
+  mutable std::mutex ack_mutex_;
   std::condition_variable ack_cv_;
   std::map<std::uint64_t, Acknowledgement> acks_;
+  Acknowledgement last_reload_;  // under ack_mutex_
 
   std::mutex status_mutex_;  // one reader of the cycle's status buffer at a time
   std::atomic<bool> ready_notified_{false};

@@ -1,0 +1,129 @@
+"""A cablecued session against cablecue-sim's emulated drives, for the demo (tools/demo) and the
+HIL test (tests/hil/daemon_lifecycle.py): writes a configuration that includes the shipped
+machine, controller, plant and estimator files unchanged and overrides only where the daemon
+talks and writes (CAN interface or unix link, UDP port, telemetry directory, command socket),
+starts the emulator and the daemon, and talks to the daemon through cablecuectl --json."""
+import json
+import os
+import signal
+import subprocess
+import time
+
+
+class Session:
+    def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
+                 rpdo_timeout_ms=250, port=47811, fade_time=None, extra_daemon_yaml=""):
+        self.bindir = os.path.abspath(bindir)
+        self.out = os.path.abspath(out)
+        self.config_dir = os.path.abspath(config_dir)
+        self.iface = iface
+        self.port = port
+        self.sock = os.path.join(self.out, "cablecued.sock")
+        self.link = "@cablecue-session-%d" % os.getpid()
+        self.sim = None
+        self.daemon = None
+        os.makedirs(self.out, exist_ok=True)
+        can = ["can:"]
+        if iface:
+            can += ["  backend: socketcan", "  interface: %s" % iface]
+        else:
+            can += ["  backend: unix_link", "  unix_link_path: '%s'" % self.link]
+        can += ["  tpdo_window_us: %d" % window_us, "  heartbeat_consumer_ms: %d" % heartbeat_ms,
+                "  drive_rpdo_timeout_ms: %d" % rpdo_timeout_ms]
+        reference = ["  reference:", "    port: %d" % port]
+        if fade_time is not None:
+            reference.append("    fade_time: %g" % fade_time)
+        daemon = ["daemon:", "  realtime:", "    allow_non_realtime: true"] + reference + [
+            "  telemetry:", "    directory: '%s/telemetry'" % self.out,
+            "  command:", "    socket_path: '%s'" % self.sock]
+        self._write("can.yaml", "\n".join(can) + "\n")
+        self._write("daemon.yaml", "\n".join(daemon) + "\n" + extra_daemon_yaml)
+        # A copy of the controller file, so that a test may edit it and reload.
+        self._write("controller.yaml", open(os.path.join(self.config_dir, "controller.yaml")).read())
+        c = self.config_dir
+        self._write("cablecue.yaml",
+                    "include: ['%s/machine.yaml', controller.yaml, '%s/plant.yaml', "
+                    "'%s/estimator.yaml', can.yaml, daemon.yaml]\n" % (c, c, c))
+        self.config = os.path.join(self.out, "cablecue.yaml")
+
+    def _write(self, name, text):
+        with open(os.path.join(self.out, name), "w") as f:
+            f.write(text)
+
+    def path(self, name):
+        return os.path.join(self.out, name)
+
+    def start_simulator(self, timeout=10.0):
+        cmd = [os.path.join(self.bindir, "cablecue-sim"), "--config", self.config,
+               "--record", self.path("sim.csv"), "--stats", self.path("sim.stats"),
+               "--ready-file", self.path("sim.ready")]
+        cmd += ["--iface", self.iface] if self.iface else ["--unix", self.link]
+        # The emulated drives stand for hardware: real-time priority where we may.
+        if subprocess.run(["chrt", "-f", "70", "true"], capture_output=True).returncode == 0:
+            cmd = ["chrt", "-f", "70"] + cmd
+        if os.path.exists(self.path("sim.ready")):
+            os.remove(self.path("sim.ready"))
+        self.sim = subprocess.Popen(cmd, stdout=open(self.path("sim.out"), "w"),
+                                    stderr=subprocess.STDOUT)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if os.path.exists(self.path("sim.ready")):
+                return True
+            time.sleep(0.1)
+        return False
+
+    def start_daemon(self):
+        self.daemon = subprocess.Popen(
+            [os.path.join(self.bindir, "cablecued"), "--config", self.config,
+             "--summary", self.path("summary.json")],
+            stdout=open(self.path("daemon.out"), "w"), stderr=subprocess.STDOUT)
+
+    def ctl(self, *args, timeout=5.0):
+        p = subprocess.run([os.path.join(self.bindir, "cablecuectl"), "--socket", self.sock,
+                            "--json", "--timeout", str(timeout), *args],
+                           capture_output=True, text=True, timeout=timeout + 5)
+        try:
+            return json.loads(p.stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            return {"ok": False, "error": "no reply: " + p.stderr.strip()}
+
+    def status(self):
+        return self.ctl("status")
+
+    def wait_state(self, states, timeout):
+        end = time.monotonic() + timeout
+        s = {}
+        while time.monotonic() < end:
+            s = self.status()
+            if s.get("state") in states:
+                return s
+            time.sleep(0.1)
+        return s
+
+    def send(self, maneuver, *args):
+        return subprocess.run([os.path.join(self.bindir, "cablecue-send"), "--port",
+                               str(self.port), *args, maneuver], capture_output=True, text=True)
+
+    def terminate_daemon(self, timeout=60):
+        """SIGTERM; the exit status, or None when it did not exit in time."""
+        if self.daemon is None or self.daemon.poll() is not None:
+            return None if self.daemon is None else self.daemon.returncode
+        self.daemon.send_signal(signal.SIGTERM)
+        try:
+            return self.daemon.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def close(self):
+        if self.daemon is not None and self.daemon.poll() is None:
+            if self.terminate_daemon(30) is None:
+                self.daemon.kill()
+        if self.sim is not None and self.sim.poll() is None:
+            self.sim.send_signal(signal.SIGTERM)
+            try:
+                self.sim.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.sim.kill()
+
+    def log(self):
+        return open(self.path("daemon.out")).read()
