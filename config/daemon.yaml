@@ -20,7 +20,7 @@ daemon:
     workspace_margin: 0.05         # m beyond the controller's position box → workspace fault
     force_margin: 200.0            # N beyond the machine's cable force limits → force fault
     park_position: [0.0, 0.0, 1.2] # m, where `park` brings the platform (inside the box)
-    park_tolerance: 0.01           # m
+    park_tolerance: 0.03           # m: parked when at rest this near (the MPC has no integral action)
   # m: where the platform rests (brakes closed) when the daemon starts; the encoders are
   # calibrated there, level attitude. Inside the controller's position box.
   calibration_position: [0.0, 0.0, 2.5]

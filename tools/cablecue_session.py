@@ -6,13 +6,15 @@ starts the emulator and the daemon, and talks to the daemon through cablecuectl 
 import json
 import os
 import signal
+import socket
 import subprocess
+import threading
 import time
 
 
 class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
-                 rpdo_timeout_ms=250, port=47811, fade_time=None, extra_daemon_yaml=""):
+                 rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None):
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -33,11 +35,13 @@ class Session:
         reference = ["  reference:", "    port: %d" % port]
         if fade_time is not None:
             reference.append("    fade_time: %g" % fade_time)
-        daemon = ["daemon:", "  realtime:", "    allow_non_realtime: true"] + reference + [
+        safety = [] if overrun_cycles is None else ["  safety:",
+                                                    "    overrun_cycles: %d" % overrun_cycles]
+        daemon = ["daemon:", "  realtime:", "    allow_non_realtime: true"] + safety + reference + [
             "  telemetry:", "    directory: '%s/telemetry'" % self.out,
             "  command:", "    socket_path: '%s'" % self.sock]
         self._write("can.yaml", "\n".join(can) + "\n")
-        self._write("daemon.yaml", "\n".join(daemon) + "\n" + extra_daemon_yaml)
+        self._write("daemon.yaml", "\n".join(daemon) + "\n")
         # A copy of the controller file, so that a test may edit it and reload.
         self._write("controller.yaml", open(os.path.join(self.config_dir, "controller.yaml")).read())
         c = self.config_dir
@@ -72,11 +76,42 @@ class Session:
             time.sleep(0.1)
         return False
 
-    def start_daemon(self):
+    def start_daemon(self, notify=False, watchdog_usec=1000000):
+        """With `notify`, the daemon gets a NOTIFY_SOCKET (and WATCHDOG_USEC) as systemd would
+        give it; what it sends is collected in `self.notifications` as (time, message)."""
+        env = dict(os.environ)
+        self.notifications = []
+        if notify:
+            path = self.path("notify.sock")
+            if os.path.exists(path):
+                os.remove(path)
+            self._notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+            self._notify.bind(path)
+            self._notify.settimeout(0.2)
+            self._notify_stop = False
+
+            def listen():
+                while not self._notify_stop:
+                    try:
+                        msg = self._notify.recv(4096).decode()
+                    except socket.timeout:
+                        continue
+                    except OSError:
+                        return
+                    self.notifications.append((time.monotonic(), msg))
+
+            self._notify_thread = threading.Thread(target=listen, daemon=True)
+            self._notify_thread.start()
+            env["NOTIFY_SOCKET"] = path
+            env["WATCHDOG_USEC"] = str(watchdog_usec)
         self.daemon = subprocess.Popen(
             [os.path.join(self.bindir, "cablecued"), "--config", self.config,
              "--summary", self.path("summary.json")],
-            stdout=open(self.path("daemon.out"), "w"), stderr=subprocess.STDOUT)
+            stdout=open(self.path("daemon.out"), "w"), stderr=subprocess.STDOUT, env=env)
+
+    def notified(self, text):
+        """Times at which a notification containing `text` (e.g. "READY=1") arrived."""
+        return [t for t, m in self.notifications if text in m.split("\n")]
 
     def ctl(self, *args, timeout=5.0):
         p = subprocess.run([os.path.join(self.bindir, "cablecuectl"), "--socket", self.sock,
@@ -115,6 +150,8 @@ class Session:
             return None
 
     def close(self):
+        if getattr(self, "_notify", None) is not None:
+            self._notify_stop = True
         if self.daemon is not None and self.daemon.poll() is None:
             if self.terminate_daemon(30) is None:
                 self.daemon.kill()

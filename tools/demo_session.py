@@ -20,9 +20,11 @@ def main():
     ap.add_argument("--window-us", type=int, default=20000)
     ap.add_argument("--heartbeat-ms", type=int, default=300)
     ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
+    ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles (UML)")
     a = ap.parse_args()
     s = Session(a.bindir, a.out, a.config_dir, iface=a.iface, window_us=a.window_us,
-                heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms)
+                heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms,
+                overrun_cycles=a.overrun_cycles)
     where = "CAN interface %s" % a.iface if a.iface else "the unix link"
     try:
         if not s.start_simulator():

@@ -71,6 +71,12 @@ def main():
         ax[4].plot(t, d[key], lw=1, label=key.replace("_us", ""))
     ax[4].set_ylabel("µs")
     ax[4].set_xlabel("time (s)")
+    # The drives' start-up re-phases the first periods: scale to the running cycles.
+    steady = np.concatenate([d[k][5:] for k in ("wakeup_latency_us", "feedback_latency_us",
+                                                "bus_us", "preparation_us")])
+    if steady.size:
+        top = max(1000.0, 1.2 * float(np.percentile(steady, 99.9)))
+        ax[4].set_ylim(-top, top)
     for a in ax:
         a.grid(True, alpha=0.3)
         a.legend(loc="upper right", fontsize=7, ncol=4)

@@ -71,6 +71,7 @@ def main():
     ap.add_argument("--window-us", type=int, default=20000)
     ap.add_argument("--heartbeat-ms", type=int, default=300)
     ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
+    ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles (UML)")
     ap.add_argument("--port", type=int, default=47811)
     ap.add_argument("--tolerance", type=float, default=0.2)
     ap.add_argument("--flood-min-hz", type=float, default=8000.0,
@@ -86,10 +87,11 @@ def main():
                    if l[:1].isdigit() or l[:1] == "-")
     d = Session(a.bindir, a.out, cfg, iface=a.iface, window_us=a.window_us,
                 heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
-                fade_time=0.5)
+                fade_time=0.5, overrun_cycles=a.overrun_cycles)
     os.chdir(d.out)
     check(d.start_simulator(), "cablecue-sim started")
-    d.start_daemon()
+    t_start = time.monotonic()
+    d.start_daemon(notify=True, watchdog_usec=1000000)
     dmn = d.daemon
     figures = {}
     try:
@@ -97,6 +99,11 @@ def main():
         if not check(s.get("state") == "holding", "daemon reaches holding (got %s)" % s.get("state")):
             raise RuntimeError("no holding")
         check(s["estimator"]["calibrated"], "encoders calibrated")
+        t_holding = time.monotonic()
+        ready = d.notified("READY=1")
+        check(len(ready) >= 1 and ready[0] <= t_holding + 0.5,
+              "sd_notify READY=1 once holding (%.2f s after start)"
+              % ((ready[0] - t_start) if ready else -1))
 
         # Run a maneuver sent over UDP, as a vehicle simulation would.
         r = d.ctl("start")
@@ -214,7 +221,38 @@ def main():
         check(after["state"] == "holding" and after["fault"] is None,
               "still holding, no fault after the bad input")
 
-        # SIGTERM: safe stop, drives disabled, exit 0.
+        # set-weights through cablecuectl: in effect at once; back to the shipped ones.
+        r = d.ctl("set-weights", "--output-weight", "3,3,3,100,100,100")
+        s = d.status()
+        check(r.get("ok") and s["controller"]["weights"]["output_weight"][0] == 3.0,
+              "cablecuectl set-weights took effect: %s" % s["controller"]["weights"]["output_weight"])
+        r = d.ctl("set-weights", "--input-weight", "0,1,1,1,1,1,1,1")
+        check(not r.get("ok"), "set-weights with a zero input weight refused: %s" % r.get("error"))
+        d.ctl("set-weights", "--output-weight", "1,1,1,100,100,100")
+
+        # park: to the park pose, then disabled; enable again: holding.
+        r = d.ctl("park")
+        check(r.get("ok"), "park accepted")
+        s = d.wait_state({"disabled", "fault"}, 40)
+        pos = s["estimator"]["state"][:3]
+        figures["park_position"] = pos
+        check(s.get("state") == "disabled", "park -> disabled (got %s, at %s)" % (s.get("state"), pos))
+        r = d.ctl("enable")
+        s = d.wait_state({"holding", "fault"}, 20)
+        check(s.get("state") == "holding", "enable after park -> holding (%s)" % s.get("state"))
+        start = d.ctl("start")
+        check(start.get("ok"), "start again")
+        time.sleep(1.0)
+
+        # The watchdog: WATCHDOG=1 at least every 0.5 s of the 1 s WATCHDOG_USEC.
+        pings = d.notified("WATCHDOG=1")
+        gaps = [b - a for a, b in zip(pings, pings[1:])]
+        figures["watchdog_pings"] = len(pings)
+        check(len(pings) >= 10 and max(gaps) < 0.9,
+              "WATCHDOG=1: %d pings, largest gap %.2f s" % (len(pings), max(gaps) if gaps else -1))
+        check(len(d.notified("RELOADING=1")) >= 3, "RELOADING=1 around each reload")
+
+        # SIGTERM mid-run: fade out, back to neutral, drives disabled, exit 0.
         rc = d.terminate_daemon(60)
         check(rc == 0, "SIGTERM: cablecued exited with %s" % rc)
         summary = json.load(open("summary.json"))
@@ -224,10 +262,22 @@ def main():
         powers = {x["power"] for x in summary["status"]["drives"]}
         check(powers <= {"switch on disabled", "ready to switch on", "switched on"},
               "every drive reports a disabled power state: %s" % sorted(powers))
+        check(len(d.notified("STOPPING=1")) == 1, "STOPPING=1 on SIGTERM")
+
     except Exception as e:  # noqa: BLE001 - report and fail
         check(False, "exception: %r" % e)
     finally:
         d.close()
+    # The emulator's own record (complete once it exited): at the end every drive is below
+    # operation enabled (CiA 402 states 1 switch on disabled, 2 ready to switch on, 3 switched on).
+    try:
+        with open(d.path("sim.csv")) as f:
+            header = f.readline().strip().split(",")
+            last = f.readlines()[-1].strip().split(",")
+        states = [int(float(last[header.index("state_%d" % i)])) for i in range(1, 9)]
+        check(all(1 <= x <= 3 for x in states), "emulated drives disabled at the end: %s" % states)
+    except (OSError, IndexError, ValueError) as e:
+        check(False, "emulator record unreadable: %r" % e)
     figures["failures"] = failures
     json.dump(figures, open("daemon-check.json", "w"), indent=2)
     print("--- daemon log ---")

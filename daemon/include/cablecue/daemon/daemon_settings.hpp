@@ -26,7 +26,9 @@ struct SafetySettings {
   double force_margin =
       200.0;  ///< N beyond the machine's cable force limits → cable_force_out_of_bounds
   Vector3 park_position{0.0, 0.0, 1.2};  ///< m, where `park` brings the platform
-  double park_tolerance = 0.01;          ///< m
+  /// m: parked when at rest this near the park pose. The MPC has no integral action: on the
+  /// drives plant it settles 13 mm from the park pose with the positioning weights (HIL).
+  double park_tolerance = 0.03;
 };
 
 /// Where the reference the controller tracks comes from.
