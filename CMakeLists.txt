@@ -39,9 +39,16 @@ include(GNUInstallDirs)
 install(TARGETS cablecued cablecuectl cablecue-send cablecue-sim cablecue-replay cablecue-qpbench
                 cablecue-maneuver
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# With prefix /usr the configuration goes to /etc/cablecue, where the installed programs look
+# (config_path.hpp); under any other prefix to PREFIX/etc/cablecue (pass --config).
+if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
+  set(cablecue_config_destination /etc/cablecue)
+else()
+  set(cablecue_config_destination ${CMAKE_INSTALL_SYSCONFDIR}/cablecue)
+endif()
 install(FILES config/cablecue.yaml config/machine.yaml config/controller.yaml config/plant.yaml
               config/estimator.yaml config/can.yaml config/daemon.yaml
-        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/cablecue)
+        DESTINATION ${cablecue_config_destination})
 install(FILES systemd/cablecued.service DESTINATION lib/systemd/system)
 install(FILES systemd/cablecue.sysusers DESTINATION lib/sysusers.d RENAME cablecue.conf)
 install(PROGRAMS tools/plot_telemetry.py tools/plot_replay.py
