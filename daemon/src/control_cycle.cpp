@@ -532,14 +532,19 @@ void ControlCycle::publish_status() noexcept {
   status_buffer_.publish();
 }
 
-void ControlCycle::record_overrun(std::uint64_t skipped_periods) noexcept {
+std::int64_t ControlCycle::next_release(std::int64_t release_ns, std::int64_t end_ns,
+                                        std::int64_t period_ns) noexcept {
+  const std::int64_t next = release_ns + period_ns;
+  if (was_start_up_) return end_ns + period_ns;
+  if (end_ns <= next) {
+    stats_.consecutive_overruns = 0;
+    return next;
+  }
+  const std::int64_t skipped = (end_ns - next) / period_ns + 1;
   ++stats_.overruns;
   ++stats_.consecutive_overruns;
-  stats_.missed_releases += skipped_periods;
-}
-
-void ControlCycle::record_on_time() noexcept {
-  stats_.consecutive_overruns = 0;
+  stats_.missed_releases += static_cast<std::uint64_t>(skipped);
+  return next + skipped * period_ns;
 }
 
 bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept {

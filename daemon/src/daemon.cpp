@@ -215,17 +215,7 @@ void Daemon::cycle_thread_main() {
     sleep_until_ns(release);
     const std::int64_t wakeup = monotonic_ns();
     if (!cycle_->run(release, wakeup)) break;
-    const std::int64_t end = monotonic_ns();
-    release += period;
-    if (cycle_->was_start_up()) {
-      release = end + period;  // a blocking start-up is not an overrun: start a new phase
-    } else if (end > release) {
-      const std::int64_t skipped = (end - release) / period + 1;
-      cycle_->record_overrun(static_cast<std::uint64_t>(skipped));
-      release += skipped * period;
-    } else {
-      cycle_->record_on_time();
-    }
+    release = cycle_->next_release(release, monotonic_ns(), period);
   }
   cycle_ended_ = true;
 }

@@ -110,17 +110,7 @@ struct CycleRig {
   bool step() {
     sleep_until_ns(release);
     const bool more = cycle->run(release, monotonic_ns());
-    const std::int64_t end = monotonic_ns();
-    release += kPeriodNs;
-    if (cycle->was_start_up()) {
-      release = end + kPeriodNs;
-    } else if (end > release) {
-      const std::int64_t skipped = (end - release) / kPeriodNs + 1;
-      cycle->record_overrun(static_cast<std::uint64_t>(skipped));
-      release += skipped * kPeriodNs;
-    } else {
-      cycle->record_on_time();
-    }
+    release = cycle->next_release(release, monotonic_ns(), kPeriodNs);
     return more;
   }
   /// Steps until `state` (true) or `max_cycles` pass (false).
@@ -214,11 +204,22 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
     EXPECT_NE(rig.master->feedback(i).state, drivers::cia402::State::kOperationEnabled);
 }
 
-TEST(ControlCycle, RepeatedQpFailuresAreAFaultWithQuickStop) {
+TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
   CycleRig rig;
   ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
   rig.post(OperatorCommand::kEnable, 1);
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  // One stalled cycle (120 ms of work in a 50 ms period): an overrun, the periods it covered
+  // skipped, counted; one is no fault (daemon.safety.overrun_cycles in a row are).
+  CycleRequest stall;
+  stall.kind = CycleRequest::Kind::kInjectStall;
+  stall.count = 120'000;
+  ASSERT_TRUE(rig.cycle->post(stall));
+  for (int i = 0; i < 3; ++i) rig.step();
+  EXPECT_EQ(rig.cycle->statistics().overruns, 1u);
+  EXPECT_EQ(rig.cycle->statistics().missed_releases, 2u);
+  EXPECT_EQ(rig.cycle->statistics().consecutive_overruns, 0u);
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kHolding);
   CycleRequest inject;
   inject.kind = CycleRequest::Kind::kInjectQpFailures;
   inject.count = 10;

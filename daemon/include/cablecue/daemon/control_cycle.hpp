@@ -189,10 +189,12 @@ class ControlCycle {
 
   /// Whether the last run() spent its time in the blocking start-up (no timing statistics).
   bool was_start_up() const { return was_start_up_; }
-  /// Cycle thread: counts an overrun of the period that just ended (and whole periods skipped).
-  void record_overrun(std::uint64_t skipped_periods) noexcept;
-  /// Cycle thread: no overrun this period.
-  void record_on_time() noexcept;
+  /// Cycle thread, after run(): the release time of the next cycle, given this one's release
+  /// and the time its work ended. Work that ended after the next release is an overrun
+  /// (counted, with the whole periods skipped to get back in phase); after a blocking start-up
+  /// a new phase begins instead.
+  std::int64_t next_release(std::int64_t release_ns, std::int64_t end_ns,
+                            std::int64_t period_ns) noexcept;
 
   /// Any one non-real-time thread (single producer): queue a request; false when full.
   bool post(const CycleRequest& request) noexcept { return requests_.push(request); }
