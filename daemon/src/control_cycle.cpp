@@ -1,6 +1,7 @@
 #include "cablecue/daemon/control_cycle.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 
 namespace cablecue::daemon {
@@ -468,7 +469,7 @@ TrackingErrors ControlCycle::tracking() const {
 void ControlCycle::publish_status() noexcept {
   if (cycle_ % 20 == 0) {
     summaries_[0] = summarize(stats_.wakeup_latency);
-    summaries_[1] = summarize(stats_.period);
+    summaries_[1] = summarize(stats_.period_jitter);
     summaries_[2] = summarize(stats_.execution);
     summaries_[3] = summarize(stats_.feedback_latency);
     summaries_[4] = summarize(stats_.preparation_cpu);
@@ -522,7 +523,7 @@ void ControlCycle::publish_status() noexcept {
   s.overruns = stats_.overruns;
   s.missed_releases = stats_.missed_releases;
   s.wakeup_latency = summaries_[0];
-  s.period = summaries_[1];
+  s.period_jitter = summaries_[1];
   s.execution = summaries_[2];
   s.feedback_latency = summaries_[3];
   s.preparation_cpu = summaries_[4];
@@ -558,7 +559,8 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   was_start_up_ = false;
   if (!previous_was_start_up_ && cycle_ > 0) {
     stats_.wakeup_latency.record(wakeup_ns - release_ns);
-    stats_.period.record(wakeup_ns - previous_wakeup_ns_);
+    const std::int64_t period_ns = std::llround(parts_.controller.sample_time() * 1e9);
+    stats_.period_jitter.record(std::abs(wakeup_ns - previous_wakeup_ns_ - period_ns));
   }
   ++stats_.cycles;
 

@@ -154,7 +154,7 @@ struct CycleStatus {
   // Timing (summaries refreshed once a second).
   std::uint64_t overruns = 0;
   std::uint64_t missed_releases = 0;
-  LatencySummary wakeup_latency, period, execution, feedback_latency, preparation_cpu, feedback_cpu;
+  LatencySummary wakeup_latency, period_jitter, execution, feedback_latency, preparation_cpu, feedback_cpu;
   bool realtime = false;
   bool shutdown_done = false;
 };

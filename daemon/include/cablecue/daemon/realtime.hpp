@@ -66,7 +66,7 @@ struct CycleStatistics {
   std::uint64_t consecutive_overruns = 0;
   std::uint64_t missed_releases = 0;  ///< whole periods skipped after an overrun
   LatencyHistogram wakeup_latency;    ///< actual wake-up − release time
-  LatencyHistogram period;            ///< time between consecutive wake-ups
+  LatencyHistogram period_jitter;     ///< |time between consecutive wake-ups − period|
   LatencyHistogram execution;         ///< wall time of the cycle's work
   LatencyHistogram feedback_latency;  ///< sensor data complete → setpoints sent
   LatencyHistogram preparation_cpu;   ///< thread CPU time of the RTI preparation
