@@ -5,6 +5,7 @@ talks and writes (CAN interface or unix link, UDP port, telemetry directory, com
 starts the emulator and the daemon, and talks to the daemon through cablecuectl --json."""
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -14,7 +15,8 @@ import time
 
 class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
-                 rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None):
+                 rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
+                 estimator_overrides=None):
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -44,10 +46,16 @@ class Session:
         self._write("daemon.yaml", "\n".join(daemon) + "\n")
         # A copy of the controller file, so that a test may edit it and reload.
         self._write("controller.yaml", open(os.path.join(self.config_dir, "controller.yaml")).read())
+        # A copy of the estimator file with `estimator_overrides` {key: value} applied.
+        estimator = open(os.path.join(self.config_dir, "estimator.yaml")).read()
+        for key, value in (estimator_overrides or {}).items():
+            estimator = re.sub(r"(?m)^(  %s:) *[^ #]+" % re.escape(key), r"\g<1> %s" % value,
+                               estimator)
+        self._write("estimator.yaml", estimator)
         c = self.config_dir
         self._write("cablecue.yaml",
                     "include: ['%s/machine.yaml', controller.yaml, '%s/plant.yaml', "
-                    "'%s/estimator.yaml', can.yaml, daemon.yaml]\n" % (c, c, c))
+                    "estimator.yaml, can.yaml, daemon.yaml]\n" % (c, c))
         self.config = os.path.join(self.out, "cablecue.yaml")
 
     def _write(self, name, text):
