@@ -334,14 +334,12 @@ ReferenceView ControlCycle::reference_view() noexcept {
   return parts_.playback->at(playback_step_);
 }
 
-void ControlCycle::accumulate_tracking(const ReferenceView& view,
-                                       const StateEstimate& estimate) noexcept {
+void ControlCycle::accumulate_tracking(const ReferenceView& view) noexcept {
   if (mode_ != ControlMode::kTrack || parts_.shaper.phase() != ShaperPhase::kTracking ||
       view.stale || view.columns < 1)
     return;
-  const Output y = output(parts_.controller.model(), estimate.x, force_measured_);
   const Eigen::Map<const Output> ref(view.samples);
-  const Output e = y - ref;
+  const Output e = output_measured_ - ref;
   if (!e.allFinite()) return;
   sum_ef2_ += e.head<3>().squaredNorm();
   sum_ew2_ += e.tail<3>().squaredNorm();
@@ -404,7 +402,8 @@ void ControlCycle::compute_and_send(const SupervisorOutput& out,
     stats_.feedback_latency.record(sent - data_ready);
     feedback_latency_us_ = static_cast<double>(sent - data_ready) * kUs;
   }
-  accumulate_tracking(view_, estimate);
+  output_measured_ = output(mpc.model(), estimate.x, force_measured_);
+  accumulate_tracking(view_);
 }
 
 void ControlCycle::write_telemetry(const StateEstimate& estimate) noexcept {
@@ -432,10 +431,9 @@ void ControlCycle::write_telemetry(const StateEstimate& estimate) noexcept {
   r->reference_age_s = std::isfinite(view_.age_s) ? view_.age_s : -1.0;
   r->reference_gain = parts_.shaper.gain();
   const Output y_ref = parts_.shaper.current();
-  const Output y = output(parts_.controller.model(), estimate.x, force_measured_);
   for (int i = 0; i < kNy; ++i) {
     r->reference[static_cast<std::size_t>(i)] = y_ref(i);
-    r->output[static_cast<std::size_t>(i)] = y(i);
+    r->output[static_cast<std::size_t>(i)] = output_measured_(i);
   }
   for (int i = 0; i < kNx; ++i) r->estimated_state[static_cast<std::size_t>(i)] = estimate.x(i);
   r->estimator_residual = estimate.residual_rms;
@@ -593,9 +591,9 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   // Estimate.
   StateEstimator& estimator = parts_.estimator;
   if (configured_ && !estimator.calibrated() && measured_.complete) {
-    if (estimator.calibrate(neutral_state(settings_.calibration_position),
-                            measured_.measurements) == EstimatorStatus::kOk ||
-        estimator.calibrated()) {
+    (void)estimator.calibrate(neutral_state(settings_.calibration_position),
+                              measured_.measurements);
+    if (estimator.calibrated()) {
       CycleEvent ev;
       ev.kind = CycleEvent::Kind::kCalibrated;
       ev.cycle = cycle_;
@@ -686,7 +684,6 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
     }
     emit(ev);
   }
-  (void)state_before;
   command_drives(output_);
   if (output_.control != mode_ || supervisor_.state() != state_before) {
     const ControlMode from = mode_;

@@ -154,7 +154,8 @@ struct CycleStatus {
   // Timing (summaries refreshed once a second).
   std::uint64_t overruns = 0;
   std::uint64_t missed_releases = 0;
-  LatencySummary wakeup_latency, period_jitter, execution, feedback_latency, preparation_cpu, feedback_cpu;
+  LatencySummary wakeup_latency, period_jitter, execution, feedback_latency, preparation_cpu,
+      feedback_cpu;
   bool realtime = false;
   bool shutdown_done = false;
 };
@@ -231,7 +232,7 @@ class ControlCycle {
   void on_mode_change(ControlMode from, ControlMode to) noexcept;
   ReferenceView reference_view() noexcept;
   void compute_and_send(const SupervisorOutput& out, const StateEstimate& estimate) noexcept;
-  void accumulate_tracking(const ReferenceView& view, const StateEstimate& estimate) noexcept;
+  void accumulate_tracking(const ReferenceView& view) noexcept;
   void write_telemetry(const StateEstimate& estimate) noexcept;
   void publish_status() noexcept;
   void emit(const CycleEvent& event) noexcept { (void)events_.push(event); }
@@ -288,6 +289,7 @@ class ControlCycle {
   Input torque_Nm_ = Input::Zero();
   std::array<double, 16> torque_permille_{};
   Input force_measured_ = Input::Zero();
+  Output output_measured_ = Output::Zero();  // y(x̂, measured forces), this cycle's
   double sum_ef2_ = 0.0, sum_ew2_ = 0.0, sum_ey2_ = 0.0;
   std::uint64_t tracking_samples_ = 0;
   bool realtime_ = false;
