@@ -172,3 +172,13 @@ class Session:
 
     def log(self):
         return open(self.path("daemon.out")).read()
+
+    def wait_log(self, pattern, timeout=3.0):
+        """The first match of the regular expression in the daemon's log, waiting up to
+        timeout seconds: the monitor thread logs events after the cycle has applied them."""
+        deadline = time.monotonic() + timeout
+        while True:
+            m = re.search(pattern, self.log())
+            if m is not None or time.monotonic() > deadline:
+                return m
+            time.sleep(0.05)

@@ -161,7 +161,7 @@ def main():
         check(w_ok, "SIGHUP: new output weights in status %d cycles after the signal was sent"
               % (s["cycle"] - c0))
         # Parsed off the cycle; taken at the next cycle boundary once handed over.
-        m = re.search(r"applied in cycle (\d+) \(posted after cycle (\d+)\)", d.log())
+        m = d.wait_log(r"applied in cycle (\d+) \(posted after cycle (\d+)\)")
         if check(m is not None, "the reload names the cycle that applied it"):
             lag = int(m.group(1)) - int(m.group(2))
             figures["reload_handover_cycles"] = lag
@@ -176,8 +176,7 @@ def main():
               "invalid reload: daemon still holding")
         check(s["controller"]["weights"]["output_weight"] == [2.0, 2.0, 2.0, 50.0, 50.0, 50.0],
               "invalid reload: weights unchanged")
-        log = d.log()
-        check("reload rejected" in log and "controller.output_weight" in log,
+        check(d.wait_log(r"reload rejected[^\n]*\n[^\n]*controller\.output_weight") is not None,
               "invalid reload: the error names controller.output_weight")
         r = d.ctl("reload")
         check(not r.get("ok") and "controller.output_weight" in r.get("error", ""),
