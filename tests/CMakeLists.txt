@@ -17,4 +17,9 @@ target_link_libraries(cablecue_bench_support PUBLIC cablecue_qp cablecue_core ca
 add_subdirectory(unit)
 add_subdirectory(hil)
 # (hil tests)
-# (fuzz tests)
+# Fuzz targets: their bodies and test_fuzz_regressions (label unit) in every build; the libFuzzer
+# programs (label fuzz) with clang and -DCABLECUE_BUILD_FUZZ=ON.
+include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/targets.cmake)
+if(CABLECUE_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -3,6 +3,7 @@
 #include <yaml-cpp/eventhandler.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <fstream>
 #include <sstream>
@@ -19,6 +20,9 @@ const Section* Document::find(std::string_view name) const {
 namespace {
 
 namespace fs = std::filesystem;
+
+/// Configuration files are a few kB; anything this large is not one.
+constexpr std::size_t kMaxFileBytes = 1 << 20;
 
 /// Counts documents without building them (yaml-cpp 0.7's LoadAll never ends on some invalid
 /// inputs, e.g. a line starting with ',', so the count is capped).
@@ -168,8 +172,14 @@ class DocumentLoader {
   bool read_file(const fs::path& path, std::string& text, const Origin& origin,
                  const std::string& shown) {
     std::error_code ec;
-    if (fs::is_directory(path, ec)) {
+    const fs::file_status status = fs::status(path, ec);
+    if (fs::is_directory(status)) {
       fail(origin, shown, "cannot be read: is a directory");
+      return false;
+    }
+    // A device or FIFO (/dev/zero, /dev/stdin) could block or never end.
+    if (!ec && !fs::is_regular_file(status)) {
+      fail(origin, shown, "cannot be read: not a regular file");
       return false;
     }
     std::ifstream in(path, std::ios::binary);
@@ -177,13 +187,20 @@ class DocumentLoader {
       fail(origin, shown, "cannot be opened: " + std::generic_category().message(errno));
       return false;
     }
-    std::ostringstream buffer;
-    buffer << in.rdbuf();
+    text.clear();
+    std::array<char, 4096> chunk;
+    while (in.read(chunk.data(), chunk.size()) || in.gcount() > 0) {
+      text.append(chunk.data(), static_cast<std::size_t>(in.gcount()));
+      if (text.size() > kMaxFileBytes) {
+        fail(origin, shown,
+             "cannot be read: larger than " + std::to_string(kMaxFileBytes) + " bytes");
+        return false;
+      }
+    }
     if (in.bad()) {
       fail(origin, shown, "cannot be read: " + std::generic_category().message(errno));
       return false;
     }
-    text = buffer.str();
     return true;
   }
 

@@ -1,6 +1,7 @@
 #include "cablecue/drivers/can_settings.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <set>
 
@@ -60,7 +61,12 @@ void check_layout(const PdoLayout& layout, const char* name, std::vector<std::st
   for (const auto& f : layout.fields) {
     if (f.size_bytes != 1 && f.size_bytes != 2 && f.size_bytes != 4)
       errors.push_back(n + ": object size must be 1, 2 or 4 bytes");
-    if (!(f.scale > 0.0)) errors.push_back(n + ": scale must be positive");
+    if (!(f.scale > 0.0 && std::isfinite(f.scale)))
+      errors.push_back(n + ": scale must be positive and finite");
+    // Bit fields (CiA 402 UNSIGNED16): any other mapping would decode to non-words.
+    if ((f.signal == PdoSignal::kStatusword || f.signal == PdoSignal::kControlword) &&
+        (f.size_bytes != 2 || f.is_signed || f.scale != 1.0))
+      errors.push_back(n + ": statusword and controlword must be u16 objects with scale 1");
   }
   std::set<PdoSignal> seen;
   for (const auto& f : layout.fields)

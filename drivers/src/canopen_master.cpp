@@ -194,14 +194,14 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
       ++received_;
       if (f.timestamp_ns > last_tpdo_time_ns_) last_tpdo_time_ns_ = f.timestamp_ns;
       const PdoSignal first = accel ? PdoSignal::kImuAccelX : PdoSignal::kImuGyroX;
-      const double range = accel ? settings_.imu.accel_range : settings_.imu.gyro_range;
       auto& out = accel ? imu_.specific_force : imu_.angular_velocity;
-      bool ok = true;
-      for (std::size_t k = 0; k < 3; ++k) {
-        out[k] = values_[static_cast<std::size_t>(first) + k];
-        ok = ok && std::abs(out[k]) <= range;
-      }
-      imu_.in_range = ok && (accel || imu_.in_range);
+      for (std::size_t k = 0; k < 3; ++k) out[k] = values_[static_cast<std::size_t>(first) + k];
+      // Both vectors, whichever PDO arrives last.
+      const auto inside = [](const std::array<double, 3>& v, double limit) {
+        return std::abs(v[0]) <= limit && std::abs(v[1]) <= limit && std::abs(v[2]) <= limit;
+      };
+      imu_.in_range = inside(imu_.specific_force, settings_.imu.accel_range) &&
+                      inside(imu_.angular_velocity, settings_.imu.gyro_range);
       return;
     }
     case Kind::kNone:

@@ -1,42 +1,83 @@
-// libFuzzer target: the command-socket request parser (command_protocol.hpp). Any line must be
-// either refused with a message or parsed into a request whose weights are finite and valid,
-// and the reply formatting must never throw (run with ASan+UBSan).
-#include <cstddef>
-#include <cstdint>
-#include <cstdlib>
+// Fuzz target: the command-socket request parser (command_protocol.hpp) on one request line.
+// Any line is either refused with a message or parsed into a request whose weights are finite
+// and valid; a parsed request survives its own serialisation; replies are well-formed JSON that
+// cablecuectl's reply parser reads back, whatever bytes an error message echoes.
 #include <string>
 #include <string_view>
 
 #include "cablecue/daemon/command_protocol.hpp"
+#include "fuzz_input.hpp"
+#include "fuzz_targets.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  using namespace cablecue::daemon;
+namespace cablecue::fuzz {
+
+namespace {
+
+using namespace cablecue::daemon;
+
+template <class Vector>
+bool weights_valid(const std::optional<Vector>& w, bool positive) {
+  if (!w) return true;
+  return w->allFinite() && (positive ? w->minCoeff() > 0.0 : w->minCoeff() >= 0.0);
+}
+
+bool same_weights(const WeightUpdate& a, const WeightUpdate& b) {
+  const auto same = [](const auto& x, const auto& y) {
+    return x.has_value() == y.has_value() && (!x || *x == *y);
+  };
+  return same(a.output_weight, b.output_weight) && same(a.state_weight, b.state_weight) &&
+         same(a.terminal_state_weight, b.terminal_state_weight) &&
+         same(a.input_weight, b.input_weight);
+}
+
+// The reply line reads back as a reply with the same outcome.
+void check_reply(const CommandReply& reply, const CommandKind* kind) {
+  const std::string line = format_command_reply(reply, kind);
+  FUZZ_CHECK(line.find('\n') == std::string::npos);
+  CommandReply back;
+  std::string error;
+  FUZZ_CHECK(parse_command_reply(line, back, error));
+  FUZZ_CHECK(back.ok == reply.ok);
+  FUZZ_CHECK(reply.ok || !back.error.empty());
+}
+
+}  // namespace
+
+int fuzz_command_request(const std::uint8_t* data, std::size_t size) {
+  // The server refuses longer lines before parsing (command_server.cpp).
+  if (size > kDefaultMaxRequestBytes) return -1;
   const std::string_view line(reinterpret_cast<const char*>(data), size);
   CommandRequest request;
   std::string error;
-  const bool ok = parse_command_request(line, request, error);
-  if (!ok) {
-    if (error.empty()) std::abort();
-    (void)format_command_reply(CommandReply::failure(error), nullptr);  // error may echo bytes
-    return 0;
+  if (!parse_command_request(line, request, error)) {
+    FUZZ_CHECK(!error.empty());
+    check_reply(CommandReply::failure(error), nullptr);  // the error may echo any bytes
+  } else {
+    if (request.kind == CommandKind::kSetWeights) {
+      const WeightUpdate& w = request.weights;
+      FUZZ_CHECK(!w.empty());
+      FUZZ_CHECK(weights_valid(w.output_weight, false));
+      FUZZ_CHECK(weights_valid(w.state_weight, false));
+      FUZZ_CHECK(weights_valid(w.terminal_state_weight, false));
+      FUZZ_CHECK(weights_valid(w.input_weight, true));
+    } else {
+      FUZZ_CHECK(request.weights.empty());
+    }
+    CommandRequest again;
+    FUZZ_CHECK(parse_command_request(command_request_json(request).dump(), again, error));
+    FUZZ_CHECK(again.kind == request.kind);
+    FUZZ_CHECK(same_weights(again.weights, request.weights));
+    check_reply(CommandReply::success(), &request.kind);
   }
-  if (request.kind == CommandKind::kSetWeights) {
-    const auto& w = request.weights;
-    if (w.empty()) std::abort();
-    if (w.output_weight && !(w.output_weight->allFinite() && w.output_weight->minCoeff() >= 0))
-      std::abort();
-    if (w.state_weight && !(w.state_weight->allFinite() && w.state_weight->minCoeff() >= 0))
-      std::abort();
-    if (w.terminal_state_weight &&
-        !(w.terminal_state_weight->allFinite() && w.terminal_state_weight->minCoeff() >= 0))
-      std::abort();
-    if (w.input_weight && !(w.input_weight->allFinite() && w.input_weight->minCoeff() > 0))
-      std::abort();
+  // cablecuectl parses the daemon's replies with parse_command_reply: any line there too.
+  CommandReply reply;
+  if (parse_command_reply(line, reply, error)) {
+    FUZZ_CHECK(reply.data.is_object());
+    FUZZ_CHECK(!reply.data.contains("ok"));
+  } else {
+    FUZZ_CHECK(!error.empty());
   }
-  // A parsed request survives its own serialisation.
-  CommandRequest again;
-  if (!parse_command_request(command_request_json(request).dump(), again, error)) std::abort();
-  if (again.kind != request.kind) std::abort();
-  (void)format_command_reply(CommandReply::success(), &request.kind);
   return 0;
 }
+
+}  // namespace cablecue::fuzz
