@@ -33,7 +33,7 @@ controller:
   uniform_input_reference_kN: 5.0
   neutral_position: [0.0, 0.0, 2.5]  # x̂ position, m (upright, at rest). May change live.
 
-  prediction: constant  # reference prediction: constant | oracle
+  prediction: constant  # reference prediction: constant | oracle | decay | predict
 
   # Interior-point OCP-QP solver.
   qp:

@@ -31,6 +31,7 @@ target_link_libraries(cablecue_estimator PUBLIC cablecue_core cablecue_options)
 # (estimator library block)
 
 # --- cablecue_control: OCP, RTI controller, reference prediction ---
-add_library(cablecue_control STATIC src/reference_prediction.cpp src/rti_controller.cpp)
+add_library(cablecue_control STATIC src/reference_prediction.cpp src/rti_controller.cpp
+  src/washout.cpp)
 target_link_libraries(cablecue_control PUBLIC cablecue_core cablecue_qp cablecue_options)
 # (control library block)

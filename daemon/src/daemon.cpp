@@ -125,7 +125,7 @@ bool Daemon::start(std::string& error) {
     master_ = std::make_unique<drivers::CanopenMaster>(*bus_, cfg.can);
     estimator_ = std::make_unique<StateEstimator>(cfg.machine, cfg.estimator);
     controller_ = std::make_unique<RtiController>(cfg.machine, cfg.controller);
-    predictor_ = make_predictor(cfg.controller.prediction);
+    predictor_ = make_predictor(cfg.controller.prediction, sample_time);
     if (!predictor_) {
       error = "controller.prediction: unknown predictor " + cfg.controller.prediction;
       return false;

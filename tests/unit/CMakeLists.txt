@@ -60,3 +60,10 @@ add_test(NAME test_cablecued_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cablecued_cli.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(test_cablecued_cli PROPERTIES LABELS unit TIMEOUT 120)
 # (control tests)
+cablecue_add_test(test_washout unit SOURCES test_washout.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_replay cablecue_plant)
+cablecue_add_test(test_prediction unit SOURCES test_prediction.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_replay)
+add_test(NAME test_sweep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_sweep.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(test_sweep PROPERTIES LABELS unit TIMEOUT 120)
+# (evaluation tests block)

@@ -162,7 +162,7 @@ TEST_F(ConfigTest, BadEnumListsTheChoices) {
   const auto p = load("controller:\n  prediction: constnat\n");
   EXPECT_EQ(only_error(p), at("controller.yaml") +
                                ":2:15: controller.prediction: expected one of constant, oracle, "
-                               "got constnat (did you mean constant?)");
+                               "decay, predict, got constnat (did you mean constant?)");
 }
 
 TEST_F(ConfigTest, BooleanIsTrueOrFalse) {

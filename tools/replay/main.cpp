@@ -6,10 +6,13 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <string>
+#include <vector>
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/core/washout.hpp"
 #include "replay.hpp"
 
 int main(int argc, char** argv) {
@@ -33,8 +36,19 @@ int main(int argc, char** argv) {
   app.add_option("--strategy", options.strategy,
                  "Reference prediction: " + strategies + " (default: from the config)")
       ->check(CLI::IsMember(predictor_names()));
-  app.add_option("--controller", options.controller, "Controller: mpc")
-      ->check(CLI::IsMember({"mpc"}));
+  app.add_option("--controller", options.controller,
+                 "Controller: mpc (the RTI MPC) or washout (the classical washout baseline)")
+      ->check(CLI::IsMember({"mpc", "washout"}));
+  app.add_option("--qp-max-iterations", options.qp_max_iterations,
+                 "QP iteration cap (default: controller.qp.max_iterations from the config)")
+      ->check(CLI::Range(0, 1000));
+  std::vector<std::string> washout_settings, predictor_settings;
+  app.add_option("--predictor-parameter", predictor_settings,
+                 "With --strategy decay|predict: NAME=VALUE overriding a parameter of the decay "
+                 "predictor (repeatable; see core/include/cablecue/core/reference_prediction.hpp)");
+  app.add_option("--washout-parameter", washout_settings,
+                 "With --controller washout: NAME=VALUE overriding a washout parameter "
+                 "(repeatable; see core/include/cablecue/core/washout.hpp)");
   app.add_option("--plant", options.plant,
                  "Plant: ideal (paper model, commanded forces applied) or drives (winches, "
                  "elastic cables, torque path of the daemon)")
@@ -48,6 +62,43 @@ int main(int argc, char** argv) {
   app.add_option("--dump-every", options.dump_every, "With --dump-qp: every k-th QP only")
       ->check(CLI::Range(1, 1000000));
   CLI11_PARSE(app, argc, argv);
+
+  // NAME=NUMBER settings through a setter; false (with a message) on a bad one.
+  auto apply = [](const std::vector<std::string>& settings, const char* option,
+                  const std::vector<std::string>& names, auto&& set) {
+    for (const auto& setting : settings) {
+      const auto eq = setting.find('=');
+      double value = 0.0;
+      bool ok = eq != std::string::npos;
+      if (ok) {
+        try {
+          std::size_t used = 0;
+          value = std::stod(setting.substr(eq + 1), &used);
+          ok = used == setting.size() - eq - 1;
+        } catch (const std::exception&) {
+          ok = false;
+        }
+      }
+      if (!ok || !set(std::string_view(setting).substr(0, eq), value)) {
+        std::string list;
+        for (const auto& n : names) list += " " + n;
+        std::fprintf(stderr, "%s: expected NAME=NUMBER with NAME one of%s, got '%s'\n", option,
+                     list.c_str(), setting.c_str());
+        return false;
+      }
+    }
+    return true;
+  };
+  if (!apply(washout_settings, "--washout-parameter", washout_parameter_names(),
+             [&](std::string_view n, double v) {
+               return set_washout_parameter(options.washout, n, v);
+             }) ||
+      !apply(predictor_settings, "--predictor-parameter", decay_predictor_parameter_names(),
+             [&](std::string_view n, double v) {
+               return set_decay_predictor_parameter(options.decay, n, v);
+             })) {
+    return 1;
+  }
 
   const auto path = config::resolve_config_path(config_file);
   auto loaded = config::load_configuration(path);

@@ -14,6 +14,7 @@
 #include "cablecue/core/quaternion.hpp"
 #include "cablecue/core/rigid_body_plant.hpp"
 #include "cablecue/core/rti_controller.hpp"
+#include "cablecue/core/washout.hpp"
 #include "cablecue/core/winch.hpp"
 #include "qp_dump.hpp"
 
@@ -65,13 +66,45 @@ struct RunRecord {
 
 }  // namespace
 
+namespace {
+
+/// feedback_ms = overhead + per_iteration · iterations, least squares over the steps.
+nlohmann::json iteration_timing(const std::vector<double>& feedback_ms,
+                                const std::vector<int>& iterations) {
+  double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (std::size_t k = 0; k < feedback_ms.size() && k < iterations.size(); ++k) {
+    const double it = iterations[k];
+    n += 1;
+    sx += it;
+    sy += feedback_ms[k];
+    sxx += it * it;
+    sxy += it * feedback_ms[k];
+  }
+  double slope = 0.0, overhead = n > 0 ? sy / n : 0.0;
+  const double det = n * sxx - sx * sx;
+  if (n > 1 && det > 1e-12 * std::max(1.0, n * sxx)) {
+    slope = (n * sxy - sx * sy) / det;
+    overhead = (sy - slope * sx) / n;
+  }
+  overhead = std::max(0.0, overhead);
+  double worst = 0.0;
+  for (std::size_t k = 0; k < feedback_ms.size() && k < iterations.size(); ++k) {
+    if (iterations[k] > 0) worst = std::max(worst, (feedback_ms[k] - overhead) / iterations[k]);
+  }
+  return {{"overhead", overhead}, {"mean", slope}, {"max", worst}};
+}
+
+}  // namespace
+
 bool run_replay(const config::Configuration& configuration, const ReferenceSignal& reference,
                 const ReplayOptions& options, nlohmann::json& summary, std::string& error) {
   ControllerSettings settings = configuration.controller;
+  const bool use_washout = options.controller == "washout";
   if (options.horizon != 0) settings.horizon = options.horizon;
   if (!options.strategy.empty()) settings.prediction = options.strategy;
-  if (options.controller != "mpc") {
-    error = "--controller: expected mpc, got '" + options.controller + "'";
+  if (options.qp_max_iterations >= 0) settings.qp.max_iterations = options.qp_max_iterations;
+  if (options.controller != "mpc" && !use_washout) {
+    error = "--controller: expected mpc or washout, got '" + options.controller + "'";
     return false;
   }
   if (options.plant != "ideal" && options.plant != "drives") {
@@ -82,16 +115,31 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
     error = "--horizon: expected an integer in [2, 1000], got " + std::to_string(settings.horizon);
     return false;
   }
-  if (!make_predictor(settings.prediction)) {
-    error = "--strategy: unknown prediction strategy '" + settings.prediction + "'";
+  if (settings.qp.max_iterations > 1000) {
+    error = "--qp-max-iterations: expected an integer in [0, 1000], got " +
+            std::to_string(settings.qp.max_iterations);
+    return false;
+  }
+  // The decay predictor (and `predict`, its alias) takes the options' tuning.
+  const bool decay = settings.prediction == "decay" || settings.prediction == "predict";
+  auto new_predictor = [&]() -> std::unique_ptr<ReferencePredictor> {
+    if (decay) return std::make_unique<DecayPredictor>(settings.sample_time, options.decay);
+    return make_predictor(settings.prediction, settings.sample_time);
+  };
+  try {
+    if (!new_predictor()) {
+      error = "--strategy: unknown prediction strategy '" + settings.prediction + "'";
+      return false;
+    }
+  } catch (const std::exception& e) {
+    error = e.what();
     return false;
   }
   const MachineParameters& machine = configuration.machine;
   const double T = settings.sample_time;
-  const int n = settings.horizon;
+  const int n = use_washout ? 0 : settings.horizon;
   const int steps = grid_points(reference, T);
   const ReferenceHorizon grid = resample(reference, reference.t.front(), T, steps + n + 1);
-  const Eigen::Index history_needed = 64;  // samples kept for causal predictors
 
   const Vector6 wy = settings.output_weight;
   const double omega_max = settings.angular_velocity_max_deg_s * kPi / 180.0;
@@ -100,9 +148,22 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   const double f_lo = settings.cable_force_min_kN * 1000.0 - 1.0;
   const double f_hi = settings.cable_force_max_kN * 1000.0 + 1.0;
 
+  std::unique_ptr<WashoutModel> washout_model;
+  if (use_washout) {
+    try {
+      washout_model = std::make_unique<WashoutModel>(machine, settings, options.washout);
+    } catch (const std::exception& e) {
+      error = e.what();
+      return false;
+    }
+  }
+
   std::vector<double> best_prep(static_cast<std::size_t>(steps), 1e300);
   std::vector<double> best_fb(static_cast<std::size_t>(steps), 1e300);
   RunRecord rec;
+  int washout_counts[3] = {0, 0, 0};
+  Vector3 peak_position = Vector3::Zero(), peak_attitude = Vector3::Zero();
+  Vector3 peak_velocity = Vector3::Zero(), peak_rate = Vector3::Zero();
   std::unique_ptr<std::ofstream> log;
 
   for (int rep = 0; rep < std::max(1, options.repeat); ++rep) {
@@ -114,9 +175,13 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       error = e.what();
       return false;
     }
-    auto predictor = make_predictor(settings.prediction);
+    auto predictor = new_predictor();
+    const Eigen::Index history_needed = std::max(1, predictor->history_length());
     const State x_start = mpc->state_reference();
     const Input u_start = mpc->input_reference();
+    const RobotModel& model = mpc->model();
+    WashoutData washout;
+    if (washout_model) washout_reset(*washout_model, washout, x_start);
     std::unique_ptr<RigidBodyPlant> ideal;
     std::unique_ptr<DrivesPlant> drives;
     std::unique_ptr<WinchModel> winch;
@@ -127,7 +192,6 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         return false;
       }
     } else {
-      const RobotModel& model = mpc->model();
       drives = std::make_unique<DrivesPlant>(machine, configuration.plant,
                                              calibration_at_pose(model, x_start));
       if (drives->reset(x_start, u_start) != PlantStatus::kOk) {
@@ -148,19 +212,36 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
               "u1,u2,u3,u4,u5,u6,u7,u8,qp_status,qp_iterations,preparation_ms,feedback_ms\n";
     }
     ReferenceHorizon horizon(kNy, n + 1);
-    double p0 = thread_cpu_ms();
-    mpc->prepare();
-    double prep = thread_cpu_ms() - p0;
+    double prep = 0.0;
+    if (!washout_model) {
+      const double p0 = thread_cpu_ms();
+      mpc->prepare();
+      prep = thread_cpu_ms() - p0;
+    }
     for (int k = 0; k < steps; ++k) {
       const State x = ideal ? ideal->state() : drives->platform_state();
-      const Eigen::Index hist = std::min<Eigen::Index>(k + 1, history_needed);
       const double* now = grid.data() + static_cast<Eigen::Index>(kNy) * k;
-      const ReferenceKnowledge known(now - kNy * (hist - 1), hist, now, n + 1);
 
       const double f0 = thread_cpu_ms();
-      predictor->predict(known, horizon);
-      mpc->set_reference(horizon);
-      const FeedbackResult fb = mpc->feedback(x);
+      FeedbackResult fb;
+      State x_next_expected;
+      const char* status_text;
+      if (washout_model) {
+        const WashoutCommand cmd = washout_step(*washout_model, washout, grid.col(k), x);
+        fb.u0 = cmd.forces;
+        fb.qp_status = QpStatus::kSolved;
+        x_next_expected = washout.predicted_next;
+        status_text = to_string(cmd.status);
+        if (first) ++washout_counts[static_cast<int>(cmd.status)];
+      } else {
+        const Eigen::Index hist = std::min<Eigen::Index>(k + 1, history_needed);
+        const ReferenceKnowledge known(now - kNy * (hist - 1), hist, now, n + 1);
+        predictor->predict(known, horizon);
+        mpc->set_reference(horizon);
+        fb = mpc->feedback(x);
+        x_next_expected = mpc->predicted_state(1);
+        status_text = to_string(fb.qp_status);
+      }
       const double fbt = thread_cpu_ms() - f0;
 
       // Apply, through the chosen plant; u_applied is what acts on the platform now.
@@ -170,8 +251,8 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         ps = ideal->step(fb.u0, T);
       } else {
         u_applied = drives->cable_tensions();
-        const Input l_rate = cable_length_rates(mpc->model(), x);
-        const Input l_rate_next = cable_length_rates(mpc->model(), mpc->predicted_state(1));
+        const Input l_rate = cable_length_rates(model, x);
+        const Input l_rate_next = cable_length_rates(model, x_next_expected);
         const Input torques = winch->torque_setpoints(fb.u0, l_rate, (l_rate_next - l_rate) / T);
         ps = drives->step(torques, T);
       }
@@ -186,7 +267,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       best_fb[static_cast<std::size_t>(k)] = std::min(best_fb[static_cast<std::size_t>(k)], fbt);
 
       if (first) {
-        const Output y = output(mpc->model(), x, u_applied);
+        const Output y = output(model, x, u_applied);
         const Output e = y - grid.col(k);
         rec.sum_ef2 += e.head<3>().squaredNorm();
         rec.sum_ew2 += e.tail<3>().squaredNorm();
@@ -198,16 +279,18 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         rec.still_ew2 += es.tail<3>().squaredNorm();
         rec.still_ey2 += es.cwiseAbs2().dot(wy);
         rec.iterations.push_back(fb.qp_iterations);
-        switch (fb.qp_status) {
-          case QpStatus::kSolved:
-            ++rec.solved;
-            break;
-          case QpStatus::kMaxIterations:
-            ++rec.max_iter;
-            break;
-          default:
-            ++rec.failed;
-            break;
+        if (!washout_model) {
+          switch (fb.qp_status) {
+            case QpStatus::kSolved:
+              ++rec.solved;
+              break;
+            case QpStatus::kMaxIterations:
+              ++rec.max_iter;
+              break;
+            default:
+              ++rec.failed;
+              break;
+          }
         }
         rec.force_min = std::min(rec.force_min, u_applied.minCoeff());
         rec.force_max = std::max(rec.force_max, u_applied.maxCoeff());
@@ -215,17 +298,21 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         const Vector3 r = x.segment<3>(idx::kPosition);
         bool outside = ((r - settings.position_min).array() < -0.005).any() ||
                        ((r - settings.position_max).array() > 0.005).any();
-        if (settings.rotational_workspace) {
-          for (int i = 0; i < 3; ++i) {
-            const double angle =
-                2.0 * std::asin(std::min(1.0, std::abs(x(idx::kQuaternion + 1 + i))));
-            if (angle > attitude_max(i) + 0.5 * kPi / 180.0) outside = true;
-          }
+        Vector3 attitude;
+        for (int i = 0; i < 3; ++i) {
+          attitude(i) = 2.0 * std::asin(std::min(1.0, std::abs(x(idx::kQuaternion + 1 + i))));
+          if (settings.rotational_workspace && attitude(i) > attitude_max(i) + 0.5 * kPi / 180.0)
+            outside = true;
         }
         if (outside) ++rec.violations_workspace;
         if ((x.segment<3>(idx::kVelocity).array().abs() > 1.01 * settings.velocity_max).any() ||
             (x.segment<3>(idx::kAngularVelocity).array().abs() > 1.01 * omega_max).any())
           ++rec.violations_velocity;
+        peak_position = peak_position.cwiseMax((r - settings.neutral_position).cwiseAbs());
+        peak_attitude = peak_attitude.cwiseMax(attitude * (180.0 / kPi));
+        peak_velocity = peak_velocity.cwiseMax(x.segment<3>(idx::kVelocity).cwiseAbs());
+        peak_rate =
+            peak_rate.cwiseMax(x.segment<3>(idx::kAngularVelocity).cwiseAbs() * (180.0 / kPi));
         if (log) {
           char buf[64];
           *log << k << ',' << k * T;
@@ -233,13 +320,13 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
           for (int i = 0; i < kNy; ++i) *log << ',' << y(i);
           for (int i = 0; i < kNx; ++i) *log << ',' << x(i);
           for (int i = 0; i < kNu; ++i) *log << ',' << u_applied(i);
-          std::snprintf(buf, sizeof buf, ",%s,%d,%.4f", to_string(fb.qp_status), fb.qp_iterations,
-                        prep);
+          std::snprintf(buf, sizeof buf, ",%s,%d,%.4f", status_text, fb.qp_iterations, prep);
           *log << buf;
           std::snprintf(buf, sizeof buf, ",%.4f\n", fbt);
           *log << buf;
         }
-        if (!options.dump_dir.empty() && k % std::max(1, options.dump_every) == 0) {
+        if (!washout_model && !options.dump_dir.empty() &&
+            k % std::max(1, options.dump_every) == 0) {
           char name[32];
           std::snprintf(name, sizeof name, "qp_%06d.json", k);
           std::string dump_error;
@@ -249,9 +336,11 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
           }
         }
       }
-      p0 = thread_cpu_ms();
-      mpc->prepare();
-      prep = thread_cpu_ms() - p0;
+      if (!washout_model) {
+        const double p0 = thread_cpu_ms();
+        mpc->prepare();
+        prep = thread_cpu_ms() - p0;
+      }
       if (options.progress && k % 200 == 0)
         options.progress((rep + static_cast<double>(k) / steps) / std::max(1, options.repeat));
     }
@@ -267,10 +356,11 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
     it_max = std::max(it_max, it);
   }
   const double ns = std::max(1, steps);
+  auto vec = [](const Vector3& v) { return nlohmann::json::array({v(0), v(1), v(2)}); };
   summary = {
       {"reference", reference.source},
       {"controller", options.controller},
-      {"strategy", settings.prediction},
+      {"strategy", use_washout ? std::string("none") : settings.prediction},
       {"horizon", n},
       {"plant", options.plant},
       {"steps", steps},
@@ -286,13 +376,25 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       {"timing_ms",
        {{"preparation", stats(best_prep)}, {"feedback", stats(best_fb)}, {"total", stats(total)}}},
       {"qp_iterations", {{"mean", it_sum / ns}, {"max", it_max}}},
+      {"qp_iteration_ms", iteration_timing(best_fb, rec.iterations)},
+      {"qp_max_iterations", use_washout ? 0 : settings.qp.max_iterations},
       {"qp_status", {{"solved", rec.solved}, {"max_iter", rec.max_iter}, {"failed", rec.failed}}},
       {"cable_force_N", {{"min", rec.force_min}, {"max", rec.force_max}}},
       {"violations",
        {{"cable_force", rec.violations_force},
         {"workspace", rec.violations_workspace},
         {"velocity", rec.violations_velocity}}},
+      {"peak",
+       {{"position_m", vec(peak_position)},
+        {"attitude_deg", vec(peak_attitude)},
+        {"velocity_m_s", vec(peak_velocity)},
+        {"angular_velocity_deg_s", vec(peak_rate)}}},
   };
+  if (use_washout) {
+    summary["washout_status"] = {{"tracked", washout_counts[0]},
+                                 {"wrench_scaled", washout_counts[1]},
+                                 {"saturated", washout_counts[2]}};
+  }
   return true;
 }
 

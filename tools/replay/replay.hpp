@@ -11,14 +11,19 @@
 #include <nlohmann/json.hpp>
 
 #include "cablecue/config/configuration.hpp"
+#include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/core/washout.hpp"
 #include "reference_csv.hpp"
 
 namespace cablecue::tools {
 
 struct ReplayOptions {
-  std::string controller = "mpc";  ///< mpc
-  std::string strategy;            ///< empty: the configured prediction
-  int horizon = 0;                 ///< 0: the configured horizon
+  std::string controller = "mpc";  ///< mpc | washout
+  std::string strategy;            ///< empty: the configured prediction (mpc only)
+  int horizon = 0;                 ///< 0: the configured horizon (mpc only)
+  int qp_max_iterations = -1;      ///< QP iteration cap, -1: the configured one (mpc only)
+  WashoutParameters washout;       ///< tuning of the washout baseline (washout only)
+  DecayPredictorParameters decay;  ///< tuning of the `decay` / `predict` strategies
   std::string plant = "ideal";     ///< ideal | drives
   int repeat = 1;                  ///< timing: minimum over this many runs, per step
   std::filesystem::path log_csv;   ///< per-step log, empty: none
@@ -29,6 +34,13 @@ struct ReplayOptions {
 };
 
 /// Runs the replay; returns the JSON summary of DESIGN §12 (plus extra keys), or sets `error`.
+/// Extra keys: `repeat`, `still_platform_rms` (a platform that does not move), `qp_iteration_ms`
+/// (feedback time per QP iteration: `overhead` and `mean` of a least-squares fit
+/// feedback = overhead + mean · iterations over the steps, `max` of (feedback − overhead) /
+/// iterations), `qp_max_iterations`, `peak` (largest |position − neutral| per axis in m,
+/// attitude 2·asin|q_i| per axis in °, |v| and |ω| per component in m/s and °/s) and, for
+/// the washout, `washout_status` (steps tracked / with a scaled wrench / saturated). The
+/// washout reports strategy "none", horizon 0, no preparation time and no QP.
 bool run_replay(const config::Configuration& configuration, const ReferenceSignal& reference,
                 const ReplayOptions& options, nlohmann::json& summary, std::string& error);
 

@@ -61,15 +61,83 @@ class OraclePredictor final : public ReferencePredictor {
   std::string_view name() const override { return "oracle"; }
 };
 
+/// Tuning of `DecayPredictor`, per output channel (f_x, f_y, f_z, ω_x, ω_y, ω_z). Times in s.
+struct DecayPredictorParameters {
+  /// Prior decay time constant τ₀ of the deviation from rest.
+  Vector6 time_constant = (Vector6() << 3.0, 3.0, 3.0, 0.3, 0.3, 0.3).finished();
+  /// Bounds of the time constant estimated online (equal bounds: a fixed time constant).
+  Vector6 time_constant_min = (Vector6() << 1.0, 1.0, 0.2, 0.15, 0.15, 0.3).finished();
+  Vector6 time_constant_max = (Vector6() << 3.0, 30.0, 10.0, 0.3, 1.0, 0.3).finished();
+  /// Shape of the envelope exp(−(t/τ)^shape): 1 exponential, 2 Gaussian (flat start).
+  Vector6 shape = (Vector6() << 1.0, 1.0, 2.0, 1.0, 1.0, 1.0).finished();
+  /// Damped trend: gain β on the smoothed slope, extrapolated as β ṡ τ_b (1 − e^{−t/τ_b}).
+  Vector6 trend_gain = (Vector6() << 0.5, 1.0, 0.0, 0.0, 0.0, 0.0).finished();
+  Vector6 trend_smoothing = Vector6::Constant(0.1);  ///< τ_s of the slope's low-pass
+  Vector6 trend_horizon = Vector6::Constant(0.3);    ///< τ_b
+  double lag = 0.25;                                 ///< lag of the online autocorrelation estimate
+  double window = 5.0;        ///< span of past samples it uses (the current one included)
+  double prior_weight = 1.0;  ///< λ: ρ = (ρ̂ + λ ρ₀) / (1 + λ)
+};
+
+/// Names accepted by `set_decay_predictor_parameter`: the per-channel vectors with a suffix
+/// `_f_x`, `_f_y`, `_f_z`, `_omega_x`, `_omega_y`, `_omega_z` (or none: all six), and `lag`,
+/// `window`, `prior_weight`.
+const std::vector<std::string>& decay_predictor_parameter_names();
+
+/// Sets one parameter by name (set-up only, e.g. from a command line); false for an unknown
+/// name. Validation happens in the `DecayPredictor` constructor.
+bool set_decay_predictor_parameter(DecayPredictorParameters& parameters, std::string_view name,
+                                   double value);
+
+/// Decaying extrapolation with online time constants (our causal predictor, `decay`):
+/// every channel's deviation d = y − y_rest from rest (f = (0, 0, −g), ω = 0) is extrapolated
+/// with a damped trend and decays to zero,
+///   ŷ_k = y_rest + exp(−(t_k/τ)^shape) · (d_0 + β ṡ τ_b (1 − e^{−t_k/τ_b})),  t_k = kT,
+/// where τ follows the signal's own persistence: the lag-L autocorrelation ρ̂ of d over the
+/// past `window` seconds, shrunk towards the prior ρ₀ = e^{−L/τ₀}, clamped to the bounds and
+/// converted back, τ = −L / ln ρ. A sustained turn (ρ̂ ≈ 1) is held; an oscillating slalom or
+/// vibration (ρ̂ small) is predicted to return to its mean. The defaults were fitted on the
+/// closed-loop replay (N = 40, paper Table 2) of a subset of the shipped maneuvers and are
+/// evaluated on the others (docs/evaluation.md).
+class DecayPredictor final : public ReferencePredictor {
+ public:
+  /// Throws std::invalid_argument (set-up only) for a non-positive sample time or time
+  /// constant, inverted bounds, a shape outside [1, 4], or a lag or window outside
+  /// 0 < lag <= window <= 600 s.
+  explicit DecayPredictor(double sample_time, const DecayPredictorParameters& parameters = {});
+  void predict(const ReferenceKnowledge& known, Eigen::Ref<ReferenceHorizon> horizon) override;
+  int history_length() const override { return window_samples_; }
+  std::string_view name() const override { return "decay"; }
+  const DecayPredictorParameters& parameters() const { return parameters_; }
+  /// Time constant per channel used by the last predict() (s).
+  const Vector6& last_time_constant() const { return last_tau_; }
+
+ private:
+  DecayPredictorParameters parameters_;
+  double sample_time_;
+  int lag_samples_;
+  int window_samples_;
+  Vector6 last_tau_;
+};
+
 /// Names of the reference prediction strategies, as `make_predictor` and the configuration
 /// (`controller.prediction`) accept them: `constant` holds the latest sample, `oracle` uses the
-/// true future of a predefined motion. Add a strategy here and in `make_predictor`.
-inline constexpr std::array<std::string_view, 2> kPredictorNames{"constant", "oracle"};
+/// true future of a predefined motion, `decay` is `DecayPredictor`, and `predict` names the
+/// best causal predictor we have (now `decay`). Add a strategy here and in `make_predictor`.
+inline constexpr std::array<std::string_view, 4> kPredictorNames{"constant", "oracle", "decay",
+                                                                 "predict"};
 
 /// kPredictorNames as strings (for command-line option checks).
 const std::vector<std::string>& predictor_names();
 
-/// Creates a predictor by name; nullptr for an unknown name.
+/// Sample time the predictors assume when `make_predictor` is not told (s): the paper's T.
+inline constexpr double kDefaultPredictorSampleTime = 0.05;
+
+/// Creates a predictor by name for the controller's sample time T; nullptr for an unknown
+/// name or an invalid T.
+std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double sample_time);
+
+/// As above with T = kDefaultPredictorSampleTime.
 std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name);
 
 }  // namespace cablecue

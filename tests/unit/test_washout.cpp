@@ -1,0 +1,227 @@
+// The classical washout baseline: filter discretisation, holding at rest, tilt coordination
+// with its rate and angle limits, washout of sustained cues back to neutral, force bounds,
+// parameter checks, no allocation per step, and the closed-loop replay of a shipped maneuver.
+#include "cablecue/core/washout.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+
+#include "../support/allocation_counter.hpp"
+#include "cablecue/config/configuration.hpp"
+#include "cablecue/core/quaternion.hpp"
+#include "cablecue/core/rigid_body_plant.hpp"
+#include "replay.hpp"
+
+namespace cablecue {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kT = 0.05;
+
+Output at_rest() {
+  Output y = Output::Zero();
+  y(2) = -9.81;
+  return y;
+}
+
+double dc_gain(const BiquadCoefficients& c) {
+  return (c.b0 + c.b1 + c.b2) / (1.0 + c.a1 + c.a2);
+}
+double nyquist_gain(const BiquadCoefficients& c) {
+  return (c.b0 - c.b1 + c.b2) / (1.0 - c.a1 + c.a2);
+}
+
+/// Closed loop of the washout and the CVODES plant over `steps` samples of one reference.
+struct Loop {
+  MachineParameters machine = default_machine();
+  ControllerSettings settings;
+  WashoutModel model;
+  WashoutData data;
+  RigidBodyPlant plant;
+  WashoutCommand last;
+
+  explicit Loop(const WashoutParameters& p = {})
+      : model(machine, settings, p), plant(machine, PlantSettings{}) {
+    const State x0 = neutral_state(settings.neutral_position);
+    EXPECT_EQ(plant.reset(x0), PlantStatus::kOk);
+    washout_reset(model, data, x0);
+  }
+  void run(const Output& y, int steps) {
+    for (int k = 0; k < steps; ++k) {
+      last = washout_step(model, data, y, plant.state());
+      ASSERT_EQ(plant.step(last.forces, kT), PlantStatus::kOk);
+    }
+  }
+};
+
+TEST(Washout, FiltersAreHighAndLowPassAfterDiscretisation) {
+  const WashoutModel m(default_machine(), ControllerSettings{});
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(dc_gain(m.translation_hp2[i]), 0.0, 1e-12);
+    EXPECT_NEAR(dc_gain(m.translation_hp1[i]), 0.0, 1e-12);
+    EXPECT_NEAR(dc_gain(m.rotation_hp2[i]), 0.0, 1e-12);
+    EXPECT_NEAR(nyquist_gain(m.translation_hp2[i]), 1.0, 1e-9);
+    EXPECT_NEAR(nyquist_gain(m.rotation_hp2[i]), 1.0, 1e-9);
+  }
+  EXPECT_NEAR(dc_gain(m.tilt_lp2), 1.0, 1e-12);
+  EXPECT_NEAR(nyquist_gain(m.tilt_lp2), 0.0, 1e-9);
+}
+
+TEST(Washout, HoldsThePlatformAtRest) {
+  Loop loop;
+  loop.run(at_rest(), 100);
+  const State x = loop.plant.state();
+  EXPECT_EQ(loop.last.status, WashoutStatus::kTracked);
+  EXPECT_LT((x.segment<3>(idx::kPosition) - loop.settings.neutral_position).norm(), 1e-3);
+  EXPECT_LT(x.segment<3>(idx::kQuaternion + 1).norm(), 1e-4);
+  EXPECT_LT(x.segment<3>(idx::kVelocity).norm(), 1e-3);
+  // The specific force felt is the reference's (gravity only).
+  const Output y = output(RobotModel(loop.machine), x, loop.last.forces);
+  EXPECT_LT((y - at_rest()).norm(), 1e-3);
+}
+
+TEST(Washout, TiltCoordinationIsRateLimitedAndSustainsTheCue) {
+  WashoutParameters p;
+  p.tilt_rate_max_deg_s = 4.0;
+  p.tilt_max_deg = 20.0;
+  Loop loop(p);
+  Output brake = at_rest();
+  brake(0) = 2.0;  // sustained braking, f_x = +2 m/s²
+  double previous_pitch = 0.0;
+  for (int k = 0; k < 400; ++k) {  // 20 s
+    loop.run(brake, 1);
+    const double pitch = loop.data.tilt(1);
+    EXPECT_LE(std::abs(pitch - previous_pitch), 4.0 * kPi / 180.0 * kT + 1e-12);
+    EXPECT_LE(std::abs(pitch), 20.0 * kPi / 180.0 + 1e-12);
+    previous_pitch = pitch;
+  }
+  // Pitched nose up so that gravity supplies the sustained f_x; the translational channel has
+  // washed out back towards the neutral position.
+  const double expected_pitch = std::asin(p.tilt_gain * 2.0 / 9.81);
+  EXPECT_NEAR(loop.data.tilt(1), expected_pitch, 1e-3);
+  const State x = loop.plant.state();
+  EXPECT_NEAR(euler_from_quaternion(x.segment<4>(idx::kQuaternion))(1), expected_pitch, 0.01);
+  const Output y = output(RobotModel(loop.machine), x, loop.last.forces);
+  EXPECT_NEAR(y(0), 9.81 * std::sin(expected_pitch), 0.05);
+  EXPECT_LT(std::abs(x(idx::kPosition) - loop.settings.neutral_position(0)), 0.2);
+}
+
+TEST(Washout, SustainedYawRateWashesOutToNeutral) {
+  Loop loop;
+  Output turn = at_rest();
+  turn(5) = 0.3;  // rad/s
+  loop.run(turn, 40);
+  const double yaw_early = euler_from_quaternion(loop.plant.state().segment<4>(3))(2);
+  EXPECT_GT(yaw_early, 0.001);  // the onset is reproduced ...
+  loop.run(turn, 400);
+  const State x = loop.plant.state();
+  EXPECT_LT(std::abs(euler_from_quaternion(x.segment<4>(3))(2)), 0.2 * yaw_early);  // ... not held
+  EXPECT_LT(std::abs(x(idx::kAngularVelocity + 2)), 0.01);
+}
+
+TEST(Washout, ForcesStayWithinTheBoundsForAnImpossibleCue) {
+  Loop loop;
+  Output y = at_rest();
+  y(0) = 400.0;
+  y(1) = -400.0;
+  y(3) = 20.0;
+  y(4) = 20.0;
+  const WashoutCommand c = washout_step(loop.model, loop.data, y, loop.plant.state());
+  EXPECT_NE(c.status, WashoutStatus::kTracked);
+  EXPECT_TRUE(c.forces.allFinite());
+  EXPECT_GE(c.forces.minCoeff(), loop.model.force_min());
+  EXPECT_LE(c.forces.maxCoeff(), loop.model.force_max());
+  EXPECT_LT(c.wrench_scale, 1.0);
+}
+
+TEST(Washout, NonFiniteReferenceIsTreatedAsRest) {
+  Loop a, b;
+  Output bad = at_rest();
+  bad(1) = std::numeric_limits<double>::quiet_NaN();
+  const WashoutCommand ca = washout_step(a.model, a.data, bad, a.plant.state());
+  const WashoutCommand cb = washout_step(b.model, b.data, at_rest(), b.plant.state());
+  EXPECT_TRUE(ca.forces.allFinite());
+  EXPECT_EQ(ca.forces, cb.forces);
+}
+
+TEST(Washout, RejectsInvalidParametersAndSetsThemByName) {
+  const MachineParameters m = default_machine();
+  const ControllerSettings s;
+  WashoutParameters p;
+  p.translation_frequency(1) = 0.0;
+  EXPECT_THROW(WashoutModel(m, s, p), std::invalid_argument);
+  p = {};
+  p.tilt_max_deg = 95.0;
+  EXPECT_THROW(WashoutModel(m, s, p), std::invalid_argument);
+  p = {};
+  p.rotation_frequency(2) = 100.0;  // above π/T
+  EXPECT_THROW(WashoutModel(m, s, p), std::invalid_argument);
+
+  p = {};
+  EXPECT_TRUE(set_washout_parameter(p, "tilt_gain", 0.25));
+  EXPECT_EQ(p.tilt_gain, 0.25);
+  EXPECT_TRUE(set_washout_parameter(p, "translation_gain_y", 0.9));
+  EXPECT_EQ(p.translation_gain(1), 0.9);
+  EXPECT_TRUE(set_washout_parameter(p, "rotation_frequency", 1.5));
+  EXPECT_EQ(p.rotation_frequency, Vector3::Constant(1.5));
+  EXPECT_FALSE(set_washout_parameter(p, "tilt_gainx", 1.0));
+  EXPECT_FALSE(set_washout_parameter(p, "translation_gain_w", 1.0));
+  for (const auto& name : washout_parameter_names())
+    EXPECT_TRUE(set_washout_parameter(p, name, 1.0)) << name;
+}
+
+TEST(Washout, StepAllocatesNothing) {
+  Loop loop;
+  Output y = at_rest();
+  y(0) = 3.0;
+  y(3) = 0.2;
+  State x = loop.plant.state();
+  testing::AllocationCounter counter;
+  for (int k = 0; k < 50; ++k) {
+    y(1) = 30.0 * std::sin(0.3 * k);  // also through the scaled and saturated paths
+    const WashoutCommand c = washout_step(loop.model, loop.data, y, x);
+    x = loop.data.predicted_next;
+    EXPECT_TRUE(c.forces.allFinite());
+  }
+  washout_reset(loop.model, loop.data, neutral_state());
+  EXPECT_EQ(counter.count(), 0u);
+}
+
+TEST(Washout, ReplaysAShippedManeuverInsideTheWorkspace) {
+  const fs::path source = CABLECUE_SOURCE_DIR;
+  auto loaded = config::load_configuration(source / "config" / "cablecue.yaml");
+  ASSERT_TRUE(loaded.ok()) << loaded.error_text();
+  tools::ReferenceSignal reference;
+  std::string error;
+  ASSERT_TRUE(tools::read_reference_csv(source / "data" / "maneuvers" / "car_braking.csv",
+                                        reference, error))
+      << error;
+  tools::ReplayOptions options;
+  options.controller = "washout";
+  nlohmann::json summary;
+  ASSERT_TRUE(tools::run_replay(loaded.value(), reference, options, summary, error)) << error;
+  EXPECT_EQ(summary["controller"], "washout");
+  EXPECT_EQ(summary["violations"]["workspace"], 0);
+  EXPECT_EQ(summary["violations"]["velocity"], 0);
+  EXPECT_EQ(summary["violations"]["cable_force"], 0);
+  // It moves the platform and cues better than a platform that stays still.
+  EXPECT_GT(summary["peak"]["position_m"][0].get<double>(), 0.2);
+  EXPECT_LT(summary["rms"]["e_y"].get<double>(),
+            0.9 * summary["still_platform_rms"]["e_y"].get<double>());
+  const fs::path out = fs::temp_directory_path() / "cablecue_test_washout.json";
+  std::ofstream(out) << summary.dump();
+  const fs::path checker = source / ".." / "shared" / "tools" / "check_contract.py";
+  const std::string cmd =
+      "/usr/bin/python3 " + checker.string() + " replay " + out.string() + " > /dev/null";
+  EXPECT_EQ(std::system(cmd.c_str()), 0);
+}
+
+}  // namespace
+}  // namespace cablecue
