@@ -69,3 +69,4 @@ daemon:
     max_clients: 8                 # further connections are refused, 1 … 64
     client_idle_timeout_s: 60.0    # s: idle clients are disconnected
     max_request_bytes: 8192        # longest request line, 256 … 1 MiB
+    allow_fault_injection: false   # cablecuectl inject (forced QP failures, stalls): test benches only

@@ -1,7 +1,8 @@
 // cablecuectl: the operator's command-line client of cablecued's command socket (DESIGN §7).
 //   cablecuectl [--socket PATH] [--json] status|enable|start|stop|park|fault-reset|reload|
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
-//               [--terminal-state-weight ...13] [--input-weight ...8]
+//               [--terminal-state-weight ...13] [--input-weight ...8] |
+//               inject --qp-failures N | --stall-us N   (test benches only)
 // Exit status: 0 ok, 1 the daemon refused (its error is printed), 2 no answer from the daemon.
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -105,7 +106,7 @@ int main(int argc, char** argv) {
   using namespace cablecue::daemon;
   CLI::App app{
       "cablecuectl: operate cablecued (status, enable, start, stop, park, fault-reset, "
-      "reload, set-weights) over its command socket."};
+      "reload, set-weights, inject) over its command socket."};
   const char* env_socket = std::getenv("CABLECUE_SOCKET");
   std::string socket_path = env_socket != nullptr ? env_socket : kDefaultCommandSocket;
   bool raw_json = false;
@@ -138,6 +139,14 @@ int main(int argc, char** argv) {
   weights_cmd->add_option("--state-weight", state_w, "W_x: 13 values")->delimiter(',');
   weights_cmd->add_option("--terminal-state-weight", terminal_w, "W_xN: 13 values")->delimiter(',');
   weights_cmd->add_option("--input-weight", input_w, "W_u: 8 values (> 0)")->delimiter(',');
+  CLI::App* inject_cmd = app.add_subcommand(
+      "inject",
+      "Test benches only (daemon.command.allow_fault_injection): force QP failures or a stall");
+  subcommands.emplace_back(inject_cmd, CommandKind::kInject);
+  std::uint32_t qp_failures = 0;
+  std::uint32_t stall_us = 0;
+  inject_cmd->add_option("--qp-failures", qp_failures, "the next N QPs count as failed");
+  inject_cmd->add_option("--stall-us", stall_us, "the next cycle busy-waits this many µs");
   CLI11_PARSE(app, argc, argv);
 
   CommandRequest request;
@@ -151,6 +160,8 @@ int main(int argc, char** argv) {
         !parse_list(input_w, "--input-weight", w.input_weight))
       return 2;
   }
+  request.injection.qp_failures = qp_failures;
+  request.injection.stall_us = stall_us;
   // Validate locally with the daemon's own rules, for an immediate, precise message.
   const std::string line = command_request_json(request).dump();
   CommandRequest checked;

@@ -400,6 +400,7 @@ void read_command(MapReader& r, daemon::CommandServerSettings& s) {
   r.optional("max_clients", s.max_clients, IntRange{1, 64});
   r.optional("client_idle_timeout_s", s.client_idle_timeout_s, RealRange::positive());
   r.optional("max_request_bytes", s.max_request_bytes, IntRange{256, 1u << 20});
+  r.optional("allow_fault_injection", s.allow_fault_injection);
 }
 
 /// A finding of a daemon I/O validate() ("key: message") at `map.key` when that key was read,

@@ -10,7 +10,10 @@ using nlohmann::json;
 
 constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
     CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,  CommandKind::kStop,
-    CommandKind::kPark,   CommandKind::kFaultReset, CommandKind::kReload, CommandKind::kSetWeights};
+    CommandKind::kPark,   CommandKind::kFaultReset, CommandKind::kReload, CommandKind::kSetWeights,
+    CommandKind::kInject};
+
+constexpr std::array<const char*, 2> kInjectKeys = {"qp_failures", "stall_us"};
 
 constexpr std::array<const char*, 4> kWeightKeys = {"output_weight", "state_weight",
                                                     "terminal_state_weight", "input_weight"};
@@ -61,6 +64,26 @@ bool read_weights(const json& value, const char* key, bool positive, std::option
   return true;
 }
 
+// Reads an integer count in [1, max].
+bool read_count(const json& value, const char* key, std::uint32_t max, std::uint32_t& out,
+                std::string& error) {
+  const std::string range = "an integer in [1, " + std::to_string(max) + "]";
+  if (!value.is_number_integer()) {
+    error = "key '" + std::string(key) + "': expected " + range + ", got " + got(value);
+    return false;
+  }
+  // Unsigned and signed separately: a huge unsigned value must not wrap into range.
+  const bool in_range = value.is_number_unsigned()
+                            ? value.get<std::uint64_t>() >= 1 && value.get<std::uint64_t>() <= max
+                            : value.get<std::int64_t>() >= 1 && value.get<std::int64_t>() <= max;
+  if (!in_range) {
+    error = "key '" + std::string(key) + "': expected " + range + ", got " + value.dump();
+    return false;
+  }
+  out = static_cast<std::uint32_t>(value.get<std::uint64_t>());
+  return true;
+}
+
 template <class Vector>
 json to_array(const Vector& v) {
   json a = json::array();
@@ -88,6 +111,8 @@ const char* to_string(CommandKind kind) {
       return "reload";
     case CommandKind::kSetWeights:
       return "set-weights";
+    case CommandKind::kInject:
+      return "inject";
   }
   return "unknown";
 }
@@ -136,10 +161,15 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
     if (r.kind == CommandKind::kSetWeights) {
       for (const char* w : kWeightKeys) known = known || key == w;
     }
+    if (r.kind == CommandKind::kInject) {
+      for (const char* w : kInjectKeys) known = known || key == w;
+    }
     if (!known) {
       std::string allowed = "command";
       if (r.kind == CommandKind::kSetWeights)
         for (const char* w : kWeightKeys) allowed += std::string(", ") + w;
+      if (r.kind == CommandKind::kInject)
+        for (const char* w : kInjectKeys) allowed += std::string(", ") + w;
       error = "unknown key '" + key + "' for command '" + name + "'; allowed: " + allowed;
       return false;
     }
@@ -167,6 +197,20 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
       return false;
     }
   }
+  if (r.kind == CommandKind::kInject) {
+    const json& j = request;
+    if (j.contains("qp_failures") == j.contains("stall_us")) {
+      error = "command 'inject' needs exactly one of: qp_failures, stall_us";
+      return false;
+    }
+    if (j.contains("qp_failures") && !read_count(j["qp_failures"], "qp_failures",
+                                                 kMaxInjectedQpFailures,
+                                                 r.injection.qp_failures, error))
+      return false;
+    if (j.contains("stall_us") &&
+        !read_count(j["stall_us"], "stall_us", kMaxInjectedStallUs, r.injection.stall_us, error))
+      return false;
+  }
   out = r;
   return true;
 }
@@ -179,6 +223,10 @@ json command_request_json(const CommandRequest& request) {
     if (w.state_weight) j["state_weight"] = to_array(*w.state_weight);
     if (w.terminal_state_weight) j["terminal_state_weight"] = to_array(*w.terminal_state_weight);
     if (w.input_weight) j["input_weight"] = to_array(*w.input_weight);
+  }
+  if (request.kind == CommandKind::kInject) {
+    if (request.injection.qp_failures > 0) j["qp_failures"] = request.injection.qp_failures;
+    if (request.injection.stall_us > 0) j["stall_us"] = request.injection.stall_us;
   }
   return j;
 }

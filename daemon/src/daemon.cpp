@@ -401,7 +401,16 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
     return CommandReply::success();
   }
   CycleRequest r;
-  if (request.kind == CommandKind::kSetWeights) {
+  if (request.kind == CommandKind::kInject) {
+    if (!configuration_.daemon.command.allow_fault_injection)
+      return CommandReply::failure(
+          "inject refused: fault injection is off (daemon.command.allow_fault_injection: false)");
+    const FaultInjection& f = request.injection;
+    r.kind = f.qp_failures > 0 ? CycleRequest::Kind::kInjectQpFailures
+                               : CycleRequest::Kind::kInjectStall;
+    r.count = f.qp_failures > 0 ? f.qp_failures : f.stall_us;
+    spdlog::warn("fault injection: {}", command_request_json(request).dump());
+  } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;
     const WeightUpdate& w = request.weights;
     if (w.output_weight) r.weights_all.output = *w.output_weight;

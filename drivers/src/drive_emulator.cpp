@@ -160,7 +160,7 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
 
 void EmulatedDrive::send_tpdos(const DriveMeasurement& m) {
   last_measurement_ = m;
-  if (nmt_ != NmtState::kOperational) return;
+  if (nmt_ != NmtState::kOperational || tpdos_muted_) return;
   canopen::PdoValues v{};
   canopen::value(v, PdoSignal::kStatusword) = statusword();
   canopen::value(v, PdoSignal::kPositionActual) = m.position_counts;

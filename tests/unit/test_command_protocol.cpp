@@ -27,7 +27,7 @@ CommandRequest parsed(const std::string& line) {
 TEST(CommandProtocol, ParsesEveryCommand) {
   for (int i = 0; i < kCommandKindCount; ++i) {
     const auto kind = static_cast<CommandKind>(i);
-    if (kind == CommandKind::kSetWeights) continue;
+    if (kind == CommandKind::kSetWeights || kind == CommandKind::kInject) continue;
     const std::string name = to_string(kind);
     EXPECT_EQ(parsed(R"({"command":")" + name + R"("})").kind, kind);
     EXPECT_EQ(command_kind(name), kind);
@@ -66,7 +66,7 @@ TEST(CommandProtocol, RefusesMalformedRequestsWithExactMessages) {
   EXPECT_EQ(error_of(R"({"command":null})"), "key 'command': expected a string, got null");
   EXPECT_EQ(error_of(R"({"command":"launch"})"),
             "unknown command 'launch'; expected one of: status, enable, start, stop, park, "
-            "fault-reset, reload, set-weights");
+            "fault-reset, reload, set-weights, inject");
   EXPECT_EQ(error_of(R"({"command":"status","verbose":true})"),
             "unknown key 'verbose' for command 'status'; allowed: command");
   EXPECT_EQ(error_of(R"({"command":"set-weights","outputweight":[1]})"),
@@ -101,6 +101,31 @@ TEST(CommandProtocol, RefusesBadWeightsNamingKeyExpectedAndGot) {
   EXPECT_EQ(
       error_of(R"({"command":"set-weights","output_weight":[1,1,1,1,1,1],"input_weight":[1]})"),
       "key 'input_weight': expected an array of 8 numbers, got an array of 1");
+}
+
+TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
+  const auto q = parsed(R"({"command":"inject","qp_failures":12})");
+  EXPECT_EQ(q.kind, CommandKind::kInject);
+  EXPECT_EQ(q.injection.qp_failures, 12u);
+  EXPECT_EQ(q.injection.stall_us, 0u);
+  EXPECT_EQ(parsed(R"({"command":"inject","stall_us":5000000})").injection.stall_us, 5000000u);
+  EXPECT_EQ(parsed(command_request_json(q).dump()).injection.qp_failures, 12u);
+  EXPECT_EQ(error_of(R"({"command":"inject"})"),
+            "command 'inject' needs exactly one of: qp_failures, stall_us");
+  EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":1,"stall_us":1})"),
+            "command 'inject' needs exactly one of: qp_failures, stall_us");
+  EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":0})"),
+            "key 'qp_failures': expected an integer in [1, 10000], got 0");
+  EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":-3})"),
+            "key 'qp_failures': expected an integer in [1, 10000], got -3");
+  EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":18446744073709551615})"),
+            "key 'qp_failures': expected an integer in [1, 10000], got 18446744073709551615");
+  EXPECT_EQ(error_of(R"({"command":"inject","stall_us":2.5})"),
+            "key 'stall_us': expected an integer in [1, 5000000], got 2.5");
+  EXPECT_EQ(error_of(R"({"command":"inject","stall_us":5000001})"),
+            "key 'stall_us': expected an integer in [1, 5000000], got 5000001");
+  EXPECT_EQ(error_of(R"({"command":"inject","nan":1})"),
+            "unknown key 'nan' for command 'inject'; allowed: command, qp_failures, stall_us");
 }
 
 TEST(CommandProtocol, RequestJsonRoundTrips) {

@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdlib>
 #include <cstdio>
 #include <limits>
 #include <sstream>
@@ -210,7 +212,10 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
     plant_->clear_faults();
     impaired_.set_loss_probability(0.0);
     impaired_.set_delay_ns(0);
-    for (auto& d : drives_) d->set_silent(false);
+    for (auto& d : drives_) {
+      d->set_silent(false);
+      d->set_tpdos_muted(false);
+    }
     return "ok";
   }
   int node = 0;
@@ -218,17 +223,24 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   const int cable = cable_of_node(node);
   if (cable < 0) return "error no node " + std::to_string(node);
   EmulatedDrive& d = *drives_[static_cast<std::size_t>(cable)];
-  if (cmd == "silent") {
+  if (cmd == "silent" || cmd == "mute-pdos") {
     std::string onoff = "on";
     in >> onoff;
-    d.set_silent(onoff != "off");
+    if (onoff != "on" && onoff != "off") return "error " + cmd + " NODE takes on or off";
+    if (cmd == "silent")
+      d.set_silent(onoff == "on");
+    else
+      d.set_tpdos_muted(onoff == "on");
     return "ok";
   }
   if (cmd == "fault") {
     std::string code_text;
     if (!(in >> code_text)) return "error fault needs an EMCY code";
-    const unsigned long code = std::stoul(code_text, nullptr, 0);
-    if (code == 0 || code > 0xFFFF) return "error EMCY code must be in 0x0001 … 0xFFFF";
+    char* end = nullptr;
+    errno = 0;
+    const unsigned long code = std::strtoul(code_text.c_str(), &end, 0);
+    if (errno != 0 || end == code_text.c_str() || *end != '\0' || code == 0 || code > 0xFFFF)
+      return "error EMCY code must be in 0x0001 … 0xFFFF, got " + code_text;
     d.inject_fault(static_cast<std::uint16_t>(code), now_ns);
     return "ok";
   }

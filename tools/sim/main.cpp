@@ -11,6 +11,8 @@
 #include <array>
 #include <atomic>
 #include <cerrno>
+#include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -178,7 +180,14 @@ int main(int argc, char** argv) {
       std::cerr << "cablecue-sim: --at expects T:command, got '" << s << "'\n";
       return 2;
     }
-    schedule.push_back({std::stod(s.substr(0, colon)), s.substr(colon + 1)});
+    char* end = nullptr;
+    const std::string time_text = s.substr(0, colon);
+    const double t = std::strtod(time_text.c_str(), &end);
+    if (end == time_text.c_str() || *end != '\0' || !std::isfinite(t) || t < 0.0) {
+      std::cerr << "cablecue-sim: --at expects T:command with T >= 0 s, got '" << s << "'\n";
+      return 2;
+    }
+    schedule.push_back({t, s.substr(colon + 1)});
   }
 
   cablecue::drivers::SocketCanBus socketcan;

@@ -6,7 +6,11 @@
 /// Requests: `{"command":"status"}`, `enable`, `start`, `stop`, `park`, `fault-reset`, `reload`,
 /// and `{"command":"set-weights","output_weight":[6],"state_weight":[13],
 /// "terminal_state_weight":[13],"input_weight":[8]}` (at least one of the four; the diagonals of
-/// W_y, W_x, W_xN, W_u; finite, ≥ 0, input weights > 0; integers accepted as reals).
+/// W_y, W_x, W_xN, W_u; finite, ≥ 0, input weights > 0; integers accepted as reals), and for
+/// tests of the safety reactions `{"command":"inject","qp_failures":N}` (the next N QPs count as
+/// failed, 1 … 10 000) or `{"command":"inject","stall_us":N}` (the next cycle busy-waits N µs,
+/// 1 … 5 000 000), exactly one of the two; the daemon refuses `inject` unless
+/// `daemon.command.allow_fault_injection` is true.
 /// Unknown commands or keys, wrong types or sizes and non-finite numbers are refused with an
 /// error naming the key, what was expected and what was found.
 ///
@@ -39,8 +43,9 @@ enum class CommandKind : std::uint8_t {
   kFaultReset,
   kReload,
   kSetWeights,
+  kInject,
 };
-inline constexpr int kCommandKindCount = 8;
+inline constexpr int kCommandKindCount = 9;
 
 /// The wire name ("status", "fault-reset", ...).
 const char* to_string(CommandKind kind);
@@ -61,10 +66,21 @@ struct WeightUpdate {
   }
 };
 
+/// Largest `qp_failures` and `stall_us` of an inject request.
+inline constexpr std::uint32_t kMaxInjectedQpFailures = 10000;
+inline constexpr std::uint32_t kMaxInjectedStallUs = 5000000;
+
+/// What an inject request asks for (exactly one is non-zero).
+struct FaultInjection {
+  std::uint32_t qp_failures = 0;  ///< the next N QPs count as failed
+  std::uint32_t stall_us = 0;     ///< the next cycle busy-waits this long
+};
+
 /// A validated request.
 struct CommandRequest {
   CommandKind kind = CommandKind::kStatus;
-  WeightUpdate weights;  ///< set-weights only
+  WeightUpdate weights;       ///< set-weights only
+  FaultInjection injection;  ///< inject only
 };
 
 /// Parses and validates one request line (without its newline). On failure returns false and

@@ -56,6 +56,8 @@ struct CommandServerSettings {
   std::size_t max_request_bytes = kDefaultMaxRequestBytes;
   int max_clients = 8;                  ///< further connections are refused with an error
   double client_idle_timeout_s = 60.0;  ///< idle clients are disconnected
+  /// `inject` requests (QP failures, stalls: test benches only) are refused unless true.
+  bool allow_fault_injection = false;
 };
 
 /// Empty when valid, else what is wrong.

@@ -81,6 +81,9 @@ class EmulatedDrive {
   /// A silent drive neither sends nor hears anything (unplugged).
   void set_silent(bool silent) { silent_ = silent; }
   bool silent() const { return silent_; }
+  /// A drive with muted TPDOs still sends its heartbeat and EMCYs and hears everything, but
+  /// sends no TPDO1/TPDO2 (a PDO mapping or transmission fault).
+  void set_tpdos_muted(bool muted) { tpdos_muted_ = muted; }
   /// Drive fault: fault reaction → fault, EMCY with `error_code`.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns);
 
@@ -116,6 +119,7 @@ class EmulatedDrive {
   std::int64_t safety_stop_ns_ = 0;
   DriveMeasurement last_measurement_;
   bool silent_ = false;
+  bool tpdos_muted_ = false;
   DriveStatistics stats_;
 };
 
