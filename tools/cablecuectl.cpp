@@ -2,7 +2,7 @@
 //   cablecuectl [--socket PATH] [--json] status|enable|start|stop|park|fault-reset|reload|
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
 //               [--terminal-state-weight ...13] [--input-weight ...8] |
-//               inject --qp-failures N | --stall-us N   (test benches only)
+//               inject --qp-failures N | --stall-us N [--stall-cycles K]   (test benches only)
 // Exit status: 0 ok, 1 the daemon refused (its error is printed), 2 no answer from the daemon.
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -146,7 +146,10 @@ int main(int argc, char** argv) {
   std::uint32_t qp_failures = 0;
   std::uint32_t stall_us = 0;
   inject_cmd->add_option("--qp-failures", qp_failures, "the next N QPs count as failed");
-  inject_cmd->add_option("--stall-us", stall_us, "the next cycle busy-waits this many µs");
+  std::uint32_t stall_cycles = 1;
+  inject_cmd->add_option("--stall-us", stall_us, "busy-wait this many µs in a cycle");
+  inject_cmd->add_option("--stall-cycles", stall_cycles,
+                         "in each of the next K cycles (with --stall-us; default 1)");
   CLI11_PARSE(app, argc, argv);
 
   CommandRequest request;
@@ -162,6 +165,7 @@ int main(int argc, char** argv) {
   }
   request.injection.qp_failures = qp_failures;
   request.injection.stall_us = stall_us;
+  request.injection.stall_cycles = stall_cycles;
   // Validate locally with the daemon's own rules, for an immediate, precise message.
   const std::string line = command_request_json(request).dump();
   CommandRequest checked;

@@ -13,7 +13,7 @@ constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
     CommandKind::kPark,   CommandKind::kFaultReset, CommandKind::kReload, CommandKind::kSetWeights,
     CommandKind::kInject};
 
-constexpr std::array<const char*, 2> kInjectKeys = {"qp_failures", "stall_us"};
+constexpr std::array<const char*, 3> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles"};
 
 constexpr std::array<const char*, 4> kWeightKeys = {"output_weight", "state_weight",
                                                     "terminal_state_weight", "input_weight"};
@@ -210,6 +210,15 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
     if (j.contains("stall_us") &&
         !read_count(j["stall_us"], "stall_us", kMaxInjectedStallUs, r.injection.stall_us, error))
       return false;
+    if (j.contains("stall_cycles")) {
+      if (!j.contains("stall_us")) {
+        error = "key 'stall_cycles' goes with stall_us";
+        return false;
+      }
+      if (!read_count(j["stall_cycles"], "stall_cycles", kMaxInjectedStallCycles,
+                      r.injection.stall_cycles, error))
+        return false;
+    }
   }
   out = r;
   return true;
@@ -226,7 +235,10 @@ json command_request_json(const CommandRequest& request) {
   }
   if (request.kind == CommandKind::kInject) {
     if (request.injection.qp_failures > 0) j["qp_failures"] = request.injection.qp_failures;
-    if (request.injection.stall_us > 0) j["stall_us"] = request.injection.stall_us;
+    if (request.injection.stall_us > 0) {
+      j["stall_us"] = request.injection.stall_us;
+      j["stall_cycles"] = request.injection.stall_cycles;
+    }
   }
   return j;
 }

@@ -155,6 +155,7 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       break;
     case CycleRequest::Kind::kInjectStall:
       injected_stall_us_ = r.count;
+      injected_stall_cycles_ = r.repeat;
       acknowledge(r.id, true, CycleEvent::Detail::kNone);
       break;
   }
@@ -563,12 +564,12 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   ++stats_.cycles;
 
   apply_requests();
-  if (injected_stall_us_ > 0) {  // test hook: an overrun
+  if (injected_stall_cycles_ > 0) {  // test hook: overruns
     const std::int64_t until =
         monotonic_ns() + static_cast<std::int64_t>(injected_stall_us_) * 1000;
     while (monotonic_ns() < until) {
     }
-    injected_stall_us_ = 0;
+    --injected_stall_cycles_;
   }
 
   // Read: drives up, SYNC, TPDOs.

@@ -409,6 +409,7 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
     r.kind = f.qp_failures > 0 ? CycleRequest::Kind::kInjectQpFailures
                                : CycleRequest::Kind::kInjectStall;
     r.count = f.qp_failures > 0 ? f.qp_failures : f.stall_us;
+    r.repeat = f.stall_cycles;
     spdlog::warn("fault injection: {}", command_request_json(request).dump());
   } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;

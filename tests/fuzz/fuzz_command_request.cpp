@@ -67,15 +67,17 @@ int fuzz_command_request(const std::uint8_t* data, std::size_t size) {
     if (request.kind == CommandKind::kInject) {  // exactly one count, in range
       FUZZ_CHECK((f.qp_failures > 0) != (f.stall_us > 0));
       FUZZ_CHECK(f.qp_failures <= kMaxInjectedQpFailures && f.stall_us <= kMaxInjectedStallUs);
+      FUZZ_CHECK(f.stall_cycles >= 1 && f.stall_cycles <= kMaxInjectedStallCycles);
     } else {
-      FUZZ_CHECK(f.qp_failures == 0 && f.stall_us == 0);
+      FUZZ_CHECK(f.qp_failures == 0 && f.stall_us == 0 && f.stall_cycles == 1);
     }
     CommandRequest again;
     FUZZ_CHECK(parse_command_request(command_request_json(request).dump(), again, error));
     FUZZ_CHECK(again.kind == request.kind);
     FUZZ_CHECK(same_weights(again.weights, request.weights));
     FUZZ_CHECK(again.injection.qp_failures == f.qp_failures &&
-               again.injection.stall_us == f.stall_us);
+               again.injection.stall_us == f.stall_us &&
+               again.injection.stall_cycles == f.stall_cycles);
     check_reply(CommandReply::success(), &request.kind);
   }
   // cablecuectl parses the daemon's replies with parse_command_reply: any line there too.

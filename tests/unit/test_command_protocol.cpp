@@ -108,7 +108,16 @@ TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
   EXPECT_EQ(q.kind, CommandKind::kInject);
   EXPECT_EQ(q.injection.qp_failures, 12u);
   EXPECT_EQ(q.injection.stall_us, 0u);
-  EXPECT_EQ(parsed(R"({"command":"inject","stall_us":5000000})").injection.stall_us, 5000000u);
+  const auto s = parsed(R"({"command":"inject","stall_us":5000000})");
+  EXPECT_EQ(s.injection.stall_us, 5000000u);
+  EXPECT_EQ(s.injection.stall_cycles, 1u);
+  const auto k = parsed(R"({"command":"inject","stall_us":60000,"stall_cycles":5})");
+  EXPECT_EQ(k.injection.stall_cycles, 5u);
+  EXPECT_EQ(parsed(command_request_json(k).dump()).injection.stall_cycles, 5u);
+  EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":2,"stall_cycles":5})"),
+            "key 'stall_cycles' goes with stall_us");
+  EXPECT_EQ(error_of(R"({"command":"inject","stall_us":60000,"stall_cycles":1001})"),
+            "key 'stall_cycles': expected an integer in [1, 1000], got 1001");
   EXPECT_EQ(parsed(command_request_json(q).dump()).injection.qp_failures, 12u);
   EXPECT_EQ(error_of(R"({"command":"inject"})"),
             "command 'inject' needs exactly one of: qp_failures, stall_us");
@@ -125,7 +134,8 @@ TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
   EXPECT_EQ(error_of(R"({"command":"inject","stall_us":5000001})"),
             "key 'stall_us': expected an integer in [1, 5000000], got 5000001");
   EXPECT_EQ(error_of(R"({"command":"inject","nan":1})"),
-            "unknown key 'nan' for command 'inject'; allowed: command, qp_failures, stall_us");
+            "unknown key 'nan' for command 'inject'; allowed: command, qp_failures, stall_us, "
+            "stall_cycles");
 }
 
 TEST(CommandProtocol, RequestJsonRoundTrips) {

@@ -8,8 +8,9 @@
 /// "terminal_state_weight":[13],"input_weight":[8]}` (at least one of the four; the diagonals of
 /// W_y, W_x, W_xN, W_u; finite, ≥ 0, input weights > 0; integers accepted as reals), and for
 /// tests of the safety reactions `{"command":"inject","qp_failures":N}` (the next N QPs count as
-/// failed, 1 … 10 000) or `{"command":"inject","stall_us":N}` (the next cycle busy-waits N µs,
-/// 1 … 5 000 000), exactly one of the two; the daemon refuses `inject` unless
+/// failed, 1 … 10 000) or `{"command":"inject","stall_us":N,"stall_cycles":K}` (each of the next
+/// K cycles, default 1, at most 1 000, busy-waits N µs, 1 … 5 000 000), exactly one of
+/// qp_failures and stall_us; the daemon refuses `inject` unless
 /// `daemon.command.allow_fault_injection` is true.
 /// Unknown commands or keys, wrong types or sizes and non-finite numbers are refused with an
 /// error naming the key, what was expected and what was found.
@@ -69,11 +70,13 @@ struct WeightUpdate {
 /// Largest `qp_failures` and `stall_us` of an inject request.
 inline constexpr std::uint32_t kMaxInjectedQpFailures = 10000;
 inline constexpr std::uint32_t kMaxInjectedStallUs = 5000000;
+inline constexpr std::uint32_t kMaxInjectedStallCycles = 1000;
 
 /// What an inject request asks for (exactly one is non-zero).
 struct FaultInjection {
   std::uint32_t qp_failures = 0;  ///< the next N QPs count as failed
-  std::uint32_t stall_us = 0;     ///< the next cycle busy-waits this long
+  std::uint32_t stall_us = 0;     ///< each of the next `stall_cycles` cycles busy-waits this long
+  std::uint32_t stall_cycles = 1;
 };
 
 /// A validated request.

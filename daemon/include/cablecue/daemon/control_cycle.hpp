@@ -40,7 +40,7 @@ struct CycleRequest {
     kLiveSettings,      ///< `weights_all`, `neutral_position`, `input_reference` (SIGHUP reload)
     kShutdown,          ///< stop the platform safely, disable the drives, then end the loop
     kInjectQpFailures,  ///< test hook: the next `count` QPs count as failed
-    kInjectStall,       ///< test hook: busy-wait `count` µs in the next cycle
+    kInjectStall,       ///< test hook: busy-wait `count` µs in each of the next `repeat` cycles
   };
   Kind kind = Kind::kOperator;
   std::uint64_t id = 0;  ///< echoed in the acknowledgement
@@ -51,6 +51,7 @@ struct CycleRequest {
   InputReferenceMode input_reference = InputReferenceMode::kStaticEquilibrium;
   double uniform_input_reference_kN = 5.0;
   std::uint32_t count = 0;
+  std::uint32_t repeat = 1;
 };
 
 /// What the cycle tells the non-real-time side (logged there).
@@ -278,6 +279,7 @@ class ControlCycle {
   int consecutive_qp_failures_ = 0;
   std::uint32_t injected_qp_failures_ = 0;
   std::uint32_t injected_stall_us_ = 0;
+  std::uint32_t injected_stall_cycles_ = 0;
   std::uint64_t qp_fallbacks_ = 0, qp_solved_ = 0, qp_max_iterations_ = 0;
   std::uint64_t estimator_warnings_ = 0;
   std::int64_t playback_step_ = 0;
