@@ -19,6 +19,7 @@ daemon:
     rest_angular_velocity: 0.005   # rad/s: … and this
     workspace_margin: 0.05         # m beyond the controller's position box → workspace fault
     force_margin: 200.0            # N beyond the machine's cable force limits → force fault
+    force_check_delay_cycles: 5    # after enabling, force bounds checked from this cycle on
     park_position: [0.0, 0.0, 1.2] # m, where `park` brings the platform (inside the box)
     park_tolerance: 0.03           # m: parked when at rest this near (the MPC has no integral action)
   # m: where the platform rests (brakes closed) when the daemon starts; the encoders are

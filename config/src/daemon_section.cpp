@@ -456,6 +456,7 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
     sf.optional("rest_angular_velocity", safety.rest_angular_velocity, RealRange::positive());
     sf.optional("workspace_margin", safety.workspace_margin, RealRange::non_negative());
     sf.optional("force_margin", safety.force_margin, RealRange::non_negative());
+    sf.optional("force_check_delay_cycles", safety.force_check_delay_cycles, IntRange{0, 100});
     sf.optional("park_position", safety.park_position);
     sf.optional("park_tolerance", safety.park_tolerance, RealRange::positive());
   }

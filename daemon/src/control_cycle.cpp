@@ -209,6 +209,10 @@ Fault ControlCycle::detect_fault(const StateEstimate& estimate) noexcept {
   auto fault = [this](FaultCause cause, int source = -1, std::uint32_t code = 0) {
     return Fault{cause, source, code, cycle_};
   };
+  // How long the drives have held the platform with torque (the force check's delay).
+  const bool enabled =
+      output_.drives == DriveCommand::kEnable && supervisor_.state() != DaemonState::kEnabling;
+  enabled_cycles_ = enabled ? enabled_cycles_ + 1 : 0;
   if (!configured_) {
     if (start_up_result_.status != drivers::StartUpStatus::kOk) {
       return fault(FaultCause::kStartUpFailed, start_up_result_.node_id,
@@ -261,9 +265,7 @@ Fault ControlCycle::detect_fault(const StateEstimate& estimate) noexcept {
 
   const double f_lo = machine_.cable_force_min - settings_.safety.force_margin;
   const double f_hi = machine_.cable_force_max + settings_.safety.force_margin;
-  const bool energized =
-      output_.drives == DriveCommand::kEnable && supervisor_.state() != DaemonState::kEnabling;
-  if (energized) {
+  if (enabled_cycles_ > settings_.safety.force_check_delay_cycles) {
     for (int i = 0; i < kCables; ++i) {
       if (((measured_.measurements.valid_cables >> i) & 1u) == 0) continue;
       const double f = force_measured_(i);

@@ -289,11 +289,18 @@ void CanopenMaster::send_setpoints(std::span<const double> torque_permille) {
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
     NodeStatus& node = nodes_[i];
     const DriveFeedback& fb = feedback_[i];
-    // Without a fresh statusword the drive's state is not known: repeat the last command.
-    const std::uint16_t cw =
-        fb.tpdo1_fresh ? cia402::next_controlword(fb.state, node.target, node.fault_reset_requested,
-                                                  node.last_controlword)
-                       : node.last_controlword;
+    // Without a fresh statusword the drive's state is not known: repeat the last command while
+    // heading up; a stop is commanded whatever the state (quick stop: transition 11 from
+    // operation enabled, else to switch on disabled; disable voltage from any state), so a drive
+    // whose TPDOs are lost is not left enabled at zero torque with its brake open.
+    std::uint16_t cw = node.last_controlword;
+    if (fb.tpdo1_fresh)
+      cw = cia402::next_controlword(fb.state, node.target, node.fault_reset_requested,
+                                    node.last_controlword);
+    else if (node.target == cia402::Target::kQuickStop)
+      cw = cia402::controlword::kQuickStop;
+    else if (node.target == cia402::Target::kDisabled)
+      cw = cia402::controlword::kDisableVoltage;
     double torque = 0.0;
     if (fb.state == cia402::State::kOperationEnabled && node.target == cia402::Target::kEnabled &&
         cw == cia402::controlword::kEnableOperation) {

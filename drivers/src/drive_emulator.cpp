@@ -179,7 +179,8 @@ void EmulatedDrive::update(std::int64_t now_ns) {
   if (state_ == State::kFaultReactionActive && now_ns >= fault_reaction_end_ns_)
     state_ = State::kFault;
   if (heartbeat_producer_ms_ > 0 && now_ns >= next_heartbeat_ns_) {
-    send(canopen::make_heartbeat(settings_.heartbeat_cob_id_base, node_id_, nmt_));
+    if (!heartbeat_muted_)
+      send(canopen::make_heartbeat(settings_.heartbeat_cob_id_base, node_id_, nmt_));
     next_heartbeat_ns_ = now_ns + static_cast<std::int64_t>(heartbeat_producer_ms_) * kMs;
   }
   const std::uint8_t watched = static_cast<std::uint8_t>((heartbeat_consumer_ >> 16) & 0x7F);

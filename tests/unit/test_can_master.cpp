@@ -192,6 +192,29 @@ TEST(CanopenMaster, HeartbeatLossDetectedWithinTimeoutAndDriveQuickStops) {
   EXPECT_EQ(rig.drives[3]->safety_stop(), SafetyStop::kNone);
 }
 
+TEST(CanopenMaster, QuickStopReachesADriveWhoseTpdosAreLost) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.cycle(rig.zeros);
+  rig.drives[2]->set_tpdos_muted(true);  // hears everything, sends no statusword
+  for (std::uint32_t k = 0; k < rig.settings.missing_pdo_fault_count; ++k) rig.cycle(rig.zeros);
+  EXPECT_TRUE(rig.master.node(2).pdo_timeout);
+  EXPECT_FALSE(rig.master.node(2).heartbeat_lost);
+  rig.master.request_quick_stop();
+  rig.cycle(rig.zeros);
+  rig.cycle(rig.zeros);
+  // Its state is unknown to the master, yet it is commanded to stop: brake closed, not left
+  // enabled at zero torque (and by its own watchdog it would not stop: RPDOs keep coming).
+  EXPECT_EQ(rig.drives[2]->state(), cia402::State::kQuickStopActive);
+  EXPECT_TRUE(rig.drives[2]->brake_engaged());
+  EXPECT_EQ(rig.drives[2]->safety_stop(), SafetyStop::kNone);
+  EXPECT_EQ(rig.drives[3]->state(), cia402::State::kQuickStopActive);
+  // Disabling works the same way.
+  rig.master.request_disable();
+  rig.cycle(rig.zeros);
+  EXPECT_EQ(rig.drives[2]->state(), cia402::State::kSwitchOnDisabled);
+}
+
 TEST(CanopenMaster, DrivesQuickStopWhenMasterFallsSilent) {
   MasterRig rig;
   rig.start_and_enable();

@@ -215,6 +215,7 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
     for (auto& d : drives_) {
       d->set_silent(false);
       d->set_tpdos_muted(false);
+      d->set_heartbeat_muted(false);
     }
     return "ok";
   }
@@ -223,14 +224,16 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   const int cable = cable_of_node(node);
   if (cable < 0) return "error no node " + std::to_string(node);
   EmulatedDrive& d = *drives_[static_cast<std::size_t>(cable)];
-  if (cmd == "silent" || cmd == "mute-pdos") {
+  if (cmd == "silent" || cmd == "mute-pdos" || cmd == "mute-heartbeat") {
     std::string onoff = "on";
     in >> onoff;
     if (onoff != "on" && onoff != "off") return "error " + cmd + " NODE takes on or off";
     if (cmd == "silent")
       d.set_silent(onoff == "on");
-    else
+    else if (cmd == "mute-pdos")
       d.set_tpdos_muted(onoff == "on");
+    else
+      d.set_heartbeat_muted(onoff == "on");
     return "ok";
   }
   if (cmd == "fault") {

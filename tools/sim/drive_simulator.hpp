@@ -48,8 +48,8 @@ class DriveSimulator {
   std::int64_t next_wakeup() const;
 
   /// Executes one control command; returns the reply ("ok …" or "error …"). Commands:
-  /// `loss P`, `delay MS`, `silent NODE [on|off]`, `mute-pdos NODE [on|off]`, `fault NODE CODE`,
-  /// `force-stuck NODE N`,
+  /// `loss P`, `delay MS`, `silent NODE [on|off]`, `mute-pdos NODE [on|off]`,
+  /// `mute-heartbeat NODE [on|off]`, `fault NODE CODE`, `force-stuck NODE N`,
   /// `force-bias NODE N`, `encoder-jump NODE COUNTS`, `clear`, `status`.
   std::string command(const std::string& line, std::int64_t now_ns);
 

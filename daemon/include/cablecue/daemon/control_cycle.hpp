@@ -280,6 +280,7 @@ class ControlCycle {
   std::uint32_t injected_qp_failures_ = 0;
   std::uint32_t injected_stall_us_ = 0;
   std::uint32_t injected_stall_cycles_ = 0;
+  int enabled_cycles_ = 0;  ///< consecutive cycles with the drives enabled (force check delay)
   std::uint64_t qp_fallbacks_ = 0, qp_solved_ = 0, qp_max_iterations_ = 0;
   std::uint64_t estimator_warnings_ = 0;
   std::int64_t playback_step_ = 0;

@@ -25,6 +25,9 @@ struct SafetySettings {
   double workspace_margin = 0.05;        ///< m beyond the controller's box → workspace
   double force_margin =
       200.0;  ///< N beyond the machine's cable force limits → cable_force_out_of_bounds
+  /// Cycles after the drives reach operation enabled before the force bounds are checked: the
+  /// brakes open and the preload takes over from the forces they held (HIL: 3 cycles).
+  int force_check_delay_cycles = 5;
   Vector3 park_position{0.0, 0.0, 1.2};  ///< m, where `park` brings the platform
   /// m: parked when at rest this near the park pose. The MPC has no integral action: on the
   /// drives plant it settles 13 mm from the park pose with the positioning weights (HIL).

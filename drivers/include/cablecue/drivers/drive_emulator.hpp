@@ -84,6 +84,8 @@ class EmulatedDrive {
   /// A drive with muted TPDOs still sends its heartbeat and EMCYs and hears everything, but
   /// sends no TPDO1/TPDO2 (a PDO mapping or transmission fault).
   void set_tpdos_muted(bool muted) { tpdos_muted_ = muted; }
+  /// A drive with a muted heartbeat producer works on but sends no heartbeat.
+  void set_heartbeat_muted(bool muted) { heartbeat_muted_ = muted; }
   /// Drive fault: fault reaction → fault, EMCY with `error_code`.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns);
 
@@ -120,6 +122,7 @@ class EmulatedDrive {
   DriveMeasurement last_measurement_;
   bool silent_ = false;
   bool tpdos_muted_ = false;
+  bool heartbeat_muted_ = false;
   DriveStatistics stats_;
 };
 
