@@ -35,6 +35,25 @@ ReferenceHorizon history(int n, F&& f) {
   return h;
 }
 
+/// The shipped parameters without the oscillator (AR) term: the decaying extrapolation alone.
+DecayPredictorParameters decay_only() {
+  DecayPredictorParameters params;
+  params.ar_gain.setZero();
+  return params;
+}
+
+/// Only the oscillator term on every channel: no envelope, no clipping, no ridge.
+DecayPredictorParameters ar_only(int order) {
+  DecayPredictorParameters params;
+  params.ar_order = order;
+  params.ar_window = 2.0;
+  params.ar_ridge = 0.0;
+  params.ar_clip = 1e6;
+  params.ar_gain.setOnes();
+  params.ar_time_constant.setConstant(1e12);
+  return params;
+}
+
 ReferenceHorizon predict(ReferencePredictor& p, const ReferenceHorizon& past, int n) {
   ReferenceHorizon out(kNy, n + 1);
   const ReferenceKnowledge known(past.data(), past.cols());
@@ -73,7 +92,7 @@ TEST(Prediction, DecayIsExactAtTheCurrentSampleAndKeepsRest) {
 }
 
 TEST(Prediction, DecayHoldsASustainedCueForItsLongestTimeConstant) {
-  DecayPredictorParameters params;
+  DecayPredictorParameters params = decay_only();
   params.trend_gain.setZero();
   DecayPredictor p(kT, params);
   const ReferenceHorizon past = history(100, [](double) {
@@ -89,7 +108,7 @@ TEST(Prediction, DecayHoldsASustainedCueForItsLongestTimeConstant) {
 }
 
 TEST(Prediction, DecayLetsAnOscillationDieOutFast) {
-  DecayPredictorParameters params;
+  DecayPredictorParameters params = decay_only();
   params.trend_gain.setZero();
   DecayPredictor p(kT, params);
   const ReferenceHorizon past = history(100, [](double t) {
@@ -114,7 +133,7 @@ TEST(Prediction, DecayLetsAnOscillationDieOutFast) {
 }
 
 TEST(Prediction, DecayExtrapolatesADampedTrend) {
-  DecayPredictorParameters params;
+  DecayPredictorParameters params = decay_only();
   params.time_constant_min(0) = params.time_constant_max(0) = 100.0;  // no decay
   params.time_constant(0) = 100.0;
   DecayPredictor p(kT, params);
@@ -135,13 +154,128 @@ TEST(Prediction, DecayExtrapolatesADampedTrend) {
 }
 
 TEST(Prediction, DecayWorksFromASingleSample) {
-  DecayPredictor p(kT);
+  DecayPredictor p(kT, decay_only());
   ReferenceHorizon one(kNy, 1);
   one.col(0) = at_rest();
   one(3, 0) = 0.1;
   const ReferenceHorizon r = predict(p, one, 10);
   EXPECT_NEAR(r(3, 0), 0.1, 1e-12);
   EXPECT_NEAR(r(3, 10), 0.1 * std::exp(-0.5 / p.parameters().time_constant(3)), 1e-12);
+}
+
+TEST(Prediction, ArExtrapolatesARampExactly) {
+  DecayPredictor p(kT, ar_only(2));
+  auto ramp = [](double t) {
+    Output y = at_rest();
+    y(0) = 1.0 + 0.5 * t;
+    y(4) = -0.2 * t;
+    return y;
+  };
+  const ReferenceHorizon past = history(p.history_length(), ramp);
+  const ReferenceHorizon r = predict(p, past, 60);
+  for (int k = 0; k <= 60; ++k) EXPECT_LT((r.col(k) - ramp(k * kT)).norm(), 1e-6) << k;
+  EXPECT_NEAR(p.last_ar_coefficients()(0, 0), 2.0, 1e-6);
+  EXPECT_NEAR(p.last_ar_coefficients()(1, 0), -1.0, 1e-6);
+}
+
+TEST(Prediction, ArExtrapolatesADecayingSineExactly) {
+  DecayPredictor p(kT, ar_only(2));
+  const double sigma = 0.3, omega = 2.0 * kPi / 1.5;
+  auto sine = [&](double t) {
+    Output y = at_rest();
+    y(1) = 2.0 * std::exp(-sigma * t) * std::sin(omega * t + 0.4);
+    return y;
+  };
+  const ReferenceHorizon past = history(p.history_length(), sine);
+  const ReferenceHorizon r = predict(p, past, 40);
+  for (int k = 0; k <= 40; ++k) EXPECT_NEAR(r(1, k), sine(k * kT)(1), 1e-6) << k;
+  // The characteristic roots are e^{(−σ ± iω) T}.
+  EXPECT_NEAR(p.last_ar_coefficients()(0, 1), 2.0 * std::exp(-sigma * kT) * std::cos(omega * kT),
+              1e-8);
+  EXPECT_NEAR(p.last_ar_coefficients()(1, 1), -std::exp(-2.0 * sigma * kT), 1e-8);
+  // A channel at rest stays at rest.
+  for (int k = 0; k <= 40; ++k) EXPECT_EQ(r(0, k), 0.0) << k;
+}
+
+TEST(Prediction, ArOfOrderThreeFollowsAVibrationAboutAnOffset) {
+  DecayPredictor p(kT, ar_only(3));
+  auto vibration = [](double t) {  // 7 Hz about a trim of 0.8 rad/s
+    Output y = at_rest();
+    y(3) = 0.8 + 0.1 * std::sin(2.0 * kPi * 7.0 * t + 1.0);
+    return y;
+  };
+  const ReferenceHorizon past = history(p.history_length(), vibration);
+  const ReferenceHorizon r = predict(p, past, 40);
+  for (int k = 0; k <= 40; ++k) EXPECT_NEAR(r(3, k), vibration(k * kT)(3), 1e-6) << k;
+  // Order 2 cannot represent it: the same signal is not followed.
+  DecayPredictor p2(kT, ar_only(2));
+  const ReferenceHorizon r2 = predict(p2, past, 40);
+  EXPECT_GT((r2.row(3) - r.row(3)).cwiseAbs().maxCoeff(), 0.01);
+}
+
+TEST(Prediction, ArTermIsDampedClippedAndHoldsWithoutData) {
+  DecayPredictorParameters params = ar_only(2);
+  params.ar_time_constant(0) = 0.5;
+  params.ar_clip = 1.5;
+  DecayPredictor p(kT, params);
+  auto ramp = [](double t) {
+    Output y = at_rest();
+    y(0) = 1.0 + 0.5 * t;  // 0 … 1 over the 2 s window
+    y(1) = 1.0 + 0.5 * t;
+    return y;
+  };
+  const ReferenceHorizon r = predict(p, history(p.history_length(), ramp), 40);
+  for (int k = 0; k <= 40; ++k) {
+    const double free = std::min(1.0 + 0.5 * k * kT, 1.5);  // the ramp, clipped at 1.5 max|d|
+    EXPECT_NEAR(r(1, k), free, 1e-6) << k;
+    EXPECT_NEAR(r(0, k), std::exp(-k * kT / 0.5) * free, 1e-6) << k;
+  }
+  // Too few samples to fit: the AR term holds the current deviation.
+  ReferenceHorizon one(kNy, 3);
+  one.colwise() = at_rest();
+  one(1, 2) = 0.7;
+  const ReferenceHorizon h = predict(p, one, 10);
+  for (int k = 0; k <= 10; ++k) EXPECT_NEAR(h(1, k), 0.7, 1e-12) << k;
+}
+
+TEST(Prediction, DecayPredictsRestForAnEmptyHistory) {
+  DecayPredictor p(kT);
+  ReferenceHorizon out = ReferenceHorizon::Constant(kNy, 11, 7.0);
+  ReferenceHorizon none(kNy, 0);
+  p.predict(ReferenceKnowledge(none.data(), 0), out);
+  for (int k = 0; k <= 10; ++k) EXPECT_EQ(out.col(k), at_rest()) << k;
+}
+
+TEST(Prediction, PredictIsCausal) {
+  // The output depends on the window of past samples only: not on the known future, not on
+  // samples older than history_length(); and it does depend on the current sample.
+  auto p = make_predictor("predict", kT);
+  const int n_hist = p->history_length();
+  auto signal = [](double t) {
+    Output y = at_rest();
+    y(0) = 1.5 * std::sin(1.3 * t) + 0.2 * t;
+    y(1) = 3.0 * std::sin(2.0 * kPi * t / 1.2);
+    y(2) += 0.5 * std::cos(0.7 * t);
+    y(3) = 0.1 * std::sin(2.0 * kPi * 7.0 * t);
+    y(4) = 0.05 * t;
+    y(5) = 0.2 * std::sin(0.9 * t);
+    return y;
+  };
+  ReferenceHorizon long_past = history(n_hist + 50, signal);
+  const ReferenceHorizon future = history(41, [&](double t) { return signal(t + 99.0); });
+  ReferenceHorizon a(kNy, 41), b(kNy, 41), c(kNy, 41);
+  p->predict(ReferenceKnowledge(long_past.data(), long_past.cols()), a);
+  p->predict(ReferenceKnowledge(long_past.data(), long_past.cols(), future.data(), 41), b);
+  EXPECT_EQ(a, b);                            // bit for bit: the future is not read
+  long_past.leftCols(50).setConstant(123.0);  // older than the window
+  p->predict(ReferenceKnowledge(long_past.data(), long_past.cols()), c);
+  EXPECT_EQ(a, c);
+  long_past(1, long_past.cols() - 1) += 0.5;  // the current sample
+  p->predict(ReferenceKnowledge(long_past.data(), long_past.cols()), c);
+  EXPECT_GT((c - a).cwiseAbs().maxCoeff(), 0.1);
+  // Repeating a call gives the same result (no hidden state between calls).
+  p->predict(ReferenceKnowledge(long_past.data(), long_past.cols()), b);
+  EXPECT_EQ(b, c);
 }
 
 TEST(Prediction, DecayRejectsInvalidParametersAndSetsThemByName) {
@@ -155,6 +289,23 @@ TEST(Prediction, DecayRejectsInvalidParametersAndSetsThemByName) {
   params.window = 0.1;  // shorter than the lag
   EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
   EXPECT_THROW(DecayPredictor(-kT), std::invalid_argument);
+  for (double order : {-1.0, 1.5, 5.0}) {
+    params = {};
+    params.ar_order = order;
+    EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument) << order;
+  }
+  params = {};
+  params.ar_window = 0.0;
+  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  params = {};
+  params.ar_clip = 0.5;
+  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  params = {};
+  params.ar_ridge = -1.0;
+  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  params = {};
+  params.ar_time_constant(4) = 0.0;
+  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
 
   params = {};
   EXPECT_TRUE(set_decay_predictor_parameter(params, "lag", 0.5));
@@ -165,26 +316,38 @@ TEST(Prediction, DecayRejectsInvalidParametersAndSetsThemByName) {
   EXPECT_EQ(params.trend_gain, Vector6::Zero());
   EXPECT_FALSE(set_decay_predictor_parameter(params, "shape_f_w", 1.0));
   EXPECT_FALSE(set_decay_predictor_parameter(params, "lags", 1.0));
+  EXPECT_TRUE(set_decay_predictor_parameter(params, "ar_order", 3.0));
+  EXPECT_EQ(params.ar_order, 3.0);
+  EXPECT_TRUE(set_decay_predictor_parameter(params, "ar_gain_omega_y", 0.25));
+  EXPECT_EQ(params.ar_gain(4), 0.25);
   for (const auto& name : decay_predictor_parameter_names())
     EXPECT_TRUE(set_decay_predictor_parameter(params, name, 1.0)) << name;
 }
 
 TEST(Prediction, PredictAllocatesNothing) {
-  auto p = make_predictor("predict", kT);
-  const ReferenceHorizon past = history(p->history_length(), [](double t) {
-    Output y = at_rest();
-    y(0) = std::sin(t);
-    y(4) = 0.1 * t;
-    return y;
-  });
-  ReferenceHorizon out(kNy, 201);
-  testing::AllocationCounter counter;
-  for (int m = 1; m <= past.cols(); m += 7) {
-    const ReferenceKnowledge known(past.data() + kNy * (past.cols() - m), m);
-    p->predict(known, out);
+  // The shipped predictor, and the AR term at its largest order, on every channel.
+  DecayPredictorParameters largest;
+  largest.ar_order = kMaxArOrder;
+  largest.ar_gain.setConstant(0.5);
+  std::unique_ptr<ReferencePredictor> predictors[] = {
+      make_predictor("predict", kT), std::make_unique<DecayPredictor>(kT, largest)};
+  for (auto& p : predictors) {
+    const ReferenceHorizon past = history(p->history_length(), [](double t) {
+      Output y = at_rest();
+      y(0) = std::sin(t);
+      y(1) = 2.0 * std::sin(5.0 * t);
+      y(4) = 0.1 * t;
+      return y;
+    });
+    ReferenceHorizon out(kNy, 201);
+    testing::AllocationCounter counter;
+    for (int m = 1; m <= past.cols(); m += 7) {
+      const ReferenceKnowledge known(past.data() + kNy * (past.cols() - m), m);
+      p->predict(known, out);
+    }
+    EXPECT_EQ(counter.count(), 0u);
+    EXPECT_TRUE(out.allFinite());
   }
-  EXPECT_EQ(counter.count(), 0u);
-  EXPECT_TRUE(out.allFinite());
 }
 
 TEST(Prediction, DecayBeatsConstantInClosedLoopOnAHeldOutManeuver) {

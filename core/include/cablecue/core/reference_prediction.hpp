@@ -77,11 +77,29 @@ struct DecayPredictorParameters {
   double lag = 0.25;                                 ///< lag of the online autocorrelation estimate
   double window = 5.0;        ///< span of past samples it uses (the current one included)
   double prior_weight = 1.0;  ///< λ: ρ = (ρ̂ + λ ρ₀) / (1 + λ)
+  /// Oscillator term: an autoregressive model d_j = Σ_{i=1..p} a_i d_{j−i} of order p =
+  /// `ar_order` (0 = off, at most kMaxArOrder) fitted online per channel by ridge-regularised
+  /// least squares over the past `ar_window` seconds (ridge weight `ar_ridge` relative to the
+  /// window's energy, towards the hold a = (1, 0, …)) and iterated over the horizon. Exact for
+  /// constants, ramps and (decaying) sinusoids about rest once the window has seen them.
+  double ar_order = 4.0;
+  double ar_window = 2.0;
+  double ar_ridge = 0.01;
+  /// Iterates are clipped to `ar_clip` times the largest |d| of the AR window (a bad fit on an
+  /// onset cannot run away).
+  double ar_clip = 2.0;
+  /// Blend w: ŷ = y_rest + (1 − w)·(decay prediction − y_rest) + w·e^{−t/τ_ar}·d̂_AR.
+  Vector6 ar_gain = (Vector6() << 0.0, 0.25, 0.25, 0.5, 1.0, 1.0).finished();
+  /// τ_ar of the AR term's envelope e^{−t/τ_ar} (the same as scaling its roots).
+  Vector6 ar_time_constant = (Vector6() << 2.0, 2.0, 2.0, 0.5, 2.0, 2.0).finished();
 };
+
+/// Largest `ar_order` DecayPredictor accepts.
+inline constexpr int kMaxArOrder = 4;
 
 /// Names accepted by `set_decay_predictor_parameter`: the per-channel vectors with a suffix
 /// `_f_x`, `_f_y`, `_f_z`, `_omega_x`, `_omega_y`, `_omega_z` (or none: all six), and `lag`,
-/// `window`, `prior_weight`.
+/// `window`, `prior_weight`, `ar_order`, `ar_window`, `ar_ridge`, `ar_clip`.
 const std::vector<std::string>& decay_predictor_parameter_names();
 
 /// Sets one parameter by name (set-up only, e.g. from a command line); false for an unknown
@@ -96,28 +114,40 @@ bool set_decay_predictor_parameter(DecayPredictorParameters& parameters, std::st
 /// where τ follows the signal's own persistence: the lag-L autocorrelation ρ̂ of d over the
 /// past `window` seconds, shrunk towards the prior ρ₀ = e^{−L/τ₀}, clamped to the bounds and
 /// converted back, τ = −L / ln ρ. A sustained turn (ρ̂ ≈ 1) is held; an oscillating slalom or
-/// vibration (ρ̂ small) is predicted to return to its mean. The defaults were fitted on the
+/// vibration (ρ̂ small) is predicted to return to its mean. On top of that, an oscillator
+/// term: a low-order AR model of d fitted online over the last `ar_window` seconds and
+/// iterated ahead, damped with e^{−t/τ_ar} and clipped, is blended in with weight `ar_gain`,
+/// so that a slalom or a vibration is predicted to reverse rather than only to fade. All sizes
+/// are fixed at construction; predict() allocates nothing. The defaults were fitted on the
 /// closed-loop replay (N = 40, paper Table 2) of a subset of the shipped maneuvers and are
 /// evaluated on the others (docs/evaluation.md).
 class DecayPredictor final : public ReferencePredictor {
  public:
   /// Throws std::invalid_argument (set-up only) for a non-positive sample time or time
-  /// constant, inverted bounds, a shape outside [1, 4], or a lag or window outside
-  /// 0 < lag <= window <= 600 s.
+  /// constant, inverted bounds, a shape outside [1, 4], a lag or window outside
+  /// 0 < lag <= window <= 600 s, an AR order that is not an integer in [0, kMaxArOrder], an AR
+  /// window outside (0, 600] s, a negative ridge weight or a clip factor below 1.
   explicit DecayPredictor(double sample_time, const DecayPredictorParameters& parameters = {});
   void predict(const ReferenceKnowledge& known, Eigen::Ref<ReferenceHorizon> horizon) override;
-  int history_length() const override { return window_samples_; }
+  int history_length() const override { return history_samples_; }
   std::string_view name() const override { return "decay"; }
   const DecayPredictorParameters& parameters() const { return parameters_; }
   /// Time constant per channel used by the last predict() (s).
   const Vector6& last_time_constant() const { return last_tau_; }
+  /// AR coefficients a_1 … a_p per channel (column) of the last predict(); zero where the
+  /// term is off or the window was too short.
+  const Eigen::Matrix<double, kMaxArOrder, kNy>& last_ar_coefficients() const { return last_ar_; }
 
  private:
   DecayPredictorParameters parameters_;
   double sample_time_;
   int lag_samples_;
   int window_samples_;
+  int ar_order_;
+  int ar_window_samples_;
+  int history_samples_;
   Vector6 last_tau_;
+  Eigen::Matrix<double, kMaxArOrder, kNy> last_ar_;
 };
 
 /// Names of the reference prediction strategies, as `make_predictor` and the configuration
