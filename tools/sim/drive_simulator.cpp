@@ -4,8 +4,8 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <sstream>
 
@@ -67,8 +67,18 @@ void DriveSimulator::start(std::int64_t now_ns) {
 }
 
 void DriveSimulator::advance_plant(std::int64_t now_ns) {
-  const double dt = static_cast<double>(now_ns - plant_ns_) * kNsToS;
-  if (dt < 2e-5) return;
+  // In steps of at most step_s, each with the torques of its start: a closed brake is a stiff
+  // spring on the drum, which a zero-order hold over a long interval (an emulator running late,
+  // e.g. under UML) would turn unstable.
+  const auto max_step_ns = static_cast<std::int64_t>(options_.step_s * 1e9);
+  while (static_cast<double>(now_ns - plant_ns_) * kNsToS >= 2e-5) {
+    const std::int64_t t = std::min(now_ns, plant_ns_ + max_step_ns);
+    step_plant(t);
+  }
+}
+
+void DriveSimulator::step_plant(std::int64_t t_ns) {
+  const double dt = static_cast<double>(t_ns - plant_ns_) * kNsToS;
   const Input s = plant_->calibration().winding_sign;
   const Input angle_in = -s.cwiseProduct(plant_->motor_angles());
   const Input rate_in = -s.cwiseProduct(plant_->motor_rates());
@@ -82,9 +92,9 @@ void DriveSimulator::advance_plant(std::int64_t now_ns) {
     if (commanded) {
       brake_opens_ns_[i] = std::numeric_limits<std::int64_t>::max();
     } else if (brake_opens_ns_[i] == std::numeric_limits<std::int64_t>::max()) {
-      brake_opens_ns_[i] = now_ns + static_cast<std::int64_t>(options_.brake_release_s * 1e9);
+      brake_opens_ns_[i] = plant_ns_ + static_cast<std::int64_t>(options_.brake_release_s * 1e9);
     }
-    const bool brake = commanded || now_ns < brake_opens_ns_[i];
+    const bool brake = commanded || plant_ns_ < brake_opens_ns_[i];
     if (brake && !braked_[i]) lock_angle_in_[c] = angle_in[c];  // brake closes here
     braked_[i] = brake;
     torque[c] = brake ? r_over_g * tension[c] +
@@ -99,7 +109,7 @@ void DriveSimulator::advance_plant(std::int64_t now_ns) {
   plant_step_ns_total_ += spent;
   plant_step_ns_max_ = std::max(plant_step_ns_max_, spent);
   if (plant_status_ != PlantStatus::kOk) ++plant_failures_;
-  plant_ns_ = now_ns;
+  plant_ns_ = t_ns;
 }
 
 void DriveSimulator::handle(const CanFrame& f, std::int64_t now_ns) {

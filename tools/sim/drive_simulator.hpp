@@ -64,6 +64,7 @@ class DriveSimulator {
 
  private:
   void advance_plant(std::int64_t now_ns);
+  void step_plant(std::int64_t t_ns);  ///< one plant step from plant_ns_ to t_ns
   void record_row();
   int cable_of_node(int node) const;
 
