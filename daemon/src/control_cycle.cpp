@@ -315,6 +315,12 @@ void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
     (void)mpc.set_neutral_position(settings_.safety.park_position);
     (void)mpc.set_weights(positioning_weights(cueing_weights_));
   }
+  // A fault's MPC stop comes to rest with the positioning weights (seconds; the cueing weights
+  // wash out over tens, past stop_timeout); an operator's stop keeps the cueing feel.
+  if (to == ControlMode::kStop && supervisor_.state() == DaemonState::kFaultStop)
+    (void)mpc.set_weights(positioning_weights(cueing_weights_));
+  if (from == ControlMode::kStop && to != ControlMode::kStop)
+    (void)mpc.set_weights(cueing_weights_);
   if (!moving_mode(from) && moving_mode(to)) {
     mpc.initialize(parts_.estimator.estimate().x);
     mpc.prepare();  // the first feedback needs a prepared QP
@@ -387,6 +393,7 @@ void ControlCycle::compute_and_send(const SupervisorOutput& out,
         winch_.torque_setpoints(feedback_.u0, l_rate, (l_rate_next - l_rate) / mpc.sample_time());
   } else {
     feedback_us_ = 0.0;
+    injected_qp_failures_ = 0;  // an injection ends when the MPC stops (a fault, disabled)
   }
   const std::int64_t s0 = monotonic_ns();
   for (int i = 0; i < drives_; ++i) {
