@@ -16,7 +16,7 @@ import time
 class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
-                 estimator_overrides=None):
+                 estimator_overrides=None, allow_fault_injection=False):
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -24,6 +24,7 @@ class Session:
         self.port = port
         self.sock = os.path.join(self.out, "cablecued.sock")
         self.link = "@cablecue-session-%d" % os.getpid()
+        self.control = "@cablecue-sim-control-%d" % os.getpid()
         self.sim = None
         self.daemon = None
         os.makedirs(self.out, exist_ok=True)
@@ -41,7 +42,8 @@ class Session:
                                                     "    overrun_cycles: %d" % overrun_cycles]
         daemon = ["daemon:", "  realtime:", "    allow_non_realtime: true"] + safety + reference + [
             "  telemetry:", "    directory: '%s/telemetry'" % self.out,
-            "  command:", "    socket_path: '%s'" % self.sock]
+            "  command:", "    socket_path: '%s'" % self.sock,
+            "    allow_fault_injection: %s" % ("true" if allow_fault_injection else "false")]
         self._write("can.yaml", "\n".join(can) + "\n")
         self._write("daemon.yaml", "\n".join(daemon) + "\n")
         # A copy of the controller file, so that a test may edit it and reload.
@@ -68,7 +70,7 @@ class Session:
     def start_simulator(self, timeout=10.0):
         cmd = [os.path.join(self.bindir, "cablecue-sim"), "--config", self.config,
                "--record", self.path("sim.csv"), "--stats", self.path("sim.stats"),
-               "--ready-file", self.path("sim.ready")]
+               "--ready-file", self.path("sim.ready"), "--control", self.control]
         cmd += ["--iface", self.iface] if self.iface else ["--unix", self.link]
         # The emulated drives stand for hardware: real-time priority where we may.
         if subprocess.run(["chrt", "-f", "70", "true"], capture_output=True).returncode == 0:
@@ -84,9 +86,10 @@ class Session:
             time.sleep(0.1)
         return False
 
-    def start_daemon(self, notify=False, watchdog_usec=1000000):
+    def start_daemon(self, notify=False, watchdog_usec=1000000, umask=None):
         """With `notify`, the daemon gets a NOTIFY_SOCKET (and WATCHDOG_USEC) as systemd would
-        give it; what it sends is collected in `self.notifications` as (time, message)."""
+        give it; what it sends is collected in `self.notifications` as (time, message). With
+        `umask`, the daemon starts under that umask (e.g. 0, the worst case)."""
         env = dict(os.environ)
         self.notifications = []
         if notify:
@@ -115,7 +118,15 @@ class Session:
         self.daemon = subprocess.Popen(
             [os.path.join(self.bindir, "cablecued"), "--config", self.config,
              "--summary", self.path("summary.json")],
-            stdout=open(self.path("daemon.out"), "w"), stderr=subprocess.STDOUT, env=env)
+            stdout=open(self.path("daemon.out"), "w"), stderr=subprocess.STDOUT, env=env,
+            preexec_fn=None if umask is None else (lambda: os.umask(umask)))
+
+    def sim_command(self, command):
+        """A control command of cablecue-sim (loss, silent, mute-pdos, fault, force-stuck, ...);
+        its reply ("ok ..." or "error ...")."""
+        p = subprocess.run([os.path.join(self.bindir, "cablecue-sim"), "--control", self.control,
+                            "--command", command], capture_output=True, text=True, timeout=10)
+        return (p.stdout + p.stderr).strip()
 
     def notified(self, text):
         """Times at which a notification containing `text` (e.g. "READY=1") arrived."""

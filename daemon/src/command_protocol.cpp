@@ -9,9 +9,9 @@ namespace {
 using nlohmann::json;
 
 constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
-    CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,  CommandKind::kStop,
-    CommandKind::kPark,   CommandKind::kFaultReset, CommandKind::kReload, CommandKind::kSetWeights,
-    CommandKind::kInject};
+    CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,
+    CommandKind::kStop,   CommandKind::kPark,       CommandKind::kFaultReset,
+    CommandKind::kReload, CommandKind::kSetWeights, CommandKind::kInject};
 
 constexpr std::array<const char*, 3> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles"};
 
@@ -203,9 +203,9 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
       error = "command 'inject' needs exactly one of: qp_failures, stall_us";
       return false;
     }
-    if (j.contains("qp_failures") && !read_count(j["qp_failures"], "qp_failures",
-                                                 kMaxInjectedQpFailures,
-                                                 r.injection.qp_failures, error))
+    if (j.contains("qp_failures") &&
+        !read_count(j["qp_failures"], "qp_failures", kMaxInjectedQpFailures,
+                    r.injection.qp_failures, error))
       return false;
     if (j.contains("stall_us") &&
         !read_count(j["stall_us"], "stall_us", kMaxInjectedStallUs, r.injection.stall_us, error))

@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/signalfd.h>
+#include <sys/stat.h>
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
@@ -43,6 +44,9 @@ void set_up_logging() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Whatever umask it is started with, nothing the daemon creates (telemetry, the summary, the
+  // command socket before its chmod) is accessible to others (as UMask=0027 in the unit).
+  umask(0027);
   CLI::App app{"cablecued: real-time NMPC motion-cueing daemon for the cable robot"};
   std::string config_file;
   bool check_config = false;

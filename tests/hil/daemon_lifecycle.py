@@ -98,7 +98,7 @@ def main():
     os.chdir(d.out)
     check(d.start_simulator(), "cablecue-sim started")
     t_start = time.monotonic()
-    d.start_daemon(notify=True, watchdog_usec=1000000)
+    d.start_daemon(notify=True, watchdog_usec=1000000, umask=0)
     dmn = d.daemon
     figures = {}
     try:
@@ -106,6 +106,8 @@ def main():
         if not check(s.get("state") == "holding", "daemon reaches holding (got %s)" % s.get("state")):
             raise RuntimeError("no holding")
         check(s["estimator"]["calibrated"], "encoders calibrated")
+        mode = os.stat(d.sock).st_mode & 0o777
+        check(mode & 0o007 == 0, "command socket mode %o under umask 0: nothing for others" % mode)
         t_holding = time.monotonic()
         ready = d.notified("READY=1")
         check(len(ready) >= 1 and ready[0] <= t_holding + 0.5,
@@ -292,6 +294,14 @@ def main():
         check(all(1 <= x <= 3 for x in states), "emulated drives disabled at the end: %s" % states)
     except (OSError, IndexError, ValueError) as e:
         check(False, "emulator record unreadable: %r" % e)
+    # Started with umask 0: still nothing it wrote is accessible to others.
+    written = [os.path.join(root, n) for root, _, names in os.walk(d.path("telemetry"))
+               for n in names] + [d.path("summary.json")]
+    open_to_others = ["%s %o" % (p, os.stat(p).st_mode & 0o777) for p in written
+                      if os.stat(p).st_mode & 0o007]
+    check(len(written) > 1 and not open_to_others,
+          "%d files the daemon wrote under umask 0, none accessible to others %s"
+          % (len(written), open_to_others))
     figures["failures"] = failures
     json.dump(figures, open("daemon-check.json", "w"), indent=2)
     print("--- daemon log ---")

@@ -82,7 +82,7 @@ struct FaultInjection {
 /// A validated request.
 struct CommandRequest {
   CommandKind kind = CommandKind::kStatus;
-  WeightUpdate weights;       ///< set-weights only
+  WeightUpdate weights;      ///< set-weights only
   FaultInjection injection;  ///< inject only
 };
 
