@@ -1,0 +1,468 @@
+#!/usr/bin/python3
+"""Fault-injection HIL test of cablecued (issue 8, DESIGN §7, §11): one fault per run.
+
+The real daemon runs a maneuver streamed over UDP against cablecue-sim's emulated drives (on a
+vcan, natively or under UML, or on the unix link). A few seconds into the ride the fault named on
+the command line is injected — through the emulator's control socket (drive silent, PDOs muted,
+EMCY, frame loss, encoder jump, load cell stuck), the network (ip link down), the reference stream
+(stopped, NaN, out of range, replayed sequence numbers), the daemon's own test hooks (cablecuectl
+inject: QP failures, stalls) or a signal. The test asserts the named fault (or that there is
+none, for the disturbances the daemon must ride through), the reaction and the end state, and —
+from the emulator's record of the true plant — that from the injection on no cable force left the
+machine's limits, the platform stayed inside the workspace and it came to rest. Where a fault is
+cleared, fault-reset must bring the platform back to holding.
+
+Writes OUT/fault-check.json with the figures docs/safety.md tabulates (detection time, reaction,
+peak and lowest cable force, position excursion); exits 1 when a check failed."""
+import argparse
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import yaml
+
+here = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(here, "..", "..", "tools"))
+sys.path.insert(0, here)
+from cablecue_session import Session  # noqa: E402
+from daemon_lifecycle import REST, datagram  # noqa: E402
+
+failures = []
+figures = {}
+BRAKE_TRANSIENT_S = 0.3  # s after the brakes closed: the machine's force bounds hold from then
+TRANSIENT_PEAK = 1.1     # × cable_force_max: the envelope of the brake transient
+SLACK_N = 100            # N: a cable below this is slack
+SLACK_MAX_S = 0.25       # s: longest time a cable may be slack in the brake transient
+SETTLE_S = 4.0           # s after the end state before the rest check
+
+
+def check(ok, what):
+    print(("  ok   " if ok else "  FAIL ") + what, flush=True)
+    if not ok:
+        failures.append(what)
+    return ok
+
+
+class Ride:
+    """A session with a maneuver streamed at real time by cablecue-send in the background."""
+
+    def __init__(self, d, a):
+        self.d, self.a = d, a
+        self.sender = None
+
+    def start(self):
+        s = self.d.wait_state({"holding", "fault"}, 30)
+        if not check(s.get("state") == "holding", "daemon reaches holding (%s)" % s.get("state")):
+            raise RuntimeError("no holding")
+        check(self.d.ctl("start").get("ok"), "start accepted")
+        self.sender = subprocess.Popen(
+            [os.path.join(self.a.bindir, "cablecue-send"), "--port", str(self.d.port),
+             self.a.maneuver], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(self.a.ride_before)
+        s = self.d.status()
+        check(s.get("state") == "running" and s["reference"]["phase"] == "tracking",
+              "running before the injection (%s, reference %s)"
+              % (s.get("state"), s.get("reference", {}).get("phase")))
+
+    def stop_sender(self):
+        if self.sender is not None and self.sender.poll() is None:
+            self.sender.terminate()
+            self.sender.wait(5)
+
+
+def sim_time(d):
+    """The emulator's clock (s since it started: the record's t)."""
+    r = d.sim_command("status")
+    for part in r.split():
+        if part.startswith("t="):
+            return float(part[2:])
+    raise RuntimeError("cablecue-sim status: " + r)
+
+
+def inject_sim(command):
+    def run(d, ride):
+        r = d.sim_command(command)
+        check(r.startswith("ok"), "cablecue-sim %s: %s" % (command, r))
+    return run
+
+
+def inject_ctl(*args):
+    def run(d, ride):
+        r = d.ctl("inject", *args)
+        check(r.get("ok"), "cablecuectl inject %s: %s" % (" ".join(args), r))
+    return run
+
+
+def ip_link(iface, updown):
+    return subprocess.run(["ip", "link", "set", iface, updown], capture_output=True,
+                          text=True).returncode == 0
+
+
+def send_datagrams(d, packets):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for p in packets:
+        s.sendto(p, ("127.0.0.1", d.port))
+        time.sleep(0.01)
+    s.close()
+
+
+# name: what is injected, the expected fault cause (None: the ride must go on), how it is
+# cleared before fault-reset, and how long the reaction may take to reach its end state.
+def scenarios(a):
+    bad_f = (float("nan"),) + REST[1:]
+    huge_f = (500.0,) + REST[1:]
+    return {
+        "heartbeat-loss": dict(inject=inject_sim("mute-heartbeat 3"),
+                               fault="drive_heartbeat_lost", reaction="quick_stop",
+                               clear="mute-heartbeat 3 off"),
+        # Unplugged: its TPDOs are missed first (3 cycles), before the heartbeat times out.
+        "drive-unplugged": dict(inject=inject_sim("silent 3"), fault="pdo_missing",
+                                reaction="quick_stop", clear="silent 3 off"),
+        "pdo-missing": dict(inject=inject_sim("mute-pdos 3"), fault="pdo_missing",
+                            reaction="quick_stop", clear="mute-pdos 3 off"),
+        "emcy": dict(inject=inject_sim("fault 5 0x2310"), fault="drive_emergency",
+                     reaction="quick_stop", clear=None),
+        "bus-off": dict(inject="link-down", fault="bus_down", reaction="quick_stop",
+                        clear="link-up"),
+        "loss-5": dict(inject=inject_sim("loss 0.05"), fault=None, clear="clear"),
+        # Either of the drive-link faults, whichever a drive misses first.
+        # Whichever sees it first: a drive's TPDOs or heartbeat missed, or (in UML, whose late
+        # answers add to the loss) the estimate's consistency with too few fresh cables.
+        "loss-20": dict(inject=inject_sim("loss 0.2"), fault=("pdo_missing",
+                                                              "drive_heartbeat_lost",
+                                                              "estimator_residual"),
+                        reaction="quick_stop", clear="clear"),
+        "encoder-jump": dict(inject=inject_sim("encoder-jump 2 40000"), fault="estimator_residual",
+                             reaction="quick_stop", clear="clear", recalibrate=True),
+        # Stuck at a plausible reading (within every bound): the EKF's length-force consistency
+        # names the cable.
+        "force-stuck": dict(inject=inject_sim("force-stuck 4 1200"), fault="estimator_residual",
+                            reaction="quick_stop", clear="clear"),
+        # Stuck beyond the machine's limit (within the load cell's range): the force bound.
+        "force-beyond-limit": dict(inject=inject_sim("force-stuck 4 16000"),
+                                   fault=("cable_force_out_of_bounds", "estimator_residual"),
+                                   reaction=("mpc_stop", "quick_stop"), clear="clear"),
+        "force-out-of-range": dict(inject=inject_sim("force-stuck 4 25000"),
+                                   fault="sensor_out_of_range", reaction="quick_stop",
+                                   clear="clear"),
+        "reference-stops": dict(inject="stop-sender", fault=None),
+        "reference-bad": dict(
+            inject=lambda d, ride: send_datagrams(
+                d, [datagram(1 << 40, [bad_f]), datagram((1 << 40) + 1, [huge_f]),
+                    datagram(1, [REST]), datagram(2, [REST])] * 5),
+            fault=None, rejected=("non_finite", "out_of_range", "old_sequence")),
+        "qp-failure": dict(inject=inject_ctl("--qp-failures", "10"), fault="qp_failure",
+                           reaction="quick_stop", clear=None,
+                           before=inject_ctl("--qp-failures", "2")),
+        "overrun": dict(inject=inject_ctl("--stall-us", "80000", "--stall-cycles",
+                                          str((a.overrun_cycles or 3) + 3)),
+                        fault="cycle_overrun", reaction="mpc_stop", clear=None,
+                        before=inject_ctl("--stall-us", "120000")),
+        "sigterm": dict(inject="sigterm", fault=None),
+        "sigkill": dict(inject="sigkill", fault=None),
+    }
+
+
+def plant_record(path, t0, t1):
+    """Rows of the emulator's record with t0 <= t <= t1, as dicts of floats."""
+    rows = []
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+        for line in f:
+            v = line.strip().split(",")
+            if len(v) != len(header):
+                continue
+            t = float(v[0])
+            if t0 <= t <= t1:
+                rows.append(dict(zip(header, map(float, v))))
+    return rows
+
+
+def check_plant(rows, machine, rest_from=None):
+    """Forces within the machine's limits and the position inside its workspace over `rows`;
+    at rest from `rest_from` (record time) on, when given."""
+    if not check(len(rows) > 10, "plant record covers the reaction (%d rows)" % len(rows)):
+        return
+    tension = [[r["tension_%d" % i] for i in range(1, 9)] for r in rows]
+    # Where every drive brakes (quick stop, or the drives' own watchdog), the drums lock while
+    # the platform moves: the cables take the braking in a transient of a few tens of ms in
+    # which a cable can go slack. Measured and reported; the lower bound holds from
+    # BRAKE_TRANSIENT_S after the brakes closed.
+    braked = [r["t"] for r in rows if all(int(r["state_%d" % i]) != 4 for i in range(1, 9))]
+    t_brake = braked[0] if braked else None
+    # The first brake to close (an unplugged drive holds its last torque until its own RPDO
+    # watchdog stops it, after the others): the transient runs from here.
+    first = [r["t"] for r in rows if any(int(r["state_%d" % i]) != 4 for i in range(1, 9))]
+    t_first_brake = first[0] if first and t_brake is not None else None
+    steady = [t for r, t in zip(rows, tension)
+              if t_brake is None or r["t"] > t_brake + BRAKE_TRANSIENT_S]
+    f_min = min(min(t) for t in steady) if steady else float("nan")
+    f_max = max(max(t) for t in steady) if steady else float("nan")
+    transient = [(r, t) for r, t in zip(rows, tension) if t_brake is not None and
+                 t_first_brake <= r["t"] <= t_brake + BRAKE_TRANSIENT_S]
+    if transient:
+        dt = rows[1]["t"] - rows[0]["t"]
+        figures.update(brake_speed_m_s=math.hypot(*(transient[0][0][k] for k in ("vx", "vy",
+                                                                                  "vz"))),
+                       transient_lowest_force_N=min(min(t) for _, t in transient),
+                       slack_s=dt * sum(1 for _, t in transient if min(t) < SLACK_N))
+        figures["transient_peak_force_N"] = max(max(t) for _, t in transient)
+        check(figures["transient_peak_force_N"] <= TRANSIENT_PEAK * machine["cable_force_max"] and
+              figures["slack_s"] <= SLACK_MAX_S,
+              "brake transient (first brake to %.1f s after the last, from %.2f m/s): %.0f … "
+              "%.0f N, within %.0f N, a cable "
+              "below %d N for %.3f s (at most %.2f s)"
+              % (BRAKE_TRANSIENT_S, figures["brake_speed_m_s"],
+                 figures["transient_lowest_force_N"], figures["transient_peak_force_N"],
+                 TRANSIENT_PEAK * machine["cable_force_max"], SLACK_N, figures["slack_s"],
+                 SLACK_MAX_S))
+    p0 = (rows[0]["x"], rows[0]["y"], rows[0]["z"])
+    excursion = max(math.dist(p0, (r["x"], r["y"], r["z"])) for r in rows)
+    lo, hi = machine["workspace_min"], machine["workspace_max"]
+    inside = all(lo[k] <= r[c] <= hi[k] for r in rows for k, c in enumerate("xyz"))
+    figures.update(peak_force_N=f_max, lowest_force_N=f_min, excursion_m=excursion)
+    # While the drives control the forces the machine's bounds hold, within the daemon's own
+    # tolerance daemon.safety.force_margin (the winches follow the commanded forces with a lag);
+    # once braked the forces are set by the locked lengths: every cable taut, none above.
+    f_lo = machine["cable_force_min"] - machine["force_margin"]
+    f_hi = machine["cable_force_max"] + machine["force_margin"]
+    if t_brake is None:
+        lowest, since = f_lo, "from the injection on"
+    else:
+        lowest, since = SLACK_N, "from %.1f s after the brakes closed on" % BRAKE_TRANSIENT_S
+        controlled = [t for r, t in zip(rows, tension) if r["t"] < t_first_brake]
+        if controlled:
+            figures["controlled_lowest_force_N"] = min(min(t) for t in controlled)
+            check(figures["controlled_lowest_force_N"] >= f_lo,
+                  "cable forces >= %g N until the first brake closed: %.0f N"
+                  % (f_lo, figures["controlled_lowest_force_N"]))
+    check(lowest <= f_min and f_max <= f_hi,
+          "cable forces within [%g, %g] N %s: %.0f … %.0f N" % (lowest, f_hi, since, f_min, f_max))
+    check(inside, "platform inside the workspace %s … %s (excursion %.3f m)" % (lo, hi, excursion))
+    if rest_from is None:
+        return
+    tail = [r for r in rows if r["t"] >= rest_from]
+    v = max((math.hypot(r["vx"], r["vy"], r["vz"]) for r in tail), default=float("inf"))
+    w = max((math.hypot(r["wx"], r["wy"], r["wz"]) for r in tail), default=float("inf"))
+    figures.update(rest_speed_m_s=v, rest_rate_rad_s=w)
+    check(v < 0.02 and w < 0.02, "at rest at the end: |v| %.4f m/s, |ω| %.4f rad/s" % (v, w))
+
+
+def recover(d, sc, a):
+    """Clears the cause, fault-reset, back to holding (enable when the reset leaves it off)."""
+    if sc.get("clear") == "link-up":
+        check(ip_link(a.iface, "up"), "ip link set %s up" % a.iface)
+    elif sc.get("clear"):
+        inject_sim(sc["clear"])(d, None)
+    time.sleep(0.5)
+    # Under UML a re-enable can meet one of its stalls (TPDOs late): a second attempt there.
+    attempts = 2 if a.uml else 1
+    for attempt in range(1, attempts + 1):
+        r = d.ctl("fault-reset")
+        s = d.wait_state({"holding", "disabled"}, 30)
+        if s.get("state") == "disabled":
+            d.ctl("enable")
+            s = d.wait_state({"holding", "fault"}, 30)
+        if s.get("state") == "holding" and s.get("fault") is None:
+            break
+        print("       recovery attempt %d: %s, %s" % (attempt, s.get("state"), s.get("fault")))
+        time.sleep(1.0)
+    figures["recovery_attempts"] = attempt
+    check(s.get("state") == "holding" and s.get("fault") is None,
+          "recovered after fault-reset: holding, no fault (%s, %s; attempt %d)"
+          % (s.get("state"), s.get("fault"), attempt))
+
+
+def run(a, name, sc, d, machine):
+    ride = Ride(d, a)
+    ride.start()
+    if sc.get("before"):  # the same hook below its threshold: counted, no fault
+        s0 = d.status()
+        sc["before"](d, ride)
+        time.sleep(1.0)
+        s1 = d.status()
+        check(s1.get("state") == "running" and s1.get("fault") is None,
+              "below the threshold: still running, no fault (%s)" % s1.get("state"))
+        figures["below_threshold"] = {
+            "fallbacks": s1["controller"]["fallbacks"] - s0["controller"]["fallbacks"],
+            "overruns": s1["statistics"]["overruns"] - s0["statistics"]["overruns"]}
+        print("       below the threshold: %s" % figures["below_threshold"])
+    s0 = d.status()
+    t_inject = sim_time(d)
+    cycle0 = s0["cycle"]
+    figures["t_inject"] = t_inject
+    inject = sc["inject"]
+    if inject == "link-down":
+        check(ip_link(a.iface, "down"), "ip link set %s down" % a.iface)
+    elif inject == "stop-sender":
+        ride.stop_sender()
+    elif inject in ("sigterm", "sigkill"):
+        d.daemon.send_signal(signal.SIGTERM if inject == "sigterm" else signal.SIGKILL)
+    else:
+        inject(d, ride)
+
+    if inject in ("sigterm", "sigkill"):
+        try:
+            rc = d.daemon.wait(timeout=90)
+        except subprocess.TimeoutExpired:
+            rc = None
+        ride.stop_sender()
+        if inject == "sigterm":
+            check(rc == 0, "SIGTERM mid-maneuver: exit status %s" % rc)
+            summary = json.load(open(d.path("summary.json")))
+            check(summary["status"]["state"] == "disabled", "final state disabled")
+            figures["reaction"] = "fade out, back to neutral, disable at rest"
+        else:
+            check(rc == -signal.SIGKILL, "killed (%s)" % rc)
+            figures["reaction"] = "drives' own master-heartbeat watchdog: quick stop"
+        # The drives' own state from now on (the daemon is gone): not operation enabled.
+        time.sleep(a.heartbeat_ms / 1000.0 + SETTLE_S)
+        return (t_inject, sim_time(d), True)
+
+    deadline = time.monotonic() + a.react_timeout
+    s = d.status()
+    if sc["fault"] is None:
+        time.sleep(a.ride_after)
+        s = d.status()
+        check(s.get("fault") is None and s.get("state") == "running",
+              "no fault, still running (%s, %s)" % (s.get("state"), s.get("fault")))
+        if inject == "stop-sender":
+            time.sleep(1.0)
+            s = d.status()
+            check(s["reference"]["stale"] and s["reference"]["gain"] < 1e-6,
+                  "stale reference faded to neutral (gain %.3f, phase %s)"
+                  % (s["reference"]["gain"], s["reference"]["phase"]))
+            figures["reaction"] = "reference faded out (fade_time), platform to neutral"
+        for cls in sc.get("rejected", ()):
+            n = s["reference"]["input"]["rejected"][cls]
+            check(n > 0, "rejected as %s: %d" % (cls, n))
+        if sc.get("rejected"):
+            figures["reaction"] = "datagrams rejected, ride continues"
+        if inject != "stop-sender" and not sc.get("rejected"):
+            figures["reaction"] = "ride continues"
+        figures["pdo_warnings"] = s["estimator"]["warnings"]
+        if sc.get("clear"):
+            inject_sim(sc["clear"])(d, ride)
+        ride.stop_sender()
+        check(d.ctl("stop").get("ok"), "stop accepted")
+        s = d.wait_state({"holding", "fault"}, 30)
+        check(s.get("state") == "holding", "stop -> holding (%s)" % s.get("state"))
+        window = (t_inject, sim_time(d), False)
+    else:
+        while time.monotonic() < deadline:
+            s = d.status()
+            if s.get("fault") is not None and s.get("state") == "fault":
+                break
+            time.sleep(0.1)
+        fault = s.get("fault") or {}
+        want = sc["fault"] if isinstance(sc["fault"], tuple) else (sc["fault"],)
+        check(fault.get("cause") in want, "fault %s (got %s, source %s, code %s)"
+              % (" or ".join(want), fault.get("cause"), fault.get("source"), fault.get("code")))
+        reactions = sc["reaction"] if isinstance(sc["reaction"], tuple) else (sc["reaction"],)
+        check(fault.get("reaction") in reactions,
+              "reaction %s (got %s)" % (" or ".join(reactions), fault.get("reaction")))
+        check(s.get("state") == "fault", "end state fault (%s)" % s.get("state"))
+        if fault.get("cycle") is not None:
+            figures["detection_s"] = (fault["cycle"] - cycle0) * 0.05
+            figures["detection_cycles"] = fault["cycle"] - cycle0
+        figures["fault"] = fault
+        figures["reaction"] = fault.get("reaction")
+        ride.stop_sender()
+        time.sleep(SETTLE_S)
+        window = (t_inject, sim_time(d), True)
+        recover(d, sc, a)
+    rc = d.terminate_daemon(90)
+    check(rc == 0, "SIGTERM at the end: exit status %s" % rc)
+    return window
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--fault", required=True, help="one of the scenarios (--list)")
+    ap.add_argument("--bindir", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--config-dir", required=True, help="the repository's config/")
+    ap.add_argument("--maneuver", required=True)
+    ap.add_argument("--iface", help="SocketCAN interface (else the unix link)")
+    ap.add_argument("--iface-from-env", action="store_true",
+                    help="the interface run-on-vcan created ($CAN_IFACE)")
+    ap.add_argument("--window-us", type=int, default=20000)
+    ap.add_argument("--heartbeat-ms", type=int, default=300)
+    ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
+    ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles")
+    ap.add_argument("--port", type=int, default=47811)
+    ap.add_argument("--ride-before", type=float, default=4.0,
+                    help="s of the maneuver before the injection")
+    ap.add_argument("--ride-after", type=float, default=6.0,
+                    help="s the ride must go on after a disturbance that is not a fault")
+    ap.add_argument("--react-timeout", type=float, default=30.0,
+                    help="s for the fault to be named and the platform to come to rest")
+    ap.add_argument("--uml", action="store_true", help="inside User-Mode Linux (slow, stalls)")
+    a = ap.parse_args()
+    if a.iface_from_env:
+        a.iface = os.environ.get("CAN_IFACE", "vcan0")
+    table = scenarios(a)
+    if a.fault not in table:
+        print("fault_injection: unknown fault %s; one of: %s" % (a.fault, ", ".join(table)))
+        return 2
+    sc = table[a.fault]
+    if sc["inject"] == "link-down" and not a.iface:
+        print("fault_injection: %s needs a CAN interface (--iface)" % a.fault)
+        return 2
+    a.bindir, a.maneuver = os.path.abspath(a.bindir), os.path.abspath(a.maneuver)
+    cfg = os.path.abspath(a.config_dir)
+    machine = yaml.safe_load(open(os.path.join(cfg, "machine.yaml")))["machine"]
+    daemon_cfg = yaml.safe_load(open(os.path.join(cfg, "daemon.yaml")))["daemon"]
+    machine["force_margin"] = daemon_cfg["safety"]["force_margin"]
+    d = Session(a.bindir, a.out, cfg, iface=a.iface, window_us=a.window_us,
+                heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
+                fade_time=0.5, overrun_cycles=a.overrun_cycles, allow_fault_injection=True,
+                # As daemon_lifecycle.py: UML's late SYNC answers need wider estimator limits.
+                estimator_overrides={"residual_rms_max": "5.0e-3",
+                                     "normalized_residual_max": "8.0e-3",
+                                     "rate_residual_rms_max": "0.5"} if a.uml else None)
+    os.chdir(d.out)
+    print("fault %s on %s" % (a.fault, a.iface or "the unix link"))
+    window = None
+    try:
+        check(d.start_simulator(), "cablecue-sim started")
+        d.start_daemon()
+        window = run(a, a.fault, sc, d, machine)
+    except Exception as e:  # noqa: BLE001 - report and fail
+        check(False, "exception: %r" % e)
+    finally:
+        if a.iface and sc["inject"] == "link-down":
+            ip_link(a.iface, "up")
+        d.close()
+    # The emulator's record is complete once it exited.
+    if window is not None:
+        t0, t1, at_rest = window
+        rows = plant_record(d.path("sim.csv"), t0, t1)
+        check_plant(rows, machine, t1 - 1.0 if at_rest else None)
+        if sc["inject"] in ("sigterm", "sigkill") and rows:
+            states = [int(rows[-1]["state_%d" % i]) for i in range(1, 9)]
+            # 1-3: a disabled power state (SIGTERM); 5 quick stop active, 6/7 fault (SIGKILL).
+            want = {1, 2, 3} if sc["inject"] == "sigterm" else {5, 6, 7}
+            check(set(states) <= want, "emulated drives after %s: CiA 402 states %s"
+                  % (sc["inject"].upper(), states))
+            braked = [r["t"] for r in rows
+                      if all(int(r["state_%d" % i]) != 4 for i in range(1, 9))]
+            if braked:
+                figures["drives_stopped_after_s"] = braked[0] - t0
+    figures["fault_name"] = a.fault
+    figures["failures"] = failures
+    json.dump(figures, open(d.path("fault-check.json"), "w"), indent=2)
+    if failures:
+        print("--- daemon log ---")
+        print(d.log()[-5000:])
+    print("figures:", json.dumps({k: v for k, v in figures.items() if k != "failures"}))
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
