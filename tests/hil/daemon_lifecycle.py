@@ -21,7 +21,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
-from cablecue_session import Session  # noqa: E402
+from cablecue_session import add_hil_arguments, hil_session  # noqa: E402
 
 failures = []
 
@@ -60,41 +60,16 @@ def bad_datagrams(seq_base):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--bindir", required=True)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--config-dir", required=True, help="the repository's config/")
-    ap.add_argument("--maneuver", required=True)
-    ap.add_argument("--iface", help="SocketCAN interface (else the unix link)")
-    ap.add_argument("--iface-from-env", action="store_true",
-                    help="the interface run-on-vcan created ($CAN_IFACE)")
+    add_hil_arguments(ap)  # --uml: the flood is a burst from this script, the watchdog may
+    # see UML's stalls
     ap.add_argument("--replay-json", help="cablecue-replay summary of the same maneuver")
-    ap.add_argument("--window-us", type=int, default=20000)
-    ap.add_argument("--heartbeat-ms", type=int, default=300)
-    ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
-    ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles (UML)")
-    ap.add_argument("--port", type=int, default=47811)
     ap.add_argument("--tolerance", type=float, default=0.2)
-    ap.add_argument("--uml", action="store_true",
-                    help="inside User-Mode Linux: its system calls and sleeps are slow, so the "
-                         "flood is a burst from this script, and the watchdog may see UML's stalls")
     a = ap.parse_args()
-    if a.iface_from_env:
-        a.iface = os.environ.get("CAN_IFACE", "vcan0")
-    a.bindir, a.maneuver = os.path.abspath(a.bindir), os.path.abspath(a.maneuver)
     if a.replay_json:
         a.replay_json = os.path.abspath(a.replay_json)
-    cfg = os.path.abspath(a.config_dir)
+    d = hil_session(a, fade_time=0.5)
     duration = max(float(l.split(",")[0]) for l in open(a.maneuver)
                    if l[:1].isdigit() or l[:1] == "-")
-    d = Session(a.bindir, a.out, cfg, iface=a.iface, window_us=a.window_us,
-                heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
-                fade_time=0.5, overrun_cycles=a.overrun_cycles,
-                # Inside a busy UML the emulator answers SYNCs late enough that one window can
-                # hold TPDOs of two SYNCs (no SYNC counter on the wire): lengths from two
-                # instants, a residual of a few mm. Not what a real bus does: wider limits there.
-                estimator_overrides={"residual_rms_max": "5.0e-3",
-                                     "normalized_residual_max": "8.0e-3",
-                                     "rate_residual_rms_max": "0.5"} if a.uml else None)
     os.chdir(d.out)
     check(d.start_simulator(), "cablecue-sim started")
     t_start = time.monotonic()

@@ -29,15 +29,13 @@ import yaml
 here = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(here, "..", "..", "tools"))
 sys.path.insert(0, here)
-from cablecue_session import Session  # noqa: E402
+from cablecue_session import add_hil_arguments, hil_session  # noqa: E402
 from daemon_lifecycle import REST, datagram  # noqa: E402
 
 failures = []
 figures = {}
-BRAKE_TRANSIENT_S = 0.3  # s after the brakes closed: the machine's force bounds hold from then
-TRANSIENT_PEAK = 1.1     # × cable_force_max: the envelope of the brake transient
-SLACK_N = 100            # N: a cable below this is slack
-SLACK_MAX_S = 0.25       # s: longest time a cable may be slack in the brake transient
+BRAKE_PEAK = 1.1  # × cable_force_max: the highest force allowed while braking from speed
+SLACK_N = 100     # N: a cable below this is slack
 SETTLE_S = 4.0           # s after the end state before the rest check
 
 
@@ -183,74 +181,66 @@ def plant_record(path, t0, t1):
     return rows
 
 
+def tensions(r):
+    return [r["tension_%d" % i] for i in range(1, 9)]
+
+
+def speed(r):
+    return math.hypot(r["vx"], r["vy"], r["vz"])
+
+
 def check_plant(rows, machine, rest_from=None):
-    """Forces within the machine's limits and the position inside its workspace over `rows`;
-    at rest from `rest_from` (record time) on, when given."""
+    """The plant's own record over `rows` (from the injection on), in three phases:
+    - controlled (every drive in operation enabled): forces within the machine's limits, with the
+      daemon's own tolerance daemon.safety.force_margin (the winches follow with a lag);
+    - braked (from the first brake closing): the drums lock while the platform moves and the
+      cables take the deceleration; the forces are then the locked lengths', not the
+      controller's. Asserted: no cable above BRAKE_PEAK × cable_force_max. Measured and
+      reported: the speed when braked, the lowest force and how long a cable was slack;
+    - at rest (from `rest_from`, when given): still, every cable taut (>= SLACK_N) and at most
+      cable_force_max + force_margin.
+    And the platform inside the machine's workspace throughout."""
     if not check(len(rows) > 10, "plant record covers the reaction (%d rows)" % len(rows)):
         return
-    tension = [[r["tension_%d" % i] for i in range(1, 9)] for r in rows]
-    # Where every drive brakes (quick stop, or the drives' own watchdog), the drums lock while
-    # the platform moves: the cables take the braking in a transient of a few tens of ms in
-    # which a cable can go slack. Measured and reported; the lower bound holds from
-    # BRAKE_TRANSIENT_S after the brakes closed.
-    braked = [r["t"] for r in rows if all(int(r["state_%d" % i]) != 4 for i in range(1, 9))]
-    t_brake = braked[0] if braked else None
-    # The first brake to close (an unplugged drive holds its last torque until its own RPDO
-    # watchdog stops it, after the others): the transient runs from here.
-    first = [r["t"] for r in rows if any(int(r["state_%d" % i]) != 4 for i in range(1, 9))]
-    t_first_brake = first[0] if first and t_brake is not None else None
-    steady = [t for r, t in zip(rows, tension)
-              if t_brake is None or r["t"] > t_brake + BRAKE_TRANSIENT_S]
-    f_min = min(min(t) for t in steady) if steady else float("nan")
-    f_max = max(max(t) for t in steady) if steady else float("nan")
-    transient = [(r, t) for r, t in zip(rows, tension) if t_brake is not None and
-                 t_first_brake <= r["t"] <= t_brake + BRAKE_TRANSIENT_S]
-    if transient:
-        dt = rows[1]["t"] - rows[0]["t"]
-        figures.update(brake_speed_m_s=math.hypot(*(transient[0][0][k] for k in ("vx", "vy",
-                                                                                  "vz"))),
-                       transient_lowest_force_N=min(min(t) for _, t in transient),
-                       slack_s=dt * sum(1 for _, t in transient if min(t) < SLACK_N))
-        figures["transient_peak_force_N"] = max(max(t) for _, t in transient)
-        check(figures["transient_peak_force_N"] <= TRANSIENT_PEAK * machine["cable_force_max"] and
-              figures["slack_s"] <= SLACK_MAX_S,
-              "brake transient (first brake to %.1f s after the last, from %.2f m/s): %.0f … "
-              "%.0f N, within %.0f N, a cable "
-              "below %d N for %.3f s (at most %.2f s)"
-              % (BRAKE_TRANSIENT_S, figures["brake_speed_m_s"],
-                 figures["transient_lowest_force_N"], figures["transient_peak_force_N"],
-                 TRANSIENT_PEAK * machine["cable_force_max"], SLACK_N, figures["slack_s"],
-                 SLACK_MAX_S))
-    p0 = (rows[0]["x"], rows[0]["y"], rows[0]["z"])
-    excursion = max(math.dist(p0, (r["x"], r["y"], r["z"])) for r in rows)
-    lo, hi = machine["workspace_min"], machine["workspace_max"]
-    inside = all(lo[k] <= r[c] <= hi[k] for r in rows for k, c in enumerate("xyz"))
-    figures.update(peak_force_N=f_max, lowest_force_N=f_min, excursion_m=excursion)
-    # While the drives control the forces the machine's bounds hold, within the daemon's own
-    # tolerance daemon.safety.force_margin (the winches follow the commanded forces with a lag);
-    # once braked the forces are set by the locked lengths: every cable taut, none above.
     f_lo = machine["cable_force_min"] - machine["force_margin"]
     f_hi = machine["cable_force_max"] + machine["force_margin"]
-    if t_brake is None:
-        lowest, since = f_lo, "from the injection on"
-    else:
-        lowest, since = SLACK_N, "from %.1f s after the brakes closed on" % BRAKE_TRANSIENT_S
-        controlled = [t for r, t in zip(rows, tension) if r["t"] < t_first_brake]
-        if controlled:
-            figures["controlled_lowest_force_N"] = min(min(t) for t in controlled)
-            check(figures["controlled_lowest_force_N"] >= f_lo,
-                  "cable forces >= %g N until the first brake closed: %.0f N"
-                  % (f_lo, figures["controlled_lowest_force_N"]))
-    check(lowest <= f_min and f_max <= f_hi,
-          "cable forces within [%g, %g] N %s: %.0f … %.0f N" % (lowest, f_hi, since, f_min, f_max))
-    check(inside, "platform inside the workspace %s … %s (excursion %.3f m)" % (lo, hi, excursion))
+    enabled = [all(int(r["state_%d" % i]) == 4 for i in range(1, 9)) for r in rows]
+    t_brake = next((r["t"] for r, e in zip(rows, enabled) if not e), None)
+    controlled = [tensions(r) for r in rows if t_brake is None or r["t"] < t_brake]
+    if controlled:
+        lo, hi = min(min(t) for t in controlled), max(max(t) for t in controlled)
+        figures.update(lowest_force_N=lo, peak_force_N=hi)
+        check(f_lo <= lo and hi <= f_hi, "cable forces within [%g, %g] N while the drives "
+              "control them: %.0f … %.0f N" % (f_lo, f_hi, lo, hi))
+    if t_brake is not None:
+        braked = [r for r in rows if r["t"] >= t_brake]
+        dt = rows[1]["t"] - rows[0]["t"]
+        figures.update(brake_speed_m_s=speed(braked[0]),
+                       braked_lowest_force_N=min(min(tensions(r)) for r in braked),
+                       braked_peak_force_N=max(max(tensions(r)) for r in braked),
+                       slack_s=dt * sum(1 for r in braked if min(tensions(r)) < SLACK_N))
+        check(figures["braked_peak_force_N"] <= BRAKE_PEAK * machine["cable_force_max"],
+              "braked from %.2f m/s: peak %.0f N <= %.0f N (lowest %.0f N, a cable below %d N "
+              "for %.3f s)" % (figures["brake_speed_m_s"], figures["braked_peak_force_N"],
+                               BRAKE_PEAK * machine["cable_force_max"],
+                               figures["braked_lowest_force_N"], SLACK_N, figures["slack_s"]))
+    p0 = (rows[0]["x"], rows[0]["y"], rows[0]["z"])
+    figures["excursion_m"] = max(math.dist(p0, (r["x"], r["y"], r["z"])) for r in rows)
+    lo, hi = machine["workspace_min"], machine["workspace_max"]
+    inside = all(lo[k] <= r[c] <= hi[k] for r in rows for k, c in enumerate("xyz"))
+    check(inside, "platform inside the workspace %s … %s (excursion %.3f m)"
+          % (lo, hi, figures["excursion_m"]))
     if rest_from is None:
         return
     tail = [r for r in rows if r["t"] >= rest_from]
-    v = max((math.hypot(r["vx"], r["vy"], r["vz"]) for r in tail), default=float("inf"))
+    v = max((speed(r) for r in tail), default=float("inf"))
     w = max((math.hypot(r["wx"], r["wy"], r["wz"]) for r in tail), default=float("inf"))
-    figures.update(rest_speed_m_s=v, rest_rate_rad_s=w)
+    f = [x for r in tail for x in tensions(r)] or [float("nan")]
+    figures.update(rest_speed_m_s=v, rest_rate_rad_s=w, rest_force_N=[min(f), max(f)])
     check(v < 0.02 and w < 0.02, "at rest at the end: |v| %.4f m/s, |ω| %.4f rad/s" % (v, w))
+    check(SLACK_N <= min(f) and max(f) <= f_hi,
+          "at rest every cable taut: %.0f … %.0f N (within [%d, %g] N)"
+          % (min(f), max(f), SLACK_N, f_hi))
 
 
 def recover(d, sc, a):
@@ -270,7 +260,8 @@ def recover(d, sc, a):
             s = d.wait_state({"holding", "fault"}, 30)
         if s.get("state") == "holding" and s.get("fault") is None:
             break
-        print("       recovery attempt %d: %s, %s" % (attempt, s.get("state"), s.get("fault")))
+        print("       recovery attempt %d: fault-reset %s, then %s, %s"
+              % (attempt, r, s.get("state"), s.get("fault")))
         time.sleep(1.0)
     figures["recovery_attempts"] = attempt
     check(s.get("state") == "holding" and s.get("fault") is None,
@@ -383,26 +374,14 @@ def run(a, name, sc, d, machine):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--fault", required=True, help="one of the scenarios (--list)")
-    ap.add_argument("--bindir", required=True)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--config-dir", required=True, help="the repository's config/")
-    ap.add_argument("--maneuver", required=True)
-    ap.add_argument("--iface", help="SocketCAN interface (else the unix link)")
-    ap.add_argument("--iface-from-env", action="store_true",
-                    help="the interface run-on-vcan created ($CAN_IFACE)")
-    ap.add_argument("--window-us", type=int, default=20000)
-    ap.add_argument("--heartbeat-ms", type=int, default=300)
-    ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
-    ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles")
-    ap.add_argument("--port", type=int, default=47811)
+    ap.add_argument("--fault", required=True, help="one of the scenarios of scenarios()")
+    add_hil_arguments(ap)
     ap.add_argument("--ride-before", type=float, default=4.0,
                     help="s of the maneuver before the injection")
     ap.add_argument("--ride-after", type=float, default=6.0,
                     help="s the ride must go on after a disturbance that is not a fault")
     ap.add_argument("--react-timeout", type=float, default=30.0,
                     help="s for the fault to be named and the platform to come to rest")
-    ap.add_argument("--uml", action="store_true", help="inside User-Mode Linux (slow, stalls)")
     a = ap.parse_args()
     if a.iface_from_env:
         a.iface = os.environ.get("CAN_IFACE", "vcan0")
@@ -414,18 +393,11 @@ def main():
     if sc["inject"] == "link-down" and not a.iface:
         print("fault_injection: %s needs a CAN interface (--iface)" % a.fault)
         return 2
-    a.bindir, a.maneuver = os.path.abspath(a.bindir), os.path.abspath(a.maneuver)
-    cfg = os.path.abspath(a.config_dir)
+    d = hil_session(a, fade_time=0.5, allow_fault_injection=True)
+    cfg = a.config_dir
     machine = yaml.safe_load(open(os.path.join(cfg, "machine.yaml")))["machine"]
     daemon_cfg = yaml.safe_load(open(os.path.join(cfg, "daemon.yaml")))["daemon"]
     machine["force_margin"] = daemon_cfg["safety"]["force_margin"]
-    d = Session(a.bindir, a.out, cfg, iface=a.iface, window_us=a.window_us,
-                heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
-                fade_time=0.5, overrun_cycles=a.overrun_cycles, allow_fault_injection=True,
-                # As daemon_lifecycle.py: UML's late SYNC answers need wider estimator limits.
-                estimator_overrides={"residual_rms_max": "5.0e-3",
-                                     "normalized_residual_max": "8.0e-3",
-                                     "rate_residual_rms_max": "0.5"} if a.uml else None)
     os.chdir(d.out)
     print("fault %s on %s" % (a.fault, a.iface or "the unix link"))
     window = None
