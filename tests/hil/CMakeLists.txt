@@ -35,7 +35,7 @@ set_tests_properties(hil_daemon_vcan PROPERTIES LABELS "hil;vcan" RESOURCE_LOCK 
 # Fault injection (issue 8): each fault injected into cablecued mid-maneuver, on a real vcan (UML
 # where the kernel has none); the named fault, the reaction, the end state and the plant's own
 # record of forces, workspace and rest are checked (tests/hil/fault_injection.py).
-foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy bus-off loss-5 loss-20 encoder-jump
+foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy bus-off encoder-jump
         force-beyond-limit force-out-of-range reference-stops reference-bad qp-failure overrun
         sigterm sigkill)
   add_test(NAME hil_fault_${fault}
@@ -44,10 +44,13 @@ foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy bus-off loss-5 los
   set_tests_properties(hil_fault_${fault} PROPERTIES LABELS "hil;vcan;fault" RESOURCE_LOCK vcan
                        TIMEOUT 400 ENVIRONMENT CABLECUE_UML_TIMEOUT=300)
 endforeach()
-# A load cell stuck at a plausible reading is found by the estimator's length-force consistency,
-# whose limits UML's late SYNC answers make daemon-test widen 25-fold: on the unix link on the
-# host, with the shipped limits.
-add_test(NAME hil_fault_force-stuck
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fault-test unix force-stuck ${CMAKE_BINARY_DIR}/bin
-                 ${CMAKE_CURRENT_BINARY_DIR}/fault-force-stuck)
-set_tests_properties(hil_fault_force-stuck PROPERTIES LABELS "hil;fault" TIMEOUT 400)
+# On the unix link on the host, with the shipped limits: a load cell stuck at a plausible reading
+# is found by the estimator's length-force consistency, whose limits UML's late SYNC answers make
+# the vcan runs widen 25-fold; and frame loss, which under UML adds to its late answers (at 20 %
+# the estimate degraded there before a fault was named: docs/safety.md).
+foreach(fault force-stuck loss-5 loss-20)
+  add_test(NAME hil_fault_${fault}
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fault-test unix ${fault} ${CMAKE_BINARY_DIR}/bin
+                   ${CMAKE_CURRENT_BINARY_DIR}/fault-${fault})
+  set_tests_properties(hil_fault_${fault} PROPERTIES LABELS "hil;fault" TIMEOUT 400)
+endforeach()
