@@ -66,15 +66,31 @@ void DriveSimulator::start(std::int64_t now_ns) {
   for (auto& d : drives_) d->power_on(now_ns);
 }
 
+namespace {
+constexpr double kMovingMotorRate = 0.1;  ///< rad/s at a motor: 1 mm/s of cable
+}  // namespace
+
 void DriveSimulator::advance_plant(std::int64_t now_ns) {
-  // In steps of at most step_s, each with the torques of its start: a closed brake is a stiff
-  // spring on the drum, which a zero-order hold over a long interval (an emulator running late,
-  // e.g. under UML) would turn unstable.
-  const auto max_step_ns = static_cast<std::int64_t>(options_.step_s * 1e9);
-  while (static_cast<double>(now_ns - plant_ns_) * kNsToS >= 2e-5) {
-    const std::int64_t t = std::min(now_ns, plant_ns_ + max_step_ns);
-    step_plant(t);
+  if (static_cast<double>(now_ns - plant_ns_) * kNsToS < 2e-5) return;
+  // A closed brake is a stiff spring on the drum: holding its torque over a long interval (an
+  // emulator running late, e.g. under UML) turns a braking platform unstable. While a brake holds
+  // a moving platform, steps of step_s (at most kMaxSubsteps, then wider: 300 ms late is 12 ms
+  // steps, still stable), each with the torques of its start; otherwise one step, as the plant's
+  // adaptive integrator chooses its own.
+  bool braking_motion = false;
+  const double rate_max = plant_->motor_rates().cwiseAbs().maxCoeff();
+  for (std::size_t i = 0; i < drives_.size(); ++i)
+    braking_motion = braking_motion ||
+                     ((braked_[i] || drives_[i]->brake_engaged()) && rate_max > kMovingMotorRate);
+  if (!braking_motion) {
+    step_plant(now_ns);
+    return;
   }
+  constexpr std::int64_t kMaxSubsteps = 25;
+  const std::int64_t max_step_ns = std::max(static_cast<std::int64_t>(options_.step_s * 1e9),
+                                            (now_ns - plant_ns_) / kMaxSubsteps);
+  while (static_cast<double>(now_ns - plant_ns_) * kNsToS >= 2e-5)
+    step_plant(std::min(now_ns, plant_ns_ + max_step_ns));
 }
 
 void DriveSimulator::step_plant(std::int64_t t_ns) {
