@@ -269,7 +269,7 @@ def recover(d, sc, a):
           % (s.get("state"), s.get("fault"), attempt))
 
 
-def run(a, name, sc, d, machine):
+def run(a, sc, d):
     ride = Ride(d, a)
     ride.start()
     if sc.get("before"):  # the same hook below its threshold: counted, no fault
@@ -383,14 +383,12 @@ def main():
     ap.add_argument("--react-timeout", type=float, default=30.0,
                     help="s for the fault to be named and the platform to come to rest")
     a = ap.parse_args()
-    if a.iface_from_env:
-        a.iface = os.environ.get("CAN_IFACE", "vcan0")
     table = scenarios(a)
     if a.fault not in table:
         print("fault_injection: unknown fault %s; one of: %s" % (a.fault, ", ".join(table)))
         return 2
     sc = table[a.fault]
-    if sc["inject"] == "link-down" and not a.iface:
+    if sc["inject"] == "link-down" and not (a.iface or a.iface_from_env):
         print("fault_injection: %s needs a CAN interface (--iface)" % a.fault)
         return 2
     d = hil_session(a, fade_time=0.5, allow_fault_injection=True)
@@ -404,7 +402,7 @@ def main():
     try:
         check(d.start_simulator(), "cablecue-sim started")
         d.start_daemon()
-        window = run(a, a.fault, sc, d, machine)
+        window = run(a, sc, d)
     except Exception as e:  # noqa: BLE001 - report and fail
         check(False, "exception: %r" % e)
     finally:
