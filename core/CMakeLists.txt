@@ -6,6 +6,7 @@ add_library(cablecue_core STATIC
   src/quaternion.cpp
   src/robot_model.cpp
   src/rk4.cpp
+  src/controlled_stop.cpp
   src/force_distribution.cpp
   src/winch.cpp
 )

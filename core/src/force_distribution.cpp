@@ -76,4 +76,42 @@ ForceDistribution distribute_forces(const StructureMatrix& w, const Vector6& wre
   return result;
 }
 
+WrenchDistribution distribute_wrench(const StructureMatrix& w, const Vector6& wrench,
+                                     const Vector6& wrench_static, const Input& u_ref, double u_min,
+                                     double u_max) {
+  WrenchDistribution out;
+  ForceDistribution fd = distribute_forces(w, wrench, u_ref, u_min, u_max);
+  if (fd.status == ForceDistributionStatus::kFeasible) {
+    out.status = WrenchDistributionStatus::kExact;
+    out.forces = fd.forces;
+    out.wrench_scale = 1.0;
+    return out;
+  }
+  double lo = 0.0, hi = 1.0;
+  bool found = false;
+  for (int it = 0; it < 8; ++it) {
+    const double s = it == 0 ? 0.0 : 0.5 * (lo + hi);
+    fd = distribute_forces(w, wrench_static + s * (wrench - wrench_static), u_ref, u_min, u_max);
+    if (fd.status == ForceDistributionStatus::kFeasible) {
+      out.forces = fd.forces;
+      found = true;
+      lo = s;
+    } else if (it == 0) {
+      break;  // not even the static wrench
+    } else {
+      hi = s;
+    }
+  }
+  if (found) {
+    out.status = WrenchDistributionStatus::kScaled;
+    out.wrench_scale = lo;
+    return out;
+  }
+  out.status = WrenchDistributionStatus::kSaturated;
+  const Eigen::Matrix<double, 6, 6> wwt = w * w.transpose();
+  const Input u = u_ref + w.transpose() * wwt.ldlt().solve(wrench - w * u_ref);
+  out.forces = (u.allFinite() ? u : u_ref).cwiseMax(u_min).cwiseMin(u_max);
+  return out;
+}
+
 }  // namespace cablecue

@@ -278,41 +278,12 @@ WashoutCommand washout_step(const WashoutModel& model, WashoutData& d, const Out
   const StructureMatrix wm = structure_matrix(robot, x);
   const Input u_pref = Input::Constant(0.5 * (model.force_min() + model.force_max()));
   WashoutCommand cmd;
-  ForceDistribution fd =
-      distribute_forces(wm, wrench, u_pref, model.force_min(), model.force_max());
-  if (fd.status == ForceDistributionStatus::kFeasible) {
-    cmd.forces = fd.forces;
-  } else {
-    // Largest feasible fraction of the dynamic wrench, by bisection.
-    double lo = 0.0, hi = 1.0;
-    Input best = Input::Zero();
-    bool found = false;
-    for (int it = 0; it < 8; ++it) {
-      const double s = it == 0 ? 0.0 : 0.5 * (lo + hi);
-      fd = distribute_forces(wm, wrench_static + s * (wrench - wrench_static), u_pref,
-                             model.force_min(), model.force_max());
-      if (fd.status == ForceDistributionStatus::kFeasible) {
-        best = fd.forces;
-        found = true;
-        lo = s;
-      } else if (it == 0) {
-        break;  // not even the static wrench: give up on a distribution
-      } else {
-        hi = s;
-      }
-    }
-    if (found) {
-      cmd.status = WashoutStatus::kWrenchScaled;
-      cmd.forces = best;
-      cmd.wrench_scale = lo;
-    } else {
-      cmd.status = WashoutStatus::kSaturated;
-      cmd.wrench_scale = 0.0;
-      const Eigen::Matrix<double, 6, 6> wwt = wm * wm.transpose();
-      const Input u = u_pref + wm.transpose() * wwt.ldlt().solve(wrench - wm * u_pref);
-      cmd.forces = u.allFinite() ? u : u_pref;
-    }
-  }
+  const WrenchDistribution wd =
+      distribute_wrench(wm, wrench, wrench_static, u_pref, model.force_min(), model.force_max());
+  cmd.forces = wd.forces;
+  cmd.wrench_scale = wd.wrench_scale;
+  if (wd.status == WrenchDistributionStatus::kScaled) cmd.status = WashoutStatus::kWrenchScaled;
+  if (wd.status == WrenchDistributionStatus::kSaturated) cmd.status = WashoutStatus::kSaturated;
   cmd.forces = cmd.forces.cwiseMax(model.force_min()).cwiseMin(model.force_max());
 
   // Expected state at the next sample (feed-forward for the drives), then advance the

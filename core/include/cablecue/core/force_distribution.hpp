@@ -25,4 +25,25 @@ ForceDistribution distribute_forces(const StructureMatrix& w, const Vector6& wre
 
 const char* to_string(ForceDistributionStatus status);
 
+/// How `distribute_wrench` met the wrench.
+enum class WrenchDistributionStatus {
+  kExact,      ///< the whole wrench
+  kScaled,     ///< only a scaled-back dynamic part of it (`wrench_scale` < 1)
+  kSaturated,  ///< not even the static wrench: least-squares forces clamped to the bounds
+};
+
+struct WrenchDistribution {
+  WrenchDistributionStatus status = WrenchDistributionStatus::kSaturated;
+  Input forces = Input::Zero();  ///< always within [u_min, u_max]
+  double wrench_scale = 0.0;     ///< fraction of the dynamic wrench the forces produce
+};
+
+/// Forces for `wrench` (= `wrench_static` + a dynamic part); when no distribution within the
+/// bounds exists, for the largest fraction s of the dynamic part, wrench_static + s (wrench −
+/// wrench_static), found by bisection (8 steps); when not even the static wrench has one, the
+/// least-squares forces nearest to `u_ref`, clamped. Allocates nothing.
+WrenchDistribution distribute_wrench(const StructureMatrix& w, const Vector6& wrench,
+                                     const Vector6& wrench_static, const Input& u_ref, double u_min,
+                                     double u_max);
+
 }  // namespace cablecue

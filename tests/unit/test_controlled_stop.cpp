@@ -1,0 +1,158 @@
+// Controlled stop (core/controlled_stop.hpp): the plan's kinematics against numerical
+// differentiation, the stopping point kept in the box, and closed- and open-loop stops of the
+// rigid-body model from speed: at rest at the plan's end, forces within the bounds throughout,
+// no allocation per sample.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "../support/allocation_counter.hpp"
+#include "cablecue/core/controlled_stop.hpp"
+#include "cablecue/core/quaternion.hpp"
+#include "cablecue/core/rk4.hpp"
+
+namespace cablecue {
+namespace {
+
+constexpr double kT = 0.05;
+const Vector3 kBoxMin{-2.0, -2.0, 1.0};
+const Vector3 kBoxMax{2.0, 2.0, 4.0};
+
+State moving_state() {
+  State x = neutral_state(Vector3{0.3, -0.2, 2.4});
+  x.segment<4>(idx::kQuaternion) = quaternion_from_euler(0.1, -0.05, 0.02);
+  x.segment<3>(idx::kVelocity) = Vector3{0.9, -0.4, 0.2};
+  x.segment<3>(idx::kAngularVelocity) = Vector3{0.3, -0.2, 0.05};
+  return x;
+}
+
+TEST(ControlledStop, PlanRampsBothVelocitiesToZeroInOneDuration) {
+  const ControlledStopSettings s;
+  const State x0 = moving_state();
+  const ControlledStopPlan plan = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  const double speed = x0.segment<3>(idx::kVelocity).norm();
+  EXPECT_NEAR(plan.duration,
+              std::max(speed / s.deceleration,
+                       x0.segment<3>(idx::kAngularVelocity).norm() / s.angular_deceleration),
+              1e-12);
+  const State end = controlled_stop_state(plan, plan.duration);
+  EXPECT_LT(end.segment<6>(idx::kVelocity).norm(), 1e-12);
+  EXPECT_TRUE(end.segment<3>(idx::kPosition)
+                  .isApprox(x0.segment<3>(idx::kPosition) +
+                                0.5 * plan.duration * x0.segment<3>(idx::kVelocity),
+                            1e-12));
+  const State later = controlled_stop_state(plan, plan.duration + 3.0);
+  EXPECT_TRUE(later.isApprox(end, 1e-12));
+}
+
+TEST(ControlledStop, PlannedPoseDerivativesAreThePlannedVelocities) {
+  const ControlledStopPlan plan =
+      plan_controlled_stop(moving_state(), ControlledStopSettings{}, kBoxMin, kBoxMax);
+  const double h = 1e-6;
+  for (double t : {0.0, 0.1, 0.25, 0.9 * plan.duration}) {
+    const State x = controlled_stop_state(plan, t);
+    const State xp = controlled_stop_state(plan, t + h);
+    const State xm = controlled_stop_state(plan, t - h < 0.0 ? 0.0 : t - h);
+    const double span = t - h < 0.0 ? h : 2.0 * h;
+    const Vector3 dr = (xp.segment<3>(idx::kPosition) - xm.segment<3>(idx::kPosition)) / span;
+    EXPECT_TRUE(dr.isApprox(x.segment<3>(idx::kVelocity), 1e-5)) << t;
+    // q̇ = ½ q ⊗ (0, ω): the body rate from the numerical quaternion derivative.
+    const Vector4 q = x.segment<4>(idx::kQuaternion);
+    const Vector4 dq = (xp.segment<4>(idx::kQuaternion) - xm.segment<4>(idx::kQuaternion)) / span;
+    const Vector4 w = 2.0 * quaternion_product(Vector4{q(0), -q(1), -q(2), -q(3)}, dq);
+    EXPECT_NEAR(w(0), 0.0, 1e-6) << t;
+    EXPECT_TRUE(w.tail<3>().isApprox(x.segment<3>(idx::kAngularVelocity), 1e-5)) << t;
+    const Vector3 dv = (xp.segment<3>(idx::kVelocity) - xm.segment<3>(idx::kVelocity)) / span;
+    EXPECT_TRUE(dv.isApprox(-plan.start.segment<3>(idx::kVelocity) / plan.duration, 1e-5)) << t;
+  }
+}
+
+TEST(ControlledStop, StoppingPointStaysInTheBox) {
+  ControlledStopSettings s;
+  State x0 = neutral_state(Vector3{1.7, 0.0, 2.5});
+  x0(idx::kVelocity) = 1.5;  // 0.45 m at 2.5 m/s²: past the wall at 2 m
+  const ControlledStopPlan plan = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  const State end = controlled_stop_state(plan, plan.duration);
+  EXPECT_LE(end(idx::kPosition), kBoxMax(0) + 1e-9);
+  EXPECT_GT(end(idx::kPosition), 1.9);  // at the wall, not short of it
+  // Capped at deceleration_max: from 0.05 m away it overshoots rather than exceed the cap.
+  x0(idx::kPosition) = 1.95;
+  const ControlledStopPlan capped = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  EXPECT_NEAR(capped.duration, 1.5 / s.deceleration_max, 1e-12);
+}
+
+TEST(ControlledStop, SettingsAreValidated) {
+  EXPECT_STREQ(ControlledStopSettings{}.invalid_reason(), "");
+  ControlledStopSettings s;
+  s.deceleration = 0.0;
+  EXPECT_STRNE(s.invalid_reason(), "");
+  s = ControlledStopSettings{};
+  s.deceleration_max = 1.0;  // below deceleration
+  EXPECT_STRNE(s.invalid_reason(), "");
+  s = ControlledStopSettings{};
+  s.angular_deceleration = std::nan("");
+  EXPECT_STRNE(s.invalid_reason(), "");
+}
+
+/// Runs a stop of the rigid-body model from `x0` (RK4, 1 ms steps, forces held per sample)
+/// until `after` s past the plan's end; returns the state then, with the extreme forces and the
+/// allocations on the way.
+State run_stop(const State& x0, bool closed_loop, double after, double* peak_force,
+               double* low_force, std::size_t* allocations) {
+  const RobotModel model(default_machine());
+  const ControlledStopSettings s;
+  const double u_min = 1000.0, u_max = 9000.0;
+  const ControlledStopPlan plan = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  State x = x0;
+  Input u = Input::Constant(5000.0);
+  *peak_force = 0.0;
+  *low_force = 1e9;
+  *allocations = 0;
+  const int samples = static_cast<int>(std::ceil((plan.duration + after) / kT));
+  for (int k = 0; k < samples; ++k) {
+    ControlledStopCommand cmd;
+    {
+      testing::AllocationCounter counter;
+      cmd = controlled_stop_forces(model, s, plan, k * kT, kT, closed_loop ? &x : nullptr, u, u_min,
+                                   u_max);
+      *allocations += counter.count();
+    }
+    u = cmd.forces;
+    *peak_force = std::max(*peak_force, u.maxCoeff());
+    *low_force = std::min(*low_force, u.minCoeff());
+    for (int i = 0; i < 50; ++i) x = rk4_step(model, x, u, kT / 50);
+  }
+  return x;
+}
+
+TEST(ControlledStop, ClosedLoopBringsTheRigidBodyToRestWithinTheForceBounds) {
+  double hi = 0.0, lo = 0.0;
+  std::size_t allocations = 0;
+  const State x = run_stop(moving_state(), true, 0.5, &hi, &lo, &allocations);
+  EXPECT_LT(x.segment<3>(idx::kVelocity).norm(), 0.01);
+  EXPECT_LT(x.segment<3>(idx::kAngularVelocity).norm(), 0.01);
+  EXPECT_LE(hi, 9000.0);
+  EXPECT_GE(lo, 1000.0);
+  EXPECT_EQ(allocations, 0u);
+}
+
+TEST(ControlledStop, OpenLoopFromTheLastTrustedStateComesNearlyToRest) {
+  double hi = 0.0, lo = 0.0;
+  std::size_t allocations = 0;
+  const State x0 = moving_state();
+  const State x = run_stop(x0, false, 0.0, &hi, &lo, &allocations);
+  // No feedback: at the end of the ramp (where the drives brake) the ideal model has followed
+  // its own plan from 1 m/s and 0.36 rad/s (forces from the plan at mid-sample).
+  EXPECT_LT(x.segment<3>(idx::kVelocity).norm(), 0.02);
+  EXPECT_LT(x.segment<3>(idx::kAngularVelocity).norm(), 0.02);
+  const ControlledStopPlan plan =
+      plan_controlled_stop(x0, ControlledStopSettings{}, kBoxMin, kBoxMax);
+  const State end = controlled_stop_state(plan, plan.duration);
+  EXPECT_LT((x.segment<3>(idx::kPosition) - end.segment<3>(idx::kPosition)).norm(), 0.005);
+  EXPECT_LE(hi, 9000.0);
+  EXPECT_GE(lo, 1000.0);
+  EXPECT_EQ(allocations, 0u);
+}
+
+}  // namespace
+}  // namespace cablecue
