@@ -12,6 +12,7 @@ daemon:
   supervisor:
     enable_timeout_cycles: 100  # drives must be enabled within (5 s at 50 ms)
     stop_timeout_cycles: 200    # the platform must come to rest within (10 s)
+    controlled_stop_timeout_cycles: 60  # a controlled stop not done within (3 s): quick stop
   safety:
     qp_failure_cycles: 3           # consecutive unusable QP results → qp_failure
     overrun_cycles: 3              # consecutive overruns → cycle_overrun
@@ -20,6 +21,13 @@ daemon:
     workspace_margin: 0.05         # m beyond the controller's position box → workspace fault
     force_margin: 200.0            # N beyond the machine's cable force limits → force fault
     force_check_delay_cycles: 5    # after enabling, force bounds checked from this cycle on
+    # Faults that leave every drive answering (estimate, load cell, QP, a drive's heartbeat or
+    # EMCY) ramp the motion down along its path before the brakes close (docs/safety.md).
+    controlled_stop:
+      enabled: true                # false: those faults quick-stop (brake at speed) at once
+      deceleration: 2.5            # m/s² of the translation
+      deceleration_max: 5.0        # m/s²: raised up to this to stop inside the position box
+      angular_deceleration: 3.0    # rad/s²
     park_position: [0.0, 0.0, 1.2] # m, where `park` brings the platform (inside the box)
     park_tolerance: 0.03           # m: parked when at rest this near (the MPC has no integral action)
   # m: where the platform rests (brakes closed) when the daemon starts; the encoders are

@@ -446,6 +446,8 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
     MapReader sv = r.map("supervisor", Presence::kOptional);
     sv.optional("enable_timeout_cycles", s.supervisor.enable_timeout_cycles, IntRange::at_least(1));
     sv.optional("stop_timeout_cycles", s.supervisor.stop_timeout_cycles, IntRange::at_least(1));
+    sv.optional("controlled_stop_timeout_cycles", s.supervisor.controlled_stop_timeout_cycles,
+                IntRange::at_least(1));
   }
   {
     MapReader sf = r.map("safety", Presence::kOptional);
@@ -457,6 +459,14 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
     sf.optional("workspace_margin", safety.workspace_margin, RealRange::non_negative());
     sf.optional("force_margin", safety.force_margin, RealRange::non_negative());
     sf.optional("force_check_delay_cycles", safety.force_check_delay_cycles, IntRange{0, 100});
+    {
+      MapReader cs = sf.map("controlled_stop", Presence::kOptional);
+      ControlledStopSettings& stop = safety.controlled_stop;
+      cs.optional("enabled", s.supervisor.controlled_stop);
+      cs.optional("deceleration", stop.deceleration, RealRange::positive());
+      cs.optional("deceleration_max", stop.deceleration_max, RealRange::positive());
+      cs.optional("angular_deceleration", stop.angular_deceleration, RealRange::positive());
+    }
     sf.optional("park_position", safety.park_position);
     sf.optional("park_tolerance", safety.park_tolerance, RealRange::positive());
   }
@@ -479,6 +489,9 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
 void validate_daemon(daemon::DaemonSettings& s, const ControllerSettings* controller,
                      Validator& v) {
   const std::size_t errors_before = v.diagnostics().error_count();
+  const ControlledStopSettings& stop = s.safety.controlled_stop;
+  v.at_least("daemon.safety.controlled_stop.deceleration_max", stop.deceleration_max,
+             stop.deceleration, "daemon.safety.controlled_stop.deceleration");
   daemon::ReferenceSettings& reference = s.reference;
   const daemon::ReferenceBounds& bounds = reference.input.bounds;
   v.at_most("daemon.reference.sample_spacing_min", bounds.sample_spacing_min,

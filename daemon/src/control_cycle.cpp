@@ -19,6 +19,27 @@ bool moving_mode(ControlMode m) {
   return m != ControlMode::kOff;
 }
 
+/// Controlled by the MPC (the controlled stop runs without it).
+bool mpc_mode(ControlMode m) {
+  return m != ControlMode::kOff && m != ControlMode::kControlledStop;
+}
+
+// Fewer than 7 cables this cycle (TPDOs missing) leaves no redundancy to judge the estimate
+// by; missing TPDOs are the master's fault to raise, after missing_pdo_fault_count cycles.
+// An encoder whose position step disagrees with its velocity while the lengths stay
+// consistent is the winch–cable mode (~17 Hz) the trapezoidal rule cannot follow during hard
+// manoeuvres: it names a cable when the length residual fires, alone it is a warning.
+constexpr auto kEstimatorWarningsOnly =
+    static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
+    static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
+
+/// An estimate the controllers may act on: updated from usable readings, no health check failed
+/// but the warnings.
+bool estimate_healthy(const StateEstimate& e) {
+  if (e.status == EstimatorStatus::kOk) return true;
+  return e.status == EstimatorStatus::kFault && (e.faults & ~kEstimatorWarningsOnly) == 0u;
+}
+
 }  // namespace
 
 const char* to_string(CycleEvent::Detail detail) {
@@ -240,16 +261,8 @@ Fault ControlCycle::detect_fault(const StateEstimate& estimate) noexcept {
     return fault(FaultCause::kQpFailure, -1, static_cast<std::uint32_t>(feedback_.qp_status));
   if (!parts_.estimator.calibrated()) return Fault{};
 
-  // Fewer than 7 cables this cycle (TPDOs missing) leaves no redundancy to judge the estimate
-  // by; missing TPDOs are the master's fault to raise, after missing_pdo_fault_count cycles.
-  // An encoder whose position step disagrees with its velocity while the lengths stay
-  // consistent is the winch–cable mode (~17 Hz) the trapezoidal rule cannot follow during hard
-  // manoeuvres: it names a cable when the length residual fires, alone it is a warning.
-  constexpr auto kWarningsOnly =
-      static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
-      static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
-  const EstimatorFaults health = estimate.faults & ~kWarningsOnly;
-  if ((estimate.faults & kWarningsOnly) != 0u) ++estimator_warnings_;
+  const EstimatorFaults health = estimate.faults & ~kEstimatorWarningsOnly;
+  if ((estimate.faults & kEstimatorWarningsOnly) != 0u) ++estimator_warnings_;
   if (estimate.status == EstimatorStatus::kFault && health != 0u) {
     if (has_fault(estimate.faults, EstimatorFault::kForceOutOfRange)) {
       int cable = -1;
@@ -321,19 +334,59 @@ void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
     (void)mpc.set_weights(positioning_weights(cueing_weights_));
   if (from == ControlMode::kStop && to != ControlMode::kStop)
     (void)mpc.set_weights(cueing_weights_);
-  if (!moving_mode(from) && moving_mode(to)) {
+  if (!mpc_mode(from) && mpc_mode(to)) {
     mpc.initialize(parts_.estimator.estimate().x);
     mpc.prepare();  // the first feedback needs a prepared QP
     parts_.shaper.reset();
     consecutive_qp_failures_ = 0;
     feedback_valid_ = false;
   }
+  if (to == ControlMode::kControlledStop) start_controlled_stop();
   if (to == ControlMode::kTrack && from != ControlMode::kTrack) {
     playback_step_ = 0;
     playback_ended_ = false;
   }
   // A fault stop wants the zero-motion reference now, not after a fade.
   if (supervisor_.state() == DaemonState::kFaultStop) parts_.shaper.reset();
+}
+
+void ControlCycle::start_controlled_stop() noexcept {
+  const ControllerSettings& cs = parts_.controller.settings();
+  // From the last trusted estimate (this cycle's when it is trusted), at its own time.
+  stop_open_loop_ = !estimate_trusted_;
+  stop_plan_cycle_ = trusted_cycle_;
+  stop_plan_ = plan_controlled_stop(trusted_state_, settings_.safety.controlled_stop,
+                                    cs.position_min, cs.position_max);
+  const double f_min = cs.cable_force_min_kN * 1e3, f_max = cs.cable_force_max_kN * 1e3;
+  stop_forces_ = feedback_valid_ && feedback_.u0.allFinite()
+                     ? Input(feedback_.u0.cwiseMax(f_min).cwiseMin(f_max))
+                     : Input::Constant(0.5 * (f_min + f_max));
+}
+
+void ControlCycle::controlled_stop_step(const StateEstimate& estimate) noexcept {
+  const RtiController& mpc = parts_.controller;
+  const ControllerSettings& cs = mpc.settings();
+  const double T = mpc.sample_time();
+  // Open loop once the estimate has not been trusted: it may not be again after an encoder jump.
+  if (!estimate_trusted_) stop_open_loop_ = true;
+  const double t = static_cast<double>(cycle_ - stop_plan_cycle_) * T;
+  const ControlledStopCommand cmd =
+      controlled_stop_forces(mpc.model(), settings_.safety.controlled_stop, stop_plan_, t, T,
+                             stop_open_loop_ ? nullptr : &estimate.x, stop_forces_,
+                             cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
+  stop_forces_ = cmd.forces;
+  const State& x = stop_open_loop_ ? cmd.planned : estimate.x;
+  const Input l_rate = length_rate_matrix(mpc.model(), x) * x.tail<6>();
+  const Input l_rate_next =
+      length_rate_matrix(mpc.model(), cmd.planned_next) * cmd.planned_next.tail<6>();
+  torque_Nm_ = winch_.torque_setpoints(cmd.forces, l_rate, (l_rate_next - l_rate) / T);
+}
+
+bool ControlCycle::controlled_stop_done() const noexcept {
+  if (mode_ != ControlMode::kControlledStop) return false;
+  // The forces of the sample the ramp ends in have been applied.
+  return static_cast<double>(cycle_ - stop_plan_cycle_) * parts_.controller.sample_time() >=
+         stop_plan_.duration;
 }
 
 ReferenceView ControlCycle::reference_view() noexcept {
@@ -362,7 +415,11 @@ void ControlCycle::compute_and_send(const SupervisorOutput& out,
   torque_Nm_.setZero();
   view_ = reference_view();
   parts_.shaper.update(view_, mode_ == ControlMode::kTrack);
-  if (moving_mode(out.control) && parts_.estimator.calibrated()) {
+  if (out.control == ControlMode::kControlledStop) {
+    feedback_us_ = 0.0;
+    injected_qp_failures_ = 0;
+    controlled_stop_step(estimate);
+  } else if (moving_mode(out.control) && parts_.estimator.calibrated()) {
     parts_.predictor.predict(parts_.shaper.knowledge(), horizon_);
     (void)mpc.set_reference(horizon_);
     const std::int64_t c0 = thread_cpu_ns();
@@ -452,7 +509,9 @@ void ControlCycle::write_telemetry(const StateEstimate& estimate) noexcept {
   r->estimator_faults = estimate.faults;
   for (int i = 0; i < kNu; ++i) {
     const auto j = static_cast<std::size_t>(i);
-    r->force_commanded_N[j] = feedback_valid_ ? feedback_.u0(i) : 0.0;
+    r->force_commanded_N[j] = mode_ == ControlMode::kControlledStop ? stop_forces_(i)
+                              : feedback_valid_                     ? feedback_.u0(i)
+                                                                    : 0.0;
     r->force_measured_N[j] = force_measured_(i);
     r->torque_setpoint_Nm[j] = torque_Nm_(i);
   }
@@ -489,6 +548,7 @@ void ControlCycle::publish_status() noexcept {
   s.time_s = static_cast<double>(wakeup_ns_ - first_release_ns_) * 1e-9;
   s.state = supervisor_.state();
   s.fault = supervisor_.active_fault();
+  s.reaction = supervisor_.reaction();
   s.transitions = supervisor_.transition_count();
   s.reference_source = view_.source;
   s.reference_phase = parts_.shaper.phase();
@@ -665,6 +725,19 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   in.command = pending_command_;
   in.fault = detect_fault(estimate);
   if (in.fault.cause == FaultCause::kNone) in.fault = shutdown_fault;
+  estimate_trusted_ = estimator.calibrated() && estimate_healthy(estimate);
+  if (estimate_trusted_) {
+    trusted_state_ = estimate.x;
+    trusted_cycle_ = cycle_;
+  }
+  bool answering = configured_;
+  for (int i = 0; i < drives_; ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    answering = answering && !parts_.master.node(j).pdo_timeout &&
+                parts_.master.feedback(j).state == drivers::cia402::State::kOperationEnabled;
+  }
+  in.drives_answering = answering;
+  in.controlled_stop_done = controlled_stop_done();
   const std::uint64_t transitions_before = supervisor_.transition_count();
   const DaemonState state_before = supervisor_.state();
   output_ = supervisor_.update(in, cycle_);
@@ -691,6 +764,7 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
     if (tr.cause != FaultCause::kNone) {
       ev.source = supervisor_.active_fault().source;
       ev.code = supervisor_.active_fault().code;
+      ev.reaction = supervisor_.reaction();
     }
     emit(ev);
   }
@@ -709,7 +783,7 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
 
   // Prepare the next cycle.
   preparation_us_ = 0.0;
-  if (moving_mode(mode_) && estimator.calibrated()) {
+  if (mpc_mode(mode_) && estimator.calibrated()) {
     const std::int64_t c0 = thread_cpu_ns();
     const std::int64_t t0 = monotonic_ns();
     parts_.controller.prepare();

@@ -224,10 +224,9 @@ void Daemon::log_event(const CycleEvent& ev) {
   switch (ev.kind) {
     case CycleEvent::Kind::kTransition:
       if (ev.cause != FaultCause::kNone) {
-        spdlog::error(
-            "cycle {}: {} -> {}: fault {} (source {}, code 0x{:x}), reaction {}", ev.cycle,
-            to_string(ev.from), to_string(ev.to), to_string(ev.cause), ev.source, ev.code,
-            reaction_for(ev.cause) == FaultReaction::kMpcStop ? "stop with the MPC" : "quick stop");
+        spdlog::error("cycle {}: {} -> {}: fault {} (source {}, code 0x{:x}), reaction {}",
+                      ev.cycle, to_string(ev.from), to_string(ev.to), to_string(ev.cause),
+                      ev.source, ev.code, to_string(ev.reaction));
       } else if (ev.command != OperatorCommand::kNone) {
         spdlog::info("cycle {}: {} -> {} (command {})", ev.cycle, to_string(ev.from),
                      to_string(ev.to), to_string(ev.command));
@@ -449,13 +448,11 @@ json Daemon::status_json() {
   j["cycle"] = s.cycle;
   j["time_s"] = s.time_s;
   if (s.fault.cause != FaultCause::kNone) {
-    j["fault"] = {
-        {"cause", to_string(s.fault.cause)},
-        {"source", s.fault.source},
-        {"code", s.fault.code},
-        {"cycle", s.fault.cycle},
-        {"reaction",
-         reaction_for(s.fault.cause) == FaultReaction::kMpcStop ? "mpc_stop" : "quick_stop"}};
+    j["fault"] = {{"cause", to_string(s.fault.cause)},
+                  {"source", s.fault.source},
+                  {"code", s.fault.code},
+                  {"cycle", s.fault.cycle},
+                  {"reaction", to_string(s.reaction)}};
   } else {
     j["fault"] = nullptr;
   }

@@ -84,17 +84,43 @@ const char* to_string(OperatorCommand command) {
   return "unknown";
 }
 
-FaultReaction reaction_for(FaultCause cause) {
+const char* to_string(FaultReaction reaction) {
+  switch (reaction) {
+    case FaultReaction::kMpcStop:
+      return "mpc_stop";
+    case FaultReaction::kControlledStop:
+      return "controlled_stop";
+    case FaultReaction::kQuickStop:
+      return "quick_stop";
+  }
+  return "unknown";
+}
+
+FaultReaction reaction_for(FaultCause cause, bool drives_answering) {
   switch (cause) {
     // Sensors, estimate and all eight drives still trusted: stop with the MPC.
     case FaultCause::kCableForceOutOfBounds:
     case FaultCause::kWorkspace:
     case FaultCause::kCycleOverrun:  // occasional overruns: the loop still runs
       return FaultReaction::kMpcStop;
-    // A drive, the bus, the estimate or the controller cannot be trusted: quick stop.
+    // The estimate or the controller is not trusted, or a drive warns, but the drives follow.
+    case FaultCause::kEstimatorResidual:
+    case FaultCause::kSensorOutOfRange:
+    case FaultCause::kQpFailure:
+    case FaultCause::kDriveHeartbeatLost:
+    case FaultCause::kDriveEmergency:
+      return drives_answering ? FaultReaction::kControlledStop : FaultReaction::kQuickStop;
+    // A drive or the bus cannot be trusted, or a stop failed: quick stop.
     default:
       return FaultReaction::kQuickStop;
   }
+}
+
+FaultReaction Supervisor::reaction_to(FaultCause cause, bool drives_answering) const {
+  const FaultReaction r = reaction_for(cause, drives_answering);
+  return r == FaultReaction::kControlledStop && !settings_.controlled_stop
+             ? FaultReaction::kQuickStop
+             : r;
 }
 
 void Supervisor::go(DaemonState to, std::uint64_t cycle, FaultCause cause,
@@ -125,9 +151,13 @@ SupervisorOutput Supervisor::output(bool accepted) const {
       out.control = ControlMode::kTrack;
       break;
     case DaemonState::kStopping:
-    case DaemonState::kFaultStop:
       out.drives = DriveCommand::kEnable;
       out.control = ControlMode::kStop;
+      break;
+    case DaemonState::kFaultStop:
+      out.drives = DriveCommand::kEnable;
+      out.control = reaction_ == FaultReaction::kControlledStop ? ControlMode::kControlledStop
+                                                                : ControlMode::kStop;
       break;
     case DaemonState::kParking:
       out.drives = DriveCommand::kEnable;
@@ -143,35 +173,46 @@ SupervisorOutput Supervisor::output(bool accepted) const {
 
 SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cycle) {
   ++cycles_in_state_;
+  const bool enabling_late =
+      state_ == DaemonState::kEnabling && cycles_in_state_ > settings_.enable_timeout_cycles;
+  // Parking may cross the whole workspace: twice the time of a stop.
+  int stop_limit = settings_.stop_timeout_cycles;
+  if (state_ == DaemonState::kParking) stop_limit = 2 * settings_.stop_timeout_cycles;
+  if (state_ == DaemonState::kFaultStop && reaction_ == FaultReaction::kControlledStop)
+    stop_limit = settings_.controlled_stop_timeout_cycles;
+  const bool stop_late = (state_ == DaemonState::kStopping || state_ == DaemonState::kParking ||
+                          state_ == DaemonState::kFaultStop) &&
+                         cycles_in_state_ > stop_limit;
   Fault fault = in.fault;
+  if (state_ == DaemonState::kFaultStop && fault.cause != FaultCause::kNone) {
+    // A stop under way only gets more severe: the MPC's stop gives way to the controlled stop
+    // (recorded as fault-stop → fault-stop with the new cause), either to a quick stop. A fault
+    // that persists or calls for no more (a lost heartbeat stays lost) lets the stop go on.
+    const FaultReaction reaction = reaction_to(fault.cause, in.drives_answering);
+    if (reaction == FaultReaction::kQuickStop) {
+      reaction_ = reaction;
+      go(DaemonState::kFault, cycle, fault.cause, OperatorCommand::kNone);
+      return output(in.command == OperatorCommand::kNone);
+    }
+    if (reaction > reaction_) {
+      reaction_ = reaction;
+      go(DaemonState::kFaultStop, cycle, fault.cause, OperatorCommand::kNone);
+      return output(in.command == OperatorCommand::kNone);
+    }
+    fault = Fault{};
+  }
   if (fault.cause == FaultCause::kNone) {
-    const bool enabling_late =
-        state_ == DaemonState::kEnabling && cycles_in_state_ > settings_.enable_timeout_cycles;
-    // Parking may cross the whole workspace: twice the time of a stop.
-    const int stop_limit = state_ == DaemonState::kParking ? 2 * settings_.stop_timeout_cycles
-                                                           : settings_.stop_timeout_cycles;
-    const bool stop_late = (state_ == DaemonState::kStopping || state_ == DaemonState::kParking ||
-                            state_ == DaemonState::kFaultStop) &&
-                           cycles_in_state_ > stop_limit;
     if (enabling_late) fault = Fault{FaultCause::kEnableTimeout, -1, 0, cycle};
     if (stop_late) fault = Fault{FaultCause::kStopTimeout, -1, 0, cycle};
   }
 
   if (fault.cause != FaultCause::kNone && state_ != DaemonState::kFault) {
-    const FaultReaction reaction = reaction_for(fault.cause);
     const bool moving = state_ == DaemonState::kHolding || state_ == DaemonState::kRunning ||
                         state_ == DaemonState::kStopping || state_ == DaemonState::kParking;
-    if (state_ != DaemonState::kFaultStop) {
-      fault_ = fault;
-      reaction_ = reaction;
-    }
-    if (moving && reaction == FaultReaction::kMpcStop) {
-      go(DaemonState::kFaultStop, cycle, fault.cause, OperatorCommand::kNone);
-    } else if (state_ != DaemonState::kFaultStop || reaction == FaultReaction::kQuickStop ||
-               fault.cause == FaultCause::kStopTimeout) {
-      reaction_ = FaultReaction::kQuickStop;
-      go(DaemonState::kFault, cycle, fault.cause, OperatorCommand::kNone);
-    }
+    if (state_ != DaemonState::kFaultStop) fault_ = fault;  // the first cause stays named
+    reaction_ = moving ? reaction_to(fault.cause, in.drives_answering) : FaultReaction::kQuickStop;
+    go(reaction_ == FaultReaction::kQuickStop ? DaemonState::kFault : DaemonState::kFaultStop,
+       cycle, fault.cause, OperatorCommand::kNone);
     return output(in.command == OperatorCommand::kNone);
   }
 
@@ -229,9 +270,13 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
           go(DaemonState::kDisabled, cycle, FaultCause::kNone, OperatorCommand::kNone);
       }
       break;
-    case DaemonState::kFaultStop:
-      if (in.platform_at_rest) go(DaemonState::kFault, cycle, fault_.cause, OperatorCommand::kNone);
+    case DaemonState::kFaultStop: {
+      // The controlled stop ends with its ramp: its estimate may be the untrusted one.
+      const bool done = reaction_ == FaultReaction::kControlledStop ? in.controlled_stop_done
+                                                                    : in.platform_at_rest;
+      if (done) go(DaemonState::kFault, cycle, fault_.cause, OperatorCommand::kNone);
       break;
+    }
     case DaemonState::kFault:
       if (cmd == OperatorCommand::kFaultReset) {
         fault_ = Fault{};

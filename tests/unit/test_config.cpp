@@ -246,6 +246,29 @@ TEST_F(ConfigTest, MinNotBelowMax) {
                                "controller.cable_force_max_kN (9), got 9");
 }
 
+TEST_F(ConfigTest, ControlledStopKeysAreReadAndChecked) {
+  const auto ok = load(
+      "daemon:\n  supervisor:\n    controlled_stop_timeout_cycles: 40\n  safety:\n"
+      "    controlled_stop:\n      enabled: false\n      deceleration: 2\n"
+      "      deceleration_max: 4\n      angular_deceleration: 1.5\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  const daemon::DaemonSettings& d = ok.value().daemon;
+  EXPECT_FALSE(d.supervisor.controlled_stop);
+  EXPECT_EQ(d.supervisor.controlled_stop_timeout_cycles, 40);
+  EXPECT_EQ(d.safety.controlled_stop.deceleration, 2.0);
+  EXPECT_EQ(d.safety.controlled_stop.deceleration_max, 4.0);
+  EXPECT_EQ(d.safety.controlled_stop.angular_deceleration, 1.5);
+
+  EXPECT_EQ(only_error(load("daemon:\n  safety:\n    controlled_stop:\n      deceleration: 0\n")),
+            at("controller.yaml") +
+                ":4:21: daemon.safety.controlled_stop.deceleration: expected a real number > 0, "
+                "got 0");
+  EXPECT_EQ(only_error(load("daemon:\n  safety:\n    controlled_stop:\n      deceleration: 6\n")),
+            at("controller.yaml") +
+                ":3:5: daemon.safety.controlled_stop.deceleration_max: expected at least 6 "
+                "(daemon.safety.controlled_stop.deceleration), got 5 (default)");
+}
+
 TEST_F(ConfigTest, BoundOutsideMachineLimitMarksDefaults) {
   // The controller's default 9 kN exceeds a machine limited to 8 kN.
   const auto r = load("controller:\n  horizon: 40\n",
@@ -507,6 +530,12 @@ void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSe
       std::tie(t.qp_failure_cycles, t.overrun_cycles, t.rest_velocity, t.rest_angular_velocity,
                t.workspace_margin, t.force_margin, t.park_tolerance));
   EXPECT_TRUE(s.park_position == t.park_position);
+  EXPECT_EQ(std::tie(a.supervisor.controlled_stop, a.supervisor.controlled_stop_timeout_cycles),
+            std::tie(b.supervisor.controlled_stop, b.supervisor.controlled_stop_timeout_cycles));
+  EXPECT_EQ(std::tie(s.controlled_stop.deceleration, s.controlled_stop.deceleration_max,
+                     s.controlled_stop.angular_deceleration),
+            std::tie(t.controlled_stop.deceleration, t.controlled_stop.deceleration_max,
+                     t.controlled_stop.angular_deceleration));
   EXPECT_TRUE(a.calibration_position == b.calibration_position);
   EXPECT_EQ(a.enable_at_start, b.enable_at_start);
 

@@ -241,5 +241,59 @@ TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
     EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
 }
 
+// A controller fault mid-maneuver: the controlled stop ramps the moving platform down without
+// the MPC, on the cycle's thread without allocation, and the drives brake it at rest.
+TEST(ControlCycle, AControllerFaultMidManeuverStopsUnderControlWithoutAllocation) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  for (int i = 0; i < 10; ++i) rig.step();
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < 60; ++i) rig.step();  // 3 s into the double lane change
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
+  const double speed_at_fault = rig.cycle->status().estimated_state.segment<3>(6).norm();
+
+  const double f_min = rig.controller.cable_force_min_kN * 1e3;
+  const double f_max = rig.controller.cable_force_max_kN * 1e3;
+  double force_lo = f_max, force_hi = f_min, speed_at_brake = -1.0;
+  std::size_t allocations = 0;
+  bool stopped_under_control = false;
+  {
+    testing::AllocationCounter counter;
+    CycleRequest inject;
+    inject.kind = CycleRequest::Kind::kInjectQpFailures;
+    inject.count = 1000;  // the controller stays broken: the stop must not need it
+    ASSERT_TRUE(rig.cycle->post(inject));
+    for (int i = 0; i < 80 && rig.cycle->supervisor().state() != DaemonState::kFault; ++i) {
+      rig.step();
+      const CycleStatus& s = rig.cycle->status();
+      // The estimate of the cycle that commands the brakes.
+      if (s.state == DaemonState::kFault) speed_at_brake = s.estimated_state.segment<3>(6).norm();
+      if (s.state != DaemonState::kFaultStop) continue;
+      stopped_under_control = stopped_under_control || s.reaction == FaultReaction::kControlledStop;
+      for (int d = 0; d < s.drive_count; ++d) {
+        force_lo = std::min(force_lo, s.drives[static_cast<std::size_t>(d)].cable_force_N);
+        force_hi = std::max(force_hi, s.drives[static_cast<std::size_t>(d)].cable_force_N);
+      }
+    }
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0u) << "heap allocations on the cycle's thread in the controlled stop";
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kFault);
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kQpFailure);
+  EXPECT_EQ(rig.cycle->supervisor().reaction(), FaultReaction::kControlledStop);
+  EXPECT_TRUE(stopped_under_control);
+  // Braked at rest, not at the maneuver's speed; the measured forces stayed within bounds
+  // (10 % for the load cells' noise and the winch-cable mode).
+  EXPECT_GT(speed_at_fault, 0.1);
+  EXPECT_LT(speed_at_brake, 0.05) << "at the fault " << speed_at_fault << " m/s";
+  EXPECT_GT(force_lo, 0.9 * f_min);
+  EXPECT_LT(force_hi, 1.1 * f_max);
+  for (int i = 0; i < 10; ++i) rig.step();
+  for (std::size_t i = 0; i < rig.master->drives(); ++i)
+    EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
+}
+
 }  // namespace
 }  // namespace cablecue::daemon

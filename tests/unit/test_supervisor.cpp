@@ -101,11 +101,9 @@ TEST_F(SupervisorTest, TrustedFaultStopsWithTheMpcThenFaults) {
   EXPECT_EQ(done.drives, DriveCommand::kQuickStop);
 }
 
-TEST_F(SupervisorTest, UntrustedFaultsQuickStopAtOnce) {
-  for (FaultCause cause :
-       {FaultCause::kDriveHeartbeatLost, FaultCause::kDriveEmergency, FaultCause::kDriveFault,
-        FaultCause::kPdoMissing, FaultCause::kBusOff, FaultCause::kBusDown,
-        FaultCause::kEstimatorResidual, FaultCause::kSensorOutOfRange, FaultCause::kQpFailure}) {
+TEST_F(SupervisorTest, UntrustedDrivesOrBusQuickStopAtOnce) {
+  for (FaultCause cause : {FaultCause::kDriveFault, FaultCause::kPdoMissing, FaultCause::kBusOff,
+                           FaultCause::kBusDown}) {
     Supervisor s(SupervisorSettings{10, 20});
     SupervisorInput i;
     i.drives_configured = true;
@@ -123,9 +121,122 @@ TEST_F(SupervisorTest, UntrustedFaultsQuickStopAtOnce) {
     const SupervisorOutput out = s.update(i, 5);
     EXPECT_EQ(out.state, DaemonState::kFault) << to_string(cause);
     EXPECT_EQ(out.drives, DriveCommand::kQuickStop) << to_string(cause);
+    EXPECT_EQ(s.reaction(), FaultReaction::kQuickStop) << to_string(cause);
     EXPECT_EQ(s.active_fault().cause, cause);
     EXPECT_EQ(s.active_fault().code, 0x2310u);
   }
+}
+
+TEST_F(SupervisorTest, UntrustedEstimateOrControllerStopsUnderControlWhileDrivesAnswer) {
+  for (FaultCause cause :
+       {FaultCause::kDriveHeartbeatLost, FaultCause::kDriveEmergency,
+        FaultCause::kEstimatorResidual, FaultCause::kSensorOutOfRange, FaultCause::kQpFailure}) {
+    for (bool answering : {true, false}) {
+      Supervisor s(SupervisorSettings{10, 20});
+      SupervisorInput i;
+      i.drives_configured = true;
+      s.update(i, 1);
+      i.command = OperatorCommand::kEnable;
+      s.update(i, 2);
+      i.command = OperatorCommand::kNone;
+      i.drives_enabled = true;
+      s.update(i, 3);
+      i.command = OperatorCommand::kStart;
+      s.update(i, 4);
+      ASSERT_EQ(s.state(), DaemonState::kRunning);
+      i.command = OperatorCommand::kNone;
+      i.drives_answering = answering;
+      i.fault = Fault{cause, 2, 0, 5};
+      const SupervisorOutput out = s.update(i, 5);
+      if (!answering) {
+        EXPECT_EQ(out.state, DaemonState::kFault) << to_string(cause);
+        EXPECT_EQ(out.drives, DriveCommand::kQuickStop) << to_string(cause);
+        EXPECT_EQ(s.reaction(), FaultReaction::kQuickStop) << to_string(cause);
+        continue;
+      }
+      EXPECT_EQ(out.state, DaemonState::kFaultStop) << to_string(cause);
+      EXPECT_EQ(out.drives, DriveCommand::kEnable) << to_string(cause);
+      EXPECT_EQ(out.control, ControlMode::kControlledStop) << to_string(cause);
+      EXPECT_EQ(s.reaction(), FaultReaction::kControlledStop) << to_string(cause);
+      // The fault persists (a lost heartbeat stays lost) and the estimate says "at rest": the
+      // stop goes on until its ramp has ended.
+      i.platform_at_rest = true;
+      EXPECT_EQ(s.update(i, 6).state, DaemonState::kFaultStop) << to_string(cause);
+      i.controlled_stop_done = true;
+      const SupervisorOutput done = s.update(i, 7);
+      EXPECT_EQ(done.state, DaemonState::kFault) << to_string(cause);
+      EXPECT_EQ(done.drives, DriveCommand::kQuickStop) << to_string(cause);
+      EXPECT_EQ(s.active_fault().cause, cause);
+    }
+  }
+}
+
+TEST_F(SupervisorTest, ControlledStopDisabledQuickStops) {
+  SupervisorSettings settings{10, 20};
+  settings.controlled_stop = false;
+  sup = Supervisor(settings);
+  bring_to_holding();
+  in.platform_at_rest = false;
+  const SupervisorOutput out =
+      step(OperatorCommand::kNone, Fault{FaultCause::kEstimatorResidual, 1, 0, 0});
+  EXPECT_EQ(out.state, DaemonState::kFault);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kQuickStop);
+}
+
+TEST_F(SupervisorTest, AFaultWhileNotMovingQuickStops) {
+  in.drives_configured = true;
+  step();
+  step(OperatorCommand::kEnable);  // enabling: not yet holding the platform
+  step(OperatorCommand::kNone, Fault{FaultCause::kQpFailure, -1, 0, 0});
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kQuickStop);
+}
+
+TEST_F(SupervisorTest, ControlledStopTimesOutIntoQuickStop) {
+  SupervisorSettings settings{10, 20};
+  settings.controlled_stop_timeout_cycles = 5;
+  sup = Supervisor(settings);
+  bring_to_holding();
+  in.platform_at_rest = false;
+  const Fault f{FaultCause::kDriveHeartbeatLost, 3, 0, 0};
+  step(OperatorCommand::kNone, f);
+  ASSERT_EQ(sup.state(), DaemonState::kFaultStop);
+  for (int i = 0; i < 5; ++i) step(OperatorCommand::kNone, f);  // the fault persists
+  EXPECT_EQ(sup.state(), DaemonState::kFaultStop);
+  step(OperatorCommand::kNone, f);
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.transition(sup.transition_count() - 1).cause, FaultCause::kStopTimeout);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kDriveHeartbeatLost);
+}
+
+TEST_F(SupervisorTest, StopsOnlyGetMoreSevere) {
+  bring_to_holding();
+  in.platform_at_rest = false;
+  step(OperatorCommand::kNone, Fault{FaultCause::kWorkspace, -1, 0, 0});
+  ASSERT_EQ(sup.state(), DaemonState::kFaultStop);
+  ASSERT_EQ(sup.reaction(), FaultReaction::kMpcStop);
+  // MPC stop → controlled stop, recorded with the new cause.
+  const SupervisorOutput out =
+      step(OperatorCommand::kNone, Fault{FaultCause::kEstimatorResidual, 4, 0, 0});
+  EXPECT_EQ(out.state, DaemonState::kFaultStop);
+  EXPECT_EQ(out.control, ControlMode::kControlledStop);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kControlledStop);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kWorkspace);  // the first cause stays named
+  const Transition& t = sup.transition(sup.transition_count() - 1);
+  EXPECT_EQ(t.from, DaemonState::kFaultStop);
+  EXPECT_EQ(t.to, DaemonState::kFaultStop);
+  EXPECT_EQ(t.cause, FaultCause::kEstimatorResidual);
+  // A milder fault changes nothing; at rest by the estimate does not end a controlled stop.
+  const std::uint64_t n = sup.transition_count();
+  in.platform_at_rest = true;
+  EXPECT_EQ(step(OperatorCommand::kNone, Fault{FaultCause::kWorkspace, -1, 0, 0}).control,
+            ControlMode::kControlledStop);
+  EXPECT_EQ(sup.transition_count(), n);
+  // A quick-stop fault ends it at once.
+  step(OperatorCommand::kNone, Fault{FaultCause::kPdoMissing, 5, 0, 0});
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kQuickStop);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kWorkspace);
 }
 
 TEST_F(SupervisorTest, QuickStopFaultEscalatesAnMpcStop) {
@@ -133,11 +244,22 @@ TEST_F(SupervisorTest, QuickStopFaultEscalatesAnMpcStop) {
   in.platform_at_rest = false;
   step(OperatorCommand::kNone, Fault{FaultCause::kWorkspace, -1, 0, 0});
   ASSERT_EQ(sup.state(), DaemonState::kFaultStop);
-  step(OperatorCommand::kNone, Fault{FaultCause::kDriveHeartbeatLost, 4, 0, 0});
+  step(OperatorCommand::kNone, Fault{FaultCause::kBusOff, -1, 0, 0});
   EXPECT_EQ(sup.state(), DaemonState::kFault);
   EXPECT_EQ(sup.active_fault().cause, FaultCause::kWorkspace);  // the first cause stays named
   const Transition& t = sup.transition(sup.transition_count() - 1);
-  EXPECT_EQ(t.cause, FaultCause::kDriveHeartbeatLost);
+  EXPECT_EQ(t.cause, FaultCause::kBusOff);
+}
+
+TEST_F(SupervisorTest, AMpcStopWithAPersistentFaultStillTimesOut) {
+  bring_to_holding();
+  in.platform_at_rest = false;
+  const Fault f{FaultCause::kWorkspace, -1, 0, 0};
+  for (int i = 0; i < 21; ++i) step(OperatorCommand::kNone, f);
+  EXPECT_EQ(sup.state(), DaemonState::kFaultStop);
+  step(OperatorCommand::kNone, f);
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.transition(sup.transition_count() - 1).cause, FaultCause::kStopTimeout);
 }
 
 TEST_F(SupervisorTest, FaultStopTimesOutIntoQuickStop) {
@@ -204,7 +326,12 @@ TEST(FaultNames, AreStableAndDistinct) {
   EXPECT_STREQ(to_string(FaultCause::kDriveHeartbeatLost), "drive_heartbeat_lost");
   EXPECT_STREQ(to_string(DaemonState::kFaultStop), "fault-stop");
   EXPECT_EQ(reaction_for(FaultCause::kWorkspace), FaultReaction::kMpcStop);
-  EXPECT_EQ(reaction_for(FaultCause::kEstimatorResidual), FaultReaction::kQuickStop);
+  EXPECT_EQ(reaction_for(FaultCause::kEstimatorResidual), FaultReaction::kControlledStop);
+  EXPECT_EQ(reaction_for(FaultCause::kEstimatorResidual, false), FaultReaction::kQuickStop);
+  EXPECT_EQ(reaction_for(FaultCause::kBusOff), FaultReaction::kQuickStop);
+  EXPECT_STREQ(to_string(FaultReaction::kMpcStop), "mpc_stop");
+  EXPECT_STREQ(to_string(FaultReaction::kControlledStop), "controlled_stop");
+  EXPECT_STREQ(to_string(FaultReaction::kQuickStop), "quick_stop");
 }
 
 }  // namespace

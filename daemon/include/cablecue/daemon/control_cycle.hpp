@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "cablecue/core/controlled_stop.hpp"
 #include "cablecue/core/reference_prediction.hpp"
 #include "cablecue/core/rti_controller.hpp"
 #include "cablecue/core/state_estimator.hpp"
@@ -79,6 +80,7 @@ struct CycleEvent {
   DaemonState from = DaemonState::kConnecting;
   DaemonState to = DaemonState::kConnecting;
   FaultCause cause = FaultCause::kNone;
+  FaultReaction reaction = FaultReaction::kQuickStop;  ///< for fault transitions
   OperatorCommand command = OperatorCommand::kNone;
   int source = -1;
   std::uint32_t code = 0;
@@ -123,6 +125,7 @@ struct CycleStatus {
   double time_s = 0.0;
   DaemonState state = DaemonState::kConnecting;
   Fault fault;
+  FaultReaction reaction = FaultReaction::kQuickStop;  ///< to `fault`, when there is one
   std::uint64_t transitions = 0;
   // Reference.
   ReferenceSource reference_source = ReferenceSource::kNone;
@@ -233,6 +236,9 @@ class ControlCycle {
   void on_mode_change(ControlMode from, ControlMode to) noexcept;
   ReferenceView reference_view() noexcept;
   void compute_and_send(const SupervisorOutput& out, const StateEstimate& estimate) noexcept;
+  void start_controlled_stop() noexcept;
+  void controlled_stop_step(const StateEstimate& estimate) noexcept;
+  bool controlled_stop_done() const noexcept;
   void accumulate_tracking(const ReferenceView& view) noexcept;
   void write_telemetry(const StateEstimate& estimate) noexcept;
   void publish_status() noexcept;
@@ -289,6 +295,14 @@ class ControlCycle {
   Vector3 cueing_neutral_ = Vector3::Zero();
   ReferenceView view_{};
   ReferenceHorizon horizon_;
+  // The last estimate trusted (no estimator or sensor fault), where a controlled stop plans from.
+  State trusted_state_ = State::Zero();
+  std::uint64_t trusted_cycle_ = 0;
+  bool estimate_trusted_ = false;  // this cycle's
+  ControlledStopPlan stop_plan_{};
+  std::uint64_t stop_plan_cycle_ = 0;  // the cycle of the plan's t = 0
+  bool stop_open_loop_ = false;        // no trusted estimate since the stop began
+  Input stop_forces_ = Input::Zero();
   Input torque_Nm_ = Input::Zero();
   std::array<double, 16> torque_permille_{};
   Input force_measured_ = Input::Zero();

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 
+#include "cablecue/core/controlled_stop.hpp"
 #include "cablecue/core/types.hpp"
 #include "cablecue/daemon/command_server.hpp"   // CommandServerSettings
 #include "cablecue/daemon/realtime.hpp"         // RealtimeSettings
@@ -28,6 +29,9 @@ struct SafetySettings {
   /// Cycles after the drives reach operation enabled before the force bounds are checked: the
   /// brakes open and the preload takes over from the forces they held (HIL: 3 cycles).
   int force_check_delay_cycles = 5;
+  /// The controlled stop's ramp (key `safety.controlled_stop`; `enabled` is
+  /// SupervisorSettings::controlled_stop).
+  ControlledStopSettings controlled_stop;
   Vector3 park_position{0.0, 0.0, 1.2};  ///< m, where `park` brings the platform
   /// m: parked when at rest this near the park pose. The MPC has no integral action: on the
   /// drives plant it settles 13 mm from the park pose with the positioning weights (HIL).

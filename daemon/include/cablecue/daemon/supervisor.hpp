@@ -6,9 +6,17 @@
 ///   connecting → disabled → enabling → holding ⇄ running, running → stopping → holding,
 ///   holding → parking → disabled, and from any state: fault-stop → fault (or fault directly).
 ///
-/// Every fault has a named cause and a reaction: with trusted sensors and actuators the MPC
-/// itself brings the platform to rest (fault-stop, terminal constraints make it feasible);
-/// otherwise the drives get a quick stop.
+/// Every fault has a named cause and a reaction, the mildest that is still safe:
+///  - mpc_stop: sensors, estimate, controller and all drives trusted: the MPC itself brings the
+///    platform to rest (fault-stop; terminal constraints make it feasible), then the brakes;
+///  - controlled_stop: the estimate or the controller is not trusted (or a drive's heartbeat or
+///    an EMCY warns) but every drive still answers and follows: the controlled stop
+///    (core/controlled_stop.hpp) ramps the motion down along its own path, in closed loop on the
+///    estimate when it is trusted, open loop from the last trusted one otherwise, then the
+///    brakes (a platform braked at speed meets peaks beyond the cable limit);
+///  - quick_stop: a drive does not answer, the bus is down, or a stop took too long: every
+///    drive quick-stops and brakes at once.
+/// A further fault during a stop can only make the reaction more severe.
 
 #include <array>
 #include <cstdint>
@@ -50,13 +58,19 @@ enum class FaultCause : std::uint8_t {
 const char* to_string(FaultCause cause);
 const char* to_string(DaemonState state);
 
+/// Ordered by severity.
 enum class FaultReaction : std::uint8_t {
-  kMpcStop,    ///< sensors and actuators trusted: the MPC stops the motion
-  kQuickStop,  ///< drives quick-stop and brake
+  kMpcStop,         ///< sensors and actuators trusted: the MPC stops the motion
+  kControlledStop,  ///< every drive answers: the controlled stop ramps the motion down
+  kQuickStop,       ///< drives quick-stop and brake
 };
 
-/// The reaction a cause calls for.
-FaultReaction reaction_for(FaultCause cause);
+/// "mpc_stop", "controlled_stop", "quick_stop" (status and logs).
+const char* to_string(FaultReaction reaction);
+
+/// The reaction a cause calls for; `drives_answering`: every drive's PDOs arrive and it is in
+/// operation enabled (otherwise nothing milder than a quick stop is possible).
+FaultReaction reaction_for(FaultCause cause, bool drives_answering = true);
 
 /// A fault with its cause and where it came from.
 struct Fault {
@@ -81,16 +95,22 @@ const char* to_string(OperatorCommand command);
 enum class DriveCommand : std::uint8_t { kDisable, kEnable, kQuickStop };
 /// What the controller should do.
 enum class ControlMode : std::uint8_t {
-  kOff,    ///< no setpoints (drives not enabled)
-  kHold,   ///< still reference at the neutral pose
-  kTrack,  ///< the (shaped) reference
-  kStop,   ///< reference faded to neutral, come to rest
-  kPark,   ///< move to the park pose
+  kOff,             ///< no setpoints (drives not enabled)
+  kHold,            ///< still reference at the neutral pose
+  kTrack,           ///< the (shaped) reference
+  kStop,            ///< reference faded to neutral, come to rest
+  kPark,            ///< move to the park pose
+  kControlledStop,  ///< no MPC: the controlled stop ramps the motion down
 };
 
 struct SupervisorSettings {
   int enable_timeout_cycles = 100;  ///< 5 s at 50 ms
   int stop_timeout_cycles = 200;    ///< 10 s to come to rest
+  /// false: no controlled stop, its faults quick-stop at once (key
+  /// `daemon.safety.controlled_stop.enabled`).
+  bool controlled_stop = true;
+  /// A controlled stop not done within this long ends in a quick stop (3 s at 50 ms).
+  int controlled_stop_timeout_cycles = 60;
 };
 
 /// What the cycle observed, for one supervisor step.
@@ -101,6 +121,9 @@ struct SupervisorInput {
   bool platform_at_rest = false;   ///< estimated velocities below the rest thresholds
   bool at_park_pose = false;       ///< estimated pose at the park pose
   bool reference_faded = true;     ///< the shaped reference has reached neutral
+  /// Every drive's PDOs arrive (none timed out) and it is in operation enabled.
+  bool drives_answering = true;
+  bool controlled_stop_done = false;  ///< the controlled stop's ramp has ended
   OperatorCommand command = OperatorCommand::kNone;
   Fault fault;  ///< the first fault detected this cycle, if any
 };
@@ -133,6 +156,8 @@ class Supervisor {
   DaemonState state() const { return state_; }
   /// The fault that led to fault-stop/fault (cause kNone otherwise).
   const Fault& active_fault() const { return fault_; }
+  /// The reaction to it (meaningful in fault-stop and fault).
+  FaultReaction reaction() const { return reaction_; }
   /// Transitions, newest last; `transition_count()` may exceed kHistory (the ring keeps the
   /// newest).
   std::uint64_t transition_count() const { return transitions_; }
@@ -140,6 +165,8 @@ class Supervisor {
 
  private:
   void go(DaemonState to, std::uint64_t cycle, FaultCause cause, OperatorCommand command);
+  /// reaction_for(), with a disabled controlled stop replaced by a quick stop.
+  FaultReaction reaction_to(FaultCause cause, bool drives_answering) const;
   SupervisorOutput output(bool accepted) const;
 
   SupervisorSettings settings_;
