@@ -33,11 +33,14 @@ constexpr auto kEstimatorWarningsOnly =
     static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
     static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
 
-/// An estimate the controllers may act on: updated from usable readings, no health check failed
-/// but the warnings.
-bool estimate_healthy(const StateEstimate& e) {
+/// An estimate the controlled stop may start from and close its loop on: updated from usable
+/// readings, no health check failed; fewer than 7 cables is accepted (no redundancy, but
+/// consistent), a position step that disagrees with the encoder's velocity is not (under frame
+/// loss such an estimate was seen 2 m/s off).
+bool estimate_trusted_for_stop(const StateEstimate& e) {
   if (e.status == EstimatorStatus::kOk) return true;
-  return e.status == EstimatorStatus::kFault && (e.faults & ~kEstimatorWarningsOnly) == 0u;
+  return e.status == EstimatorStatus::kFault &&
+         (e.faults & ~static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables)) == 0u;
 }
 
 }  // namespace
@@ -75,6 +78,16 @@ CostWeights positioning_weights(const CostWeights& cueing) {
   // pose 10 / velocity 1 takes 4.5 s but 5.9 m/s² and forces on their 1 kN bound).
   w.state.head<7>() = w.state.head<7>().cwiseMax(0.1);  // pose
   w.state.tail<6>() = w.state.tail<6>().cwiseMax(0.1);  // velocities
+  w.terminal_state = w.terminal_state.cwiseMax(w.state);
+  return w;
+}
+
+/// A fault's MPC stop: the velocities weighted to come to rest, the position barely (it need
+/// not go back to where the fault struck), the attitude levelled as when positioning.
+CostWeights stopping_weights(const CostWeights& cueing) {
+  CostWeights w = positioning_weights(cueing);
+  w.state.head<3>() = w.state.head<3>().cwiseMin(0.01);
+  w.state.tail<6>() = w.state.tail<6>().cwiseMax(10.0);
   w.terminal_state = w.terminal_state.cwiseMax(w.state);
   return w;
 }
@@ -328,12 +341,19 @@ void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
     (void)mpc.set_neutral_position(settings_.safety.park_position);
     (void)mpc.set_weights(positioning_weights(cueing_weights_));
   }
-  // A fault's MPC stop comes to rest with the positioning weights (seconds; the cueing weights
-  // wash out over tens, past stop_timeout); an operator's stop keeps the cueing feel.
-  if (to == ControlMode::kStop && supervisor_.state() == DaemonState::kFaultStop)
-    (void)mpc.set_weights(positioning_weights(cueing_weights_));
-  if (from == ControlMode::kStop && to != ControlMode::kStop)
+  // A fault's MPC stop comes to rest where it is, with the positioning weights (seconds; the
+  // cueing weights wash out over tens, and the way back to neutral can take longer than
+  // stop_timeout); an operator's stop keeps the cueing feel and returns to neutral.
+  if (to == ControlMode::kStop && supervisor_.state() == DaemonState::kFaultStop) {
+    const ControllerSettings& cs = mpc.settings();
+    const Vector3 here = parts_.estimator.estimate().x.head<3>();
+    (void)mpc.set_neutral_position(here.cwiseMax(cs.position_min).cwiseMin(cs.position_max));
+    (void)mpc.set_weights(stopping_weights(cueing_weights_));
+  }
+  if (from == ControlMode::kStop && to != ControlMode::kStop) {
+    (void)mpc.set_neutral_position(cueing_neutral_);
     (void)mpc.set_weights(cueing_weights_);
+  }
   if (!mpc_mode(from) && mpc_mode(to)) {
     mpc.initialize(parts_.estimator.estimate().x);
     mpc.prepare();  // the first feedback needs a prepared QP
@@ -725,12 +745,14 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   in.command = pending_command_;
   in.fault = detect_fault(estimate);
   if (in.fault.cause == FaultCause::kNone) in.fault = shutdown_fault;
-  estimate_trusted_ = estimator.calibrated() && estimate_healthy(estimate);
+  estimate_trusted_ = estimator.calibrated() && estimate_trusted_for_stop(estimate);
   if (estimate_trusted_) {
     trusted_state_ = estimate.x;
     trusted_cycle_ = cycle_;
   }
-  bool answering = configured_;
+  // A controlled stop needs the whole link: every drive's TPDOs this cycle, none timed out,
+  // every drive in operation enabled (frame loss makes the estimate and the setpoints unsure).
+  bool answering = configured_ && measured_.complete;
   for (int i = 0; i < drives_; ++i) {
     const auto j = static_cast<std::size_t>(i);
     answering = answering && !parts_.master.node(j).pdo_timeout &&

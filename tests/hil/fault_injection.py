@@ -108,14 +108,15 @@ def send_datagrams(d, packets):
     s.close()
 
 
-# name: what is injected, the expected fault cause (None: the ride must go on), how it is
-# cleared before fault-reset, and how long the reaction may take to reach its end state.
+# name: what is injected, the expected fault cause (None: the ride must go on), the reaction
+# (daemon/supervisor.hpp: controlled_stop while every drive still answers, quick_stop when one
+# does not), and how it is cleared before fault-reset.
 def scenarios(a):
     bad_f = (float("nan"),) + REST[1:]
     huge_f = (500.0,) + REST[1:]
     return {
         "heartbeat-loss": dict(inject=inject_sim("mute-heartbeat 3"),
-                               fault="drive_heartbeat_lost", reaction="quick_stop",
+                               fault="drive_heartbeat_lost", reaction="controlled_stop",
                                clear="mute-heartbeat 3 off"),
         # Unplugged: its TPDOs are missed first (3 cycles), before the heartbeat times out.
         "drive-unplugged": dict(inject=inject_sim("silent 3"), fault="pdo_missing",
@@ -133,19 +134,19 @@ def scenarios(a):
         "loss-20": dict(inject=inject_sim("loss 0.2"), fault=("pdo_missing",
                                                               "drive_heartbeat_lost",
                                                               "estimator_residual"),
-                        reaction="quick_stop", clear="clear"),
+                        reaction=("quick_stop", "controlled_stop"), clear="clear"),
         "encoder-jump": dict(inject=inject_sim("encoder-jump 2 40000"), fault="estimator_residual",
-                             reaction="quick_stop", clear="clear", recalibrate=True),
+                             reaction="controlled_stop", clear="clear", recalibrate=True),
         # Stuck at a plausible reading (within every bound): the EKF's length-force consistency
         # names the cable.
         "force-stuck": dict(inject=inject_sim("force-stuck 4 1200"), fault="estimator_residual",
-                            reaction="quick_stop", clear="clear"),
+                            reaction="controlled_stop", clear="clear"),
         # Stuck beyond the machine's limit (within the load cell's range): the force bound.
         "force-beyond-limit": dict(inject=inject_sim("force-stuck 4 16000"),
                                    fault=("cable_force_out_of_bounds", "estimator_residual"),
-                                   reaction=("mpc_stop", "quick_stop"), clear="clear"),
+                                   reaction=("mpc_stop", "controlled_stop"), clear="clear"),
         "force-out-of-range": dict(inject=inject_sim("force-stuck 4 25000"),
-                                   fault="sensor_out_of_range", reaction="quick_stop",
+                                   fault="sensor_out_of_range", reaction="controlled_stop",
                                    clear="clear"),
         "reference-stops": dict(inject="stop-sender", fault=None),
         "reference-bad": dict(
@@ -154,7 +155,7 @@ def scenarios(a):
                     datagram(1, [REST]), datagram(2, [REST])] * 5),
             fault=None, rejected=("non_finite", "out_of_range", "old_sequence")),
         "qp-failure": dict(inject=inject_ctl("--qp-failures", "10"), fault="qp_failure",
-                           reaction="quick_stop", clear=None,
+                           reaction="controlled_stop", clear=None,
                            before=inject_ctl("--qp-failures", "2")),
         "overrun": dict(inject=inject_ctl("--stall-us", "80000", "--stall-cycles",
                                           str((a.overrun_cycles or 3) + 3)),

@@ -295,7 +295,8 @@ class ControlCycle {
   Vector3 cueing_neutral_ = Vector3::Zero();
   ReferenceView view_{};
   ReferenceHorizon horizon_;
-  // The last estimate trusted (no estimator or sensor fault), where a controlled stop plans from.
+  // The last estimate trusted for a stop (estimate_trusted_for_stop), where a controlled stop
+  // plans from.
   State trusted_state_ = State::Zero();
   std::uint64_t trusted_cycle_ = 0;
   bool estimate_trusted_ = false;  // this cycle's
