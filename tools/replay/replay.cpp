@@ -161,6 +161,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   std::vector<double> best_prep(static_cast<std::size_t>(steps), 1e300);
   std::vector<double> best_fb(static_cast<std::size_t>(steps), 1e300);
   RunRecord rec;
+  rec.iterations.reserve(static_cast<std::size_t>(steps));  // constant memory over a long run
   int washout_counts[3] = {0, 0, 0};
   Vector3 peak_position = Vector3::Zero(), peak_attitude = Vector3::Zero();
   Vector3 peak_velocity = Vector3::Zero(), peak_rate = Vector3::Zero();
