@@ -16,6 +16,7 @@ target_link_libraries(cablecue_bench_support PUBLIC cablecue_qp cablecue_core ca
 
 add_subdirectory(unit)
 add_subdirectory(hil)
+add_subdirectory(soak)
 # (hil tests)
 # Fuzz targets: their bodies and test_fuzz_regressions (label unit) in every build; the libFuzzer
 # programs (label fuzz) with clang and -DCABLECUE_BUILD_FUZZ=ON.
