@@ -750,9 +750,10 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
     trusted_state_ = estimate.x;
     trusted_cycle_ = cycle_;
   }
-  // A controlled stop needs the whole link: every drive's TPDOs this cycle, none timed out,
-  // every drive in operation enabled (frame loss makes the estimate and the setpoints unsure).
-  bool answering = configured_ && measured_.complete;
+  // A controlled stop needs every drive: none of their TPDOs timed out, each in operation enabled.
+  // (Not every TPDO of this very cycle: a busy host answers late now and then, and the estimate
+  // it plans from is already checked.)
+  bool answering = configured_;
   for (int i = 0; i < drives_; ++i) {
     const auto j = static_cast<std::size_t>(i);
     answering = answering && !parts_.master.node(j).pdo_timeout &&

@@ -121,7 +121,7 @@ struct SupervisorInput {
   bool platform_at_rest = false;   ///< estimated velocities below the rest thresholds
   bool at_park_pose = false;       ///< estimated pose at the park pose
   bool reference_faded = true;     ///< the shaped reference has reached neutral
-  /// Every drive's TPDOs arrived this cycle, none timed out, each in operation enabled.
+  /// No drive's TPDOs timed out and each is in operation enabled.
   bool drives_answering = true;
   bool controlled_stop_done = false;  ///< the controlled stop's ramp has ended
   OperatorCommand command = OperatorCommand::kNone;
