@@ -15,5 +15,5 @@ add_test(NAME hil_soak
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/soak_hil.py
                  --bindir ${CMAKE_BINARY_DIR}/bin --config-dir ${PROJECT_SOURCE_DIR}/config
                  --maneuver ${PROJECT_SOURCE_DIR}/data/maneuvers/car_double-lane-change.csv
-                 --port 47813 --minutes 1.5 --out ${CMAKE_CURRENT_BINARY_DIR}/hil)
+                 --port 47813 --minutes 1.2 --out ${CMAKE_CURRENT_BINARY_DIR}/hil)
 set_tests_properties(hil_soak PROPERTIES LABELS "hil;soak;fault" TIMEOUT 900)

@@ -5,8 +5,9 @@ cablecue-replay (the RTI MPC against the drives plant) faster than real time, in
 The maneuvers are concatenated, in turn, into one reference of the requested length (each one
 starts and ends at rest, so the joins are smooth). While the replay runs its resident memory is
 sampled from /proc; at the end the test asserts:
-  - no memory growth: VmRSS from the first quarter of the run to its end grows less than
-    --rss-growth-kib (the controller's memory is all sized at set-up);
+  - no memory growth: VmRSS from the end of the first quarter of the run to 90 % of it grows
+    less than --rss-growth-kib (the controller's memory is all sized at set-up; the last part is
+    the report's);
   - no overrun: the largest preparation + feedback CPU time of any step is below the 50 ms period;
   - no stuck state: every step's QP returned a usable result (solved or iteration-capped), the plant
     integrated every step.
@@ -115,17 +116,21 @@ def main():
     figures = {"maneuver_s": seconds, "maneuvers": used, "plant": a.plant, "wall_s": wall,
                "faster_than_real_time": seconds / wall, "steps": r["steps"]}
 
-    # Memory: from the end of the first quarter (set-up, reference parsed) to the end.
+    # Memory while the steps run: from the end of the first quarter (set-up, reference parsed)
+    # to 90 % of the run; the rest is the report (percentiles sort copies of the per-step
+    # timings: ~24 bytes a step), reported as rss_end_kib.
     check(len(samples) >= 8, "memory sampled %d times" % len(samples))
     if samples:
-        quarter = [rss for t, rss in samples if t >= wall / 4] or [samples[-1][1]]
-        figures.update(rss_start_kib=samples[0][1], rss_quarter_kib=quarter[0],
-                       rss_end_kib=samples[-1][1], rss_max_kib=max(s for _, s in samples))
-        growth = max(quarter) - quarter[0]
+        running = [rss for t, rss in samples if wall / 4 <= t <= 0.9 * wall] or [samples[-1][1]]
+        figures.update(rss_start_kib=samples[0][1], rss_quarter_kib=running[0],
+                       rss_end_kib=samples[-1][1], rss_max_kib=max(s for _, s in samples),
+                       rss_samples=[(round(t, 1), rss) for t, rss in samples[::10]])
+        growth = max(running) - running[0]
         figures["rss_growth_kib"] = growth
         check(growth < a.rss_growth_kib,
-              "no memory growth: VmRSS %d KiB after the first quarter, at most %d KiB after "
-              "(growth %d KiB < %d)" % (quarter[0], max(quarter), growth, a.rss_growth_kib))
+              "no memory growth: VmRSS %d KiB after the first quarter, at most %d KiB until 90 %% "
+              "of the run (growth %d KiB < %d; %d KiB at the end, with the report)"
+              % (running[0], max(running), growth, a.rss_growth_kib, samples[-1][1]))
 
     total = r["timing_ms"]["total"]
     figures["cpu_ms"] = {k: r["timing_ms"][k] for k in ("preparation", "feedback", "total")}

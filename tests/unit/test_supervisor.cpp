@@ -6,6 +6,21 @@
 namespace cablecue::daemon {
 namespace {
 
+/// Connecting → running in cycles 1…4; `i` is left with the drives configured and enabled.
+bool bring_to_running(Supervisor& s, SupervisorInput& i) {
+  i.drives_configured = true;
+  s.update(i, 1);
+  i.command = OperatorCommand::kEnable;
+  s.update(i, 2);
+  i.command = OperatorCommand::kNone;
+  i.drives_enabled = true;
+  s.update(i, 3);
+  i.command = OperatorCommand::kStart;
+  s.update(i, 4);
+  i.command = OperatorCommand::kNone;
+  return s.state() == DaemonState::kRunning;
+}
+
 class SupervisorTest : public ::testing::Test {
  protected:
   Supervisor sup{SupervisorSettings{10, 20}};
@@ -106,17 +121,7 @@ TEST_F(SupervisorTest, UntrustedDrivesOrBusQuickStopAtOnce) {
                            FaultCause::kBusDown}) {
     Supervisor s(SupervisorSettings{10, 20});
     SupervisorInput i;
-    i.drives_configured = true;
-    s.update(i, 1);
-    i.command = OperatorCommand::kEnable;
-    s.update(i, 2);
-    i.command = OperatorCommand::kNone;
-    i.drives_enabled = true;
-    s.update(i, 3);
-    i.command = OperatorCommand::kStart;
-    s.update(i, 4);
-    ASSERT_EQ(s.state(), DaemonState::kRunning);
-    i.command = OperatorCommand::kNone;
+    ASSERT_TRUE(bring_to_running(s, i));
     i.fault = Fault{cause, 5, 0x2310, 5};
     const SupervisorOutput out = s.update(i, 5);
     EXPECT_EQ(out.state, DaemonState::kFault) << to_string(cause);
@@ -134,17 +139,7 @@ TEST_F(SupervisorTest, UntrustedEstimateOrControllerStopsUnderControlWhileDrives
     for (bool answering : {true, false}) {
       Supervisor s(SupervisorSettings{10, 20});
       SupervisorInput i;
-      i.drives_configured = true;
-      s.update(i, 1);
-      i.command = OperatorCommand::kEnable;
-      s.update(i, 2);
-      i.command = OperatorCommand::kNone;
-      i.drives_enabled = true;
-      s.update(i, 3);
-      i.command = OperatorCommand::kStart;
-      s.update(i, 4);
-      ASSERT_EQ(s.state(), DaemonState::kRunning);
-      i.command = OperatorCommand::kNone;
+      ASSERT_TRUE(bring_to_running(s, i));
       i.drives_answering = answering;
       i.fault = Fault{cause, 2, 0, 5};
       const SupervisorOutput out = s.update(i, 5);

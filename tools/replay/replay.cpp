@@ -161,7 +161,8 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   std::vector<double> best_prep(static_cast<std::size_t>(steps), 1e300);
   std::vector<double> best_fb(static_cast<std::size_t>(steps), 1e300);
   RunRecord rec;
-  rec.iterations.reserve(static_cast<std::size_t>(steps));  // constant memory over a long run
+  // Sized and touched here: a long run's memory stays constant while it steps.
+  rec.iterations.assign(static_cast<std::size_t>(steps), 0);
   int washout_counts[3] = {0, 0, 0};
   Vector3 peak_position = Vector3::Zero(), peak_attitude = Vector3::Zero();
   Vector3 peak_velocity = Vector3::Zero(), peak_rate = Vector3::Zero();
@@ -279,7 +280,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         rec.still_ef2 += es.head<3>().squaredNorm();
         rec.still_ew2 += es.tail<3>().squaredNorm();
         rec.still_ey2 += es.cwiseAbs2().dot(wy);
-        rec.iterations.push_back(fb.qp_iterations);
+        rec.iterations[static_cast<std::size_t>(k)] = fb.qp_iterations;
         if (!washout_model) {
           switch (fb.qp_status) {
             case QpStatus::kSolved:
