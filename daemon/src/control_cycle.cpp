@@ -33,15 +33,18 @@ constexpr auto kEstimatorWarningsOnly =
     static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
     static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
 
-/// An estimate the controlled stop may start from and close its loop on: updated from usable
-/// readings, no health check failed; fewer than 7 cables is accepted (no redundancy, but
-/// consistent), a position step that disagrees with the encoder's velocity is not (under frame
-/// loss such an estimate was seen 2 m/s off).
-bool estimate_trusted_for_stop(const StateEstimate& e) {
+/// Updated from usable readings, no health check failed but the warnings.
+bool estimate_healthy(const StateEstimate& e) {
   if (e.status == EstimatorStatus::kOk) return true;
-  return e.status == EstimatorStatus::kFault &&
-         (e.faults & ~static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables)) == 0u;
+  return e.status == EstimatorStatus::kFault && (e.faults & ~kEstimatorWarningsOnly) == 0u;
 }
+
+// The largest disagreement, m/s, between the mean of two updates' velocities and their position
+// difference that an estimate the controlled stop plans from may show (5 m/s² over 0.1 s is
+// 0.25 m/s of change; under 20 % frame loss an estimate 2 m/s off was seen).
+constexpr double kStopVelocityConsistency = 0.3;
+// Updates further apart than this are not compared (s).
+constexpr double kStopConsistencyWindow = 0.25;
 
 }  // namespace
 
@@ -368,6 +371,20 @@ void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
   }
   // A fault stop wants the zero-motion reference now, not after a fade.
   if (supervisor_.state() == DaemonState::kFaultStop) parts_.shaper.reset();
+}
+
+bool ControlCycle::estimate_trusted_for_stop(const StateEstimate& e) const noexcept {
+  if (!estimate_healthy(e)) return false;
+  if (!has_fault(e.faults, EstimatorFault::kPositionRateMismatch)) return true;
+  // An encoder's step disagreed with its velocity: trusted only when the platform's velocity
+  // agrees with how far the estimate moved since the previous update.
+  const double dt =
+      static_cast<double>(cycle_ - previous_update_cycle_) * parts_.controller.sample_time();
+  if (previous_update_cycle_ == 0 || dt <= 0.0 || dt > kStopConsistencyWindow) return false;
+  const Vector3 moved = (e.x.head<3>() - previous_update_.head<3>()) / dt;
+  const Vector3 mean_velocity =
+      0.5 * (e.x.segment<3>(idx::kVelocity) + previous_update_.segment<3>(idx::kVelocity));
+  return (moved - mean_velocity).norm() < kStopVelocityConsistency;
 }
 
 void ControlCycle::start_controlled_stop() noexcept {
@@ -746,6 +763,10 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   in.fault = detect_fault(estimate);
   if (in.fault.cause == FaultCause::kNone) in.fault = shutdown_fault;
   estimate_trusted_ = estimator.calibrated() && estimate_trusted_for_stop(estimate);
+  if (estimate_healthy(estimate)) {
+    previous_update_ = estimate.x;
+    previous_update_cycle_ = cycle_;
+  }
   if (estimate_trusted_) {
     trusted_state_ = estimate.x;
     trusted_cycle_ = cycle_;

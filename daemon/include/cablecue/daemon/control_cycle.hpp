@@ -236,6 +236,10 @@ class ControlCycle {
   void on_mode_change(ControlMode from, ControlMode to) noexcept;
   ReferenceView reference_view() noexcept;
   void compute_and_send(const SupervisorOutput& out, const StateEstimate& estimate) noexcept;
+  /// An estimate the controlled stop may start from and close its loop on: healthy, and when an
+  /// encoder's position step disagreed with its velocity, its velocity consistent with the
+  /// position change since the previous update.
+  bool estimate_trusted_for_stop(const StateEstimate& e) const noexcept;
   void start_controlled_stop() noexcept;
   void controlled_stop_step(const StateEstimate& estimate) noexcept;
   bool controlled_stop_done() const noexcept;
@@ -299,7 +303,9 @@ class ControlCycle {
   // plans from.
   State trusted_state_ = State::Zero();
   std::uint64_t trusted_cycle_ = 0;
-  bool estimate_trusted_ = false;  // this cycle's
+  bool estimate_trusted_ = false;          // this cycle's
+  State previous_update_ = State::Zero();  // the last healthy estimate, and its cycle
+  std::uint64_t previous_update_cycle_ = 0;
   ControlledStopPlan stop_plan_{};
   std::uint64_t stop_plan_cycle_ = 0;  // the cycle of the plan's t = 0
   bool stop_open_loop_ = false;        // no trusted estimate since the stop began
