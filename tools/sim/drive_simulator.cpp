@@ -67,7 +67,9 @@ void DriveSimulator::start(std::int64_t now_ns) {
 }
 
 namespace {
-constexpr double kMovingMotorRate = 0.1;  ///< rad/s at a motor: 1 mm/s of cable
+constexpr double kMovingMotorRate = 0.1;       ///< rad/s at a motor: 1 mm/s of cable
+constexpr double kMovingPlatformSpeed = 1e-3;  ///< m/s
+constexpr double kMovingPlatformRate = 1e-3;   ///< rad/s
 }  // namespace
 
 void DriveSimulator::advance_plant(std::int64_t now_ns) {
@@ -77,11 +79,15 @@ void DriveSimulator::advance_plant(std::int64_t now_ns) {
   // a moving platform, steps of step_s (at most kMaxSubsteps, then wider: 300 ms late is 12 ms
   // steps, still stable), each with the torques of its start; otherwise one step, as the plant's
   // adaptive integrator chooses its own.
+  // Moving: a drum, or the platform on its cables while every drum is locked (it swings on the
+  // elastic cables, and the brakes' held torques over a long step would pump that swing up).
+  const State xp = plant_->platform_state();
+  const bool moving = plant_->motor_rates().cwiseAbs().maxCoeff() > kMovingMotorRate ||
+                      xp.segment<3>(idx::kVelocity).norm() > kMovingPlatformSpeed ||
+                      xp.segment<3>(idx::kAngularVelocity).norm() > kMovingPlatformRate;
   bool braking_motion = false;
-  const double rate_max = plant_->motor_rates().cwiseAbs().maxCoeff();
   for (std::size_t i = 0; i < drives_.size(); ++i)
-    braking_motion = braking_motion ||
-                     ((braked_[i] || drives_[i]->brake_engaged()) && rate_max > kMovingMotorRate);
+    braking_motion = braking_motion || ((braked_[i] || drives_[i]->brake_engaged()) && moving);
   if (!braking_motion) {
     step_plant(now_ns);
     return;
