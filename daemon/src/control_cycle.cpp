@@ -412,11 +412,16 @@ void ControlCycle::controlled_stop_step(const StateEstimate& estimate) noexcept 
                              stop_open_loop_ ? nullptr : &estimate.x, stop_forces_,
                              cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
   stop_forces_ = cmd.forces;
-  const State& x = stop_open_loop_ ? cmd.planned : estimate.x;
-  const Input l_rate = length_rate_matrix(mpc.model(), x) * x.tail<6>();
-  const Input l_rate_next =
-      length_rate_matrix(mpc.model(), cmd.planned_next) * cmd.planned_next.tail<6>();
-  torque_Nm_ = winch_.torque_setpoints(cmd.forces, l_rate, (l_rate_next - l_rate) / T);
+  torque_Nm_ =
+      torque_setpoints(cmd.forces, stop_open_loop_ ? cmd.planned : estimate.x, cmd.planned_next);
+}
+
+Input ControlCycle::torque_setpoints(const Input& forces, const State& now,
+                                     const State& next) const noexcept {
+  const RtiController& mpc = parts_.controller;
+  const Input l_rate = length_rate_matrix(mpc.model(), now) * now.tail<6>();
+  const Input l_rate_next = length_rate_matrix(mpc.model(), next) * next.tail<6>();
+  return winch_.torque_setpoints(forces, l_rate, (l_rate_next - l_rate) / mpc.sample_time());
 }
 
 bool ControlCycle::controlled_stop_done() const noexcept {
@@ -452,11 +457,7 @@ void ControlCycle::compute_and_send(const SupervisorOutput& out,
   torque_Nm_.setZero();
   view_ = reference_view();
   parts_.shaper.update(view_, mode_ == ControlMode::kTrack);
-  if (out.control == ControlMode::kControlledStop) {
-    feedback_us_ = 0.0;
-    injected_qp_failures_ = 0;
-    controlled_stop_step(estimate);
-  } else if (moving_mode(out.control) && parts_.estimator.calibrated()) {
+  if (mpc_mode(out.control) && parts_.estimator.calibrated()) {
     parts_.predictor.predict(parts_.shaper.knowledge(), horizon_);
     (void)mpc.set_reference(horizon_);
     const std::int64_t c0 = thread_cpu_ns();
@@ -479,15 +480,11 @@ void ControlCycle::compute_and_send(const SupervisorOutput& out,
     if (feedback_.qp_status == QpStatus::kSolved) ++qp_solved_;
     if (feedback_.qp_status == QpStatus::kMaxIterations) ++qp_max_iterations_;
 
-    const CableJacobian m = length_rate_matrix(mpc.model(), estimate.x);
-    const CableJacobian m1 = length_rate_matrix(mpc.model(), mpc.predicted_state(1));
-    const Input l_rate = m * estimate.x.tail<6>();
-    const Input l_rate_next = m1 * mpc.predicted_state(1).tail<6>();
-    torque_Nm_ =
-        winch_.torque_setpoints(feedback_.u0, l_rate, (l_rate_next - l_rate) / mpc.sample_time());
+    torque_Nm_ = torque_setpoints(feedback_.u0, estimate.x, mpc.predicted_state(1));
   } else {
     feedback_us_ = 0.0;
     injected_qp_failures_ = 0;  // an injection ends when the MPC stops (a fault, disabled)
+    if (out.control == ControlMode::kControlledStop) controlled_stop_step(estimate);
   }
   const std::int64_t s0 = monotonic_ns();
   for (int i = 0; i < drives_; ++i) {
