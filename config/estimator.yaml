@@ -33,6 +33,7 @@ estimator:
   force_noise_std: 5.0                  # N
   force_bias_std: 30.0                  # N, prior of each load-cell bias
   force_bias_random_walk: 0.1           # N/√s
+  missing_force_std: 100.0              # N per cycle a reading is held (its frames lost)
   acceleration_noise_std: 0.05          # m/s²
   angular_acceleration_noise_std: 0.02  # rad/s²
   gyro_noise_std: 2.0e-3                # rad/s

@@ -32,6 +32,7 @@ void read_estimator_section(MapReader& r, EstimatorSettings& s) {
   r.optional("force_noise_std", s.force_noise_std, RealRange::non_negative());
   r.optional("force_bias_std", s.force_bias_std, RealRange::positive());
   r.optional("force_bias_random_walk", s.force_bias_random_walk, RealRange::non_negative());
+  r.optional("missing_force_std", s.missing_force_std, RealRange::non_negative());
   r.optional("acceleration_noise_std", s.acceleration_noise_std, RealRange::non_negative());
   r.optional("angular_acceleration_noise_std", s.angular_acceleration_noise_std,
              RealRange::non_negative());

@@ -105,15 +105,15 @@ void EstimatorEkf::transition(const RobotModel& model, const State& x, const Inp
   x_next.segment<4>(idx::kQuaternion).normalize();
 }
 
-void EstimatorEkf::predict(const Input& force_start, const Input& force_end, double h) noexcept {
+void EstimatorEkf::predict(const Input& force_start, const Input& force_end,
+                           const Input& force_variance, double h) noexcept {
   const Input force = 0.5 * (force_start + force_end);
   State x_next;
   transition(model_, x_, bias_, force, h, x_next, f_);
   Covariance p = f_ * p_ * f_.transpose();
-  // Load-cell noise on the averaged forces (variance σ² / 2 per cable).
+  // Load-cell noise on the averaged forces.
   const Eigen::Matrix<double, 12, kCables> g = f_.topRightCorner<12, kCables>();
-  const double force_var = 0.5 * settings_.force_noise_std * settings_.force_noise_std;
-  p.topLeftCorner<12, 12>().noalias() += force_var * g * g.transpose();
+  p.topLeftCorner<12, 12>().noalias() += g * force_variance.asDiagonal() * g.transpose();
   // Unmodelled accelerations, piecewise constant over the step: [h²/2; h] σ² [h²/2, h].
   const double qa = settings_.acceleration_noise_std * settings_.acceleration_noise_std;
   const double qw =

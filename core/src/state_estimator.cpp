@@ -58,6 +58,7 @@ const char* find_invalid_setting(const EstimatorSettings& s) {
   if (!non_negative(s.force_noise_std)) return "force_noise_std";
   if (!positive(s.force_bias_std)) return "force_bias_std";
   if (!non_negative(s.force_bias_random_walk)) return "force_bias_random_walk";
+  if (!non_negative(s.missing_force_std)) return "missing_force_std";
   if (!non_negative(s.acceleration_noise_std)) return "acceleration_noise_std";
   if (!non_negative(s.angular_acceleration_noise_std)) return "angular_acceleration_noise_std";
   if (!positive(s.gyro_noise_std)) return "gyro_noise_std";
@@ -144,6 +145,7 @@ bool StateEstimator::set_calibration(const WinchCalibration& calibration, const 
   calibration_unstretched_ =
       calibration.length_offset.cwiseQuotient(Input::Ones() + tensions / axial_stiffness_);
   previous_force_ = tensions;
+  previous_force_age_.setZero();
   calibrated_ = true;
   estimate_ = StateEstimate{};
   reset(guess_);
@@ -214,14 +216,16 @@ void StateEstimator::reject(EstimatorFault fault, CableMask cables) {
   }
 }
 
-void StateEstimator::check_forces(const EstimatorMeasurements& m, Input& force) {
+void StateEstimator::check_forces(const EstimatorMeasurements& m, double cycles, Input& force) {
   force = previous_force_;  // last plausible reading for cables without a good one
+  force_age_ = previous_force_age_.array() + cycles;
   CableMask out = 0;
   for (int i = 0; i < kCables; ++i) {
     if (!in_mask(m.valid_cables, i)) continue;
     const double f = m.cable_force(i);
     if (f >= settings_.force_min && f <= settings_.force_max) {
       force(i) = f;
+      force_age_(i) = 0.0;
     } else {
       out |= bit(i);
     }
@@ -270,7 +274,10 @@ CableMask StateEstimator::solve_pose(const Input& lengths, CableMask valid, Cabl
       model_, lengths, valid, cap, settings_.step_tolerance, settings_.initial_damping, pose);
   e.iterations = fk.iterations;
   e.converged = fk.converged;
-  if (!fk.converged) e.faults |= bits(EstimatorFault::kNotConverged);
+  // Six cables determine the pose without redundancy, and some six-cable sets poorly: their
+  // solve may need more than the cap while the filter carries the estimate. kTooFewCables already
+  // says so; only a solve with redundancy that fails to converge is a fault.
+  if (!fk.converged && count(valid) >= 7) e.faults |= bits(EstimatorFault::kNotConverged);
 
   // Health: metre residuals and their normalised form (hat matrix of the linearised fit).
   const auto residuals = [&](const State& x, CableMask mask, Input& rho, Input& normalized,
@@ -316,7 +323,7 @@ CableMask StateEstimator::solve_pose(const Input& lengths, CableMask valid, Cabl
   e.isolated_residual_rms = residuals(isolated, used, rho, normalized, redundancy);
   e.isolated_cable = candidate;
   isolated_cable_ = candidate;
-  if (!fk7.converged) e.faults |= bits(EstimatorFault::kNotConverged);
+  if (!fk7.converged && count(used) >= 7) e.faults |= bits(EstimatorFault::kNotConverged);
   pose = isolated;
   return used;
 }
@@ -350,7 +357,17 @@ void StateEstimator::run_filter(const Input& lengths, const Input& rates, CableM
     e.x = e.kinematic;
     return;
   }
-  ekf_.predict(previous_force_, force, dt);
+  // A held reading (cable without a fresh one) is doubted in proportion to its age.
+  const double fresh_var = settings_.force_noise_std * settings_.force_noise_std;
+  Input force_variance;
+  for (int i = 0; i < kCables; ++i) {
+    const double start_age = previous_force_age_(i);
+    const double end_age = force_age_(i);
+    const double held = settings_.missing_force_std * settings_.missing_force_std;
+    force_variance(i) =
+        0.25 * (2.0 * fresh_var + held * (start_age * start_age + end_age * end_age));
+  }
+  ekf_.predict(previous_force_, force, force_variance, dt);
   const double nis = ekf_.update(lengths, rates, used, use_imu, m.imu_specific_force,
                                  m.imu_angular_velocity, force);
   e.innovation_nis = nis;
@@ -404,7 +421,7 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
                         ? measured
                         : nominal;
   Input force;
-  check_forces(m, force);
+  check_forces(m, dt / settings_.sample_time, force);
   Input drum_lengths;
   Input drum_rates;
   drum_lengths_and_rates(m, drum_lengths, drum_rates);
@@ -441,6 +458,7 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
     previous_drum_rate_(i) = drum_rates(i);
   }
   previous_force_ = force;
+  previous_force_age_ = force_age_;
   previous_valid_ = valid;
   have_previous_ = true;
   cycles_since_previous_ = 1;

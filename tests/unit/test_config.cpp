@@ -464,6 +464,7 @@ void expect_estimator_equal(const EstimatorSettings& a, const EstimatorSettings&
   EXPECT_EQ(a.force_noise_std, b.force_noise_std);
   EXPECT_EQ(a.force_bias_std, b.force_bias_std);
   EXPECT_EQ(a.force_bias_random_walk, b.force_bias_random_walk);
+  EXPECT_EQ(a.missing_force_std, b.missing_force_std);
   EXPECT_EQ(a.acceleration_noise_std, b.acceleration_noise_std);
   EXPECT_EQ(a.angular_acceleration_noise_std, b.angular_acceleration_noise_std);
   EXPECT_EQ(a.gyro_noise_std, b.gyro_noise_std);

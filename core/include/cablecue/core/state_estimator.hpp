@@ -29,7 +29,8 @@
 /// `force_max`, `residual_rms_max`, `normalized_residual_max`, `position_rate_mismatch_max`,
 /// `position_rate_mismatch_std`, `rate_residual_rms_max`, `isolate_faulty_cable`, `filter`
 /// (`kinematic` | `ekf`), `enable_imu`, `length_noise_std`, `length_rate_noise_std`,
-/// `force_noise_std`, `force_bias_std`, `force_bias_random_walk`, `acceleration_noise_std`,
+/// `force_noise_std`, `force_bias_std`, `force_bias_random_walk`, `missing_force_std`,
+/// `acceleration_noise_std`,
 /// `angular_acceleration_noise_std`, `gyro_noise_std`, `accelerometer_noise_std`,
 /// `innovation_gate`. Units and defaults below.
 
@@ -98,6 +99,11 @@ struct EstimatorSettings {
   double force_noise_std = 5.0;          ///< N, load-cell white noise
   double force_bias_std = 30.0;          ///< N, prior of each load-cell bias
   double force_bias_random_walk = 0.1;   ///< N/√s, drift of the load-cell biases
+  /// N per sample time, uncertainty of a load-cell reading held while its cable's readings are
+  /// missing (lost frames): the held force drives the prediction with this much doubt per cycle
+  /// of age. The default covers the largest change per cycle measured on the recorded run (206 N)
+  /// at 2σ.
+  double missing_force_std = 100.0;
   double acceleration_noise_std = 0.05;  ///< m/s², unmodelled linear acceleration
   double angular_acceleration_noise_std = 0.02;  ///< rad/s², unmodelled angular acceleration
   double gyro_noise_std = 2e-3;                  ///< rad/s
@@ -282,8 +288,11 @@ class EstimatorEkf {
   void initialize(const State& x) noexcept;
   bool initialized() const { return initialized_; }
 
-  /// Propagates over h with the measured forces at the start and the end of the interval.
-  void predict(const Input& force_start, const Input& force_end, double h) noexcept;
+  /// Propagates over h with the measured forces at the start and the end of the interval;
+  /// `force_variance` is the variance of their mean per cable (N²: force_noise_std² / 2 for two
+  /// fresh readings, more for a reading held while its cable's frames were lost).
+  void predict(const Input& force_start, const Input& force_end, const Input& force_variance,
+               double h) noexcept;
 
   /// Fuses lengths and rates of the cables in `mask`, and the IMU if `imu` (specific force
   /// with the measured `force`). Returns the normalised innovation squared (NIS); above
@@ -367,7 +376,9 @@ class StateEstimator {
                                    const Input& force, const Input& previous_force, double dt,
                                    Input& lengths, Input& rates) const;
   void reject(EstimatorFault fault, CableMask cables);
-  void check_forces(const EstimatorMeasurements& m, Input& force);
+  /// In-range readings of the valid cables into `force` (the held ones elsewhere) and their age
+  /// into force_age_; `cycles` sample times since the previous update.
+  void check_forces(const EstimatorMeasurements& m, double cycles, Input& force);
   CableMask check_position_rates(const Input& drum_lengths, const Input& drum_rates,
                                  CableMask valid, double dt);
   CableMask solve_pose(const Input& lengths, CableMask valid, CableMask compared,
@@ -393,6 +404,8 @@ class StateEstimator {
   Input previous_drum_length_ = Input::Zero();
   Input previous_drum_rate_ = Input::Zero();
   Input previous_force_ = Input::Zero();  // last in-range reading per cable
+  Input previous_force_age_ = Input::Zero();  // sample times since that reading was fresh
+  Input force_age_ = Input::Zero();           // the same, of this update's forces
   double previous_time_ = std::numeric_limits<double>::quiet_NaN();  // of the last update
   CableMask previous_valid_ = 0;
   int isolated_cable_ = -1;
