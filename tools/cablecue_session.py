@@ -16,7 +16,8 @@ import time
 class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
-                 estimator_overrides=None, allow_fault_injection=False):
+                 estimator_overrides=None, allow_fault_injection=False,
+                 missing_pdo_fault_count=None):
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -35,6 +36,8 @@ class Session:
             can += ["  backend: unix_link", "  unix_link_path: '%s'" % self.link]
         can += ["  tpdo_window_us: %d" % window_us, "  heartbeat_consumer_ms: %d" % heartbeat_ms,
                 "  drive_rpdo_timeout_ms: %d" % rpdo_timeout_ms]
+        if missing_pdo_fault_count is not None:
+            can.append("  missing_pdo_fault_count: %d" % missing_pdo_fault_count)
         reference = ["  reference:", "    port: %d" % port]
         if fade_time is not None:
             reference.append("    fade_time: %g" % fade_time)
@@ -215,6 +218,7 @@ def add_hil_arguments(ap):
     ap.add_argument("--heartbeat-ms", type=int, default=300)
     ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
     ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles")
+    ap.add_argument("--missing-pdo-cycles", type=int, help="can.missing_pdo_fault_count")
     ap.add_argument("--port", type=int, default=47811)
     ap.add_argument("--uml", action="store_true",
                     help="inside User-Mode Linux: slow system calls and sleeps, stalls")
@@ -230,4 +234,5 @@ def hil_session(a, **options):
     return Session(a.bindir, a.out, a.config_dir, iface=a.iface, window_us=a.window_us,
                    heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
                    overrun_cycles=a.overrun_cycles,
+                   missing_pdo_fault_count=a.missing_pdo_cycles,
                    estimator_overrides=UML_ESTIMATOR_OVERRIDES if a.uml else None, **options)

@@ -274,10 +274,9 @@ CableMask StateEstimator::solve_pose(const Input& lengths, CableMask valid, Cabl
       model_, lengths, valid, cap, settings_.step_tolerance, settings_.initial_damping, pose);
   e.iterations = fk.iterations;
   e.converged = fk.converged;
-  // Six cables determine the pose without redundancy, and some six-cable sets poorly: their
-  // solve may need more than the cap while the filter carries the estimate. kTooFewCables already
-  // says so; only a solve with redundancy that fails to converge is a fault.
-  if (!fk.converged && count(valid) >= 7) e.faults |= bits(EstimatorFault::kNotConverged);
+  // Also on six cables: some six-cable sets determine the pose so poorly that their solve is still
+  // moving after the cap, and the estimate from them is not fit to control with (frame loss).
+  if (!fk.converged) e.faults |= bits(EstimatorFault::kNotConverged);
 
   // Health: metre residuals and their normalised form (hat matrix of the linearised fit).
   const auto residuals = [&](const State& x, CableMask mask, Input& rho, Input& normalized,
@@ -323,7 +322,7 @@ CableMask StateEstimator::solve_pose(const Input& lengths, CableMask valid, Cabl
   e.isolated_residual_rms = residuals(isolated, used, rho, normalized, redundancy);
   e.isolated_cable = candidate;
   isolated_cable_ = candidate;
-  if (!fk7.converged && count(used) >= 7) e.faults |= bits(EstimatorFault::kNotConverged);
+  if (!fk7.converged) e.faults |= bits(EstimatorFault::kNotConverged);
   pose = isolated;
   return used;
 }
