@@ -345,7 +345,7 @@ void StateEstimator::solve_twist(const Input& rates, CableMask used, bool use_im
 
 void StateEstimator::run_filter(const Input& lengths, const Input& rates, CableMask used,
                                 const EstimatorMeasurements& m, bool use_imu, const Input& force,
-                                double dt) {
+                                double dt, bool kinematic_redundant) {
   StateEstimate& e = estimate_;
   if (settings_.filter != EstimatorFilter::kEkf) {
     e.x = e.kinematic;
@@ -370,8 +370,10 @@ void StateEstimator::run_filter(const Input& lengths, const Input& rates, CableM
   const double nis = ekf_.update(lengths, rates, used, use_imu, m.imu_specific_force,
                                  m.imu_angular_velocity, force);
   e.innovation_nis = nis;
-  if (nis < 0.0 || nis > settings_.innovation_gate || !ekf_.state().allFinite() ||
-      !ekf_.force_bias().allFinite()) {
+  const bool broken = nis < 0.0 || !ekf_.state().allFinite() || !ekf_.force_bias().allFinite();
+  // An innovation beyond the gate was not applied: restart from the kinematics when they are
+  // redundant, else go on from the prediction (a poorly determined pose is no better).
+  if (broken || (nis > settings_.innovation_gate && kinematic_redundant)) {
     ekf_.initialize(e.kinematic);
     ++e.filter_resets;
   }
@@ -408,7 +410,12 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
     reject(EstimatorFault::kNonFiniteInput, non_finite);
     return e;
   }
-  if (count(valid) < 6) {
+  // Without redundancy (frames lost: fewer than 7 cables) the EKF fuses what there is on its
+  // prediction; the kinematic solve, whose six-cable sets can be poorly conditioned, is skipped.
+  // Without a running filter, six cables are solved and fewer rejected.
+  const bool filter_only = settings_.filter == EstimatorFilter::kEkf && ekf_.initialized() &&
+                           !cold_start_ && count(valid) < 7;
+  if (count(valid) < 6 && !filter_only) {
     reject(EstimatorFault::kTooFewCables, static_cast<CableMask>(~valid));
     return e;
   }
@@ -436,19 +443,37 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
   const CableMask mismatched = check_position_rates(drum_lengths, drum_rates, valid, dt);
   const CableMask compared = have_previous_ ? (valid & previous_valid_) : CableMask{0};
 
-  State kinematic;
-  const CableMask used = solve_pose(lengths, valid, compared, mismatched, dt, kinematic);
-  solve_twist(rates, used, use_imu, m.imu_angular_velocity, kinematic);
-  if (!kinematic.allFinite()) {  // cannot happen with finite input; never pass it on
-    reject(EstimatorFault::kNotConverged, 0);
-    return e;
+  State kinematic = e.x;
+  CableMask used = valid;
+  if (filter_only) {
+    e.iterations = 0;
+    e.converged = false;
+    e.residual_rms = 0.0;
+    e.length_residual.setZero();
+    e.normalized_residual.setZero();
+    e.residual_redundancy.setZero();
+    e.rate_residual_rms = 0.0;
+    e.rate_residual.setZero();
+    if (mismatched != 0) {  // the encoder check needs no redundancy: name the worst
+      int worst = -1;
+      e.position_rate_mismatch.cwiseAbs().maxCoeff(&worst);
+      e.suspect_cable = worst;
+    }
+  } else {
+    used = solve_pose(lengths, valid, compared, mismatched, dt, kinematic);
+    solve_twist(rates, used, use_imu, m.imu_angular_velocity, kinematic);
+    if (!kinematic.allFinite()) {  // cannot happen with finite input; never pass it on
+      reject(EstimatorFault::kNotConverged, 0);
+      return e;
+    }
   }
-  e.kinematic = kinematic;
   e.used_cables = used;
   e.cable_length = lengths;
   e.cable_speed = rates;
   if (count(valid) < 7) e.faults |= bits(EstimatorFault::kTooFewCables);
-  run_filter(lengths, rates, used, m, use_imu, force, dt);
+  e.kinematic = kinematic;
+  run_filter(lengths, rates, used, m, use_imu, force, dt, !filter_only && count(used) >= 7);
+  if (filter_only) e.kinematic = e.x;  // no kinematic solution this cycle
   e.status = (e.faults != 0) ? EstimatorStatus::kFault : EstimatorStatus::kOk;
 
   for (int i = 0; i < kCables; ++i) {

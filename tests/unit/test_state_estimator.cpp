@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <random>
@@ -624,26 +625,42 @@ TEST_F(RecordedRun, BadInputIsRejectedAndTheLastEstimateKept) {
   EXPECT_EQ(e.suspect_cables, 1u << 5);
   EXPECT_EQ(e.x, before);
   EXPECT_EQ(e.rejected_inputs, 1u);
-  // Too few cables: 5 valid is rejected; 6 gives an estimate without health.
+  // Too few cables for redundancy: the EKF fuses the five or six there are, without health
+  // checks (kTooFewCables); the kinematic filter rejects five.
+  {
+    EstimatorSettings kinematic_only;
+    kinematic_only.filter = EstimatorFilter::kKinematic;
+    StateEstimator kinematic = calibrated(kinematic_only);
+    for (std::size_t k = 1; k < 60; ++k) kinematic.update(measured(k));
+    EstimatorMeasurements five = measured(60);
+    five.valid_cables = 0x1F;
+    EXPECT_EQ(kinematic.update(five).status, EstimatorStatus::kInputRejected);
+  }
   m = measured(61);
   m.valid_cables = 0x1F;
-  EXPECT_EQ(estimator.update(m).status, EstimatorStatus::kInputRejected);
+  const StateEstimate& five = estimator.update(m);
+  EXPECT_EQ(five.status, EstimatorStatus::kFault);
+  EXPECT_EQ(five.faults, static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables));
+  EXPECT_EQ(five.used_cables, 0x1F);
+  // Two periods after the last update, on five cables (2.8 mm measured).
+  EXPECT_LT((five.x.head<3>() - (*samples_)[61].truth.head<3>()).norm(), 5e-3);
+  m = measured(62);
   m.valid_cables = 0x3F;
   const StateEstimate& six = estimator.update(m);
   EXPECT_EQ(six.status, EstimatorStatus::kFault);
   EXPECT_TRUE(has_fault(six.faults, EstimatorFault::kTooFewCables));
-  EXPECT_LT((six.x.head<3>() - (*samples_)[61].truth.head<3>()).norm(), 1e-3);
+  EXPECT_LT((six.x.head<3>() - (*samples_)[62].truth.head<3>()).norm(), 1e-3);
   // Seven valid cables keep redundancy (the missing one's readings are ignored, even NaN);
   // then everything recovers.
-  m = measured(62);
+  m = measured(63);
   m.valid_cables = 0x7F;
   m.position_counts(7) = m.velocity_counts_per_s(7) = m.cable_force(7) = std::nan("");
   const StateEstimate& seven = estimator.update(m);
   EXPECT_EQ(seven.status, EstimatorStatus::kOk);
   EXPECT_EQ(seven.used_cables, 0x7F);
   EXPECT_TRUE(seven.x.allFinite() && seven.cable_length.allFinite());
-  EXPECT_LT((seven.x.head<3>() - (*samples_)[62].truth.head<3>()).norm(), 1e-3);
-  for (std::size_t k = 63; k < 80; ++k)
+  EXPECT_LT((seven.x.head<3>() - (*samples_)[63].truth.head<3>()).norm(), 1e-3);
+  for (std::size_t k = 64; k < 80; ++k)
     ASSERT_EQ(estimator.update(measured(k)).status, EstimatorStatus::kOk);
   EXPECT_LT((estimator.estimate().x.head<3>() - (*samples_)[79].truth.head<3>()).norm(), 1e-3);
   // An implausible force reading is flagged, named, and replaced by the last good one.
@@ -750,14 +767,64 @@ TEST_F(RecordedRun, ALateCycleWithTimestampsIsNoEncoderFault) {
 namespace cablecue {
 namespace {
 
-// Frame loss (issue 8, the 5 % loss ride): each drive's two TPDOs are lost independently, so a
-// cable's readings are missing in ~10 % of the cycles, two or more at once in ~19 % (six cables:
-// no redundancy, some six-cable sets poorly conditioned) and three or more in ~4 % (rejected).
-// The estimator must ride through it: no restart of the filter, the estimate usable, no false
-// alarm from the checks with redundancy. The one health fault left is kNotConverged on six-cable
-// sets that determine the pose poorly (their solve is still moving after the cap): it stops the
-// ride under control, and is kept as a fault, as a 20 % loss relies on it (docs/safety.md).
-TEST_F(RecordedRun, RidesThroughFivePercentFrameLoss) {
+// Frame loss (issue 8, the loss rides): each drive's two TPDOs are lost independently. At 5 % a
+// cable's readings are missing in ~10 % of the cycles and two or more at once in ~19 % (no
+// redundancy; some six-cable sets determine the pose poorly); at 20 % in 36 %, and fewer than six
+// cables arrive in ~60 % of the cycles. The estimator must ride through both: no health fault, no
+// restart of the filter, the estimate fit to control with. Before the EKF fused partial cycles on
+// its own, 5 % raised kNotConverged in 6 of these 20 runs, and at 20 % the estimate was off by a
+// metre.
+struct LossFigures {
+  ErrorStatistics errors;
+  double worst_position = 0.0, worst_velocity = 0.0;
+  int partial = 0, rejected = 0, faults = 0;
+  std::uint64_t filter_resets = 0;
+};
+
+LossFigures ride_with_frame_loss(double loss, int runs,
+                                 const std::function<StateEstimator()>& make,
+                                 const std::vector<Sample>& samples,
+                                 const std::function<EstimatorMeasurements(std::size_t)>& at) {
+  std::mt19937 rng(8);
+  std::bernoulli_distribution lost(loss);
+  LossFigures f;
+  const auto warnings = static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
+                        static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
+  for (int run = 0; run < runs; ++run) {
+    StateEstimator estimator = make();
+    for (std::size_t k = 1; k < samples.size(); ++k) {
+      EstimatorMeasurements m = at(k);
+      CableMask valid = 0;
+      for (int i = 0; i < kCables; ++i)
+        if (!lost(rng) && !lost(rng)) valid |= static_cast<CableMask>(1u << i);
+      m.valid_cables = valid;
+      const StateEstimate& e = estimator.update(m);
+      if (e.status == EstimatorStatus::kInputRejected) {
+        ++f.rejected;
+        continue;
+      }
+      if (std::popcount(valid) < 7) ++f.partial;
+      if ((e.faults & ~warnings) != 0u) {
+        ++f.faults;
+        std::printf("  run %d cycle %zu: valid cables %02x, faults %u\n", run, k, valid, e.faults);
+      }
+      f.errors.add(e.x, samples[k].truth);
+      const StateIncrement d = state_difference(samples[k].truth, e.x);
+      f.worst_position = std::max(f.worst_position, d.head<3>().norm());
+      f.worst_velocity = std::max(f.worst_velocity, d.segment<3>(6).norm());
+    }
+    f.filter_resets += estimator.estimate().filter_resets;
+  }
+  std::printf("[ figures  ] %d runs at %.0f %% frame loss: %d updates without redundancy, %d "
+              "rejected, %d health faults, %llu filter restarts; worst position %.2f mm, velocity "
+              "%.1f mm/s\n",
+              runs, 100 * loss, f.partial, f.rejected, f.faults,
+              static_cast<unsigned long long>(f.filter_resets), 1e3 * f.worst_position,
+              1e3 * f.worst_velocity);
+  return f;
+}
+
+TEST_F(RecordedRun, RidesThroughFrameLoss) {
   double df_rms = 0.0, df_max = 0.0;
   for (std::size_t k = 1; k < samples_->size(); ++k) {
     const Input df = measured(k).cable_force - measured(k - 1).cable_force;
@@ -766,59 +833,32 @@ TEST_F(RecordedRun, RidesThroughFivePercentFrameLoss) {
   }
   std::printf("[ figures  ] load-cell change per cycle: RMS %.0f N, max %.0f N\n",
               std::sqrt(df_rms / (kCables * static_cast<double>(samples_->size() - 1))), df_max);
-  std::mt19937 rng(8);
-  std::bernoulli_distribution lost(0.05);
-  ErrorStatistics all;
-  double worst_v = 0.0, worst_p = 0.0;
-  int faults = 0, six = 0, rejected = 0, runs_with_fault = 0;
-  for (int pass = 0; pass < 20; ++pass) {
-    StateEstimator estimator = calibrated();
-    const int faults_before = faults;
-    for (std::size_t k = 1; k < samples_->size(); ++k) {
-      EstimatorMeasurements m = measured(k);
-      m.time = static_cast<double>(k) * kT;
-      CableMask valid = 0;
-      for (int i = 0; i < kCables; ++i)
-        if (!lost(rng) && !lost(rng)) valid |= static_cast<CableMask>(1u << i);
-      m.valid_cables = valid;
-      const StateEstimate& e = estimator.update(m);
-      if (e.status == EstimatorStatus::kInputRejected) {
-        ++rejected;
-        continue;
-      }
-      if (std::popcount(valid) == 6) ++six;
-      const EstimatorFaults health =
-          e.faults & ~(static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
-                       static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch));
-      if (health != 0u) {
-        EXPECT_EQ(std::popcount(valid), 6) << "run " << pass << " cycle " << k;
-        EXPECT_EQ(health, static_cast<EstimatorFaults>(EstimatorFault::kNotConverged))
-            << "run " << pass << " cycle " << k;
-        ++faults;
-        std::printf("  run %d cycle %zu: valid cables %02x, faults %u\n", pass, k, valid,
-                    e.faults);
-      }
-      all.add(e.x, (*samples_)[k].truth);
-      const StateIncrement d = state_difference((*samples_)[k].truth, e.x);
-      worst_p = std::max(worst_p, d.head<3>().norm());
-      worst_v = std::max(worst_v, d.segment<3>(6).norm());
-    }
-    if (faults > faults_before) ++runs_with_fault;
-    EXPECT_EQ(estimator.estimate().filter_resets, 0u) << "run " << pass;
-  }
-  std::printf("[ figures  ] 20 runs at 5 %% frame loss: %d six-cable updates, %d rejected, %d "
-              "health faults in %d runs; worst position %.2f mm, velocity %.1f mm/s\n",
-              six, rejected, faults, runs_with_fault, 1e3 * worst_p, 1e3 * worst_v);
-  all.print("EKF estimate at 5 % frame loss");
-  EXPECT_LT(runs_with_fault, 10);
-  // Single cycles after a rejected one on a poorly conditioned six-cable set are the worst.
-  EXPECT_LT(worst_p, 10e-3);
-  EXPECT_LT(worst_v, 0.2);
-  // DESIGN §5's RMS targets, but the angular velocity's 0.2 deg/s (0.23 measured here).
-  EXPECT_LE(all.rms(all.position), 1e-3);
-  EXPECT_LE(kRadToDeg * all.rms(all.attitude), 0.05);
-  EXPECT_LE(all.rms(all.velocity), 5e-3);
-  EXPECT_LE(kRadToDeg * all.rms(all.angular_velocity), 0.3);
+  const auto make = [] { return calibrated(); };
+  const auto at = [](std::size_t k) {
+    EstimatorMeasurements m = measured(k);
+    m.time = static_cast<double>(k) * kT;
+    return m;
+  };
+  const LossFigures five = ride_with_frame_loss(0.05, 20, make, *samples_, at);
+  five.errors.print("EKF estimate at 5 % frame loss");
+  EXPECT_EQ(five.faults, 0);
+  EXPECT_EQ(five.filter_resets, 0u);
+  EXPECT_LT(five.worst_position, 5e-3);
+  EXPECT_LT(five.worst_velocity, 0.1);
+  // DESIGN §5's RMS targets, but the angular velocity's 0.2 deg/s.
+  EXPECT_LE(five.errors.rms(five.errors.position), 1e-3);
+  EXPECT_LE(kRadToDeg * five.errors.rms(five.errors.attitude), 0.05);
+  EXPECT_LE(five.errors.rms(five.errors.velocity), 5e-3);
+  EXPECT_LE(kRadToDeg * five.errors.rms(five.errors.angular_velocity), 0.3);
+
+  const LossFigures twenty = ride_with_frame_loss(0.2, 20, make, *samples_, at);
+  twenty.errors.print("EKF estimate at 20 % frame loss");
+  EXPECT_EQ(twenty.faults, 0);
+  EXPECT_EQ(twenty.filter_resets, 0u);
+  EXPECT_LT(twenty.worst_position, 25e-3);
+  EXPECT_LT(twenty.worst_velocity, 0.5);
+  EXPECT_LE(twenty.errors.rms(twenty.errors.position), 2e-3);
+  EXPECT_LE(twenty.errors.rms(twenty.errors.velocity), 40e-3);
 }
 
 }  // namespace

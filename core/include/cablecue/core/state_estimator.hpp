@@ -384,8 +384,11 @@ class StateEstimator {
   CableMask solve_pose(const Input& lengths, CableMask valid, CableMask compared,
                        CableMask mismatched, double dt, State& pose);
   void solve_twist(const Input& rates, CableMask used, bool use_imu, const Vector3& gyro, State& x);
+  /// EKF predict and update; a restart (innovation beyond the gate) only from redundant
+  /// kinematics, else the prediction goes on.
   void run_filter(const Input& lengths, const Input& rates, CableMask used,
-                  const EstimatorMeasurements& m, bool use_imu, const Input& force, double dt);
+                  const EstimatorMeasurements& m, bool use_imu, const Input& force, double dt,
+                  bool kinematic_redundant);
 
   RobotModel model_;
   WinchModel winch_;
