@@ -48,12 +48,6 @@ foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy encoder-jump force
   set_tests_properties(hil_fault_${fault} PROPERTIES LABELS "hil;fault" RESOURCE_LOCK vcan
                        TIMEOUT 400)
 endforeach()
-# Known defect (issue 8, docs/safety.md "Frame loss"): under frame loss the estimate from
-# six-cable sets that determine the pose poorly can lose the platform's control (a cable slack
-# while the drives control it at 20 %) before a fault is named, and 5 % stops ~30 % of the rides.
-# tools/run-tests runs these and reports them as a known defect; they do not gate CI until fixed.
-set_tests_properties(hil_fault_loss-5 hil_fault_loss-20 PROPERTIES
-                     LABELS "hil;fault;known-defect")
 # On a native vcan: the interface going down (bus-off, only a kernel CAN interface has it) and a
 # drive falling silent on SocketCAN. Not registered where the kernel has no vcan: under UML (one
 # slow CPU for plant, drives and daemon, stalls of 100 ms) the platform these rides leave behind
