@@ -13,6 +13,20 @@ import threading
 import time
 
 
+class Checks:
+    """The test scripts' checks: check(ok, what) prints "ok" or "FAIL" and what, keeps the failed
+    ones in `failures`, and returns ok."""
+
+    def __init__(self):
+        self.failures = []
+
+    def __call__(self, ok, what):
+        print(("  ok   " if ok else "  FAIL ") + what, flush=True)
+        if not ok:
+            self.failures.append(what)
+        return ok
+
+
 class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,

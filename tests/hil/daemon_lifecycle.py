@@ -21,16 +21,12 @@ import sys
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
-from cablecue_session import add_hil_arguments, hil_session  # noqa: E402
+from cablecue_session import Checks, add_hil_arguments, hil_session  # noqa: E402
 
-failures = []
+check = Checks()
+failures = check.failures
 
 
-def check(ok, what):
-    print(("  ok   " if ok else "  FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
-    return ok
 
 
 def datagram(seq, samples, n=None, magic=0x43434652, version=1, t0=0.0, dt=0.05):

@@ -29,20 +29,16 @@ import yaml
 here = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(here, "..", "..", "tools"))
 sys.path.insert(0, here)
-from cablecue_session import add_hil_arguments, hil_session  # noqa: E402
+from cablecue_session import Checks, add_hil_arguments, hil_session  # noqa: E402
 from daemon_lifecycle import REST, datagram  # noqa: E402
 
-failures = []
+check = Checks()
+failures = check.failures
 figures = {}
 SLACK_N = 100  # N: a cable below this is slack
 SETTLE_S = 6.0  # s after the end state before the rest check
 
 
-def check(ok, what):
-    print(("  ok   " if ok else "  FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
-    return ok
 
 
 # Under User-Mode Linux the emulated plant, the drives and the daemon share one slow CPU that

@@ -20,6 +20,9 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+from cablecue_session import Checks  # noqa: E402
+
 PERIOD_MS = 50.0
 
 
@@ -79,13 +82,8 @@ def main():
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    failures = []
-
-    def check(ok, what):
-        print(("  ok   " if ok else "  FAIL ") + what, flush=True)
-        if not ok:
-            failures.append(what)
-        return ok
+    check = Checks()
+    failures = check.failures
 
     maneuvers = sorted(glob.glob(os.path.join(a.maneuvers, "car_*.csv")) +
                        glob.glob(os.path.join(a.maneuvers, "helicopter_*.csv")))

@@ -781,8 +781,7 @@ struct LossFigures {
   std::uint64_t filter_resets = 0;
 };
 
-LossFigures ride_with_frame_loss(double loss, int runs,
-                                 const std::function<StateEstimator()>& make,
+LossFigures ride_with_frame_loss(double loss, int runs, const std::function<StateEstimator()>& make,
                                  const std::vector<Sample>& samples,
                                  const std::function<EstimatorMeasurements(std::size_t)>& at) {
   std::mt19937 rng(8);
@@ -815,12 +814,13 @@ LossFigures ride_with_frame_loss(double loss, int runs,
     }
     f.filter_resets += estimator.estimate().filter_resets;
   }
-  std::printf("[ figures  ] %d runs at %.0f %% frame loss: %d updates without redundancy, %d "
-              "rejected, %d health faults, %llu filter restarts; worst position %.2f mm, velocity "
-              "%.1f mm/s\n",
-              runs, 100 * loss, f.partial, f.rejected, f.faults,
-              static_cast<unsigned long long>(f.filter_resets), 1e3 * f.worst_position,
-              1e3 * f.worst_velocity);
+  std::printf(
+      "[ figures  ] %d runs at %.0f %% frame loss: %d updates without redundancy, %d "
+      "rejected, %d health faults, %llu filter restarts; worst position %.2f mm, velocity "
+      "%.1f mm/s\n",
+      runs, 100 * loss, f.partial, f.rejected, f.faults,
+      static_cast<unsigned long long>(f.filter_resets), 1e3 * f.worst_position,
+      1e3 * f.worst_velocity);
   return f;
 }
 

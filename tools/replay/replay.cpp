@@ -14,6 +14,7 @@
 #include "cablecue/core/quaternion.hpp"
 #include "cablecue/core/rigid_body_plant.hpp"
 #include "cablecue/core/rti_controller.hpp"
+#include "cablecue/core/state_estimator.hpp"
 #include "cablecue/core/washout.hpp"
 #include "cablecue/core/winch.hpp"
 #include "qp_dump.hpp"
@@ -39,18 +40,9 @@ nlohmann::json stats(std::vector<double> v) {
   return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
 }
 
-/// L̇_i: rate of change of the cable lengths at x.
+/// L̇_i: rate of change of the cable lengths at x (as the daemon's torque set-points take them).
 Input cable_length_rates(const RobotModel& model, const State& x) {
-  const Matrix3 rot = rotation_matrix(x.segment<4>(idx::kQuaternion));
-  const CablePoints l = cable_vectors(model, x);
-  const Vector3 v = x.segment<3>(idx::kVelocity);
-  const Vector3 w = x.segment<3>(idx::kAngularVelocity);
-  Input rates;
-  for (int i = 0; i < kCables; ++i) {
-    const Vector3 ldot = -v - rot * w.cross(model.anchors.col(i));
-    rates(i) = l.col(i).normalized().dot(ldot);
-  }
-  return rates;
+  return length_rate_matrix(model, x) * x.tail<6>();
 }
 
 /// Everything measured in one run, per step.

@@ -94,17 +94,17 @@ struct EstimatorSettings {
   bool enable_imu = false;
 
   // EKF noise model (standard deviations).
-  double length_noise_std = 2e-5;        ///< m, compensated cable length (also names faulty cables)
-  double length_rate_noise_std = 1e-3;   ///< m/s, compensated length rate
-  double force_noise_std = 5.0;          ///< N, load-cell white noise
-  double force_bias_std = 30.0;          ///< N, prior of each load-cell bias
-  double force_bias_random_walk = 0.1;   ///< N/√s, drift of the load-cell biases
+  double length_noise_std = 2e-5;       ///< m, compensated cable length (also names faulty cables)
+  double length_rate_noise_std = 1e-3;  ///< m/s, compensated length rate
+  double force_noise_std = 5.0;         ///< N, load-cell white noise
+  double force_bias_std = 30.0;         ///< N, prior of each load-cell bias
+  double force_bias_random_walk = 0.1;  ///< N/√s, drift of the load-cell biases
   /// N per sample time, uncertainty of a load-cell reading held while its cable's readings are
   /// missing (lost frames): the held force drives the prediction with this much doubt per cycle
   /// of age. The default covers the largest change per cycle measured on the recorded run (206 N)
   /// at 2σ.
   double missing_force_std = 100.0;
-  double acceleration_noise_std = 0.05;  ///< m/s², unmodelled linear acceleration
+  double acceleration_noise_std = 0.05;          ///< m/s², unmodelled linear acceleration
   double angular_acceleration_noise_std = 0.02;  ///< rad/s², unmodelled angular acceleration
   double gyro_noise_std = 2e-3;                  ///< rad/s
   double accelerometer_noise_std = 0.05;         ///< m/s²
@@ -406,7 +406,7 @@ class StateEstimator {
   State guess_ = neutral_state();
   Input previous_drum_length_ = Input::Zero();
   Input previous_drum_rate_ = Input::Zero();
-  Input previous_force_ = Input::Zero();  // last in-range reading per cable
+  Input previous_force_ = Input::Zero();      // last in-range reading per cable
   Input previous_force_age_ = Input::Zero();  // sample times since that reading was fresh
   Input force_age_ = Input::Zero();           // the same, of this update's forces
   double previous_time_ = std::numeric_limits<double>::quiet_NaN();  // of the last update
