@@ -48,19 +48,28 @@ foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy encoder-jump force
   set_tests_properties(hil_fault_${fault} PROPERTIES LABELS "hil;fault" RESOURCE_LOCK vcan
                        TIMEOUT 400)
 endforeach()
-# On a native vcan: the interface going down (bus-off, only a kernel CAN interface has it) and a
-# drive falling silent on SocketCAN. Not registered where the kernel has no vcan: under UML (one
-# slow CPU for plant, drives and daemon, stalls of 100 ms) the platform these rides leave behind
-# is UML's, not the machine's — measured in docs/safety.md; bus-off at the CAN level is hil_bus-off.
-# (fault-test vcan bus-off … runs one by hand there, physics reported.)
+# On a vcan: the interface going down (bus-off, only a kernel CAN interface has it) and a drive
+# falling silent on SocketCAN. On a native vcan mid-maneuver, everything asserted. Under UML (no
+# vcan in the kernel: one slow CPU for plant, drives and daemon, stalls of 100 ms) a ride's
+# physics is UML's, not the machine's (docs/safety.md): there the fault strikes while the platform
+# is held still, and the daemon's function is asserted — the fault named, the quick stop, the
+# recovery, the platform at rest with every cable taut.
 execute_process(COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-on-vcan --native-available
                 RESULT_VARIABLE cablecue_no_native_vcan OUTPUT_QUIET ERROR_QUIET)
 if(cablecue_no_native_vcan EQUAL 0)
   set(cablecue_vcan_faults bus-off drive-unplugged)
+  set(cablecue_uml_faults)
 else()
   set(cablecue_vcan_faults)
-  message(STATUS "No native vcan: hil_fault_vcan_* not registered (bus-off on vcan: hil_bus-off)")
+  set(cablecue_uml_faults bus-off drive-unplugged)
 endif()
+foreach(fault ${cablecue_uml_faults})
+  add_test(NAME hil_fault_uml_${fault}
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fault-test vcan ${fault} ${CMAKE_BINARY_DIR}/bin
+                   ${CMAKE_CURRENT_BINARY_DIR}/fault-uml-${fault} --while-holding)
+  set_tests_properties(hil_fault_uml_${fault} PROPERTIES LABELS "hil;vcan;fault"
+                       RESOURCE_LOCK vcan TIMEOUT 400 ENVIRONMENT CABLECUE_UML_TIMEOUT=300)
+endforeach()
 foreach(fault ${cablecue_vcan_faults})
   add_test(NAME hil_fault_vcan_${fault}
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fault-test vcan ${fault} ${CMAKE_BINARY_DIR}/bin

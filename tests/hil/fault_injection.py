@@ -287,7 +287,13 @@ def recover(d, sc, a):
 
 def run(a, sc, d):
     ride = Ride(d, a)
-    ride.start()
+    if a.while_holding:  # the platform held still: the fault's function, without a ride's physics
+        s = d.wait_state({"holding", "fault"}, 30)
+        if not check(s.get("state") == "holding", "daemon reaches holding (%s)" % s.get("state")):
+            raise RuntimeError("no holding")
+        time.sleep(1.0)
+    else:
+        ride.start()
     if sc.get("before"):  # the same hook below its threshold: counted, no fault
         s0 = d.status()
         sc["before"](d, ride)
@@ -396,6 +402,8 @@ def main():
                     help="s of the maneuver before the injection")
     ap.add_argument("--ride-after", type=float, default=6.0,
                     help="s the ride must go on after a disturbance that is not a fault")
+    ap.add_argument("--while-holding", action="store_true",
+                    help="inject while the platform is held still instead of mid-maneuver")
     ap.add_argument("--react-timeout", type=float, default=30.0,
                     help="s for the fault to be named and the platform to come to rest")
     a = ap.parse_args()
@@ -440,7 +448,7 @@ def main():
                       if all(int(r["state_%d" % i]) != 4 for i in range(1, 9))]
             if braked:
                 figures["drives_stopped_after_s"] = braked[0] - t0
-    figures["fault_name"] = a.fault
+    figures["fault_name"] = a.fault + (" (holding)" if a.while_holding else "")
     figures["link"] = ("%s under UML" % a.iface) if a.uml else (a.iface or "unix link")
     figures["failures"] = failures
     figures["uml_reported"] = uml_reported
