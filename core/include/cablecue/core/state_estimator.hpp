@@ -19,6 +19,10 @@
 ///     residuals that name a faulty cable, a position/velocity consistency check per encoder,
 ///     the rate residual, load-cell readings outside a plausible range and non-finite input.
 ///
+/// Cycles with fewer than seven valid cables (frames lost) have no redundancy: with the EKF
+/// running they skip steps 2–3 and the EKF fuses the cables there are (kTooFewCables, a
+/// warning); without it, six cables are solved and fewer rejected.
+///
 /// Model/data split as in Pinocchio: the constant robot and winch models live in the estimator,
 /// every per-cycle quantity is a fixed-size member. update() allocates nothing, throws nothing
 /// and never returns a non-finite estimate.
