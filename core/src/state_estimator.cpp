@@ -358,14 +358,11 @@ void StateEstimator::run_filter(const Input& lengths, const Input& rates, CableM
   }
   // A held reading (cable without a fresh one) is doubted in proportion to its age.
   const double fresh_var = settings_.force_noise_std * settings_.force_noise_std;
-  Input force_variance;
-  for (int i = 0; i < kCables; ++i) {
-    const double start_age = previous_force_age_(i);
-    const double end_age = force_age_(i);
-    const double held = settings_.missing_force_std * settings_.missing_force_std;
-    force_variance(i) =
-        0.25 * (2.0 * fresh_var + held * (start_age * start_age + end_age * end_age));
-  }
+  const double held_var = settings_.missing_force_std * settings_.missing_force_std;
+  const Input force_variance =
+      0.25 * (2.0 * fresh_var +
+              held_var * (previous_force_age_.array().square() + force_age_.array().square()))
+                 .matrix();
   ekf_.predict(previous_force_, force, force_variance, dt);
   const double nis = ekf_.update(lengths, rates, used, use_imu, m.imu_specific_force,
                                  m.imu_angular_velocity, force);

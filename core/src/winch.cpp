@@ -117,6 +117,13 @@ Input WinchModel::torque_setpoints(const Input& forces, const Input& cable_speed
   return tau;
 }
 
+Input WinchModel::torque_setpoints_along(const RobotModel& model, const Input& forces,
+                                         const State& now, const State& next, double dt) const {
+  const Input speed = -structure_matrix(model, now).transpose() * now.tail<6>();
+  const Input speed_next = -structure_matrix(model, next).transpose() * next.tail<6>();
+  return torque_setpoints(forces, speed, (speed_next - speed) / dt);
+}
+
 double WinchModel::limit_torque(double torque) const {
   if (torque > p_.max_torque) return p_.max_torque;
   if (torque < -p_.max_torque) return -p_.max_torque;

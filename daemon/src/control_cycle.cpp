@@ -412,16 +412,8 @@ void ControlCycle::controlled_stop_step(const StateEstimate& estimate) noexcept 
                              stop_open_loop_ ? nullptr : &estimate.x, stop_forces_,
                              cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
   stop_forces_ = cmd.forces;
-  torque_Nm_ =
-      torque_setpoints(cmd.forces, stop_open_loop_ ? cmd.planned : estimate.x, cmd.planned_next);
-}
-
-Input ControlCycle::torque_setpoints(const Input& forces, const State& now,
-                                     const State& next) const noexcept {
-  const RtiController& mpc = parts_.controller;
-  const Input l_rate = length_rate_matrix(mpc.model(), now) * now.tail<6>();
-  const Input l_rate_next = length_rate_matrix(mpc.model(), next) * next.tail<6>();
-  return winch_.torque_setpoints(forces, l_rate, (l_rate_next - l_rate) / mpc.sample_time());
+  torque_Nm_ = winch_.torque_setpoints_along(
+      mpc.model(), cmd.forces, stop_open_loop_ ? cmd.planned : estimate.x, cmd.planned_next, T);
 }
 
 bool ControlCycle::controlled_stop_done() const noexcept {
@@ -480,7 +472,8 @@ void ControlCycle::compute_and_send(const SupervisorOutput& out,
     if (feedback_.qp_status == QpStatus::kSolved) ++qp_solved_;
     if (feedback_.qp_status == QpStatus::kMaxIterations) ++qp_max_iterations_;
 
-    torque_Nm_ = torque_setpoints(feedback_.u0, estimate.x, mpc.predicted_state(1));
+    torque_Nm_ = winch_.torque_setpoints_along(mpc.model(), feedback_.u0, estimate.x,
+                                               mpc.predicted_state(1), mpc.sample_time());
   } else {
     feedback_us_ = 0.0;
     injected_qp_failures_ = 0;  // an injection ends when the MPC stops (a fault, disabled)

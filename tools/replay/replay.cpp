@@ -14,7 +14,6 @@
 #include "cablecue/core/quaternion.hpp"
 #include "cablecue/core/rigid_body_plant.hpp"
 #include "cablecue/core/rti_controller.hpp"
-#include "cablecue/core/state_estimator.hpp"
 #include "cablecue/core/washout.hpp"
 #include "cablecue/core/winch.hpp"
 #include "qp_dump.hpp"
@@ -38,11 +37,6 @@ nlohmann::json stats(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const auto i99 = static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(v.size()))) - 1;
   return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
-}
-
-/// L̇_i: rate of change of the cable lengths at x (as the daemon's torque set-points take them).
-Input cable_length_rates(const RobotModel& model, const State& x) {
-  return length_rate_matrix(model, x) * x.tail<6>();
 }
 
 /// Everything measured in one run, per step.
@@ -245,9 +239,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         ps = ideal->step(fb.u0, T);
       } else {
         u_applied = drives->cable_tensions();
-        const Input l_rate = cable_length_rates(model, x);
-        const Input l_rate_next = cable_length_rates(model, x_next_expected);
-        const Input torques = winch->torque_setpoints(fb.u0, l_rate, (l_rate_next - l_rate) / T);
+        const Input torques = winch->torque_setpoints_along(model, fb.u0, x, x_next_expected, T);
         ps = drives->step(torques, T);
       }
       if (ps != PlantStatus::kOk) {

@@ -95,6 +95,11 @@ class WinchModel {
   /// torque_setpoint for all eight cables.
   Input torque_setpoints(const Input& forces, const Input& cable_speeds = Input::Zero(),
                          const Input& cable_accelerations = Input::Zero()) const;
+  /// torque_setpoints along a motion: the cable speeds L̇ = −Wᵀ [v; ω] of the state `now` and
+  /// their change to the state `next`, `dt` later, as the feed-forward (the set-points of the
+  /// daemon, its controlled stop and cablecue-replay).
+  Input torque_setpoints_along(const RobotModel& model, const Input& forces, const State& now,
+                               const State& next, double dt) const;
   /// Clamp to ±max_torque (NaN stays NaN: callers validate).
   double limit_torque(double torque) const;
   /// Torque in ‰ of rated torque as CiA 402 0x6071/0x6077 carry it: rounded, saturated to int16

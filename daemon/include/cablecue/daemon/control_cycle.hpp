@@ -243,9 +243,6 @@ class ControlCycle {
   void start_controlled_stop() noexcept;
   void controlled_stop_step(const StateEstimate& estimate) noexcept;
   bool controlled_stop_done() const noexcept;
-  /// The winches' torques for `forces`, with the feed-forward of the cable speeds from the
-  /// state `now` to the state `next` one sample later.
-  Input torque_setpoints(const Input& forces, const State& now, const State& next) const noexcept;
   void accumulate_tracking(const ReferenceView& view) noexcept;
   void write_telemetry(const StateEstimate& estimate) noexcept;
   void publish_status() noexcept;
