@@ -46,6 +46,13 @@ constexpr double kStopVelocityConsistency = 0.3;
 // Updates further apart than this are not compared (s).
 constexpr double kStopConsistencyWindow = 0.25;
 
+SupervisorSettings with_silent_drive_brake_delay(SupervisorSettings s,
+                                                 const drivers::CanSettings& can, double period_s) {
+  s.silent_drive_brake_delay_cycles = silent_drive_brake_delay(
+      can.drive_rpdo_timeout_ms, static_cast<int>(can.missing_pdo_fault_count), period_s);
+  return s;
+}
+
 }  // namespace
 
 const char* to_string(CycleEvent::Detail detail) {
@@ -103,7 +110,8 @@ ControlCycle::ControlCycle(CycleParts parts, const MachineParameters& machine,
       winch_(machine.winch),
       window_ns_(static_cast<std::int64_t>(tpdo_window_us) * 1000),
       drives_(static_cast<int>(parts.master.drives())),
-      supervisor_(settings.supervisor),
+      supervisor_(with_silent_drive_brake_delay(settings.supervisor, parts.master.settings(),
+                                                parts.controller.sample_time())),
       requests_(kRequestCapacity),
       events_(kEventCapacity),
       horizon_(kNy, parts.controller.horizon() + 1) {
@@ -764,13 +772,16 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   // A controlled stop needs every drive: none of their TPDOs timed out, each in operation enabled.
   // (Not every TPDO of this very cycle: a busy host answers late now and then, and the estimate
   // it plans from is already checked.)
-  bool answering = configured_;
+  int silent = 0, answering_enabled = 0;
   for (int i = 0; i < drives_; ++i) {
     const auto j = static_cast<std::size_t>(i);
-    answering = answering && !parts_.master.node(j).pdo_timeout &&
-                parts_.master.feedback(j).state == drivers::cia402::State::kOperationEnabled;
+    if (parts_.master.node(j).pdo_timeout)
+      ++silent;
+    else if (parts_.master.feedback(j).state == drivers::cia402::State::kOperationEnabled)
+      ++answering_enabled;
   }
-  in.drives_answering = answering;
+  in.drives_answering = configured_ && answering_enabled == drives_;
+  in.one_drive_silent = configured_ && silent == 1 && answering_enabled == drives_ - 1;
   in.controlled_stop_done = controlled_stop_done();
   const std::uint64_t transitions_before = supervisor_.transition_count();
   const DaemonState state_before = supervisor_.state();
@@ -828,7 +839,8 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
 
   if (shutdown_requested_ && !shutdown_done_) {
     const DaemonState s = supervisor_.state();
-    if (s == DaemonState::kDisabled || s == DaemonState::kFault || s == DaemonState::kConnecting) {
+    const bool braked = s == DaemonState::kFault && supervisor_.brake_delay_left() == 0;
+    if (s == DaemonState::kDisabled || braked || s == DaemonState::kConnecting) {
       // Leave the drives disabled (from quick stop too) before the process ends; their own
       // watchdogs would quick-stop them anyway once our heartbeat stops.
       if (s == DaemonState::kFault && last_drive_command_ != DriveCommand::kDisable) {

@@ -1,5 +1,8 @@
 #include "cablecue/daemon/supervisor.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 namespace cablecue::daemon {
 
 const char* to_string(FaultCause cause) {
@@ -116,6 +119,39 @@ FaultReaction reaction_for(FaultCause cause, bool drives_answering) {
   }
 }
 
+int silent_drive_brake_delay(double rpdo_timeout_ms, int missing_pdo_fault_count, double period_s) {
+  if (!(rpdo_timeout_ms > 0.0) || !(period_s > 0.0)) return 0;
+  // Rounded up: the others must not brake before it (measured: 30 ms early leaves a cable slack
+  // at rest, 20 … 70 ms late does not; docs/safety.md).
+  const double watchdog_cycles = std::ceil(rpdo_timeout_ms * 1e-3 / period_s - 1e-9);
+  const long cycles = std::lround(watchdog_cycles) - missing_pdo_fault_count;
+  return cycles > 0 ? static_cast<int>(cycles) : 0;
+}
+
+int Supervisor::brake_delay_left() const {
+  return state_ == DaemonState::kFault ? std::max(0, brake_delay_cycles_ - cycles_in_state_) : 0;
+}
+
+void Supervisor::quick_stop(const Fault& fault, const SupervisorInput& in, bool moving,
+                            std::uint64_t cycle) {
+  reaction_ = FaultReaction::kQuickStop;
+  go(DaemonState::kFault, cycle, fault.cause, OperatorCommand::kNone);
+  const bool silent_drive = fault.cause == FaultCause::kPdoMissing && in.one_drive_silent;
+  if (moving && silent_drive && settings_.controlled_stop) {
+    brake_delay_cycles_ = settings_.silent_drive_brake_delay_cycles;
+    silent_node_ = fault.source;
+  }
+}
+
+bool Supervisor::ends_brake_delay(const Fault& fault, const SupervisorInput& in) const {
+  if (!in.one_drive_silent) return true;  // a second drive lost, or the silent one back
+  if (fault.cause == FaultCause::kNone) return false;
+  const bool silent_drives_own =
+      (fault.cause == FaultCause::kPdoMissing || fault.cause == FaultCause::kDriveHeartbeatLost) &&
+      fault.source == silent_node_;
+  return !silent_drives_own;
+}
+
 FaultReaction Supervisor::reaction_to(FaultCause cause, bool drives_answering) const {
   const FaultReaction r = reaction_for(cause, drives_answering);
   return r == FaultReaction::kControlledStop && !settings_.controlled_stop
@@ -129,6 +165,7 @@ void Supervisor::go(DaemonState to, std::uint64_t cycle, FaultCause cause,
   ++transitions_;
   state_ = to;
   cycles_in_state_ = 0;
+  brake_delay_cycles_ = 0;
 }
 
 SupervisorOutput Supervisor::output(bool accepted) const {
@@ -164,8 +201,13 @@ SupervisorOutput Supervisor::output(bool accepted) const {
       out.control = ControlMode::kPark;
       break;
     case DaemonState::kFault:
-      out.drives = DriveCommand::kQuickStop;
-      out.control = ControlMode::kOff;
+      if (brake_delay_left() > 0) {  // the answering drives wait for a silent one's watchdog
+        out.drives = DriveCommand::kEnable;
+        out.control = ControlMode::kControlledStop;
+      } else {
+        out.drives = DriveCommand::kQuickStop;
+        out.control = ControlMode::kOff;
+      }
       break;
   }
   return out;
@@ -184,14 +226,14 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
                           state_ == DaemonState::kFaultStop) &&
                          cycles_in_state_ > stop_limit;
   Fault fault = in.fault;
+  if (brake_delay_left() > 0 && ends_brake_delay(fault, in)) brake_delay_cycles_ = 0;
   if (state_ == DaemonState::kFaultStop && fault.cause != FaultCause::kNone) {
     // A stop under way only gets more severe: the MPC's stop gives way to the controlled stop
     // (recorded as fault-stop → fault-stop with the new cause), either to a quick stop. A fault
     // that persists or calls for no more (a lost heartbeat stays lost) lets the stop go on.
     const FaultReaction reaction = reaction_to(fault.cause, in.drives_answering);
     if (reaction == FaultReaction::kQuickStop) {
-      reaction_ = reaction;
-      go(DaemonState::kFault, cycle, fault.cause, OperatorCommand::kNone);
+      quick_stop(fault, in, true, cycle);
       return output(in.command == OperatorCommand::kNone);
     }
     if (reaction > reaction_) {
@@ -211,8 +253,10 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
                         state_ == DaemonState::kStopping || state_ == DaemonState::kParking;
     if (state_ != DaemonState::kFaultStop) fault_ = fault;  // the first cause stays named
     reaction_ = moving ? reaction_to(fault.cause, in.drives_answering) : FaultReaction::kQuickStop;
-    go(reaction_ == FaultReaction::kQuickStop ? DaemonState::kFault : DaemonState::kFaultStop,
-       cycle, fault.cause, OperatorCommand::kNone);
+    if (reaction_ == FaultReaction::kQuickStop)
+      quick_stop(fault, in, moving, cycle);
+    else
+      go(DaemonState::kFaultStop, cycle, fault.cause, OperatorCommand::kNone);
     return output(in.command == OperatorCommand::kNone);
   }
 
@@ -278,7 +322,7 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
       break;
     }
     case DaemonState::kFault:
-      if (cmd == OperatorCommand::kFaultReset) {
+      if (cmd == OperatorCommand::kFaultReset && brake_delay_left() == 0) {
         fault_ = Fault{};
         accept(in.drives_configured ? DaemonState::kDisabled : DaemonState::kConnecting);
       }

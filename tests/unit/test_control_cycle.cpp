@@ -8,7 +8,10 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
+#include <optional>
 #include <thread>
 
 #include "../support/allocation_counter.hpp"
@@ -40,8 +43,23 @@ class SimulatorThread {
         const std::int64_t now = hub_.now_ns();
         for (std::size_t i = 0; i < n; ++i) sim_->handle(frames[i], now);
         sim_->tick(now);
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (command_ && !reply_) {
+          reply_ = sim_->command(*command_, now);
+          replied_.notify_all();
+        }
       }
     });
+  }
+  /// One of cablecue-sim's control commands, executed in the simulator's thread; its reply.
+  std::string command(const std::string& line) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    command_ = line;
+    reply_.reset();
+    replied_.wait(lock, [this] { return reply_.has_value(); });
+    std::string r = *reply_;
+    command_.reset();
+    return r;
   }
   ~SimulatorThread() {
     stop_ = true;
@@ -53,6 +71,9 @@ class SimulatorThread {
   drivers::UnixLinkHub hub_;
   std::unique_ptr<sim::DriveSimulator> sim_;
   std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::condition_variable replied_;
+  std::optional<std::string> command_, reply_;
   std::thread thread_;
 };
 
@@ -298,6 +319,61 @@ TEST(ControlCycle, AControllerFaultMidManeuverStopsUnderControlWithoutAllocation
   for (int i = 0; i < 10; ++i) rig.step();
   for (std::size_t i = 0; i < rig.master->drives(); ++i)
     EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
+}
+
+// An unplugged drive hears no quick stop: its own RPDO watchdog brakes it. The answering drives
+// go on under the controlled stop until then, so that every brake closes in the same cycle
+// (brakes closing 0.1 s apart lock the drums at lengths that can leave a cable slack at rest).
+TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
+  CycleRig rig;
+  ASSERT_EQ(rig.can.drive_rpdo_timeout_ms, 250);
+  ASSERT_EQ(rig.can.missing_pdo_fault_count, 3u);
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  for (int i = 0; i < 10; ++i) rig.step();
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < 60; ++i) rig.step();
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
+
+  // The cycle each node left operation enabled in, as the emulated drives report it.
+  std::array<int, kCables> braked{};
+  braked.fill(-1);
+  int fault_cycle = -1;
+  ASSERT_EQ(rig.sim->command("silent 3").rfind("ok", 0), 0u);
+  for (int c = 0; c < 20; ++c) {
+    rig.step();
+    if (fault_cycle < 0 && rig.cycle->supervisor().state() == DaemonState::kFault) fault_cycle = c;
+    const std::string status = rig.sim->command("status");
+    for (int n = 1; n <= kCables; ++n) {
+      const std::string key = " node" + std::to_string(n) + "=";
+      const std::size_t at = status.find(key);
+      ASSERT_NE(at, std::string::npos) << status;
+      const bool enabled = status.compare(at + key.size(), 17, "operation enabled") == 0;
+      if (!enabled && braked[static_cast<std::size_t>(n - 1)] < 0)
+        braked[static_cast<std::size_t>(n - 1)] = c;
+    }
+  }
+  ASSERT_GE(fault_cycle, 0);
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kPdoMissing);
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().source, 3);
+  EXPECT_EQ(rig.cycle->supervisor().reaction(), FaultReaction::kQuickStop);
+  EXPECT_EQ(rig.cycle->supervisor().brake_delay_left(), 0);
+  ASSERT_GE(braked[2], 0) << "the silent drive's watchdog did not brake it";
+  // 250 ms watchdog − 3 cycles to pdo_missing: the others wait 2 cycles. The silent drive last
+  // heard the RPDO of the cycle of its last TPDO, or the one before (the unplug fell between
+  // them): its watchdog fires 1 … 2 cycles after the fault, the others brake with it or after.
+  for (int i = 0; i < kCables; ++i) {
+    if (i == 2) continue;
+    const int lag = braked[static_cast<std::size_t>(i)] - braked[2];
+    EXPECT_TRUE(lag >= 0 && lag <= 2)
+        << "node " << i + 1 << " braked in cycle " << braked[static_cast<std::size_t>(i)]
+        << ", the silent node 3 in " << braked[2];
+  }
+  for (std::size_t i = 0; i < rig.master->drives(); ++i) {
+    if (i == 2) continue;
+    EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
+  }
 }
 
 }  // namespace

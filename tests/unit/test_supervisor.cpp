@@ -317,6 +317,111 @@ TEST_F(SupervisorTest, HistoryRingKeepsTheNewest) {
   EXPECT_EQ(t.cycle, cycle);
 }
 
+TEST(SilentDriveBrakeDelay, IsTheWatchdogsTimeLeftAfterTheFaultRoundedUp) {
+  EXPECT_EQ(silent_drive_brake_delay(250, 3, 0.05), 2);   // the shipped can.yaml
+  EXPECT_EQ(silent_drive_brake_delay(800, 10, 0.05), 6);  // the HIL tests under UML
+  EXPECT_EQ(silent_drive_brake_delay(240, 3, 0.05), 2);   // never before the watchdog
+  EXPECT_EQ(silent_drive_brake_delay(260, 3, 0.05), 3);
+  EXPECT_EQ(silent_drive_brake_delay(100, 3, 0.05), 0);  // the watchdog fires first
+  EXPECT_EQ(silent_drive_brake_delay(0, 3, 0.05), 0);    // no watchdog
+  EXPECT_EQ(silent_drive_brake_delay(250, 3, 0.0), 0);
+}
+
+class SilentDriveTest : public SupervisorTest {
+ protected:
+  void SetUp() override {
+    SupervisorSettings s{10, 20};
+    s.silent_drive_brake_delay_cycles = 2;
+    sup = Supervisor(s);
+  }
+  static Fault silent(int node = 3) { return Fault{FaultCause::kPdoMissing, node, 0, 0}; }
+  /// Running, then node 3's TPDOs time out: the fault's first cycle.
+  SupervisorOutput lose_node_3() {
+    bring_to_holding();
+    step(OperatorCommand::kStart);
+    in.drives_answering = false;
+    in.one_drive_silent = true;
+    return step(OperatorCommand::kNone, silent());
+  }
+};
+
+TEST_F(SilentDriveTest, TheOthersStopUnderControlUntilItsWatchdogThenQuickStop) {
+  SupervisorOutput out = lose_node_3();
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kQuickStop);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kPdoMissing);
+  EXPECT_EQ(out.drives, DriveCommand::kEnable);
+  EXPECT_EQ(out.control, ControlMode::kControlledStop);
+  EXPECT_EQ(sup.brake_delay_left(), 2);
+  // Its heartbeat times out too: still the same drive, the wait goes on; no reset meanwhile.
+  out = step(OperatorCommand::kFaultReset, Fault{FaultCause::kDriveHeartbeatLost, 3, 0, 0});
+  EXPECT_FALSE(out.command_accepted);
+  EXPECT_EQ(out.drives, DriveCommand::kEnable);
+  EXPECT_EQ(sup.brake_delay_left(), 1);
+  out = step(OperatorCommand::kNone, silent());
+  EXPECT_EQ(out.drives, DriveCommand::kQuickStop);
+  EXPECT_EQ(out.control, ControlMode::kOff);
+  EXPECT_EQ(sup.brake_delay_left(), 0);
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_TRUE(step(OperatorCommand::kFaultReset).command_accepted);
+}
+
+TEST_F(SilentDriveTest, AnyOtherFaultOrASecondSilentDriveBrakesAtOnce) {
+  for (int variant = 0; variant < 4; ++variant) {
+    SetUp();
+    in = SupervisorInput{};
+    ASSERT_EQ(lose_node_3().drives, DriveCommand::kEnable);
+    SupervisorOutput out;
+    switch (variant) {
+      case 0:
+        out = step(OperatorCommand::kNone, Fault{FaultCause::kBusOff, -1, 0, 0});
+        break;
+      case 1:
+        out = step(OperatorCommand::kNone, Fault{FaultCause::kDriveHeartbeatLost, 5, 0, 0});
+        break;
+      case 2:  // a second drive silent
+        in.one_drive_silent = false;
+        out = step(OperatorCommand::kNone, silent());
+        break;
+      case 3:  // the silent drive answers again (quick stop active): nothing to wait for
+        in.one_drive_silent = false;
+        out = step();
+        break;
+    }
+    EXPECT_EQ(out.drives, DriveCommand::kQuickStop) << variant;
+    EXPECT_EQ(sup.brake_delay_left(), 0) << variant;
+    EXPECT_EQ(sup.active_fault().cause, FaultCause::kPdoMissing) << variant;  // the first cause
+  }
+}
+
+TEST_F(SilentDriveTest, AtRestOrWithoutTheControlledStopItQuickStopsAtOnce) {
+  // Enabling: nothing moves yet.
+  in.drives_configured = true;
+  step();
+  step(OperatorCommand::kEnable);
+  in.drives_answering = false;
+  in.one_drive_silent = true;
+  EXPECT_EQ(step(OperatorCommand::kNone, silent()).drives, DriveCommand::kQuickStop);
+  // The controlled stop switched off (daemon.safety.controlled_stop.enabled: false).
+  SupervisorSettings s{10, 20};
+  s.silent_drive_brake_delay_cycles = 2;
+  s.controlled_stop = false;
+  sup = Supervisor(s);
+  in = SupervisorInput{};
+  bring_to_holding();
+  in.drives_answering = false;
+  in.one_drive_silent = true;
+  EXPECT_EQ(step(OperatorCommand::kNone, silent()).drives, DriveCommand::kQuickStop);
+  // Another cause with one drive silent: no wait.
+  s.controlled_stop = true;
+  sup = Supervisor(s);
+  in = SupervisorInput{};
+  bring_to_holding();
+  in.one_drive_silent = true;
+  EXPECT_EQ(step(OperatorCommand::kNone, Fault{FaultCause::kBusDown, -1, 0, 0}).drives,
+            DriveCommand::kQuickStop);
+}
+
 TEST(FaultNames, AreStableAndDistinct) {
   EXPECT_STREQ(to_string(FaultCause::kDriveHeartbeatLost), "drive_heartbeat_lost");
   EXPECT_STREQ(to_string(DaemonState::kFaultStop), "fault-stop");

@@ -15,7 +15,12 @@
 ///    estimate when it is trusted, open loop from the last trusted one otherwise, then the
 ///    brakes (a platform braked at speed meets peaks beyond the cable limit);
 ///  - quick_stop: a drive does not answer, the bus is down, or a stop took too long: every
-///    drive quick-stops and brakes at once.
+///    drive quick-stops and brakes at once. When one drive's PDOs stopped (pdo_missing) while
+///    the platform moved, that drive may not hear the quick stop either: it keeps its last
+///    torque until its own RPDO watchdog brakes it. The answering drives then go on with the
+///    controlled stop until that watchdog has fired (`silent_drive_brake_delay_cycles`), so
+///    that every brake closes in the same cycle: brakes closing at different times lock the
+///    drums at lengths that disagree, and the platform can come to rest on a slack cable.
 /// A further fault during a stop can only make the reaction more severe.
 
 #include <array>
@@ -111,7 +116,18 @@ struct SupervisorSettings {
   bool controlled_stop = true;
   /// A controlled stop not done within this long ends in a quick stop (3 s at 50 ms).
   int controlled_stop_timeout_cycles = 60;
+  /// Cycles from a pdo_missing fault until the silent drive's own RPDO watchdog brakes it; the
+  /// quick stop of the others waits as long (0: at once). Not a configuration key: the daemon
+  /// derives it from can.drive_rpdo_timeout_ms and can.missing_pdo_fault_count
+  /// (silent_drive_brake_delay()).
+  int silent_drive_brake_delay_cycles = 0;
 };
+
+/// The cycles between a pdo_missing fault (raised after `missing_pdo_fault_count` cycles without
+/// a drive's TPDOs) and that drive's RPDO watchdog (`drive_rpdo_timeout_ms` after the last RPDO
+/// it heard), rounded up: the answering drives brake with or just after the silent one, never
+/// before; 0 when the watchdog fires first or is off (0 ms).
+int silent_drive_brake_delay(double rpdo_timeout_ms, int missing_pdo_fault_count, double period_s);
 
 /// What the cycle observed, for one supervisor step.
 struct SupervisorInput {
@@ -123,6 +139,8 @@ struct SupervisorInput {
   bool reference_faded = true;     ///< the shaped reference has reached neutral
   /// No drive's TPDOs timed out and each is in operation enabled.
   bool drives_answering = true;
+  /// Exactly one drive's TPDOs timed out; every other one answers in operation enabled.
+  bool one_drive_silent = false;
   bool controlled_stop_done = false;  ///< the controlled stop's ramp has ended
   OperatorCommand command = OperatorCommand::kNone;
   Fault fault;  ///< the first fault detected this cycle, if any
@@ -158,6 +176,8 @@ class Supervisor {
   const Fault& active_fault() const { return fault_; }
   /// The reaction to it (meaningful in fault-stop and fault).
   FaultReaction reaction() const { return reaction_; }
+  /// In fault: cycles the quick stop still waits for a silent drive's watchdog (0: braked).
+  int brake_delay_left() const;
   /// Transitions, newest last; `transition_count()` may exceed kHistory (the ring keeps the
   /// newest).
   std::uint64_t transition_count() const { return transitions_; }
@@ -168,12 +188,20 @@ class Supervisor {
   /// reaction_for(), with a disabled controlled stop replaced by a quick stop.
   FaultReaction reaction_to(FaultCause cause, bool drives_answering) const;
   SupervisorOutput output(bool accepted) const;
+  /// To fault with a quick stop; timed to a silent drive's watchdog when `fault` is its
+  /// pdo_missing while the platform `moving` and the others answer.
+  void quick_stop(const Fault& fault, const SupervisorInput& in, bool moving, std::uint64_t cycle);
+  /// A fault during the wait for a silent drive's watchdog that ends the wait: any but the
+  /// silent drive's own (its missing PDOs, its heartbeat), or a second silent drive.
+  bool ends_brake_delay(const Fault& fault, const SupervisorInput& in) const;
 
   SupervisorSettings settings_;
   DaemonState state_ = DaemonState::kConnecting;
   Fault fault_;
   FaultReaction reaction_ = FaultReaction::kQuickStop;
   int cycles_in_state_ = 0;
+  int brake_delay_cycles_ = 0;  ///< of the current fault state (silent_drive_brake_delay_cycles)
+  int silent_node_ = -1;        ///< the drive the brake delay waits for
   std::array<Transition, kHistory> history_{};
   std::uint64_t transitions_ = 0;
 };

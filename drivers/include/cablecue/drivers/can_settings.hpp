@@ -95,7 +95,9 @@ struct CanSettings {
   std::uint16_t heartbeat_producer_ms = 100;  ///< 0x1017 of drives, and the master's period
   std::uint16_t heartbeat_consumer_ms =
       300;  ///< timeout: master watching drives, drives the master
-  std::uint16_t drive_rpdo_timeout_ms = 250;  ///< emulator: quick stop if RPDOs stop while enabled
+  /// The drives quick-stop when RPDOs stop this long while enabled (the emulator's watchdog; real
+  /// drives set alike): the daemon times the others' quick stop to a silent drive's by it.
+  std::uint16_t drive_rpdo_timeout_ms = 250;
   std::uint32_t sdo_timeout_ms = 200;
   std::uint32_t sdo_retries = 2;
   std::uint32_t boot_timeout_ms = 5000;       ///< start-up: boot-up / operational wait
