@@ -23,10 +23,12 @@ from cablecue_session import add_hil_arguments, hil_session  # noqa: E402
 from soak_replay import vm_rss_kib  # noqa: E402
 
 # The rides in turn: a scenario of fault_injection.scenarios(), or None for a ride to the end.
-# 5 % frame loss last: in the 15-min soak it tripped the estimator's length residual in 1 of its
-# rides (docs/safety.md, "Soak"); CI's short soak ends before it (its own test is hil_fault_loss-5).
+# CI's short soak (1.2 min) ends before the last two, which have their own tests
+# (hil_fault_drive-unplugged, hil_fault_loss-5): an unplugged drive's quick stop timed to its
+# watchdog, and 5 % frame loss, which in an earlier 15-min soak tripped the estimator's length
+# residual in 1 of its rides (docs/safety.md, "Soak").
 ROTATION = ["qp-failure", "heartbeat-loss", "encoder-jump", "pdo-missing", None, "force-stuck",
-            "emcy", "reference-stops", "force-out-of-range", "loss-5"]
+            "emcy", "reference-stops", "force-out-of-range", "drive-unplugged", "loss-5"]
 
 
 def ride(d, a, name, sc):
