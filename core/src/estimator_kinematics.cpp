@@ -71,16 +71,7 @@ void squared_length_residuals(const RobotModel& model, const State& x, const Inp
 }
 
 CableJacobian length_rate_matrix(const RobotModel& model, const State& x) {
-  const Matrix3 rot = rotation_matrix(x.segment<4>(idx::kQuaternion));
-  const Vector3 r = x.segment<3>(idx::kPosition);
-  CableJacobian m;
-  for (int i = 0; i < kCables; ++i) {
-    const Vector3 b = model.anchors.col(i);
-    const Vector3 n = (model.outlets.col(i) - r - rot * b).normalized();
-    m.block<1, 3>(i, 0) = -n.transpose();
-    m.block<1, 3>(i, 3) = (rot.transpose() * n).cross(b).transpose();
-  }
-  return m;
+  return -structure_matrix(model, x).transpose();
 }
 
 ForwardKinematicsResult solve_forward_kinematics(const RobotModel& model, const Input& lengths,
