@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "cablecue/config/configuration.hpp"
 #include "qp_dump.hpp"
@@ -117,6 +118,45 @@ TEST(Replay, OracleBeatsConstantOnTheStep) {
     e[i++] = summary["rms"]["e_y"].get<double>();
   }
   EXPECT_LT(e[1], e[0]);
+}
+
+TEST(Replay, OutputWeightChangesTheCostButNotTheMeasureOfE_y) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
+  const Vector6 configured = cfg.controller.output_weight;
+  nlohmann::json s[2];
+  for (int i = 0; i < 2; ++i) {
+    ReplayOptions o;
+    o.horizon = 30;
+    if (i == 1) o.output_weight = (Vector6() << 1, 1, 1, 1000, 1000, 1000).finished();
+    std::string error;
+    ASSERT_TRUE(run_replay(cfg, ref, o, s[i], error)) << error;
+    for (int j = 0; j < 6; ++j) EXPECT_EQ(s[i]["e_y_weight"][j].get<double>(), configured(j));
+    const double ef = s[i]["rms"]["e_f"].get<double>(), ew = s[i]["rms"]["e_omega"].get<double>();
+    const double ey = s[i]["rms"]["e_y"].get<double>();
+    // Table 2's W_y is 1 on f and 100 on ω: e_y² = e_f² + 100 e_ω² with either cost.
+    EXPECT_NEAR(ey * ey, ef * ef + configured(3) * ew * ew, 1e-9 * ey * ey);
+  }
+  EXPECT_EQ(s[0]["output_weight"][3].get<double>(), configured(3));
+  EXPECT_EQ(s[1]["output_weight"][3].get<double>(), 1000.0);
+  // A heavier ω weight in the cost: less false rotation, paid for in specific force.
+  EXPECT_LT(s[1]["rms"]["e_omega"].get<double>(), 0.9 * s[0]["rms"]["e_omega"].get<double>());
+  EXPECT_GT(s[1]["rms"]["e_f"].get<double>(), s[0]["rms"]["e_f"].get<double>());
+
+  std::string error;
+  nlohmann::json unused;
+  ReplayOptions o;
+  o.output_weight = (Vector6() << 1, 1, 1, 100, -1, 100).finished();
+  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
+  EXPECT_EQ(error, "--output-weight: expected 6 finite weights >= 0, got [1, 1, 1, 100, -1, 100]");
+  o.output_weight->setConstant(std::numeric_limits<double>::quiet_NaN());
+  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
+  EXPECT_EQ(error.rfind("--output-weight: expected 6 finite weights >= 0, got [nan", 0), 0u)
+      << error;
+  o.output_weight->setOnes();
+  o.controller = "washout";
+  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
+  EXPECT_EQ(error, "--output-weight: applies to --controller mpc only (the washout has no cost)");
 }
 
 TEST(Replay, DrivesPlantRunsThroughTheTorquePath) {

@@ -42,6 +42,12 @@ int main(int argc, char** argv) {
   app.add_option("--qp-max-iterations", options.qp_max_iterations,
                  "QP iteration cap (default: controller.qp.max_iterations from the config)")
       ->check(CLI::Range(0, 1000));
+  std::vector<double> output_weight;
+  app.add_option("--output-weight", output_weight,
+                 "With --controller mpc: W_y of the MPC's cost, 6 weights f_x,f_y,f_z,omega_x,"
+                 "omega_y,omega_z (default: controller.output_weight from the config). e_y stays "
+                 "weighted with the configured W_y, so runs with other cost weights compare")
+      ->delimiter(',');
   std::vector<std::string> washout_settings, predictor_settings;
   app.add_option("--predictor-parameter", predictor_settings,
                  "With --strategy decay|predict: NAME=VALUE overriding a parameter of the decay "
@@ -98,6 +104,15 @@ int main(int argc, char** argv) {
                return set_decay_predictor_parameter(options.decay, n, v);
              })) {
     return 1;
+  }
+
+  if (!output_weight.empty()) {
+    if (output_weight.size() != static_cast<std::size_t>(kNy)) {
+      std::fprintf(stderr, "--output-weight: expected 6 comma-separated weights, got %zu\n",
+                   output_weight.size());
+      return 1;
+    }
+    options.output_weight = Vector6(output_weight.data());
   }
 
   const auto path = config::resolve_config_path(config_file);

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "cablecue/core/drives_plant.hpp"
@@ -37,6 +38,16 @@ nlohmann::json stats(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const auto i99 = static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(v.size()))) - 1;
   return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
+}
+
+std::string format_vector(const Vector6& w) {
+  std::string text = "[";
+  for (int i = 0; i < kNy; ++i) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%s%g", i > 0 ? ", " : "", w(i));
+    text += buf;
+  }
+  return text + "]";
 }
 
 /// Everything measured in one run, per step.
@@ -89,6 +100,20 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   if (options.horizon != 0) settings.horizon = options.horizon;
   if (!options.strategy.empty()) settings.prediction = options.strategy;
   if (options.qp_max_iterations >= 0) settings.qp.max_iterations = options.qp_max_iterations;
+  // e_y keeps the configured W_y (paper eq. 10) whatever weights the MPC's cost is given.
+  const Vector6 wy = settings.output_weight;
+  if (options.output_weight) {
+    if (use_washout) {
+      error = "--output-weight: applies to --controller mpc only (the washout has no cost)";
+      return false;
+    }
+    const Vector6& w = *options.output_weight;
+    if (!w.allFinite() || (w.array() < 0.0).any()) {
+      error = "--output-weight: expected 6 finite weights >= 0, got " + format_vector(w);
+      return false;
+    }
+    settings.output_weight = w;
+  }
   if (options.controller != "mpc" && !use_washout) {
     error = "--controller: expected mpc or washout, got '" + options.controller + "'";
     return false;
@@ -127,7 +152,6 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   const int steps = grid_points(reference, T);
   const ReferenceHorizon grid = resample(reference, reference.t.front(), T, steps + n + 1);
 
-  const Vector6 wy = settings.output_weight;
   const double omega_max = settings.angular_velocity_max_deg_s * kPi / 180.0;
   Vector3 attitude_max;
   for (int i = 0; i < 3; ++i) attitude_max(i) = settings.attitude_max_deg(i) * kPi / 180.0;
@@ -351,6 +375,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       {"plant", options.plant},
       {"steps", steps},
       {"repeat", std::max(1, options.repeat)},
+      {"e_y_weight", std::vector<double>(wy.data(), wy.data() + kNy)},
       {"rms",
        {{"e_f", std::sqrt(rec.sum_ef2 / ns)},
         {"e_omega", std::sqrt(rec.sum_ew2 / ns)},
@@ -376,6 +401,10 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         {"velocity_m_s", vec(peak_velocity)},
         {"angular_velocity_deg_s", vec(peak_rate)}}},
   };
+  if (!use_washout) {
+    const Vector6& w = settings.output_weight;
+    summary["output_weight"] = std::vector<double>(w.data(), w.data() + kNy);
+  }
   if (use_washout) {
     summary["washout_status"] = {{"tracked", washout_counts[0]},
                                  {"wrench_scaled", washout_counts[1]},
