@@ -242,6 +242,13 @@ void RtiController::build_bounds() {
   }
 }
 
+FeedbackResult RtiController::iterate(const State& x0) {
+  for (auto& xk : x_) xk.segment<4>(idx::kQuaternion).normalize();
+  shift_pending_ = false;
+  prepare();
+  return feedback(x0);
+}
+
 FeedbackResult RtiController::feedback(const State& x0) {
   FeedbackResult result;
   shift_pending_ = true;

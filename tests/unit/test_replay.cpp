@@ -159,6 +159,38 @@ TEST(Replay, OutputWeightChangesTheCostButNotTheMeasureOfE_y) {
   EXPECT_EQ(error, "--output-weight: applies to --controller mpc only (the washout has no cost)");
 }
 
+TEST(Replay, MoreGaussNewtonIterationsPerSampleChangeLittleAndAreCounted) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
+  nlohmann::json s[2];
+  for (int i = 0; i < 2; ++i) {
+    ReplayOptions o;
+    o.horizon = 30;
+    o.sqp_iterations = 1 + 2 * i;
+    std::string error;
+    ASSERT_TRUE(run_replay(cfg, ref, o, s[i], error)) << error;
+    EXPECT_EQ(s[i]["sqp_iterations"], 1 + 2 * i);
+  }
+  // Three QPs per sample take more interior-point iterations than one ...
+  EXPECT_GT(s[1]["qp_iterations"]["mean"].get<double>(),
+            1.5 * s[0]["qp_iterations"]["mean"].get<double>());
+  // ... and land near the RTI's result, which is one step of the same Newton-type iteration.
+  const double rti = s[0]["rms"]["e_y"].get<double>(), sqp = s[1]["rms"]["e_y"].get<double>();
+  EXPECT_NE(rti, sqp);
+  EXPECT_NEAR(sqp, rti, 0.05 * rti);
+
+  std::string error;
+  nlohmann::json unused;
+  ReplayOptions o;
+  o.sqp_iterations = 0;
+  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
+  EXPECT_EQ(error, "--sqp-iterations: expected an integer in [1, 100], got 0");
+  o.sqp_iterations = 2;
+  o.controller = "washout";
+  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
+  EXPECT_EQ(error, "--sqp-iterations: applies to --controller mpc only");
+}
+
 TEST(Replay, DrivesPlantRunsThroughTheTorquePath) {
   const config::Configuration cfg = default_configuration();
   const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "still.csv");

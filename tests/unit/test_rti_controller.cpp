@@ -163,6 +163,36 @@ TEST(RtiController, OracleBeatsConstantOnAStep) {
   EXPECT_LT(oracle, 0.9 * constant) << "constant " << constant << " oracle " << oracle;
 }
 
+TEST(RtiController, IteratingAtOneSampleConvergesToTheNmpcSolution) {
+  const MachineParameters machine = default_machine();
+  RtiController mpc(machine, short_horizon());
+  ReferenceHorizon ref(kNy, mpc.horizon() + 1);
+  ref.colwise() = at_rest();
+  ref.row(1).setConstant(3.0);  // a lateral cue the platform must tilt and move for
+  ref.row(3).setConstant(0.2);
+  mpc.set_reference(ref);
+  mpc.prepare();
+  const State x = neutral_state();
+  Input u_prev = mpc.feedback(x).u0;
+  double first = 0.0, last = 0.0;
+  for (int it = 2; it <= 8; ++it) {
+    const FeedbackResult fb = mpc.iterate(x);
+    ASSERT_EQ(fb.qp_status, QpStatus::kSolved) << "iteration " << it;
+    last = (fb.u0 - u_prev).norm();
+    if (it == 2) first = last;
+    u_prev = fb.u0;
+  }
+  // Gauss–Newton steps shrink; the first re-linearisation still moves u0.
+  EXPECT_GT(first, 1.0) << "N";
+  EXPECT_LT(last, 1e-4 * first) << "first step " << first << " N, last " << last << " N";
+  // The predicted trajectory is the solution: its dynamics defects are gone.
+  mpc.iterate(x);
+  double defect = 0.0;
+  for (int k = 0; k < mpc.horizon(); ++k)
+    defect = std::max(defect, mpc.qp().stages[static_cast<std::size_t>(k)].b.cwiseAbs().maxCoeff());
+  EXPECT_LT(defect, 1e-6);
+}
+
 TEST(RtiController, NonFiniteStateFallsBackToShiftedSolution) {
   const MachineParameters machine = default_machine();
   RtiController mpc(machine, short_horizon());
@@ -204,7 +234,8 @@ TEST(RtiController, NoAllocationAfterSetUp) {
   testing::AllocationCounter counter;
   for (int k = 0; k < 5; ++k) {
     mpc.set_reference(ref);
-    const FeedbackResult fb = mpc.feedback(x);
+    FeedbackResult fb = mpc.feedback(x);
+    if (k == 2) fb = mpc.iterate(x);
     x = rk4_step(mpc.model(), x, fb.u0, 0.05);
     w.output(0) *= 1.01;
     mpc.set_weights(w);

@@ -42,6 +42,10 @@ int main(int argc, char** argv) {
   app.add_option("--qp-max-iterations", options.qp_max_iterations,
                  "QP iteration cap (default: controller.qp.max_iterations from the config)")
       ->check(CLI::Range(0, 1000));
+  app.add_option("--sqp-iterations", options.sqp_iterations,
+                 "With --controller mpc: Gauss-Newton iterations per sample (default 1, the "
+                 "real-time iteration; more: the converged NMPC, for offline comparison)")
+      ->check(CLI::Range(1, 100));
   std::vector<double> output_weight;
   app.add_option("--output-weight", output_weight,
                  "With --controller mpc: W_y of the MPC's cost, 6 weights f_x,f_y,f_z,omega_x,"

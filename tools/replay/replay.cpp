@@ -100,6 +100,13 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   if (options.horizon != 0) settings.horizon = options.horizon;
   if (!options.strategy.empty()) settings.prediction = options.strategy;
   if (options.qp_max_iterations >= 0) settings.qp.max_iterations = options.qp_max_iterations;
+  if (options.sqp_iterations < 1 || options.sqp_iterations > 100 ||
+      (use_washout && options.sqp_iterations != 1)) {
+    error = use_washout ? "--sqp-iterations: applies to --controller mpc only"
+                        : "--sqp-iterations: expected an integer in [1, 100], got " +
+                              std::to_string(options.sqp_iterations);
+    return false;
+  }
   // e_y keeps the configured W_y (paper eq. 10) whatever weights the MPC's cost is given.
   const Vector6 wy = settings.output_weight;
   if (options.output_weight) {
@@ -251,6 +258,11 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         predictor->predict(known, horizon);
         mpc->set_reference(horizon);
         fb = mpc->feedback(x);
+        for (int it = 1; it < options.sqp_iterations; ++it) {
+          const int qp_iterations = fb.qp_iterations;
+          fb = mpc->iterate(x);
+          fb.qp_iterations += qp_iterations;
+        }
         x_next_expected = mpc->predicted_state(1);
         status_text = to_string(fb.qp_status);
       }
@@ -375,6 +387,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       {"plant", options.plant},
       {"steps", steps},
       {"repeat", std::max(1, options.repeat)},
+      {"sqp_iterations", use_washout ? 0 : options.sqp_iterations},
       {"e_y_weight", std::vector<double>(wy.data(), wy.data() + kNy)},
       {"rms",
        {{"e_f", std::sqrt(rec.sum_ef2 / ns)},

@@ -26,6 +26,10 @@ struct ReplayOptions {
   /// W_y of the MPC's cost (mpc only), empty: the configured one. e_y is weighted with the
   /// configured W_y in either case, so that runs with other cost weights share one scale.
   std::optional<Vector6> output_weight;
+  /// Gauss–Newton iterations per sample (mpc only): 1 is the RTI; K > 1 re-linearises and
+  /// solves K − 1 more times at each sample (RtiController::iterate), the converged NMPC the RTI
+  /// approximates. Its feedback time and QP iterations are the sums over the K.
+  int sqp_iterations = 1;
   WashoutParameters washout;       ///< tuning of the washout baseline (washout only)
   DecayPredictorParameters decay;  ///< tuning of the `decay` / `predict` strategies
   std::string plant = "ideal";     ///< ideal | drives
@@ -38,14 +42,15 @@ struct ReplayOptions {
 };
 
 /// Runs the replay; returns the JSON summary of DESIGN §12 (plus extra keys), or sets `error`.
-/// Extra keys: `repeat`, `output_weight` (the W_y of the MPC's cost; absent for the washout),
-/// `e_y_weight` (the W_y that weights e_y: always the configured one), `still_platform_rms` (a
-/// platform that does not move), `qp_iteration_ms` (feedback time per QP iteration: `overhead` and
-/// `mean` of a least-squares fit feedback = overhead + mean · iterations over the steps, `max` of
-/// (feedback − overhead) / iterations), `qp_max_iterations`, `peak` (largest |position − neutral|
-/// per axis in m, attitude 2·asin|q_i| per axis in °, |v| and |ω| per component in m/s and °/s)
-/// and, for the washout, `washout_status` (steps tracked / with a scaled wrench / saturated). The
-/// washout reports strategy "none", horizon 0, no preparation time and no QP.
+/// Extra keys: `repeat`, `sqp_iterations` (0 for the washout), `output_weight` (the W_y of the
+/// MPC's cost; absent for the washout), `e_y_weight` (the W_y that weights e_y: always the
+/// configured one), `still_platform_rms` (a platform that does not move), `qp_iteration_ms`
+/// (feedback time per QP iteration: `overhead` and `mean` of a least-squares fit feedback =
+/// overhead + mean · iterations over the steps, `max` of (feedback − overhead) / iterations),
+/// `qp_max_iterations`, `peak` (largest |position − neutral| per axis in m, attitude 2·asin|q_i|
+/// per axis in °, |v| and |ω| per component in m/s and °/s) and, for the washout, `washout_status`
+/// (steps tracked / with a scaled wrench / saturated). The washout reports strategy "none", horizon
+/// 0, no preparation time and no QP.
 bool run_replay(const config::Configuration& configuration, const ReferenceSignal& reference,
                 const ReplayOptions& options, nlohmann::json& summary, std::string& error);
 

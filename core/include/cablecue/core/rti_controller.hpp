@@ -80,6 +80,11 @@ class RtiController {
   void prepare();
   /// Feedback phase for the measured (estimated) state x0.
   FeedbackResult feedback(const State& x0);
+  /// One more Gauss–Newton step at the same sample, after feedback(): re-linearise at the
+  /// trajectory it left (no shift) and solve again from x0. Calling it K − 1 times turns the
+  /// RTI into an SQP with K iterations per sample — for offline studies of how far one
+  /// iteration is from the converged NMPC; the real-time path does not call it.
+  FeedbackResult iterate(const State& x0);
 
   /// Input reference û (N) and neutral state x̂ the cost tracks.
   Input input_reference() const { return 1000.0 * u_ref_kN_; }
