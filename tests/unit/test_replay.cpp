@@ -46,6 +46,25 @@ ReferenceSignal read(const fs::path& p) {
   return s;
 }
 
+/// The summary of a replay of step.csv with `o` (the test fails on an error).
+nlohmann::json replay_step(const ReplayOptions& o) {
+  nlohmann::json summary;
+  std::string error;
+  EXPECT_TRUE(run_replay(default_configuration(), read(kSource / "data" / "maneuvers" / "step.csv"),
+                         o, summary, error))
+      << error;
+  return summary;
+}
+
+/// The error of a replay of step.csv that must refuse `o`.
+std::string refusal(const ReplayOptions& o) {
+  nlohmann::json summary;
+  std::string error;
+  EXPECT_FALSE(run_replay(default_configuration(),
+                          read(kSource / "data" / "maneuvers" / "step.csv"), o, summary, error));
+  return error;
+}
+
 TEST(ReferenceCsv, ErrorsNameFileAndLine) {
   const fs::path d = temp_dir("csv");
   auto write = [&](const std::string& text) {
@@ -121,16 +140,13 @@ TEST(Replay, OracleBeatsConstantOnTheStep) {
 }
 
 TEST(Replay, OutputWeightChangesTheCostButNotTheMeasureOfE_y) {
-  const config::Configuration cfg = default_configuration();
-  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
-  const Vector6 configured = cfg.controller.output_weight;
+  const Vector6 configured = default_configuration().controller.output_weight;
   nlohmann::json s[2];
   for (int i = 0; i < 2; ++i) {
     ReplayOptions o;
     o.horizon = 30;
     if (i == 1) o.output_weight = (Vector6() << 1, 1, 1, 1000, 1000, 1000).finished();
-    std::string error;
-    ASSERT_TRUE(run_replay(cfg, ref, o, s[i], error)) << error;
+    s[i] = replay_step(o);
     for (int j = 0; j < 6; ++j) EXPECT_EQ(s[i]["e_y_weight"][j].get<double>(), configured(j));
     const double ef = s[i]["rms"]["e_f"].get<double>(), ew = s[i]["rms"]["e_omega"].get<double>();
     const double ey = s[i]["rms"]["e_y"].get<double>();
@@ -143,32 +159,27 @@ TEST(Replay, OutputWeightChangesTheCostButNotTheMeasureOfE_y) {
   EXPECT_LT(s[1]["rms"]["e_omega"].get<double>(), 0.9 * s[0]["rms"]["e_omega"].get<double>());
   EXPECT_GT(s[1]["rms"]["e_f"].get<double>(), s[0]["rms"]["e_f"].get<double>());
 
-  std::string error;
-  nlohmann::json unused;
   ReplayOptions o;
   o.output_weight = (Vector6() << 1, 1, 1, 100, -1, 100).finished();
-  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
-  EXPECT_EQ(error, "--output-weight: expected 6 finite weights >= 0, got [1, 1, 1, 100, -1, 100]");
+  EXPECT_EQ(refusal(o),
+            "--output-weight: expected 6 finite weights >= 0, got [1, 1, 1, 100, -1, 100]");
   o.output_weight->setConstant(std::numeric_limits<double>::quiet_NaN());
-  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
-  EXPECT_EQ(error.rfind("--output-weight: expected 6 finite weights >= 0, got [nan", 0), 0u)
-      << error;
+  const std::string nan_error = refusal(o);
+  EXPECT_EQ(nan_error.rfind("--output-weight: expected 6 finite weights >= 0, got [nan", 0), 0u)
+      << nan_error;
   o.output_weight->setOnes();
   o.controller = "washout";
-  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
-  EXPECT_EQ(error, "--output-weight: applies to --controller mpc only (the washout has no cost)");
+  EXPECT_EQ(refusal(o),
+            "--output-weight: applies to --controller mpc only (the washout has no cost)");
 }
 
 TEST(Replay, MoreGaussNewtonIterationsPerSampleChangeLittleAndAreCounted) {
-  const config::Configuration cfg = default_configuration();
-  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
   nlohmann::json s[2];
   for (int i = 0; i < 2; ++i) {
     ReplayOptions o;
     o.horizon = 30;
     o.sqp_iterations = 1 + 2 * i;
-    std::string error;
-    ASSERT_TRUE(run_replay(cfg, ref, o, s[i], error)) << error;
+    s[i] = replay_step(o);
     EXPECT_EQ(s[i]["sqp_iterations"], 1 + 2 * i);
   }
   // Three QPs per sample take more interior-point iterations than one ...
@@ -179,16 +190,12 @@ TEST(Replay, MoreGaussNewtonIterationsPerSampleChangeLittleAndAreCounted) {
   EXPECT_NE(rti, sqp);
   EXPECT_NEAR(sqp, rti, 0.05 * rti);
 
-  std::string error;
-  nlohmann::json unused;
   ReplayOptions o;
   o.sqp_iterations = 0;
-  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
-  EXPECT_EQ(error, "--sqp-iterations: expected an integer in [1, 100], got 0");
+  EXPECT_EQ(refusal(o), "--sqp-iterations: expected an integer in [1, 100], got 0");
   o.sqp_iterations = 2;
   o.controller = "washout";
-  EXPECT_FALSE(run_replay(cfg, ref, o, unused, error));
-  EXPECT_EQ(error, "--sqp-iterations: applies to --controller mpc only");
+  EXPECT_EQ(refusal(o), "--sqp-iterations: applies to --controller mpc only");
 }
 
 TEST(Replay, DrivesPlantRunsThroughTheTorquePath) {
