@@ -112,8 +112,8 @@ int main(int argc, char** argv) {
 
   if (!output_weight.empty()) {
     if (output_weight.size() != static_cast<std::size_t>(kNy)) {
-      std::fprintf(stderr, "--output-weight: expected 6 comma-separated weights, got %zu\n",
-                   output_weight.size());
+      (void)std::fprintf(stderr, "--output-weight: expected 6 comma-separated weights, got %zu\n",
+                         output_weight.size());
       return 1;
     }
     options.output_weight = Vector6(output_weight.data());

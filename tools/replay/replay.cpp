@@ -44,7 +44,7 @@ std::string format_vector(const Vector6& w) {
   std::string text = "[";
   for (int i = 0; i < kNy; ++i) {
     char buf[32];
-    std::snprintf(buf, sizeof buf, "%s%g", i > 0 ? ", " : "", w(i));
+    (void)std::snprintf(buf, sizeof buf, "%s%g", i > 0 ? ", " : "", w(i));
     text += buf;
   }
   return text + "]";
