@@ -171,7 +171,7 @@ void RtiController::prepare() {
     for (int k = 0; k < n_; ++k) x_[k] = x_[k + 1];
     for (int k = 0; k + 1 < n_; ++k) u_[k] = u_[k + 1];
     x_[n_] = rk4_step(model_, x_[n_ - 1], kNewtonsPerKilonewton * u_[n_ - 1], t);
-    for (auto& xk : x_) xk.segment<4>(idx::kQuaternion).normalize();
+    normalize_quaternions();
     shift_pending_ = false;
   }
   State x_next;
@@ -242,8 +242,12 @@ void RtiController::build_bounds() {
   }
 }
 
-FeedbackResult RtiController::iterate(const State& x0) {
+void RtiController::normalize_quaternions() {
   for (auto& xk : x_) xk.segment<4>(idx::kQuaternion).normalize();
+}
+
+FeedbackResult RtiController::iterate(const State& x0) {
+  normalize_quaternions();
   shift_pending_ = false;
   prepare();
   return feedback(x0);

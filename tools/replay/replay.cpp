@@ -7,9 +7,9 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
-#include <string>
 #include <vector>
 
+#include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/core/drives_plant.hpp"
 #include "cablecue/core/force_distribution.hpp"
 #include "cablecue/core/quaternion.hpp"
@@ -38,16 +38,6 @@ nlohmann::json stats(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const auto i99 = static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(v.size()))) - 1;
   return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
-}
-
-std::string format_vector(const Vector6& w) {
-  std::string text = "[";
-  for (int i = 0; i < kNy; ++i) {
-    char buf[32];
-    (void)std::snprintf(buf, sizeof buf, "%s%g", i > 0 ? ", " : "", w(i));
-    text += buf;
-  }
-  return text + "]";
 }
 
 /// Everything measured in one run, per step.
@@ -114,12 +104,12 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       error = "--output-weight: applies to --controller mpc only (the washout has no cost)";
       return false;
     }
-    const Vector6& w = *options.output_weight;
-    if (!w.allFinite() || (w.array() < 0.0).any()) {
-      error = "--output-weight: expected 6 finite weights >= 0, got " + format_vector(w);
+    settings.output_weight = *options.output_weight;
+    if (!CostWeights::from(settings).is_valid()) {
+      error = "--output-weight: expected 6 finite weights >= 0, got " +
+              config::format_real_array(kNy, 1, options.output_weight->data());
       return false;
     }
-    settings.output_weight = w;
   }
   if (options.controller != "mpc" && !use_washout) {
     error = "--controller: expected mpc or washout, got '" + options.controller + "'";
@@ -378,7 +368,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
     it_max = std::max(it_max, it);
   }
   const double ns = std::max(1, steps);
-  auto vec = [](const Vector3& v) { return nlohmann::json::array({v(0), v(1), v(2)}); };
+  auto vec = [](const auto& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
   summary = {
       {"reference", reference.source},
       {"controller", options.controller},
@@ -388,7 +378,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       {"steps", steps},
       {"repeat", std::max(1, options.repeat)},
       {"sqp_iterations", use_washout ? 0 : options.sqp_iterations},
-      {"e_y_weight", std::vector<double>(wy.data(), wy.data() + kNy)},
+      {"e_y_weight", vec(wy)},
       {"rms",
        {{"e_f", std::sqrt(rec.sum_ef2 / ns)},
         {"e_omega", std::sqrt(rec.sum_ew2 / ns)},
@@ -414,14 +404,12 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
         {"velocity_m_s", vec(peak_velocity)},
         {"angular_velocity_deg_s", vec(peak_rate)}}},
   };
-  if (!use_washout) {
-    const Vector6& w = settings.output_weight;
-    summary["output_weight"] = std::vector<double>(w.data(), w.data() + kNy);
-  }
   if (use_washout) {
     summary["washout_status"] = {{"tracked", washout_counts[0]},
                                  {"wrench_scaled", washout_counts[1]},
                                  {"saturated", washout_counts[2]}};
+  } else {
+    summary["output_weight"] = vec(settings.output_weight);
   }
   return true;
 }

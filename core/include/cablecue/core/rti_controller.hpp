@@ -100,6 +100,8 @@ class RtiController {
   OcpQpSolver& qp_solver() { return solver_; }
 
  private:
+  /// The feedback's update adds to the quaternions; back onto the unit sphere before linearising.
+  void normalize_quaternions();
   void build_cost_hessian();
   void build_cost_gradient();
   void build_bounds();
