@@ -18,8 +18,7 @@ option(CABLECUE_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 include(cmake/Warnings.cmake)
 include(cmake/Dependencies.cmake)
 
-add_compile_definitions(CABLECUE_VERSION="${PROJECT_VERSION}"
-                        CABLECUE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_compile_definitions(CABLECUE_VERSION="${PROJECT_VERSION}")
 
 add_subdirectory(core)
 add_subdirectory(config)

@@ -20,4 +20,8 @@ add_library(cablecue_config STATIC
 target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_config PUBLIC cablecue_core cablecue_estimator cablecue_drivers
                       cablecue_daemon_io yaml-cpp cablecue_options)
+# Only the configuration's path lookup needs the source tree (config_path.hpp); nothing else of
+# the product is compiled with it, so a binary does not depend on where it was built.
+set_source_files_properties(src/config_path.cpp PROPERTIES
+  COMPILE_DEFINITIONS CABLECUE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # (config library block)

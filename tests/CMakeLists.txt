@@ -1,5 +1,8 @@
 include(GoogleTest)
 
+# The tests read the shipped configuration, maneuvers and docs from the source tree.
+add_compile_definitions(CABLECUE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # cablecue_add_test(NAME LABEL SOURCES... [LIBS ...])
 function(cablecue_add_test name label)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
