@@ -11,5 +11,6 @@ add_library(cablecue_drivers STATIC
   src/drive_emulator.cpp
 )
 target_include_directories(cablecue_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_drivers PUBLIC cablecue_options)
+# core: the emulated drive converts WinchMeasurements (core) to PDO units.
+target_link_libraries(cablecue_drivers PUBLIC cablecue_core cablecue_options)
 # (drivers library block)

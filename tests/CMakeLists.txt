@@ -17,6 +17,13 @@ add_library(cablecue_bench_support STATIC support/cable_robot_qp.cpp)
 target_include_directories(cablecue_bench_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(cablecue_bench_support PUBLIC cablecue_qp cablecue_core cablecue_options)
 
+# The drives plant in a loop (tests/support/estimator_harness), shared by the estimator's tests
+# and bench_estimator.
+add_library(cablecue_estimator_harness STATIC support/estimator_harness.cpp)
+target_include_directories(cablecue_estimator_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(cablecue_estimator_harness
+  PUBLIC cablecue_estimator cablecue_plant cablecue_core cablecue_options)
+
 add_subdirectory(unit)
 add_subdirectory(hil)
 add_subdirectory(soak)

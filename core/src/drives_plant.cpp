@@ -427,28 +427,29 @@ void DrivesPlant::refresh_measurements() {
     std::normal_distribution<double> noise(0.0, settings_.force_noise_std);
     for (int i = 0; i < kCables; ++i) force(i) += noise(rng_);
   }
-  Input position;
-  Input velocity;
-  for (int i = 0; i < kCables; ++i) {
-    position(i) = winch_.counts_from_angle(z_(drives_idx::kMotorAngle + i));
-    velocity(i) = winch_.counts_from_angle(z_(drives_idx::kMotorRate + i));
-  }
-  const Input torque = applied_torque_ * (1e3 / winch_.parameters().rated_torque);
+  const Input position = z_.segment<kCables>(drives_idx::kMotorAngle);
+  const Input velocity = z_.segment<kCables>(drives_idx::kMotorRate);
 
-  const auto finish = [this](DriveSensor sensor, Input value, bool quantize) {
+  const auto finish = [this](DriveSensor sensor, Input value, auto quantize) {
     const SensorFaults& f = faults_[static_cast<std::size_t>(sensor)];
     value += f.extra_bias;
-    if (quantize) value = value.array().round().matrix();
+    value = value.unaryExpr(quantize);
     for (int i = 0; i < kCables; ++i)
       if (f.stuck[static_cast<std::size_t>(i)]) value(i) = f.stuck_value(i);
     return value;
   };
-  measurements_.position_counts =
-      finish(DriveSensor::kPosition, position, settings_.quantize_encoders);
-  measurements_.velocity_counts_per_s =
-      finish(DriveSensor::kVelocity, velocity, settings_.quantize_encoders);
-  measurements_.torque_permille = finish(DriveSensor::kTorque, torque, settings_.quantize_torque);
-  measurements_.cable_force = finish(DriveSensor::kCableForce, force, false);
+  const bool counts = settings_.quantize_encoders;
+  const auto encoder = [this, counts](double v) { return counts ? winch_.quantize_angle(v) : v; };
+  const bool permille = settings_.quantize_torque;
+  const auto torque = [this, permille](double v) {
+    return permille ? winch_.quantize_torque(v) : v;
+  };
+  measurements_.motor_angle = finish(DriveSensor::kPosition, position, encoder);
+  measurements_.motor_velocity = finish(DriveSensor::kVelocity, velocity, encoder);
+  measurements_.motor_torque = finish(DriveSensor::kTorque, applied_torque_, torque);
+  measurements_.cable_force = finish(DriveSensor::kCableForce, force, [](double v) { return v; });
+  measurements_.fresh = kAllCables;
+  measurements_.time = t_;
 }
 
 PlantStatus DrivesPlant::set_stuck(DriveSensor sensor, int cable, double value) {
@@ -472,7 +473,7 @@ PlantStatus DrivesPlant::add_bias(DriveSensor sensor, int cable, double bias) {
 }
 
 PlantStatus DrivesPlant::jump_encoder(int cable, double counts) {
-  return add_bias(DriveSensor::kPosition, cable, counts);
+  return add_bias(DriveSensor::kPosition, cable, winch_.angle_from_counts(counts));
 }
 
 void DrivesPlant::clear_faults() {

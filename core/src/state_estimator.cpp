@@ -119,19 +119,18 @@ bool StateEstimator::set_settings(const EstimatorSettings& settings) {
   return true;
 }
 
-EstimatorStatus StateEstimator::calibrate(const State& pose, const EstimatorMeasurements& m,
+EstimatorStatus StateEstimator::calibrate(const State& pose, const WinchMeasurements& m,
                                           const Input& winding_signs) {
   if (!pose.allFinite() || std::abs(pose.segment<4>(idx::kQuaternion).norm() - 1.0) > 1e-6)
     return EstimatorStatus::kInputRejected;
-  if (m.valid_cables != kAllCables || !m.position_counts.allFinite() || !m.cable_force.allFinite())
+  if (m.fresh != kAllCables || !m.motor_angle.allFinite() || !m.cable_force.allFinite())
     return EstimatorStatus::kInputRejected;
-  Input angles;
   for (int i = 0; i < kCables; ++i) {
     const double f = m.cable_force(i);
     if (f < settings_.force_min || f > settings_.force_max) return EstimatorStatus::kInputRejected;
-    angles(i) = winch_.angle_from_counts(m.position_counts(i));
   }
-  if (!set_calibration(calibration_at_pose(model_, pose, angles, winding_signs), m.cable_force))
+  if (!set_calibration(calibration_at_pose(model_, pose, m.motor_angle, winding_signs),
+                       m.cable_force))
     return EstimatorStatus::kInputRejected;
   reset(pose);
   return EstimatorStatus::kOk;
@@ -163,13 +162,11 @@ void StateEstimator::reset(const State& guess) {
   isolated_cable_ = -1;
 }
 
-void StateEstimator::drum_lengths_and_rates(const EstimatorMeasurements& m, Input& lengths,
+void StateEstimator::drum_lengths_and_rates(const WinchMeasurements& m, Input& lengths,
                                             Input& rates) const {
   for (int i = 0; i < kCables; ++i) {
-    lengths(i) =
-        winch_.cable_length(winch_.angle_from_counts(m.position_counts(i)), i, calibration_);
-    rates(i) =
-        winch_.cable_speed(winch_.angle_from_counts(m.velocity_counts_per_s(i)), i, calibration_);
+    lengths(i) = winch_.cable_length(m.motor_angle(i), i, calibration_);
+    rates(i) = winch_.cable_speed(m.motor_velocity(i), i, calibration_);
   }
 }
 
@@ -193,7 +190,7 @@ void StateEstimator::geometric_lengths_and_rates(const Input& drum_lengths, cons
   }
 }
 
-void StateEstimator::cable_lengths_and_rates(const EstimatorMeasurements& m,
+void StateEstimator::cable_lengths_and_rates(const WinchMeasurements& m,
                                              const Input& previous_force, double dt, Input& lengths,
                                              Input& rates) const {
   Input drum_lengths;
@@ -216,12 +213,12 @@ void StateEstimator::reject(EstimatorFault fault, CableMask cables) {
   }
 }
 
-void StateEstimator::check_forces(const EstimatorMeasurements& m, double cycles, Input& force) {
+void StateEstimator::check_forces(const WinchMeasurements& m, double cycles, Input& force) {
   force = previous_force_;  // last plausible reading for cables without a good one
   force_age_ = previous_force_age_.array() + cycles;
   CableMask out = 0;
   for (int i = 0; i < kCables; ++i) {
-    if (!in_mask(m.valid_cables, i)) continue;
+    if (!in_mask(m.fresh, i)) continue;
     const double f = m.cable_force(i);
     if (f >= settings_.force_min && f <= settings_.force_max) {
       force(i) = f;
@@ -364,8 +361,8 @@ void StateEstimator::run_filter(const Input& lengths, const Input& rates, CableM
               held_var * (previous_force_age_.array().square() + force_age_.array().square()))
                  .matrix();
   ekf_.predict(previous_force_, force, force_variance, dt);
-  const double nis = ekf_.update(lengths, rates, used, use_imu, m.imu_specific_force,
-                                 m.imu_angular_velocity, force);
+  const double nis = ekf_.update(lengths, rates, used, use_imu, m.imu.specific_force,
+                                 m.imu.angular_velocity, force);
   e.innovation_nis = nis;
   const bool broken = nis < 0.0 || !ekf_.state().allFinite() || !ekf_.force_bias().allFinite();
   // An innovation beyond the gate was not applied: restart from the kinematics when they are
@@ -392,17 +389,18 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
   }
 
   // Unusable input: keep the last good estimate, report which cables.
-  const CableMask valid = m.valid_cables;
+  const WinchMeasurements& w = m.winches;
+  const CableMask valid = w.fresh;
   CableMask non_finite = 0;
   for (int i = 0; i < kCables; ++i) {
     if (in_mask(valid, i) &&
-        !(std::isfinite(m.position_counts(i)) && std::isfinite(m.velocity_counts_per_s(i)) &&
-          std::isfinite(m.cable_force(i))))
+        !(std::isfinite(w.motor_angle(i)) && std::isfinite(w.motor_velocity(i)) &&
+          std::isfinite(w.cable_force(i))))
       non_finite |= bit(i);
   }
-  const bool use_imu = settings_.enable_imu && m.imu_valid;
+  const bool use_imu = settings_.enable_imu && m.imu.valid;
   const bool imu_bad =
-      use_imu && !(m.imu_specific_force.allFinite() && m.imu_angular_velocity.allFinite());
+      use_imu && !(m.imu.specific_force.allFinite() && m.imu.angular_velocity.allFinite());
   if (non_finite != 0 || imu_bad) {
     reject(EstimatorFault::kNonFiniteInput, non_finite);
     return e;
@@ -419,15 +417,15 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
 
   // The measured interval when the readings carry times and it is plausible, else nominal.
   const double nominal = cycles_since_previous_ * settings_.sample_time;
-  const double measured = m.time - previous_time_;  // NaN without times
+  const double measured = w.time - previous_time_;  // NaN without times
   const double dt = measured > 0.0 && measured <= (kMaxMissedCycles + 1) * settings_.sample_time
                         ? measured
                         : nominal;
   Input force;
-  check_forces(m, dt / settings_.sample_time, force);
+  check_forces(w, dt / settings_.sample_time, force);
   Input drum_lengths;
   Input drum_rates;
-  drum_lengths_and_rates(m, drum_lengths, drum_rates);
+  drum_lengths_and_rates(w, drum_lengths, drum_rates);
   Input lengths;
   Input rates;
   geometric_lengths_and_rates(drum_lengths, drum_rates, force, previous_force_,
@@ -458,7 +456,7 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
     }
   } else {
     used = solve_pose(lengths, valid, compared, mismatched, dt, kinematic);
-    solve_twist(rates, used, use_imu, m.imu_angular_velocity, kinematic);
+    solve_twist(rates, used, use_imu, m.imu.angular_velocity, kinematic);
     if (!kinematic.allFinite()) {  // cannot happen with finite input; never pass it on
       reject(EstimatorFault::kNotConverged, 0);
       return e;
@@ -483,7 +481,7 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
   previous_valid_ = valid;
   have_previous_ = true;
   cycles_since_previous_ = 1;
-  previous_time_ = m.time;
+  previous_time_ = w.time;
   cold_start_ = false;
   ++e.updates;
   return e;

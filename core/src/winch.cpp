@@ -57,7 +57,7 @@ WinchModel::WinchModel(const WinchParameters& parameters)
     : p_(parameters),
       inertia_(parameters.motor_inertia +
                parameters.drum_inertia / (parameters.gear_ratio * parameters.gear_ratio)),
-      counts_per_rad_(parameters.encoder_counts_per_rev / (2.0 * std::numbers::pi)),
+      angle_per_count_(motor_angle_per_count(parameters)),
       motor_to_cable_(parameters.drum_radius / parameters.gear_ratio),
       cable_to_motor_(parameters.gear_ratio / parameters.drum_radius) {
   if (!is_valid(parameters)) throw std::invalid_argument("WinchModel: invalid winch parameters");

@@ -227,23 +227,26 @@ void ControlCycle::start_up() noexcept {
 }
 
 void ControlCycle::read_measurements(const drivers::CollectResult& collected) noexcept {
-  EstimatorMeasurements& m = measured_.measurements;
-  m.valid_cables = 0;
+  WinchMeasurements& m = measured_.measurements.winches;
+  const WinchModel& winch = parts_.estimator.winch();
+  m.fresh = 0;
   for (int i = 0; i < drives_; ++i) {
     const drivers::DriveFeedback& f = parts_.master.feedback(static_cast<std::size_t>(i));
-    m.position_counts(i) = f.position_counts;
-    m.velocity_counts_per_s(i) = f.velocity_counts_s;
+    m.motor_angle(i) = winch.angle_from_counts(f.position_counts);
+    m.motor_velocity(i) = winch.angle_from_counts(f.velocity_counts_s);
+    m.motor_torque(i) = winch.permille_to_torque(f.torque_actual_permille);
     m.cable_force(i) = f.cable_force_N;
     if (f.tpdo1_fresh && f.tpdo2_fresh) {
-      m.valid_cables = static_cast<CableMask>(m.valid_cables | (1u << i));
+      m.fresh = static_cast<CableMask>(m.fresh | (1u << i));
       force_measured_(i) = f.cable_force_N;
     }
   }
   const drivers::ImuFeedback& imu = parts_.master.imu();
-  m.imu_valid = imu.accel_fresh && imu.gyro_fresh && imu.in_range;
+  ImuMeasurement& u = measured_.measurements.imu;
+  u.valid = imu.accel_fresh && imu.gyro_fresh && imu.in_range;
   for (int i = 0; i < 3; ++i) {
-    m.imu_specific_force(i) = imu.specific_force[static_cast<std::size_t>(i)];
-    m.imu_angular_velocity(i) = imu.angular_velocity[static_cast<std::size_t>(i)];
+    u.specific_force(i) = imu.specific_force[static_cast<std::size_t>(i)];
+    u.angular_velocity(i) = imu.angular_velocity[static_cast<std::size_t>(i)];
   }
   m.time = collected.sync_time_ns > 0 ? static_cast<double>(collected.sync_time_ns) * 1e-9
                                       : std::nan("");
@@ -304,7 +307,7 @@ Fault ControlCycle::detect_fault(const StateEstimate& estimate) noexcept {
   const double f_hi = machine_.cable_force_max + settings_.safety.force_margin;
   if (enabled_cycles_ > settings_.safety.force_check_delay_cycles) {
     for (int i = 0; i < kCables; ++i) {
-      if (((measured_.measurements.valid_cables >> i) & 1u) == 0) continue;
+      if (((measured_.measurements.winches.fresh >> i) & 1u) == 0) continue;
       const double f = force_measured_(i);
       if (f < f_lo || f > f_hi)
         return fault(FaultCause::kCableForceOutOfBounds, i, static_cast<std::uint32_t>(f));
@@ -697,7 +700,7 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   StateEstimator& estimator = parts_.estimator;
   if (configured_ && !estimator.calibrated() && measured_.complete) {
     (void)estimator.calibrate(neutral_state(settings_.calibration_position),
-                              measured_.measurements);
+                              measured_.measurements.winches);
     if (estimator.calibrated()) {
       CycleEvent ev;
       ev.kind = CycleEvent::Kind::kCalibrated;

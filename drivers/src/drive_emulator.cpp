@@ -1,5 +1,9 @@
 #include "cablecue/drivers/drive_emulator.hpp"
 
+#include <cmath>
+
+#include "cablecue/core/winch.hpp"
+
 namespace cablecue::drivers {
 
 using canopen::NmtCommand;
@@ -15,8 +19,13 @@ constexpr std::int64_t kFaultReactionNs = 10 * kMs;
 }  // namespace
 
 EmulatedDrive::EmulatedDrive(CanBus& bus, const CanSettings& settings, std::uint8_t node_id,
-                             std::uint32_t rated_torque_mNm)
-    : bus_(bus), settings_(settings), node_id_(node_id), rated_torque_mNm_(rated_torque_mNm) {}
+                             const WinchParameters& winch)
+    : bus_(bus),
+      settings_(settings),
+      node_id_(node_id),
+      angle_per_count_(motor_angle_per_count(winch)),
+      rated_torque_(winch.rated_torque),
+      rated_torque_mNm_(static_cast<std::uint32_t>(std::llround(winch.rated_torque * 1000.0))) {}
 
 void EmulatedDrive::reset_application() {
   state_ = State::kSwitchOnDisabled;
@@ -53,6 +62,10 @@ void EmulatedDrive::send_emcy(std::uint16_t code, std::uint8_t error_register) {
 
 double EmulatedDrive::torque_permille() const {
   return state_ == State::kOperationEnabled ? target_torque_permille_ : 0.0;
+}
+
+double EmulatedDrive::motor_torque() const {
+  return torque_permille() * rated_torque_ * 1e-3;
 }
 
 void EmulatedDrive::safety_quick_stop(SafetyStop why, std::uint16_t emcy_code,
@@ -158,8 +171,13 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
   return DriveEvent::kNone;
 }
 
-void EmulatedDrive::send_tpdos(const DriveMeasurement& m) {
-  last_measurement_ = m;
+void EmulatedDrive::send_tpdos(const WinchMeasurements& w, int cable) {
+  PdoReadings& m = last_measurement_;
+  // std::round, not llround: a non-finite reading reaches encode_pdo, which sends 0 for it.
+  m.position_counts = std::round(w.motor_angle(cable) / angle_per_count_);
+  m.velocity_counts_s = std::round(w.motor_velocity(cable) / angle_per_count_);
+  m.torque_actual_permille = std::round(w.motor_torque(cable) * (1e3 / rated_torque_));
+  m.cable_force_N = w.cable_force(cable);
   if (nmt_ != NmtState::kOperational || tpdos_muted_) return;
   canopen::PdoValues v{};
   canopen::value(v, PdoSignal::kStatusword) = statusword();

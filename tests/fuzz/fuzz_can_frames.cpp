@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "../support/allocation_counter.hpp"
+#include "cablecue/core/winch.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "cablecue/drivers/fake_can_bus.hpp"
@@ -37,6 +38,17 @@ constexpr std::int64_t kCycleNs = 50 * kMs;
 constexpr std::size_t kNetworkCapacity = 256;
 constexpr std::int64_t kMaxSimulatedNs = 120'000 * kMs;  // bounds the work per input
 constexpr int kMaxBlockingCalls = 3;                     // SDO transfers and start-ups per input
+// What the emulated drive (cable 0, default winch) measures until the input says otherwise:
+// 1000 counts, −10 counts/s, 5000 N.
+WinchMeasurements first_measurement() {
+  WinchMeasurements m;
+  const double count = motor_angle_per_count(WinchParameters{});
+  m.motor_angle(0) = 1000.0 * count;
+  m.motor_velocity(0) = -10.0 * count;
+  m.cable_force(0) = 5000.0;
+  return m;
+}
+
 constexpr double kScales[] = {1.0, 0.1, 0.001, 1e-9, 10.0, 1000.0, 1e300};
 
 // --- the network ---
@@ -114,9 +126,10 @@ class Rig {
     injector_.set_handler([this](const CanFrame& f) { check_sent(f); });
     if (choice.emulated_drive) {
       FakeCanBus& bus = net_.add_endpoint();
-      drive_ = std::make_unique<EmulatedDrive>(bus, settings_, settings_.node_ids[0], 150000);
+      drive_ = std::make_unique<EmulatedDrive>(bus, settings_, settings_.node_ids[0],
+                                               WinchParameters{});
       bus.set_handler([this](const CanFrame& f) {
-        if (drive_->handle(f, net_.now_ns()) == DriveEvent::kSync) drive_->send_tpdos(measured_);
+        if (drive_->handle(f, net_.now_ns()) == DriveEvent::kSync) drive_->send_tpdos(measured_, 0);
       });
       net_.add_ticker([this](std::int64_t t) { drive_->update(t); });
       drive_->power_on(0);
@@ -267,8 +280,9 @@ class Rig {
   // What the emulated drive measures next, and a drive fault.
   void measure(FuzzInput& in) {
     const std::uint32_t position = in.u32();
-    measured_.position_counts = static_cast<std::int32_t>(position);
-    measured_.cable_force_N = 0.1 * static_cast<std::int32_t>(in.u32());
+    measured_.motor_angle(0) =
+        static_cast<std::int32_t>(position) * motor_angle_per_count(WinchParameters{});
+    measured_.cable_force(0) = 0.1 * static_cast<std::int32_t>(in.u32());
     if (drive_ && (position & 1) != 0) drive_->inject_fault(in.u16(), net_.now_ns());
   }
 
@@ -474,7 +488,7 @@ class Rig {
   FakeCanBus& injector_;
   CanopenMaster master_;
   std::unique_ptr<EmulatedDrive> drive_;
-  DriveMeasurement measured_{1000.0, -10.0, 0.0, 5000.0};
+  WinchMeasurements measured_ = first_measurement();
   std::array<double, 17> torques_{};
   bool finite_feedback_ = true;
   int blocking_calls_ = 0;

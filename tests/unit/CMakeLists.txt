@@ -32,8 +32,9 @@ cablecue_add_test(test_rti_controller unit
 cablecue_add_test(test_maneuver unit SOURCES test_maneuver.cpp LIBS cablecue_maneuver cablecue_core)
 # (maneuver tests)
 cablecue_add_test(test_state_estimator unit
-  SOURCES test_state_estimator.cpp ../support/allocation_counter.cpp
-  LIBS cablecue_estimator cablecue_plant)
+  SOURCES test_state_estimator.cpp test_state_estimator_kinematics.cpp
+    test_state_estimator_timing.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_estimator_harness)
 # (estimator tests)
 cablecue_add_test(test_reference_datagram unit SOURCES test_reference_datagram.cpp
   LIBS cablecue_daemon_io)

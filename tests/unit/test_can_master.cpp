@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "../support/allocation_counter.hpp"
+#include "cablecue/core/winch.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "cablecue/drivers/fake_can_bus.hpp"
@@ -30,10 +31,12 @@ class MasterRig {
     net.set_delay_ns(100'000);
     for (std::uint8_t id : settings.node_ids) {
       FakeCanBus& bus = net.add_endpoint();
-      drives.push_back(std::make_unique<EmulatedDrive>(bus, settings, id, 150000));
+      drives.push_back(std::make_unique<EmulatedDrive>(bus, settings, id, WinchParameters{}));
       EmulatedDrive* d = drives.back().get();
-      bus.set_handler([this, d](const CanFrame& f) {
-        if (d->handle(f, net.now_ns()) == DriveEvent::kSync) d->send_tpdos(measure(*d));
+      const int cable = static_cast<int>(drives.size()) - 1;
+      bus.set_handler([this, d, cable](const CanFrame& f) {
+        if (d->handle(f, net.now_ns()) == DriveEvent::kSync)
+          d->send_tpdos(measure(*d, cable), cable);
       });
     }
     net.add_ticker([this](std::int64_t t) {
@@ -42,13 +45,16 @@ class MasterRig {
     for (auto& d : drives) d->power_on(0);
   }
 
-  DriveMeasurement measure(const EmulatedDrive& d) const {
-    DriveMeasurement m;
-    m.position_counts = 1000.0 * d.node_id() + static_cast<double>(master.statistics().cycles);
-    m.velocity_counts_s = -10.0 * d.node_id();
-    m.torque_actual_permille = d.torque_permille();
-    m.cable_force_N = force_N + d.node_id();
-    return m;
+  /// What drive `d` (cable `cable`) measures, in SI: its node id and the cycle in counts and
+  /// counts/s, its own torque, the rig's force plus the node id.
+  const WinchMeasurements& measure(const EmulatedDrive& d, int c) {
+    const double count = motor_angle_per_count(WinchParameters{});
+    measured.motor_angle(c) =
+        (1000.0 * d.node_id() + static_cast<double>(master.statistics().cycles)) * count;
+    measured.motor_velocity(c) = -10.0 * d.node_id() * count;
+    measured.motor_torque(c) = d.motor_torque();
+    measured.cable_force(c) = force_N + d.node_id();
+    return measured;
   }
 
   CollectResult cycle(const std::vector<double>& torques) {
@@ -75,6 +81,7 @@ class MasterRig {
   std::vector<std::unique_ptr<EmulatedDrive>> drives;
   std::vector<double> zeros = std::vector<double>(8, 0.0);
   double force_N = 5000.0;
+  WinchMeasurements measured;
 };
 
 TEST(CanopenMaster, StartUpConfiguresEveryDrive) {

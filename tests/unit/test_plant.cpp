@@ -98,6 +98,15 @@ TEST_F(WinchTest, CountsAngleLengthRoundTrip) {
   ASSERT_TRUE(is_valid(calibration));
   const double cpr = machine.winch.encoder_counts_per_rev;
   EXPECT_DOUBLE_EQ(winch.counts_from_angle(2.0 * std::numbers::pi), cpr);
+  EXPECT_EQ(winch.angle_per_count(), motor_angle_per_count(machine.winch));
+  EXPECT_DOUBLE_EQ(motor_angle_per_count(machine.winch) * cpr, 2.0 * std::numbers::pi);
+  // Quantised angles are whole counts, at most half a count from the exact angle.
+  for (double angle : {-250.0, -1.0, 0.0, 0.3, 17.0, 420.0}) {
+    const double q = winch.counts_from_angle(winch.quantize_angle(angle));
+    EXPECT_NEAR(q, std::round(q), 1e-6);
+    EXPECT_LE(std::abs(winch.quantize_angle(angle) - angle), 0.5 * winch.angle_per_count());
+    EXPECT_EQ(std::llround(q), winch.encoder_counts(angle));
+  }
   for (double angle : {-250.0, -1.0, 0.0, 0.3, 17.0, 420.0}) {
     EXPECT_NEAR(winch.angle_from_counts(winch.counts_from_angle(angle)), angle, 1e-12 * 420.0);
     // A reported (integer) count is within half a count of the exact angle.
@@ -370,12 +379,15 @@ TEST_F(DrivesPlantTest, StartsInStaticEquilibriumWithExactTensions) {
   EXPECT_LT((plant.cable_tensions() - hold).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((plant.measurements().cable_force - hold).cwiseAbs().maxCoeff(), 1e-6);
   // Encoders read the calibration's angles for the geometric lengths (whole counts).
-  const Input counts = plant.measurements().position_counts;
-  EXPECT_EQ(counts, counts.array().round().matrix());
-  for (int i = 0; i < kCables; ++i)
-    EXPECT_NEAR(
-        plant.winch().cable_length(plant.winch().angle_from_counts(counts(i)), i, calibration),
-        cable_lengths(model, pose)(i), 0.5 / plant.winch().counts_per_radian() * 0.01);
+  const Input angles = plant.measurements().motor_angle;
+  for (int i = 0; i < kCables; ++i) {
+    const double counts = plant.winch().counts_from_angle(angles(i));
+    EXPECT_NEAR(counts, std::round(counts), 1e-6);
+    EXPECT_NEAR(plant.winch().cable_length(angles(i), i, calibration),
+                cable_lengths(model, pose)(i), 0.5 * plant.winch().angle_per_count() * 0.01);
+  }
+  EXPECT_EQ(plant.measurements().fresh, kAllCables);
+  EXPECT_EQ(plant.measurements().time, plant.time());
   // The cables are stretched by T λ / EA (a few mm).
   const Input stretch = cable_lengths(model, pose) - plant.unstretched_lengths();
   std::printf("[ figures  ] cable stretch at the neutral hold: %.2f ... %.2f mm\n",
@@ -518,9 +530,11 @@ TEST_F(DrivesPlantTest, TorqueLimitAndQuantization) {
   const WinchParameters& p = machine.winch;
   EXPECT_DOUBLE_EQ(plant.applied_torques()(0), p.max_torque);
   EXPECT_DOUBLE_EQ(plant.applied_torques()(1), -p.max_torque);
-  const Input permille = plant.measurements().torque_permille;
-  EXPECT_EQ(permille, permille.array().round().matrix());
+  // Torque actual: whole ‰ of rated torque, in N m.
+  const Input permille = plant.measurements().motor_torque * (1e3 / p.rated_torque);
+  for (int i = 0; i < kCables; ++i) EXPECT_NEAR(permille(i), std::round(permille(i)), 1e-9);
   EXPECT_NEAR(permille(0), 1e3 * p.max_torque / p.rated_torque, 1e-9);
+  EXPECT_EQ(plant.measurements().motor_torque, plant.applied_torques());
   for (int i = 2; i < kCables; ++i)
     EXPECT_LE(std::abs(plant.applied_torques()(i) - torque(i)), 0.5e-3 * p.rated_torque + 1e-12);
   Input nan_torque = torque;
@@ -561,25 +575,26 @@ TEST_F(DrivesPlantTest, SensorNoiseAndBiasAreSeededAndBounded) {
 TEST_F(DrivesPlantTest, FaultHooksAlterOnlyTheChosenSensor) {
   DrivesPlant plant{machine, noise_free(), calibration};
   ASSERT_EQ(plant.reset(pose, hold), PlantStatus::kOk);
-  const DriveMeasurements clean = plant.measurements();
+  const WinchMeasurements clean = plant.measurements();
+  const double count = plant.winch().angle_per_count();
   ASSERT_EQ(plant.set_stuck(DriveSensor::kCableForce, 2, 1234.5), PlantStatus::kOk);
-  ASSERT_EQ(plant.add_bias(DriveSensor::kVelocity, 5, 77.0), PlantStatus::kOk);
+  ASSERT_EQ(plant.add_bias(DriveSensor::kVelocity, 5, 77.0 * count), PlantStatus::kOk);
   ASSERT_EQ(plant.jump_encoder(7, 4096.0), PlantStatus::kOk);
-  ASSERT_EQ(plant.add_bias(DriveSensor::kTorque, 1, -3.0), PlantStatus::kOk);
+  ASSERT_EQ(plant.add_bias(DriveSensor::kTorque, 1, -0.45), PlantStatus::kOk);
   EXPECT_EQ(plant.set_stuck(DriveSensor::kPosition, 8, 0.0), PlantStatus::kInvalidArgument);
   EXPECT_EQ(plant.add_bias(DriveSensor::kPosition, -1, 1.0), PlantStatus::kInvalidArgument);
   plant.refresh_measurements();
-  const DriveMeasurements& m = plant.measurements();
+  const WinchMeasurements& m = plant.measurements();
   EXPECT_EQ(m.cable_force(2), 1234.5);
-  EXPECT_EQ(m.velocity_counts_per_s(5), clean.velocity_counts_per_s(5) + 77.0);
-  EXPECT_EQ(m.position_counts(7), clean.position_counts(7) + 4096.0);
-  EXPECT_EQ(m.torque_permille(1), clean.torque_permille(1) - 3.0);
+  EXPECT_NEAR((m.motor_velocity(5) - clean.motor_velocity(5)) / count, 77.0, 1e-6);
+  EXPECT_NEAR((m.motor_angle(7) - clean.motor_angle(7)) / count, 4096.0, 1e-6);
+  EXPECT_DOUBLE_EQ(m.motor_torque(1), clean.motor_torque(1) - 0.45);
   for (int i = 0; i < kCables; ++i) {
     if (i != 2) {
       EXPECT_EQ(m.cable_force(i), clean.cable_force(i));
     }
     if (i != 7) {
-      EXPECT_EQ(m.position_counts(i), clean.position_counts(i));
+      EXPECT_EQ(m.motor_angle(i), clean.motor_angle(i));
     }
   }
   // A stuck sensor stays stuck while the plant moves; clearing restores the true readings.

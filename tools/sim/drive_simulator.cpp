@@ -43,9 +43,8 @@ DriveSimulator::DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings&
   const RobotModel model(machine);
   const WinchCalibration calibration = calibration_at_pose(model, neutral_state());
   plant_ = std::make_unique<DrivesPlant>(machine, plant, calibration);
-  const auto rated_mNm = static_cast<std::uint32_t>(machine.winch.rated_torque * 1000.0 + 0.5);
   for (std::uint8_t id : can_.node_ids)
-    drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, rated_mNm));
+    drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, machine.winch));
   braked_.assign(drives_.size(), true);
   brake_opens_ns_.assign(drives_.size(), std::numeric_limits<std::int64_t>::max());
 }
@@ -122,7 +121,7 @@ void DriveSimulator::step_plant(std::int64_t t_ns) {
     torque[c] = brake ? r_over_g * tension[c] +
                             options_.brake_stiffness * (lock_angle_in_[c] - angle_in[c]) -
                             options_.brake_damping * rate_in[c]
-                      : winch.permille_to_torque(drives_[i]->torque_permille());
+                      : drives_[i]->motor_torque();
   }
   const std::int64_t t0 = bus_.now_ns();
   plant_status_ = plant_->step(torque, dt);
@@ -142,22 +141,21 @@ void DriveSimulator::handle(const CanFrame& f, std::int64_t now_ns) {
   const bool sync = f.id == can_.sync_cob_id;
   // A new command acts from this instant: integrate up to now under the previous torques first.
   if (!sync) advance_plant(now_ns);
-  const DriveMeasurements& m = plant_->measurements();
   // At most one plant step: a simulator running late has stale data, not extrapolated data.
   const double lag_s =
       std::clamp(static_cast<double>(now_ns - plant_ns_) * kNsToS, 0.0, options_.step_s);
+  // Drives latch the encoder at SYNC; the plant's last step is up to step_s older, which at
+  // 1 m/s of cable speed would be millimetres: carry the angle forward with the velocity (the
+  // drive rounds it to whole counts at its wire).
+  WinchMeasurements& m = at_sync_;
+  m = plant_->measurements();
+  m.motor_angle += m.motor_velocity * lag_s;
   for (std::size_t i = 0; i < drives_.size(); ++i) {
     EmulatedDrive& d = *drives_[i];
     if (d.handle(f, now_ns) != DriveEvent::kSync) continue;
     const auto c = static_cast<Eigen::Index>(i);
-    drivers::DriveMeasurement dm;
-    // Drives latch the encoder at SYNC; the plant's last step is up to step_s older, which at
-    // 1 m/s of cable speed would be millimetres: carry the position forward with the velocity.
-    dm.position_counts = std::round(m.position_counts[c] + m.velocity_counts_per_s[c] * lag_s);
-    dm.velocity_counts_s = m.velocity_counts_per_s[c];
-    dm.torque_actual_permille = d.brake_engaged() ? 0.0 : m.torque_permille[c];
-    dm.cable_force_N = m.cable_force[c];
-    d.send_tpdos(dm);
+    if (d.brake_engaged()) m.motor_torque[c] = 0.0;
+    d.send_tpdos(m, static_cast<int>(i));
   }
   next_release_ns_ = impaired_.release(now_ns);
 }

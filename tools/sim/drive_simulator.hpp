@@ -16,6 +16,7 @@
 #include "cablecue/core/drives_plant.hpp"
 #include "cablecue/core/machine.hpp"
 #include "cablecue/core/plant_settings.hpp"
+#include "cablecue/core/winch_measurements.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "impaired_bus.hpp"
@@ -89,6 +90,7 @@ class DriveSimulator {
   std::int64_t plant_step_ns_total_ = 0;
   std::int64_t plant_step_ns_max_ = 0;
   std::ofstream record_;
+  WinchMeasurements at_sync_;  ///< the plant's measurements carried forward to a SYNC
 };
 
 }  // namespace cablecue::sim

@@ -4,8 +4,9 @@
 /// eight winches (motor angle and rate each: 16 states) through elastic, damped cables, integrated
 /// by CVODES BDF with a dense Newton solver (the cable–winch modes make it stiff). Input: motor
 /// torques (N m, positive pulls the cable in, see winch.hpp), limited and optionally quantized.
-/// Output: what the drives and load cells would report (DESIGN §5–§6), with encoder quantization,
-/// force-sensor noise and bias, and fault hooks for the drive emulator.
+/// Output: what the drives and load cells would report (DESIGN §5–§6) as WinchMeasurements in SI
+/// units, with encoder quantization (whole counts), torque quantization (whole ‰ of rated
+/// torque), force-sensor noise and bias, and fault hooks for the drive emulator.
 ///
 /// Model, cable i (L_i = ‖l_i‖ the geometric length, λ_i the unstretched length):
 ///   λ_i(θ_i)  = λ_i* + s_i r (θ_i − θ_i*) / G     (θ_i*, λ_i* set at reset)
@@ -25,6 +26,7 @@
 #include "cablecue/core/robot_model.hpp"
 #include "cablecue/core/types.hpp"
 #include "cablecue/core/winch.hpp"
+#include "cablecue/core/winch_measurements.hpp"
 
 namespace cablecue {
 
@@ -44,20 +46,12 @@ struct DrivesPlantOptions {
   double friction_velocity_scale = 0.01;  ///< ε, rad/s (motor side) of the tanh Coulomb friction
 };
 
-/// One sensor channel per cable.
+/// One sensor channel per cable (a field of WinchMeasurements).
 enum class DriveSensor {
-  kPosition,    ///< encoder position, counts
-  kVelocity,    ///< encoder velocity, counts/s
-  kTorque,      ///< torque actual, ‰ of rated torque
+  kPosition,    ///< encoder angle, rad
+  kVelocity,    ///< encoder velocity, rad/s
+  kTorque,      ///< torque actual, N m
   kCableForce,  ///< pulley load cell, N
-};
-
-/// What the eight drives report after a step (per cable, in the units the drives use).
-struct DriveMeasurements {
-  Input position_counts = Input::Zero();        ///< whole numbers when quantize_encoders
-  Input velocity_counts_per_s = Input::Zero();  ///< whole numbers when quantize_encoders
-  Input torque_permille = Input::Zero();        ///< applied torque, whole ‰ when quantize_torque
-  Input cable_force = Input::Zero();            ///< N, true tension + bias + white noise
 };
 
 /// The eight winches, their cables and the platform. Not copyable (owns the CVODES memory).
@@ -86,8 +80,10 @@ class DrivesPlant {
   /// state is left as before the call.
   PlantStatus step(const Input& motor_torques, double dt);
 
-  /// The measurements taken at the end of the last step (or reset).
-  const DriveMeasurements& measurements() const { return measurements_; }
+  /// The measurements taken at the end of the last step (or reset), time = time(), all fresh.
+  /// With quantize_encoders the angle and velocity are whole counts (round(θ / Δ) · Δ, Δ =
+  /// motor_angle_per_count), with quantize_torque the torque whole ‰ of rated torque.
+  const WinchMeasurements& measurements() const { return measurements_; }
 
   // --- True state, for verification ----------------------------------------------------------
   const DrivesState& state() const { return z_; }
@@ -110,13 +106,13 @@ class DrivesPlant {
   IntegratorStatistics statistics() const;
 
   // --- Fault hooks (take effect at the next measurement) -------------------------------------
-  /// The sensor reports `value` (its units) until cleared. kInvalidArgument for a bad cable index
-  /// or a non-finite value.
+  /// The sensor reports `value` (its SI unit, see DriveSensor) until cleared. kInvalidArgument for
+  /// a bad cable index or a non-finite value.
   PlantStatus set_stuck(DriveSensor sensor, int cable, double value);
   PlantStatus clear_stuck(DriveSensor sensor, int cable);
-  /// Adds `bias` (sensor units) to the sensor's reading, on top of earlier extra biases.
+  /// Adds `bias` (its SI unit) to the sensor's reading, on top of earlier extra biases.
   PlantStatus add_bias(DriveSensor sensor, int cable, double bias);
-  /// Shifts the encoder's position reading by `counts` for good (an offset jump).
+  /// Shifts the encoder's position reading by `counts` (whole or not) for good (an offset jump).
   PlantStatus jump_encoder(int cable, double counts);
   /// Removes every stuck value, extra bias and encoder jump.
   void clear_faults();
@@ -151,7 +147,7 @@ class DrivesPlant {
   int last_flag_ = 0;
   Input applied_torque_ = Input::Zero();
   Input load_cell_bias_ = Input::Zero();
-  DriveMeasurements measurements_;
+  WinchMeasurements measurements_;
   std::array<SensorFaults, kSensors> faults_{};
   std::mt19937_64 rng_;
   std::unique_ptr<Solver> solver_;

@@ -4,10 +4,10 @@
 /// (positions and velocities), the eight pulley load cells and, optionally, an IMU.
 ///
 /// Each cycle `StateEstimator::update()`
-///  1. converts encoder counts to cable lengths and length rates with the winch model and the
-///     calibration taken at a known pose, and corrects them for the elastic stretch of the cables
-///     from the measured tensions (EA of the machine's cables): the encoders measure the drum
-///     side, the kinematics need the geometric length;
+///  1. converts the motor angles and velocities to cable lengths and length rates with the
+///     winch model and the calibration taken at a known pose, and corrects them for the elastic
+///     stretch of the cables from the measured tensions (EA of the machine's cables): the encoders
+///     measure the drum side, the kinematics need the geometric length;
 ///  2. solves the forward kinematics — warm-started Levenberg–Marquardt on the squared-length
 ///     residuals, with a minimal (small-angle, platform-frame) rotation update of q;
 ///  3. fits the twist [v; ω] to the eight length rates by least squares (L̇ = −Wᵀ [v; ω]);
@@ -45,6 +45,7 @@
 #include "cablecue/core/robot_model.hpp"
 #include "cablecue/core/types.hpp"
 #include "cablecue/core/winch.hpp"
+#include "cablecue/core/winch_measurements.hpp"
 
 namespace cablecue {
 
@@ -119,25 +120,23 @@ struct EstimatorSettings {
 /// nullptr when every setting is in range, otherwise the name of the first offending key.
 const char* find_invalid_setting(const EstimatorSettings& settings);
 
-/// Bit i refers to cable i (0-based).
-using CableMask = std::uint8_t;
-inline constexpr CableMask kAllCables = 0xFF;
-
-/// What the daemon collected in one cycle (DESIGN §6 TPDO contents, plus the optional IMU).
-struct EstimatorMeasurements {
-  Input position_counts = Input::Zero();        ///< CiA 402 0x6064, counts
-  Input velocity_counts_per_s = Input::Zero();  ///< CiA 402 0x606C, counts/s
-  Input cable_force = Input::Zero();            ///< pulley load cells, N
-  CableMask valid_cables = kAllCables;          ///< cables whose readings arrived this cycle
-  bool imu_valid = false;                       ///< the IMU fields below are this cycle's
+/// The optional IMU at the centre of mass, axes along the platform frame.
+struct ImuMeasurement {
+  bool valid = false;  ///< the fields below are this cycle's
   /// Specific force in the platform frame, DESIGN §3 convention f = Rᵀ (g − v̇): at rest
   /// (0, 0, −9.81). (An accelerometer reads the opposite sign: the driver converts.)
-  Vector3 imu_specific_force = Vector3::Zero();
-  Vector3 imu_angular_velocity = Vector3::Zero();  ///< rad/s, platform frame
-  /// When the readings were taken, s on any monotonic clock (e.g. the SYNC time); NaN: the
-  /// estimator assumes sample_time per cycle. With it, a late cycle does not look like an
-  /// encoder fault.
-  double time = std::numeric_limits<double>::quiet_NaN();
+  Vector3 specific_force = Vector3::Zero();
+  Vector3 angular_velocity = Vector3::Zero();  ///< rad/s, platform frame
+};
+
+/// What the estimator reads in one cycle: the winches (DESIGN §6 TPDO contents, in SI units)
+/// and the optional IMU. Cables whose bit is clear in `winches.fresh` are not used (their
+/// frames were lost). `winches.time` is when the readings were taken (the SYNC time); NaN: the
+/// estimator assumes sample_time per cycle. With it, a late cycle does not look like an
+/// encoder fault.
+struct EstimatorMeasurements {
+  WinchMeasurements winches;
+  ImuMeasurement imu;
 };
 
 enum class EstimatorStatus {
@@ -347,9 +346,10 @@ class StateEstimator {
   bool set_settings(const EstimatorSettings& settings);
 
   /// Calibrates at a known pose from the readings taken there: l_i0 = ‖l_i(pose)‖,
-  /// θ_i0 = the encoder angles, calibration tensions = the load-cell readings. The next update
-  /// starts from `pose`. kInputRejected (nothing changed) for unusable readings.
-  EstimatorStatus calibrate(const State& pose, const EstimatorMeasurements& measurements,
+  /// θ_i0 = the motor angles, calibration tensions = the load-cell readings. The next update
+  /// starts from `pose`. kInputRejected (nothing changed) for unusable readings (not all fresh,
+  /// non-finite).
+  EstimatorStatus calibrate(const State& pose, const WinchMeasurements& measurements,
                             const Input& winding_signs = Input::Ones());
   /// A stored calibration and the tensions at which it was taken (N). False if invalid.
   bool set_calibration(const WinchCalibration& calibration, const Input& tensions);
@@ -370,19 +370,18 @@ class StateEstimator {
 
   /// Geometric cable lengths and rates from the readings (winch model, calibration and, when
   /// enabled, stretch compensation; the rate correction uses `previous_force` over `dt`).
-  void cable_lengths_and_rates(const EstimatorMeasurements& measurements,
-                               const Input& previous_force, double dt, Input& lengths,
-                               Input& rates) const;
+  void cable_lengths_and_rates(const WinchMeasurements& measurements, const Input& previous_force,
+                               double dt, Input& lengths, Input& rates) const;
 
  private:
-  void drum_lengths_and_rates(const EstimatorMeasurements& m, Input& lengths, Input& rates) const;
+  void drum_lengths_and_rates(const WinchMeasurements& m, Input& lengths, Input& rates) const;
   void geometric_lengths_and_rates(const Input& drum_lengths, const Input& drum_rates,
                                    const Input& force, const Input& previous_force, double dt,
                                    Input& lengths, Input& rates) const;
   void reject(EstimatorFault fault, CableMask cables);
   /// In-range readings of the valid cables into `force` (the held ones elsewhere) and their age
   /// into force_age_; `cycles` sample times since the previous update.
-  void check_forces(const EstimatorMeasurements& m, double cycles, Input& force);
+  void check_forces(const WinchMeasurements& m, double cycles, Input& force);
   CableMask check_position_rates(const Input& drum_lengths, const Input& drum_rates,
                                  CableMask valid, double dt);
   CableMask solve_pose(const Input& lengths, CableMask valid, CableMask compared,

@@ -20,13 +20,22 @@
 /// Everything here is a pure function of constant data: no allocation, no exceptions after
 /// construction.
 
+#include <cmath>
 #include <cstdint>
+#include <numbers>
 
 #include "cablecue/core/machine.hpp"
 #include "cablecue/core/robot_model.hpp"
 #include "cablecue/core/types.hpp"
 
 namespace cablecue {
+
+/// Motor angle of one encoder count, rad (2π / counts per revolution): the one constant between
+/// the drives' counts and the motor angle in rad, for the plant's quantisation, the emulated
+/// drives and the winch-drive boundary.
+inline double motor_angle_per_count(const WinchParameters& parameters) {
+  return 2.0 * std::numbers::pi / parameters.encoder_counts_per_rev;
+}
 
 /// Per-cable calibration of the length measurement, found at a known pose (DESIGN §5).
 struct WinchCalibration {
@@ -56,14 +65,18 @@ class WinchModel {
   const WinchParameters& parameters() const { return p_; }
   /// J_eq = J_motor + J_drum / G², kg m², motor side.
   double equivalent_inertia() const { return inertia_; }
-  /// Encoder counts per radian of motor angle.
-  double counts_per_radian() const { return counts_per_rad_; }
+  /// motor_angle_per_count(parameters()), rad.
+  double angle_per_count() const { return angle_per_count_; }
 
   // --- Encoder -------------------------------------------------------------------------------
-  /// θ = counts · 2π / cpr.
-  double angle_from_counts(double counts) const { return counts / counts_per_rad_; }
-  /// Exact (unrounded) counts of an angle or a rate (counts/s from rad/s).
-  double counts_from_angle(double angle) const { return angle * counts_per_rad_; }
+  /// θ = counts · angle_per_count() (also rad/s from counts/s).
+  double angle_from_counts(double counts) const { return counts * angle_per_count_; }
+  /// Exact (unrounded) counts of an angle or a rate (counts/s from rad/s): θ / angle_per_count().
+  double counts_from_angle(double angle) const { return angle / angle_per_count_; }
+  /// The angle (or rate) rounded to whole counts: round(θ / Δ) · Δ, Δ = angle_per_count().
+  double quantize_angle(double angle) const {
+    return std::round(angle / angle_per_count_) * angle_per_count_;
+  }
   /// Counts as a drive reports them (CiA 402 0x6064/0x606C, i32): rounded to the nearest
   /// integer and saturated to the int32 range (NaN gives 0).
   std::int32_t encoder_counts(double angle) const;
@@ -107,6 +120,11 @@ class WinchModel {
   std::int16_t torque_to_permille(double torque) const;
   /// N m from ‰ of rated torque.
   double permille_to_torque(double permille) const { return permille * p_.rated_torque * 1e-3; }
+  /// The torque rounded to whole ‰ of rated torque (as the drive's torque actual resolves it),
+  /// N m, not saturated.
+  double quantize_torque(double torque) const {
+    return permille_to_torque(std::round(torque * (1e3 / p_.rated_torque)));
+  }
   /// Cable force that a motor torque implies at steady state (no acceleration), moving at the
   /// given wind-in rate: F = G (τ − b θ̇_in − c sign(θ̇_in)) / r. At rest the Coulomb term is
   /// taken as zero (static friction is undetermined), so F = G τ / r.
@@ -114,10 +132,10 @@ class WinchModel {
 
  private:
   WinchParameters p_;
-  double inertia_;         // J_eq
-  double counts_per_rad_;  // cpr / 2π
-  double motor_to_cable_;  // r / G
-  double cable_to_motor_;  // G / r
+  double inertia_;          // J_eq
+  double angle_per_count_;  // 2π / cpr
+  double motor_to_cable_;   // r / G
+  double cable_to_motor_;   // G / r
 };
 
 }  // namespace cablecue

@@ -3,10 +3,15 @@
 /// The drive side of the CANopen network: one emulated CiA 402 winch drive with its load cell
 /// (NMT slave, heartbeat producer and consumer, SDO server for the objects the master uses,
 /// synchronous TPDOs, event-driven RPDO, EMCY, power state machine and drive-side safety).
-/// Physics is the caller's: it supplies measurements at each SYNC and applies the torque.
+/// Physics is the caller's: it supplies the winch's measurements in SI units at each SYNC and
+/// applies the torque; the drive converts between SI and the PDO units (counts, counts/s, ‰ of
+/// rated torque, 0.1 N) at its wire, as a real drive's firmware does.
 /// Used by `cablecue-sim` and by the unit tests of the master.
 
 #include <cstdint>
+
+#include "cablecue/core/machine.hpp"
+#include "cablecue/core/winch_measurements.hpp"
 
 #include "cablecue/drivers/can_bus.hpp"
 #include "cablecue/drivers/can_settings.hpp"
@@ -14,14 +19,6 @@
 #include "cablecue/drivers/cia402.hpp"
 
 namespace cablecue::drivers {
-
-/// What the drive measures, in PDO units.
-struct DriveMeasurement {
-  double position_counts = 0.0;
-  double velocity_counts_s = 0.0;
-  double torque_actual_permille = 0.0;
-  double cable_force_N = 0.0;
-};
 
 /// What a received frame meant for the caller.
 enum class DriveEvent : std::uint8_t {
@@ -51,15 +48,20 @@ class EmulatedDrive {
   /// Default heartbeat producer time before the master configures 0x1017.
   static constexpr std::uint16_t kDefaultHeartbeatMs = 100;
 
+  /// A drive of the winch `winch`: its encoder resolution gives the counts, its rated torque
+  /// the ‰ and object 0x6076 (mN m, rounded).
   EmulatedDrive(CanBus& bus, const CanSettings& settings, std::uint8_t node_id,
-                std::uint32_t rated_torque_mNm);
+                const WinchParameters& winch);
 
   /// Power-on: initialises, sends boot-up, enters pre-operational.
   void power_on(std::int64_t now_ns);
   /// Handles any frame seen on the bus (frames for other nodes are ignored).
   DriveEvent handle(const CanFrame& frame, std::int64_t now_ns);
-  /// Sends TPDO1 and TPDO2 (only when operational) with `m`; the statusword is the drive's.
-  void send_tpdos(const DriveMeasurement& m);
+  /// Sends TPDO1 and TPDO2 (only when operational) with cable `cable`'s readings of `m`
+  /// converted to PDO units: position and velocity round(θ / Δ) counts (Δ =
+  /// motor_angle_per_count), torque actual round(τ / τ_rated · 1000) ‰, force in N (the PDO
+  /// scale makes it 0.1 N); the statusword is the drive's. The SDO server reports these values.
+  void send_tpdos(const WinchMeasurements& m, int cable);
   /// Timers: heartbeat producer, master heartbeat and RPDO watchdogs, fault reaction.
   void update(std::int64_t now_ns);
 
@@ -70,6 +72,8 @@ class EmulatedDrive {
   std::uint16_t statusword() const { return cia402::encode_statusword(state_); }
   /// Torque the drive applies, ‰ of rated: the target torque in operation enabled, else 0.
   double torque_permille() const;
+  /// The same in N m (torque_permille() · rated torque / 1000).
+  double motor_torque() const;
   /// Brake closed: in every state except operation enabled.
   bool brake_engaged() const { return state_ != cia402::State::kOperationEnabled; }
   SafetyStop safety_stop() const { return safety_stop_; }
@@ -103,6 +107,8 @@ class EmulatedDrive {
   CanBus& bus_;
   const CanSettings& settings_;
   std::uint8_t node_id_;
+  double angle_per_count_;  ///< rad
+  double rated_torque_;     ///< N m
   std::uint32_t rated_torque_mNm_;
 
   canopen::NmtState nmt_ = canopen::NmtState::kBootUp;
@@ -119,7 +125,14 @@ class EmulatedDrive {
   std::uint16_t pending_error_ = 0;
   SafetyStop safety_stop_ = SafetyStop::kNone;
   std::int64_t safety_stop_ns_ = 0;
-  DriveMeasurement last_measurement_;
+  /// The last readings sent, PDO units.
+  struct PdoReadings {
+    double position_counts = 0.0;
+    double velocity_counts_s = 0.0;
+    double torque_actual_permille = 0.0;
+    double cable_force_N = 0.0;
+  };
+  PdoReadings last_measurement_;
   bool silent_ = false;
   bool tpdos_muted_ = false;
   bool heartbeat_muted_ = false;
