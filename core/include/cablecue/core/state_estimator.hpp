@@ -79,14 +79,13 @@ struct EstimatorSettings {
   double force_max = 20000.0;               ///< N, highest plausible load-cell reading
   double residual_rms_max = 0.2e-3;         ///< m, RMS length residual of the kinematics
   double normalized_residual_max = 0.3e-3;  ///< m, per cable |ρ_i| / √(1 − h_ii)
-  /// m, |Δl − T (l̇_k + l̇_{k−1}) / 2| per encoder. The trapezoidal rule cannot follow the winch
-  /// modes (~17 Hz on the default machine, next to the sampling rate): the clean test run of
-  /// test_state_estimator reaches 0.55 mm.
+  /// m, |Δl − T (l̇_k + l̇_{k−1}) / 2| per encoder. The trapezoidal rule cannot follow the
+  /// winch–cable modes (next to the sampling rate), so a clean run already shows a fraction of a
+  /// millimetre: the threshold keeps a margin of 3 over it (test_state_estimator checks it).
   double position_rate_mismatch_max = 2e-3;
   double position_rate_mismatch_std = 2.5e-4;  ///< m, its noise, used to name a faulty cable
   /// m/s, RMS residual of the twist fit. The winch–cable modes move the drums against the
-  /// platform during hard manoeuvres: the closed-loop HIL run of car_double-lane-change reaches
-  /// 0.053 m/s (a clean, gentle motion 0.007).
+  /// platform during hard manoeuvres, so the threshold sits far above what a gentle motion gives.
   double rate_residual_rms_max = 0.1;
   /// When the checks name a faulty cable, solve again without it (7 cables remain) so that the
   /// estimate used for the controlled stop is not bent by the fault. Faults stay set.
@@ -106,8 +105,8 @@ struct EstimatorSettings {
   double force_bias_random_walk = 0.1;  ///< N/√s, drift of the load-cell biases
   /// N per sample time, uncertainty of a load-cell reading held while its cable's readings are
   /// missing (lost frames): the held force drives the prediction with this much doubt per cycle
-  /// of age. The default covers the largest change per cycle measured on the recorded run (206 N)
-  /// at 2σ.
+  /// of age. The default covers the largest load-cell change per cycle of the estimator's
+  /// recorded test run at 2σ.
   double missing_force_std = 100.0;
   double acceleration_noise_std = 0.05;          ///< m/s², unmodelled linear acceleration
   double angular_acceleration_noise_std = 0.02;  ///< rad/s², unmodelled angular acceleration
