@@ -24,6 +24,8 @@ cablecue_add_test(test_can_codec unit SOURCES test_can_codec.cpp LIBS cablecue_d
 cablecue_add_test(test_can_cia402 unit SOURCES test_can_cia402.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_can_master unit
   SOURCES test_can_master.cpp ../support/allocation_counter.cpp LIBS cablecue_drivers)
+cablecue_add_test(test_drive_emulator unit SOURCES test_drive_emulator.cpp
+  LIBS cablecue_drivers cablecue_plant)
 cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS cablecue_drivers)
 # (can tests)
 cablecue_add_test(test_rti_controller unit
