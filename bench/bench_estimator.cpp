@@ -87,7 +87,8 @@ void BM_EstimatorUpdateWithEncoderFault(benchmark::State& st) {
   const Recording& rec = recording();
   StateEstimator estimator{rec.machine, EstimatorSettings{}};
   estimator.calibrate(rec.start, rec.at_start, harness::alternating_signs());
-  for (std::size_t k = 1; k < rec.cycles.size(); ++k) estimator.update(rec.cycles[k]);
+  // Up to the cycle before the last; the last one, with the jump, is the timed update.
+  for (std::size_t k = 1; k + 1 < rec.cycles.size(); ++k) estimator.update(rec.cycles[k]);
   const StateEstimator warm = estimator;
   EstimatorMeasurements faulty = rec.cycles.back();
   faulty.winches.motor_angle(2) += 6000.0 * motor_angle_per_count(rec.machine.winch);  // ≈ 3 mm
