@@ -1,4 +1,4 @@
-// QP dump I/O (DESIGN §12): exact round trip, the shared contract checker, clear errors for
+// QP dump I/O (docs/interfaces.md): exact round trip, the contract checks, clear errors for
 // malformed files, and cablecue-qpbench's JSON summary.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -22,8 +22,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The interface checks of tests/cablecue_test/contract.py (docs/interfaces.md).
 const std::string kChecker =
-    std::string(CABLECUE_SOURCE_DIR) + "/../shared/tools/check_contract.py";
+    std::string(CABLECUE_SOURCE_DIR) + "/tests/cablecue_test/contract.py";
 
 fs::path scratch_dir(const std::string& name) {
   const fs::path dir =
@@ -79,11 +80,10 @@ TEST(QpDump, RoundTripIsExactAndPassesTheContract) {
     const std::optional<OcpQp> back = tools::read_qp_dump(file, error);
     ASSERT_TRUE(back) << error;
     expect_same(*qp, *back);
-    // The checker assumes one nx for all stages (as the controller's QPs have).
-    if (qp == &cr.qp) {
-      EXPECT_EQ(run("/usr/bin/python3 " + kChecker + " qpdump " + file.string() + " > /dev/null"),
-                0);
-    }
+    // The checks take each stage's sizes from its own matrices: the random QP's too.
+    EXPECT_EQ(run("/usr/bin/python3 " + kChecker + " qpdump " + file.string() + " > /dev/null"),
+              0)
+        << file;
     // The same QP solves to the same numbers.
     OcpQpSolver solver(qp->dims());
     OcpQpSolution s1(qp->dims()), s2(qp->dims());

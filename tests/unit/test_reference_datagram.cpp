@@ -1,5 +1,5 @@
-// Reference datagram of DESIGN §12: parser rejection classes on hand-built bytes, encoder round
-// trip, the shared contract checker, and the per-sender sequence check.
+// Reference datagram (docs/interfaces.md): parser rejection classes on hand-built bytes, encoder round
+// trip, the contract checks, and the per-sender sequence check.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -189,9 +189,9 @@ TEST(ReferenceDatagram, StatusNamesAreDistinct) {
   EXPECT_STREQ(to_string(DatagramStatus::kOldSequence), "old_sequence");
 }
 
-TEST(ReferenceDatagram, EncodedFilesPassTheSharedContractChecker) {
+TEST(ReferenceDatagram, EncodedFilesPassTheContractChecks) {
   const std::string checker =
-      std::string(CABLECUE_SOURCE_DIR) + "/../shared/tools/check_contract.py";
+      std::string(CABLECUE_SOURCE_DIR) + "/tests/cablecue_test/contract.py";
   ASSERT_TRUE(std::filesystem::exists(checker)) << checker;
   const auto dir =
       std::filesystem::temp_directory_path() / ("cablecue-datagram-" + std::to_string(getpid()));

@@ -18,7 +18,8 @@ namespace {
 namespace fs = std::filesystem;
 
 const fs::path kSource = CABLECUE_SOURCE_DIR;
-const fs::path kChecker = kSource / ".." / "shared" / "tools" / "check_contract.py";
+// The interface checks of tests/cablecue_test/contract.py (docs/interfaces.md).
+const fs::path kChecker = kSource / "tests" / "cablecue_test" / "contract.py";
 
 fs::path temp_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("cablecue_test_replay_" + name);

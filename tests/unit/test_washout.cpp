@@ -217,7 +217,7 @@ TEST(Washout, ReplaysAShippedManeuverInsideTheWorkspace) {
             0.9 * summary["still_platform_rms"]["e_y"].get<double>());
   const fs::path out = fs::temp_directory_path() / "cablecue_test_washout.json";
   std::ofstream(out) << summary.dump();
-  const fs::path checker = source / ".." / "shared" / "tools" / "check_contract.py";
+  const fs::path checker = source / "tests" / "cablecue_test" / "contract.py";
   const std::string cmd =
       "/usr/bin/python3 " + checker.string() + " replay " + out.string() + " > /dev/null";
   EXPECT_EQ(std::system(cmd.c_str()), 0);
