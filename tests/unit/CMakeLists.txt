@@ -69,8 +69,16 @@ cablecue_add_test(test_prediction unit SOURCES test_prediction.cpp ../support/al
 add_test(NAME test_sweep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_sweep.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(test_sweep PROPERTIES LABELS unit TIMEOUT 120)
 # (evaluation tests block)
-# The interface checks of tests/cablecue_test/contract.py reject broken files.
+# The interface checks of tests/cablecue_test/contract.py reject broken files; nothing in the
+# repository points outside it.
 add_test(NAME test_contract
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_contract.py -v)
 set_tests_properties(test_contract PROPERTIES LABELS unit TIMEOUT 60
                      ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/tests:${PROJECT_SOURCE_DIR}/tools")
+add_test(NAME test_self_contained
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_self_contained.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_self_contained PROPERTIES LABELS unit TIMEOUT 60)
+# docs/interfaces.md's code tables against the enums and their names in the sources.
+add_test(NAME test_interfaces_doc
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_interfaces_doc.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_interfaces_doc PROPERTIES LABELS unit TIMEOUT 60)
