@@ -1,30 +1,20 @@
-"""A cablecued session against cablecue-sim's emulated drives, for the demo (tools/demo) and the
-HIL test (tests/hil/daemon_lifecycle.py): writes a configuration that includes the shipped
-machine, controller, plant and estimator files unchanged and overrides only where the daemon
-talks and writes (CAN interface or unix link, UDP port, telemetry directory, command socket),
-starts the emulator and the daemon, and talks to the daemon through cablecuectl --json."""
+"""A cablecued session against cablecue-sim's emulated drives, for the demo (tools/demo,
+tools/measure-latency) and the HIL tests (through tests/cablecue_test/session.py): writes a
+configuration (with yaml.safe_dump) that includes the shipped machine, controller, plant and
+estimator files unchanged and overrides only where the daemon talks and writes (CAN interface or
+unix link, UDP port, telemetry directory, command socket), starts the emulator and the daemon,
+and talks to the daemon through cablecuectl --json."""
 import json
 import os
 import re
 import signal
+import shutil
 import socket
 import subprocess
 import threading
 import time
 
-
-class Checks:
-    """The test scripts' checks: check(ok, what) prints "ok" or "FAIL" and what, keeps the failed
-    ones in `failures`, and returns ok."""
-
-    def __init__(self):
-        self.failures = []
-
-    def __call__(self, ok, what):
-        print(("  ok   " if ok else "  FAIL ") + what, flush=True)
-        if not ok:
-            self.failures.append(what)
-        return ok
+import yaml
 
 
 class Session:
@@ -43,43 +33,44 @@ class Session:
         self.sim = None
         self.daemon = None
         os.makedirs(self.out, exist_ok=True)
-        can = ["can:"]
-        if iface:
-            can += ["  backend: socketcan", "  interface: %s" % iface]
-        else:
-            can += ["  backend: unix_link", "  unix_link_path: '%s'" % self.link]
-        can += ["  tpdo_window_us: %d" % window_us, "  heartbeat_consumer_ms: %d" % heartbeat_ms,
-                "  drive_rpdo_timeout_ms: %d" % rpdo_timeout_ms]
+        can = {"backend": "socketcan", "interface": iface} if iface else \
+            {"backend": "unix_link", "unix_link_path": self.link}
+        can.update(tpdo_window_us=window_us, heartbeat_consumer_ms=heartbeat_ms,
+                   drive_rpdo_timeout_ms=rpdo_timeout_ms)
         if missing_pdo_fault_count is not None:
-            can.append("  missing_pdo_fault_count: %d" % missing_pdo_fault_count)
-        reference = ["  reference:", "    port: %d" % port]
+            can["missing_pdo_fault_count"] = missing_pdo_fault_count
+        daemon = {"realtime": {"allow_non_realtime": True}}
+        if overrun_cycles is not None:
+            daemon["safety"] = {"overrun_cycles": overrun_cycles}
+        daemon["reference"] = {"port": port}
         if fade_time is not None:
-            reference.append("    fade_time: %g" % fade_time)
-        safety = [] if overrun_cycles is None else ["  safety:",
-                                                    "    overrun_cycles: %d" % overrun_cycles]
-        daemon = ["daemon:", "  realtime:", "    allow_non_realtime: true"] + safety + reference + [
-            "  telemetry:", "    directory: '%s/telemetry'" % self.out,
-            "  command:", "    socket_path: '%s'" % self.sock,
-            "    allow_fault_injection: %s" % ("true" if allow_fault_injection else "false")]
-        self._write("can.yaml", "\n".join(can) + "\n")
-        self._write("daemon.yaml", "\n".join(daemon) + "\n")
+            daemon["reference"]["fade_time"] = float(fade_time)
+        daemon["telemetry"] = {"directory": os.path.join(self.out, "telemetry")}
+        daemon["command"] = {"socket_path": self.sock,
+                             "allow_fault_injection": bool(allow_fault_injection)}
+        self._write_yaml("can.yaml", {"can": can})
+        self._write_yaml("daemon.yaml", {"daemon": daemon})
         # A copy of the controller file, so that a test may edit it and reload.
-        self._write("controller.yaml", open(os.path.join(self.config_dir, "controller.yaml")).read())
-        # A copy of the estimator file with `estimator_overrides` {key: value} applied.
-        estimator = open(os.path.join(self.config_dir, "estimator.yaml")).read()
-        for key, value in (estimator_overrides or {}).items():
-            estimator = re.sub(r"(?m)^(  %s:) *[^ #]+" % re.escape(key), r"\g<1> %s" % value,
-                               estimator)
-        self._write("estimator.yaml", estimator)
+        shutil.copyfile(os.path.join(self.config_dir, "controller.yaml"),
+                        self.path("controller.yaml"))
+        # The estimator file, with `estimator_overrides` {key: value} applied (else a copy).
+        if estimator_overrides:
+            with open(os.path.join(self.config_dir, "estimator.yaml")) as f:
+                estimator = yaml.safe_load(f)
+            estimator["estimator"].update(estimator_overrides)
+            self._write_yaml("estimator.yaml", estimator)
+        else:
+            shutil.copyfile(os.path.join(self.config_dir, "estimator.yaml"),
+                            self.path("estimator.yaml"))
         c = self.config_dir
-        self._write("cablecue.yaml",
-                    "include: ['%s/machine.yaml', controller.yaml, '%s/plant.yaml', "
-                    "estimator.yaml, can.yaml, daemon.yaml]\n" % (c, c))
-        self.config = os.path.join(self.out, "cablecue.yaml")
+        self._write_yaml("cablecue.yaml", {"include": [
+            os.path.join(c, "machine.yaml"), "controller.yaml", os.path.join(c, "plant.yaml"),
+            "estimator.yaml", "can.yaml", "daemon.yaml"]})
+        self.config = self.path("cablecue.yaml")
 
-    def _write(self, name, text):
-        with open(os.path.join(self.out, name), "w") as f:
-            f.write(text)
+    def _write_yaml(self, name, document):
+        with open(self.path(name), "w") as f:
+            yaml.safe_dump(document, f, sort_keys=False)
 
     def path(self, name):
         return os.path.join(self.out, name)
@@ -210,43 +201,3 @@ class Session:
             if m is not None or time.monotonic() > deadline:
                 return m
             time.sleep(0.05)
-
-
-# Inside a busy UML the emulator answers SYNCs late enough that one window can hold TPDOs of two
-# SYNCs (no SYNC counter on the wire): lengths from two instants, a residual of a few mm. Not what
-# a real bus does: the HIL tests widen these estimator limits there only.
-UML_ESTIMATOR_OVERRIDES = {"residual_rms_max": "5.0e-3", "normalized_residual_max": "8.0e-3",
-                           "rate_residual_rms_max": "0.5"}
-
-
-def add_hil_arguments(ap):
-    """The command-line options the HIL scripts share (tests/hil/daemon-test, fault-test)."""
-    ap.add_argument("--bindir", required=True)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--config-dir", required=True, help="the repository's config/")
-    ap.add_argument("--maneuver", required=True)
-    ap.add_argument("--iface", help="SocketCAN interface (else the unix link)")
-    ap.add_argument("--iface-from-env", action="store_true",
-                    help="the interface run-on-vcan created ($CAN_IFACE)")
-    ap.add_argument("--window-us", type=int, default=20000)
-    ap.add_argument("--heartbeat-ms", type=int, default=300)
-    ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
-    ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles")
-    ap.add_argument("--missing-pdo-cycles", type=int, help="can.missing_pdo_fault_count")
-    ap.add_argument("--port", type=int, default=47811)
-    ap.add_argument("--uml", action="store_true",
-                    help="inside User-Mode Linux: slow system calls and sleeps, stalls")
-
-
-def hil_session(a, **options):
-    """A Session from add_hil_arguments' options (paths made absolute, $CAN_IFACE resolved),
-    with the UML estimator limits under --uml."""
-    if a.iface_from_env:
-        a.iface = os.environ.get("CAN_IFACE", "vcan0")
-    a.bindir, a.maneuver = os.path.abspath(a.bindir), os.path.abspath(a.maneuver)
-    a.config_dir = os.path.abspath(a.config_dir)
-    return Session(a.bindir, a.out, a.config_dir, iface=a.iface, window_us=a.window_us,
-                   heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
-                   overrun_cycles=a.overrun_cycles,
-                   missing_pdo_fault_count=a.missing_pdo_cycles,
-                   estimator_overrides=UML_ESTIMATOR_OVERRIDES if a.uml else None, **options)

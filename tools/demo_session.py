@@ -6,8 +6,7 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from cablecue_session import Session  # noqa: E402
+from cablecue_session import Session  # beside this script: on sys.path when it runs
 
 
 def main():

@@ -35,9 +35,9 @@ set_tests_properties(hil_daemon_vcan PROPERTIES LABELS "hil;vcan" RESOURCE_LOCK 
 # Fault injection (issue 8): each fault injected into cablecued mid-maneuver against
 # cablecue-sim; the named fault, the reaction, the end state, the recovery and the plant's own
 # record of forces, workspace and rest are checked (tests/hil/fault_injection.py).
-# Every scenario runs on the host, where the real-time physics is what a machine does (DESIGN §9:
-# time real-time behaviour on the host): on a native vcan when the kernel has one, else on the
-# unix link (the same CANopen frames through a Unix socket).
+# Every scenario runs on the host, where the real-time physics is what a machine does
+# (docs/safety.md: time real-time behaviour on the host): on a native vcan when the kernel has one,
+# else on the unix link (the same CANopen frames through a Unix socket).
 foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy encoder-jump force-stuck
         force-beyond-limit force-out-of-range reference-stops reference-bad qp-failure overrun
         sigterm sigkill loss-5 loss-20)

@@ -4,7 +4,7 @@ CAN interface (vcan, natively or under UML) or on the unix link (hosts without k
 
 Life cycle: start -> holding -> running a maneuver sent over UDP by cablecue-send -> stop ->
 holding; reload with new weights (SIGHUP) takes effect, an invalid file is rejected and changes
-nothing; every rejection class of DESIGN §12, random bytes and a flood of 10 000 datagrams/s are
+nothing; every rejection class of docs/interfaces.md, random bytes and a flood of 10 000 datagrams/s are
 counted and leave the cycle undisturbed; SIGTERM -> drives disabled, exit 0. The tracking RMS is
 compared with cablecue-replay on the same maneuver (drives plant) when --replay-json is given.
 
@@ -16,42 +16,17 @@ import random
 import re
 import signal
 import socket
-import struct
+import subprocess
 import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
-from cablecue_session import Checks, add_hil_arguments, hil_session  # noqa: E402
+import send_reference
+from cablecue_test.checks import Checks
+from cablecue_test.datagram import REST, bad_datagrams, datagram
+from cablecue_test.session import add_hil_arguments, hil_session
 
 check = Checks()
 failures = check.failures
-
-
-
-
-def datagram(seq, samples, n=None, magic=0x43434652, version=1, t0=0.0, dt=0.05):
-    n = len(samples) if n is None else n
-    body = b"".join(struct.pack("<6d", *s) for s in samples)
-    return struct.pack("<IHHQdd", magic, version, n, seq, t0, dt) + body
-
-
-REST = (0.0, 0.0, -9.81, 0.0, 0.0, 0.0)
-
-
-def bad_datagrams(seq_base):
-    """One datagram per rejection class of DESIGN §12 (name -> bytes)."""
-    good = datagram(seq_base, [REST])
-    return {
-        "too_short": good[:20],
-        "bad_magic": datagram(seq_base + 1, [REST], magic=0xDEADBEEF),
-        "bad_version": datagram(seq_base + 2, [REST], version=7),
-        "count_out_of_range": datagram(seq_base + 3, [REST], n=0)[:32],
-        "size_mismatch": datagram(seq_base + 4, [REST, REST], n=3),
-        "non_finite": datagram(seq_base + 5, [(float("nan"),) + REST[1:]]),
-        "out_of_range": datagram(seq_base + 6, [(500.0,) + REST[1:]]),
-        "bad_spacing": datagram(seq_base + 7, [REST, REST], dt=50.0),
-        "old_sequence": datagram(1, [REST]),  # below the one accepted just before
-    }
 
 
 def main():
@@ -229,7 +204,23 @@ def main():
         check(s.get("state") == "holding", "enable after park -> holding (%s)" % s.get("state"))
         start = d.ctl("start")
         check(start.get("ok"), "start again")
+        # The example sender of docs/interfaces.md drives the daemon: 1.5 s of the maneuver.
+        accepted = d.status()["reference"]["input"]["accepted"]
+        py = subprocess.Popen([sys.executable, send_reference.__file__, a.maneuver,
+                               "--port", str(a.port), "--duration", "1.5"],
+                              stderr=subprocess.PIPE, text=True)
         time.sleep(1.0)
+        s = d.status()
+        check(s.get("state") == "running" and not s["reference"]["stale"],
+              "tools/send_reference.py: running on its reference (phase %s, stale %s)"
+              % (s["reference"].get("phase"), s["reference"].get("stale")))
+        err = py.communicate(timeout=30)[1]
+        m = re.search(r"(\d+) datagrams", err)
+        sent = int(m.group(1)) if m else 0
+        got = d.status()["reference"]["input"]["accepted"] - accepted
+        check(py.returncode == 0 and sent >= 25 and got == sent,
+              "tools/send_reference.py: %d datagrams sent, %d accepted (%s)"
+              % (sent, got, err.strip()))
 
         # The watchdog: WATCHDOG=1 at least every 0.5 s of the 1 s WATCHDOG_USEC.
         pings = d.notified("WATCHDOG=1")

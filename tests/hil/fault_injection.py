@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Fault-injection HIL test of cablecued (issue 8, DESIGN §7, §11): one fault per run.
+"""Fault-injection HIL test of cablecued (issue 8, docs/safety.md): one fault per run.
 
 The real daemon runs a maneuver streamed over UDP against cablecue-sim's emulated drives (on a
 vcan, natively or under UML, or on the unix link). A few seconds into the ride the fault named on
@@ -26,11 +26,9 @@ import time
 
 import yaml
 
-here = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(here, "..", "..", "tools"))
-sys.path.insert(0, here)
-from cablecue_session import Checks, add_hil_arguments, hil_session  # noqa: E402
-from daemon_lifecycle import REST, datagram  # noqa: E402
+from cablecue_test.checks import Checks
+from cablecue_test.datagram import REST, datagram
+from cablecue_test.session import add_hil_arguments, hil_session
 
 check = Checks()
 failures = check.failures
@@ -42,7 +40,7 @@ SETTLE_S = 6.0  # s after the end state before the rest check
 
 
 # Under User-Mode Linux the emulated plant, the drives and the daemon share one slow CPU that
-# stalls for hundreds of ms (DESIGN §9): what the platform does there is not what it does on a
+# stalls for hundreds of ms (docs/safety.md, "Under UML"): what the platform does there is not what it does on a
 # machine. The physical outcome (forces, rest) is asserted on the host (the unix-link runs of
 # every scenario) and on a native vcan; under UML it is measured and reported, and the test
 # asserts the function: the fault named, the reaction, the recovery, the workspace.

@@ -15,12 +15,9 @@ import os
 import sys
 import time
 
-here = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(here, "..", "..", "tools"))
-sys.path.insert(0, os.path.join(here, "..", "hil"))
-import fault_injection as fi  # noqa: E402
-from cablecue_session import add_hil_arguments, hil_session  # noqa: E402
-from soak_replay import vm_rss_kib  # noqa: E402
+import fault_injection as fi  # tests/hil: its scenarios and checks (on PYTHONPATH)
+from cablecue_test.session import add_hil_arguments, hil_session
+from soak_replay import vm_rss_kib
 
 # The rides in turn: a scenario of fault_injection.scenarios(), or None for a ride to the end.
 # CI's short soak (1.2 min) ends before the last two, which have their own tests

@@ -20,8 +20,7 @@ import subprocess
 import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
-from cablecue_session import Checks  # noqa: E402
+from cablecue_test.checks import Checks
 
 PERIOD_MS = 50.0
 
