@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+import yaml
+
 import send_reference
 from cablecue_test.checks import Checks
 from cablecue_test.datagram import REST, bad_datagrams, datagram
@@ -27,6 +29,11 @@ from cablecue_test.session import add_hil_arguments, hil_session
 
 check = Checks()
 failures = check.failures
+
+
+def write_yaml(path, document):
+    with open(path, "w") as f:
+        yaml.safe_dump(document, f, sort_keys=False)
 
 
 def main():
@@ -91,11 +98,13 @@ def main():
                                                    rep["e_omega"]))
 
         # SIGHUP with new weights: in effect at once (the next cycle).
-        ctrl = open("controller.yaml").read()
-        new = ctrl.replace("output_weight: [1, 1, 1, 100, 100, 100]",
-                           "output_weight: [2, 2, 2, 50, 50, 50]")
-        check(new != ctrl, "controller.yaml has the shipped output_weight line")
-        open("controller.yaml", "w").write(new)
+        with open("controller.yaml") as f:
+            ctrl = f.read()
+        controller = yaml.safe_load(ctrl)
+        check(controller["controller"]["output_weight"] == [1, 1, 1, 100, 100, 100],
+              "controller.yaml has the shipped output_weight")
+        controller["controller"]["output_weight"] = [2, 2, 2, 50, 50, 50]
+        write_yaml("controller.yaml", controller)
         c0 = d.status()["cycle"]
         dmn.send_signal(signal.SIGHUP)
         s = {}
@@ -115,8 +124,8 @@ def main():
             figures["reload_handover_cycles"] = lag
             check(0 <= lag <= 1, "SIGHUP: applied %d cycle(s) after the hand-over" % lag)
         # An invalid file: rejected, nothing changes, the daemon keeps running.
-        open("controller.yaml", "w").write(new.replace("output_weight: [2, 2, 2, 50, 50, 50]",
-                                                        "output_weight: [2, 2, -1, 50, 50]"))
+        controller["controller"]["output_weight"] = [2, 2, -1, 50, 50]
+        write_yaml("controller.yaml", controller)
         dmn.send_signal(signal.SIGHUP)
         time.sleep(1.0)
         s = d.status()
@@ -129,7 +138,8 @@ def main():
         r = d.ctl("reload")
         check(not r.get("ok") and "controller.output_weight" in r.get("error", ""),
               "cablecuectl reload reports the same error")
-        open("controller.yaml", "w").write(ctrl)
+        with open("controller.yaml", "w") as f:
+            f.write(ctrl)  # the shipped file again, as it was
         r = d.ctl("reload")
         check(r.get("ok"), "reload of the shipped weights accepted")
 
