@@ -4,8 +4,9 @@ CAN interface (vcan, natively or under UML) or on the unix link (hosts without k
 
 Life cycle: start -> holding -> running a maneuver sent over UDP by cablecue-send -> stop ->
 holding; reload with new weights (SIGHUP) takes effect, an invalid file is rejected and changes
-nothing; every rejection class of docs/interfaces.md, random bytes and a flood of 10 000 datagrams/s are
-counted and leave the cycle undisturbed; SIGTERM -> drives disabled, exit 0. The tracking RMS is
+nothing; every rejection class of docs/interfaces.md, random bytes and a flood of 10 000
+datagrams/s are counted and leave the cycle undisturbed; running again on the example sender
+tools/send_reference.py; SIGTERM -> drives disabled, exit 0. The tracking RMS is
 compared with cablecue-replay on the same maneuver (drives plant) when --replay-json is given.
 
 Writes OUT/daemon-check.json with every figure; exits 1 on the first failed check list."""

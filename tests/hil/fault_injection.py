@@ -40,10 +40,10 @@ SETTLE_S = 6.0  # s after the end state before the rest check
 
 
 # Under User-Mode Linux the emulated plant, the drives and the daemon share one slow CPU that
-# stalls for hundreds of ms (docs/safety.md, "Under UML"): what the platform does there is not what it does on a
-# machine. The physical outcome (forces, rest) is asserted on the host (the unix-link runs of
-# every scenario) and on a native vcan; under UML it is measured and reported, and the test
-# asserts the function: the fault named, the reaction, the recovery, the workspace.
+# stalls for hundreds of ms (docs/safety.md, "Under UML"): what the platform does there is not
+# what it does on a machine. The physical outcome (forces, rest) is asserted on the host (the
+# unix-link runs of every scenario) and on a native vcan; under UML it is measured and reported,
+# and the test asserts the function: the fault named, the reaction, the recovery, the workspace.
 uml_reported = []
 
 
