@@ -4,8 +4,9 @@ CAN interface (vcan, natively or under UML) or on the unix link (hosts without k
 
 Life cycle: start -> holding -> running a maneuver sent over UDP by cablecue-send -> stop ->
 holding; reload with new weights (SIGHUP) takes effect, an invalid file is rejected and changes
-nothing; every rejection class of DESIGN §12, random bytes and a flood of 10 000 datagrams/s are
-counted and leave the cycle undisturbed; SIGTERM -> drives disabled, exit 0. The tracking RMS is
+nothing; every rejection class of docs/interfaces.md, random bytes and a flood of 10 000
+datagrams/s are counted and leave the cycle undisturbed; running again on the example sender
+tools/send_reference.py; SIGTERM -> drives disabled, exit 0. The tracking RMS is
 compared with cablecue-replay on the same maneuver (drives plant) when --replay-json is given.
 
 Writes OUT/daemon-check.json with every figure; exits 1 on the first failed check list."""
@@ -16,42 +17,24 @@ import random
 import re
 import signal
 import socket
-import struct
+import subprocess
 import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
-from cablecue_session import Checks, add_hil_arguments, hil_session  # noqa: E402
+import yaml
+
+import send_reference
+from cablecue_test.checks import Checks
+from cablecue_test.datagram import REST, bad_datagrams, datagram
+from cablecue_test.session import add_hil_arguments, hil_session
 
 check = Checks()
 failures = check.failures
 
 
-
-
-def datagram(seq, samples, n=None, magic=0x43434652, version=1, t0=0.0, dt=0.05):
-    n = len(samples) if n is None else n
-    body = b"".join(struct.pack("<6d", *s) for s in samples)
-    return struct.pack("<IHHQdd", magic, version, n, seq, t0, dt) + body
-
-
-REST = (0.0, 0.0, -9.81, 0.0, 0.0, 0.0)
-
-
-def bad_datagrams(seq_base):
-    """One datagram per rejection class of DESIGN §12 (name -> bytes)."""
-    good = datagram(seq_base, [REST])
-    return {
-        "too_short": good[:20],
-        "bad_magic": datagram(seq_base + 1, [REST], magic=0xDEADBEEF),
-        "bad_version": datagram(seq_base + 2, [REST], version=7),
-        "count_out_of_range": datagram(seq_base + 3, [REST], n=0)[:32],
-        "size_mismatch": datagram(seq_base + 4, [REST, REST], n=3),
-        "non_finite": datagram(seq_base + 5, [(float("nan"),) + REST[1:]]),
-        "out_of_range": datagram(seq_base + 6, [(500.0,) + REST[1:]]),
-        "bad_spacing": datagram(seq_base + 7, [REST, REST], dt=50.0),
-        "old_sequence": datagram(1, [REST]),  # below the one accepted just before
-    }
+def write_yaml(path, document):
+    with open(path, "w") as f:
+        yaml.safe_dump(document, f, sort_keys=False)
 
 
 def main():
@@ -116,11 +99,13 @@ def main():
                                                    rep["e_omega"]))
 
         # SIGHUP with new weights: in effect at once (the next cycle).
-        ctrl = open("controller.yaml").read()
-        new = ctrl.replace("output_weight: [1, 1, 1, 100, 100, 100]",
-                           "output_weight: [2, 2, 2, 50, 50, 50]")
-        check(new != ctrl, "controller.yaml has the shipped output_weight line")
-        open("controller.yaml", "w").write(new)
+        with open("controller.yaml") as f:
+            ctrl = f.read()
+        controller = yaml.safe_load(ctrl)
+        check(controller["controller"]["output_weight"] == [1, 1, 1, 100, 100, 100],
+              "controller.yaml has the shipped output_weight")
+        controller["controller"]["output_weight"] = [2, 2, 2, 50, 50, 50]
+        write_yaml("controller.yaml", controller)
         c0 = d.status()["cycle"]
         dmn.send_signal(signal.SIGHUP)
         s = {}
@@ -140,8 +125,8 @@ def main():
             figures["reload_handover_cycles"] = lag
             check(0 <= lag <= 1, "SIGHUP: applied %d cycle(s) after the hand-over" % lag)
         # An invalid file: rejected, nothing changes, the daemon keeps running.
-        open("controller.yaml", "w").write(new.replace("output_weight: [2, 2, 2, 50, 50, 50]",
-                                                        "output_weight: [2, 2, -1, 50, 50]"))
+        controller["controller"]["output_weight"] = [2, 2, -1, 50, 50]
+        write_yaml("controller.yaml", controller)
         dmn.send_signal(signal.SIGHUP)
         time.sleep(1.0)
         s = d.status()
@@ -154,7 +139,8 @@ def main():
         r = d.ctl("reload")
         check(not r.get("ok") and "controller.output_weight" in r.get("error", ""),
               "cablecuectl reload reports the same error")
-        open("controller.yaml", "w").write(ctrl)
+        with open("controller.yaml", "w") as f:
+            f.write(ctrl)  # the shipped file again, as it was
         r = d.ctl("reload")
         check(r.get("ok"), "reload of the shipped weights accepted")
 
@@ -229,7 +215,23 @@ def main():
         check(s.get("state") == "holding", "enable after park -> holding (%s)" % s.get("state"))
         start = d.ctl("start")
         check(start.get("ok"), "start again")
+        # The example sender of docs/interfaces.md drives the daemon: 1.5 s of the maneuver.
+        accepted = d.status()["reference"]["input"]["accepted"]
+        py = subprocess.Popen([sys.executable, send_reference.__file__, a.maneuver,
+                               "--port", str(a.port), "--duration", "1.5"],
+                              stderr=subprocess.PIPE, text=True)
         time.sleep(1.0)
+        s = d.status()
+        check(s.get("state") == "running" and not s["reference"]["stale"],
+              "tools/send_reference.py: running on its reference (phase %s, stale %s)"
+              % (s["reference"].get("phase"), s["reference"].get("stale")))
+        err = py.communicate(timeout=30)[1]
+        m = re.search(r"(\d+) datagrams", err)
+        sent = int(m.group(1)) if m else 0
+        got = d.status()["reference"]["input"]["accepted"] - accepted
+        check(py.returncode == 0 and sent >= 25 and got == sent,
+              "tools/send_reference.py: %d datagrams sent, %d accepted (%s)"
+              % (sent, got, err.strip()))
 
         # The watchdog: WATCHDOG=1 at least every 0.5 s of the 1 s WATCHDOG_USEC.
         pings = d.notified("WATCHDOG=1")
