@@ -25,6 +25,7 @@ cablecue_add_test(test_can_cia402 unit SOURCES test_can_cia402.cpp LIBS cablecue
 cablecue_add_test(test_can_master unit
   SOURCES test_can_master.cpp ../support/allocation_counter.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS cablecue_drivers)
+cablecue_add_test(test_winch_drives unit SOURCES test_winch_drives.cpp LIBS cablecue_winch_drives)
 # (can tests)
 cablecue_add_test(test_rti_controller unit
   SOURCES test_rti_controller.cpp ../support/allocation_counter.cpp

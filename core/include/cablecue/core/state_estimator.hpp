@@ -45,6 +45,7 @@
 #include "cablecue/core/robot_model.hpp"
 #include "cablecue/core/types.hpp"
 #include "cablecue/core/winch.hpp"
+#include "cablecue/core/winch_measurements.hpp"  // CableMask, kAllCables
 
 namespace cablecue {
 
@@ -119,9 +120,6 @@ struct EstimatorSettings {
 /// nullptr when every setting is in range, otherwise the name of the first offending key.
 const char* find_invalid_setting(const EstimatorSettings& settings);
 
-/// Bit i refers to cable i (0-based).
-using CableMask = std::uint8_t;
-inline constexpr CableMask kAllCables = 0xFF;
 
 /// What the daemon collected in one cycle (DESIGN §6 TPDO contents, plus the optional IMU).
 struct EstimatorMeasurements {

@@ -1,0 +1,163 @@
+// The winch-drive boundary against eight emulated drives on the fake bus: counts ↔ SI, ‰ of the
+// rated torque the drive reports, the one torque limit, the aggregate health and its causes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <vector>
+
+#include "cablecue/drivers/drive_emulator.hpp"
+#include "cablecue/drivers/fake_can_bus.hpp"
+#include "cablecue/drivers/winch_drives.hpp"
+
+namespace cablecue::drivers {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+constexpr std::int64_t kCycle = 50 * kMs;
+
+/// Eight emulated drives rated 120 N·m (0x6076) under a machine configured with 150 N·m.
+struct Rig {
+  explicit Rig(std::uint32_t rated_mNm = 120000)
+      : master_bus(net.add_endpoint()),
+        master(master_bus, settings),
+        winch(make_winch()),
+        drives(master_bus, master, winch) {
+    net.set_delay_ns(100'000);
+    for (std::uint8_t id : settings.node_ids) {
+      FakeCanBus& bus = net.add_endpoint();
+      emulated.push_back(std::make_unique<EmulatedDrive>(bus, settings, id, rated_mNm));
+      EmulatedDrive* d = emulated.back().get();
+      bus.set_handler([this, d](const CanFrame& f) {
+        if (d->handle(f, net.now_ns()) == DriveEvent::kSync) d->send_tpdos(measure(*d));
+      });
+    }
+    net.add_ticker([this](std::int64_t t) {
+      for (auto& d : emulated) d->update(t);
+    });
+    for (auto& d : emulated) d->power_on(0);
+  }
+  static WinchParameters make_winch() {
+    WinchParameters w;
+    w.rated_torque = 150.0;
+    w.max_torque = 150.0;
+    w.encoder_counts_per_rev = 4096;
+    return w;
+  }
+  DriveMeasurement measure(const EmulatedDrive& d) const {
+    DriveMeasurement m;
+    m.position_counts = 1024.0 * d.node_id();  // a quarter turn per node id
+    m.velocity_counts_s = -2048.0;             // half a turn per second
+    m.torque_actual_permille = 500.0;
+    m.cable_force_N = 1000.0 * d.node_id();
+    return m;
+  }
+  const DrivesReading& cycle(const Input& torque, DriveCommand command) {
+    const std::int64_t t0 = net.now_ns();
+    const DrivesReading& r = drives.read(t0 + settings.tpdo_window_us * 1000);
+    drives.write(torque, command);
+    net.advance_to(t0 + kCycle);
+    return r;
+  }
+  void start_and_enable() {
+    ASSERT_EQ(drives.start_up().status, StartUpStatus::kOk);
+    for (int k = 0; k < 8; ++k) cycle(Input::Zero(), DriveCommand::kEnable);
+    ASSERT_EQ(drives.read(net.now_ns() + settings.tpdo_window_us * 1000).health.enabled, 8);
+  }
+
+  CanSettings settings;
+  FakeCanNetwork net{4096};
+  FakeCanBus& master_bus;
+  CanopenMaster master;
+  WinchParameters winch;
+  WinchDrives drives;
+  std::vector<std::unique_ptr<EmulatedDrive>> emulated;
+};
+
+TEST(WinchDrives, ReadsMotorSideSiUnits) {
+  Rig rig;
+  rig.start_and_enable();
+  const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  EXPECT_TRUE(r.complete);
+  EXPECT_EQ(r.winches.fresh, kAllCables);
+  EXPECT_TRUE(std::isfinite(r.winches.time));
+  for (int i = 0; i < kCables; ++i) {
+    const double node = rig.settings.node_ids[static_cast<std::size_t>(i)];
+    EXPECT_NEAR(r.winches.motor_angle(i), node * std::numbers::pi / 2.0, 1e-12) << i;
+    EXPECT_NEAR(r.winches.motor_velocity(i), -std::numbers::pi, 1e-12) << i;
+    EXPECT_NEAR(r.winches.motor_torque(i), 0.5 * 120.0, 1e-12) << i;  // ‰ of the drive's rating
+    EXPECT_NEAR(r.winches.cable_force(i), 1000.0 * node, 0.1) << i;
+  }
+  EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kNone);
+  EXPECT_EQ(r.health.answering, 8);
+  EXPECT_EQ(r.health.silent, 0);
+}
+
+TEST(WinchDrives, ScalesTorqueByTheReportedRatedTorqueAndLimitsIt) {
+  Rig rig;
+  rig.start_and_enable();
+  EXPECT_DOUBLE_EQ(rig.drives.rated_torque(0), 120.0);
+  Input torque = Input::Constant(60.0);  // 500 ‰ of 120 N·m
+  torque(1) = -1000.0;                   // beyond max_torque: −150 N·m = −1250 ‰
+  torque(2) = std::nan("");
+  for (int k = 0; k < 2; ++k) rig.cycle(torque, DriveCommand::kEnable);
+  EXPECT_DOUBLE_EQ(rig.emulated[0]->torque_permille(), 500.0);
+  EXPECT_DOUBLE_EQ(rig.emulated[1]->torque_permille(), -1250.0);
+  EXPECT_DOUBLE_EQ(rig.emulated[2]->torque_permille(), 0.0);  // rejected, not sent
+  EXPECT_GE(rig.drives.statistics().setpoints_rejected, 1u);
+}
+
+TEST(WinchDrives, FallsBackToTheConfiguredRatedTorque) {
+  Rig rig(0);  // the drive reports no rated torque
+  rig.start_and_enable();
+  EXPECT_DOUBLE_EQ(rig.drives.rated_torque(3), 150.0);
+  for (int k = 0; k < 2; ++k) rig.cycle(Input::Constant(75.0), DriveCommand::kEnable);
+  EXPECT_DOUBLE_EQ(rig.emulated[3]->torque_permille(), 500.0);
+}
+
+TEST(WinchDrives, NamesTheFirstFaultWithItsCauseAndNode) {
+  Rig rig;
+  rig.start_and_enable();
+  rig.emulated[4]->inject_fault(canopen::emcy_code::kOverCurrent, rig.net.now_ns());
+  rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kEmergency);
+  EXPECT_EQ(r.health.fault.drive, 4);
+  EXPECT_EQ(r.health.fault.node_id, rig.settings.node_ids[4]);
+  EXPECT_EQ(r.health.fault.emcy_code, 0x2310);
+  EXPECT_EQ(r.health.enabled, 7);
+  EXPECT_EQ(rig.drives.diagnostics(4).emcy_code, 0x2310);
+}
+
+TEST(WinchDrives, BusOffComesBeforeAnyDrive) {
+  Rig rig;
+  rig.start_and_enable();
+  rig.master_bus.set_bus_off(true);
+  const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kBusOff);
+  EXPECT_EQ(r.health.fault.drive, -1);
+}
+
+TEST(WinchDrives, DisableBringsEveryDriveToPowerOff) {
+  Rig rig;
+  rig.start_and_enable();
+  for (int k = 0; k < 6; ++k) rig.cycle(Input::Zero(), DriveCommand::kDisable);
+  const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kDisable);
+  EXPECT_EQ(r.health.disabled, 8);
+  EXPECT_EQ(r.health.enabled, 0);
+  EXPECT_EQ(rig.drives.command(), DriveCommand::kDisable);
+}
+
+TEST(WinchDrives, BeforeStartUpNothingIsFreshAndNothingIsSent) {
+  Rig rig;
+  const std::uint64_t cycles = rig.master.statistics().cycles;
+  const DrivesReading& r = rig.drives.read(rig.net.now_ns() + kMs);
+  EXPECT_FALSE(rig.drives.configured());
+  EXPECT_EQ(r.winches.fresh, 0);
+  EXPECT_FALSE(r.complete);
+  EXPECT_EQ(rig.master.statistics().cycles, cycles);  // no SYNC
+}
+
+}  // namespace
+}  // namespace cablecue::drivers
