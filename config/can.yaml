@@ -71,6 +71,4 @@ can:
   tpdo_window_us: 5000           # collect the TPDOs this long after SYNC
   missing_pdo_fault_count: 3     # consecutive cycles without a TPDO → fault
   send_failures_down: 20         # consecutive failing sends → bus down
-  torque_limit_permille: 1500.0  # |target torque| clamp, ≤ 1000 · winch max_torque / rated_torque
-  cable_force_min_N: -1000.0     # load-cell plausibility range, N
-  cable_force_max_N: 20000.0
+  # The torque limit is machine.winch.max_torque; the load-cell range is estimator.force_min/max.

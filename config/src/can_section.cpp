@@ -198,12 +198,20 @@ void read_can_section(MapReader& r, CanSettings& s) {
   r.optional("tpdo_window_us", s.tpdo_window_us, IntRange::at_least(1));
   r.optional("missing_pdo_fault_count", s.missing_pdo_fault_count, IntRange::at_least(1));
   r.optional("send_failures_down", s.send_failures_down, IntRange::at_least(1));
-  r.optional("torque_limit_permille", s.torque_limit_permille, RealRange::left_open(0.0, 32767.0));
-  r.optional("cable_force_min_N", s.cable_force_min_N);
-  r.optional("cable_force_max_N", s.cable_force_max_N);
+  // Keys with a home elsewhere now: a file that still sets one is told where it went.
+  const auto moved = [&r](std::string_view key, const char* home) {
+    if (const std::optional<ValueNode> v = r.value(key, Presence::kOptional, "")) v->error(home);
+  };
+  moved("torque_limit_permille",
+        "removed: the torque limit is machine.winch.max_torque (N m); the clamp in per mille of "
+        "the rated torque is derived from it");
+  moved("cable_force_min_N",
+        "removed: the load-cell plausibility range is estimator.force_min / estimator.force_max");
+  moved("cable_force_max_N",
+        "removed: the load-cell plausibility range is estimator.force_min / estimator.force_max");
 }
 
-void validate_can(const CanSettings& s, const MachineParameters* machine,
+void validate_can(const CanSettings& s, const MachineParameters* /*machine: nothing to check*/,
                   const ControllerSettings* controller, Validator& v) {
   const std::vector<std::string> messages = drivers::validate(s);
   // A repeated node id makes COB-IDs collide: report the cause only.
@@ -222,16 +230,6 @@ void validate_can(const CanSettings& s, const MachineParameters* machine,
     } else {
       v.error(key, message);
     }
-  }
-  if (machine != nullptr) {
-    const WinchParameters& w = machine->winch;
-    v.at_most("can.torque_limit_permille", s.torque_limit_permille,
-              1000.0 * w.max_torque / w.rated_torque,
-              "machine.winch.max_torque in ‰ of machine.winch.rated_torque");
-    v.at_most("can.cable_force_min_N", s.cable_force_min_N, machine->cable_force_min,
-              "machine.cable_force_min: the load cells must read every allowed force");
-    v.at_least("can.cable_force_max_N", s.cable_force_max_N, machine->cable_force_max,
-               "machine.cable_force_max: the load cells must read every allowed force");
   }
   if (controller != nullptr) {
     const double cycle_us = controller->sample_time * 1e6;

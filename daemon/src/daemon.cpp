@@ -122,7 +122,9 @@ bool Daemon::start(std::string& error) {
       }
       bus_ = std::move(bus);
     }
-    master_ = std::make_unique<drivers::CanopenMaster>(*bus_, cfg.can);
+    master_ = std::make_unique<drivers::CanopenMaster>(
+        *bus_, drivers::with_torque_limit(cfg.can, cfg.machine.winch));
+    drives_ = std::make_unique<drivers::WinchDrives>(*bus_, *master_, cfg.machine.winch);
     estimator_ = std::make_unique<StateEstimator>(cfg.machine, cfg.estimator);
     controller_ = std::make_unique<RtiController>(cfg.machine, cfg.controller);
     predictor_ = make_predictor(cfg.controller.prediction, sample_time);
@@ -161,9 +163,9 @@ bool Daemon::start(std::string& error) {
       }
     }
     telemetry_ = std::make_unique<TelemetryWriter>(ds.telemetry);
-    CycleParts parts{*bus_,    *master_,   *estimator_,     *controller_,    *predictor_,
-                     *shaper_, udp_.get(), playback_.get(), telemetry_.get()};
-    cycle_ = std::make_unique<ControlCycle>(parts, cfg.machine, ds, cfg.can.tpdo_window_us);
+    CycleParts parts{*drives_, *estimator_, *controller_, *predictor_, *shaper_, udp_.get(),
+                     playback_.get(), telemetry_.get()};
+    cycle_ = std::make_unique<ControlCycle>(parts, cfg.machine, ds);
   } catch (const std::exception& e) {
     error = std::string("set-up failed: ") + e.what();
     return false;

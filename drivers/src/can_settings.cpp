@@ -133,8 +133,6 @@ std::vector<std::string> validate(const CanSettings& s) {
   if (s.send_failures_down == 0) errors.push_back("send_failures_down: must be positive");
   if (!(s.torque_limit_permille > 0.0 && s.torque_limit_permille <= 32767.0))
     errors.push_back("torque_limit_permille: must be in (0, 32767]");
-  if (!(s.cable_force_min_N < s.cable_force_max_N))
-    errors.push_back("cable_force_min_N must be below cable_force_max_N");
   if (s.bitrate == 0 || s.bitrate > 1'000'000) errors.push_back("bitrate: 1 … 1000000 bit/s");
   return errors;
 }

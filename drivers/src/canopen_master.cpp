@@ -123,8 +123,6 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
             break;
           case PdoSignal::kCableForce:
             fb.cable_force_N = v;
-            fb.force_in_range =
-                v >= settings_.cable_force_min_N && v <= settings_.cable_force_max_N;
             break;
           default:
             break;

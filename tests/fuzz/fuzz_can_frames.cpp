@@ -453,9 +453,6 @@ class Rig {
       if (finite_feedback_)
         FUZZ_CHECK(std::isfinite(fb.position_counts) && std::isfinite(fb.velocity_counts_s) &&
                    std::isfinite(fb.torque_actual_permille) && std::isfinite(fb.cable_force_N));
-      if (fb.force_in_range)
-        FUZZ_CHECK(fb.cable_force_N >= settings_.cable_force_min_N &&
-                   fb.cable_force_N <= settings_.cable_force_max_N);
     }
     const ImuFeedback& imu = master_.imu();
     if (imu.in_range)

@@ -122,7 +122,6 @@ TEST(CanopenMaster, EnablesWithPreloadedZeroTorqueRunsAndDisables) {
     EXPECT_EQ(rig.master.feedback(i).torque_actual_permille, torques[i]);
     EXPECT_EQ(rig.master.feedback(i).velocity_counts_s, -10.0 * static_cast<double>(i + 1));
     EXPECT_NEAR(rig.master.feedback(i).cable_force_N, 5000.0 + static_cast<double>(i + 1), 0.05);
-    EXPECT_TRUE(rig.master.feedback(i).force_in_range);
   }
   rig.master.request_disable();
   for (int k = 0; k < 4; ++k) rig.cycle(torques);
@@ -342,14 +341,13 @@ TEST(CanopenMaster, LateTpdosAreCountedNotUsed) {
   EXPECT_EQ(rig.master.node(0).late_tpdos, 2u);  // TPDO1 and TPDO2
 }
 
-TEST(CanopenMaster, SetpointsValidatedAndForceRangeChecked) {
+TEST(CanopenMaster, SetpointsValidated) {
   MasterRig rig;
   rig.start_and_enable();
   std::vector<double> t(8, 100.0);
   t[0] = std::numeric_limits<double>::quiet_NaN();
   t[1] = 5000.0;
   t[2] = -1e9;
-  rig.force_N = 25000.0;  // beyond the load cell's plausible range
   rig.cycle(t);
   rig.cycle(t);
   EXPECT_EQ(rig.drives[0]->torque_permille(), 0.0);
@@ -358,7 +356,6 @@ TEST(CanopenMaster, SetpointsValidatedAndForceRangeChecked) {
   EXPECT_EQ(rig.drives[3]->torque_permille(), 100.0);
   EXPECT_EQ(rig.master.statistics().setpoints_rejected, 2u);
   EXPECT_EQ(rig.master.statistics().setpoints_clipped, 4u);
-  EXPECT_FALSE(rig.master.feedback(0).force_in_range);
   // Wrong number of setpoints: all zero.
   rig.cycle(std::vector<double>(3, 100.0));
   EXPECT_EQ(rig.drives[3]->torque_permille(), 0.0);

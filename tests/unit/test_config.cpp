@@ -512,8 +512,6 @@ void expect_can_equal(const drivers::CanSettings& a, const drivers::CanSettings&
   EXPECT_EQ(std::tie(a.tpdo_window_us, a.missing_pdo_fault_count, a.send_failures_down),
             std::tie(b.tpdo_window_us, b.missing_pdo_fault_count, b.send_failures_down));
   EXPECT_EQ(a.torque_limit_permille, b.torque_limit_permille);
-  EXPECT_EQ(a.cable_force_min_N, b.cable_force_min_N);
-  EXPECT_EQ(a.cable_force_max_N, b.cable_force_max_N);
 }
 
 void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSettings& b) {

@@ -145,12 +145,12 @@ TEST_F(SectionTest, UnknownBackend) {
   EXPECT_EQ(link.value().can.unix_link_path, "@hub");
 }
 
-TEST_F(SectionTest, TorqueLimitWithinTheWinch) {
+TEST_F(SectionTest, TheRemovedTorqueLimitKeyNamesItsNewHome) {
   const auto r = load_with("can.yaml", "can:\n  torque_limit_permille: 1600\n");
   EXPECT_EQ(only_error(r), at("can.yaml") +
-                               ":2:26: can.torque_limit_permille: expected at most 1500 "
-                               "(machine.winch.max_torque in ‰ of machine.winch.rated_torque), "
-                               "got 1600");
+                               ":2:26: can.torque_limit_permille: removed: the torque limit is "
+                               "machine.winch.max_torque (N m); the clamp in per mille of the "
+                               "rated torque is derived from it");
 }
 
 TEST_F(SectionTest, EstimatorSettingOutOfRange) {

@@ -87,6 +87,7 @@ struct CycleRig {
   std::unique_ptr<SimulatorThread> sim;
   drivers::UnixLinkBus bus;
   std::unique_ptr<drivers::CanopenMaster> master;
+  std::unique_ptr<drivers::WinchDrives> drives;
   std::unique_ptr<StateEstimator> estimator;
   std::unique_ptr<RtiController> mpc;
   std::unique_ptr<ReferencePredictor> predictor = make_predictor("oracle");
@@ -105,7 +106,8 @@ struct CycleRig {
 #endif
     sim = std::make_unique<SimulatorThread>(link, can, machine);
     EXPECT_EQ(bus.open(link), drivers::OpenStatus::kOk);
-    master = std::make_unique<drivers::CanopenMaster>(bus, can);
+    master = std::make_unique<drivers::CanopenMaster>(bus, drivers::with_torque_limit(can, machine.winch));
+    drives = std::make_unique<drivers::WinchDrives>(bus, *master, machine.winch);
     estimator = std::make_unique<StateEstimator>(machine, estimator_settings);
     mpc = std::make_unique<RtiController>(machine, controller);
     ReferenceShaperSettings shaping;
@@ -122,9 +124,9 @@ struct CycleRig {
                    ("cablecue-test-cycle-" + std::to_string(getpid()));
     telemetry = std::make_unique<TelemetryWriter>(ts);
     EXPECT_TRUE(telemetry->start(error)) << error;
-    CycleParts parts{bus,     *master, *estimator, *mpc,           *predictor,
-                     *shaper, nullptr, &playback,  telemetry.get()};
-    cycle = std::make_unique<ControlCycle>(parts, machine, settings, can.tpdo_window_us);
+    CycleParts parts{*drives, *estimator, *mpc,     *predictor,
+                     *shaper, nullptr,    &playback, telemetry.get()};
+    cycle = std::make_unique<ControlCycle>(parts, machine, settings);
     release = monotonic_ns() + kPeriodNs;
   }
   ~CycleRig() {

@@ -1,6 +1,7 @@
 // The daemon's state machine: normal life cycle, every fault's reaction, timeouts, refusals.
 #include <gtest/gtest.h>
 
+#include "cablecue/daemon/fault_monitor.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 
 namespace cablecue::daemon {
@@ -432,6 +433,102 @@ TEST(FaultNames, AreStableAndDistinct) {
   EXPECT_STREQ(to_string(FaultReaction::kMpcStop), "mpc_stop");
   EXPECT_STREQ(to_string(FaultReaction::kControlledStop), "controlled_stop");
   EXPECT_STREQ(to_string(FaultReaction::kQuickStop), "quick_stop");
+}
+
+// --- the fault monitor: drives, timing, controller, estimate → the first Fault ---
+
+struct MonitorRig {
+  SafetySettings safety;
+  MachineParameters machine = default_machine();
+  ControllerSettings controller;
+  drivers::DrivesHealth health;
+  StateEstimate estimate;
+  Input force = Input::Constant(5000.0);
+  FaultMonitor monitor{safety, machine, controller};
+
+  MonitorRig() {
+    health.drives = health.enabled = health.answering = 8;
+    estimate.status = EstimatorStatus::kOk;
+    estimate.x = neutral_state();
+  }
+  FaultMonitorInput input() {
+    FaultMonitorInput in;
+    in.cycle = 7;
+    in.drives_configured = true;
+    in.drives = &health;
+    in.torque_applied = true;
+    in.calibrated = true;
+    in.estimate = &estimate;
+    in.measured_force = &force;
+    in.fresh = kAllCables;
+    return in;
+  }
+};
+
+TEST(FaultMonitor, NamesTheDrivesFaultWithNodeAndCode) {
+  MonitorRig rig;
+  EXPECT_EQ(rig.monitor.check(rig.input()).cause, FaultCause::kNone);
+  rig.health.fault = {drivers::DrivesFaultCause::kEmergency, 4, 5, 0x2310};
+  const Fault f = rig.monitor.check(rig.input());
+  EXPECT_EQ(f.cause, FaultCause::kDriveEmergency);
+  EXPECT_EQ(f.source, 5);  // the node id
+  EXPECT_EQ(f.code, 0x2310u);
+  EXPECT_EQ(f.cycle, 7u);
+  rig.health.fault = {drivers::DrivesFaultCause::kBusOff, -1, 0, 0};
+  EXPECT_EQ(rig.monitor.check(rig.input()).cause, FaultCause::kBusOff);
+  EXPECT_EQ(rig.monitor.check(rig.input()).source, -1);
+}
+
+TEST(FaultMonitor, AFailedStartUpComesFirstAndNothingElseBeforeConfiguration) {
+  MonitorRig rig;
+  rig.health.fault = {drivers::DrivesFaultCause::kPdoMissing, 2, 3, 0};
+  FaultMonitorInput in = rig.input();
+  in.drives_configured = false;
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone);
+  in.start_up.status = drivers::StartUpStatus::kBootTimeout;
+  in.start_up.node_id = 6;
+  const Fault f = rig.monitor.check(in);
+  EXPECT_EQ(f.cause, FaultCause::kStartUpFailed);
+  EXPECT_EQ(f.source, 6);
+}
+
+TEST(FaultMonitor, OverrunsAndQpFailuresCountFromTheirThresholds) {
+  MonitorRig rig;
+  FaultMonitorInput in = rig.input();
+  in.consecutive_overruns = static_cast<std::uint64_t>(rig.safety.overrun_cycles) - 1;
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone);
+  in.consecutive_overruns += 1;
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kCycleOverrun);
+  in.consecutive_overruns = 0;
+  in.consecutive_qp_failures = rig.safety.qp_failure_cycles;
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kQpFailure);
+}
+
+TEST(FaultMonitor, CableForcesAreCheckedOnlyAfterTheDelayAndOnlyFreshOnes) {
+  MonitorRig rig;
+  rig.force(3) = rig.machine.cable_force_max + rig.safety.force_margin + 1.0;
+  FaultMonitorInput in = rig.input();
+  for (int k = 0; k < rig.safety.force_check_delay_cycles; ++k)
+    EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone) << k;
+  in.fresh = static_cast<CableMask>(kAllCables & ~(1u << 3));
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone);  // cable 3 not read this cycle
+  in.fresh = kAllCables;
+  const Fault f = rig.monitor.check(in);
+  EXPECT_EQ(f.cause, FaultCause::kCableForceOutOfBounds);
+  EXPECT_EQ(f.source, 3);
+}
+
+TEST(FaultMonitor, EstimatorWarningsAloneAreCountedNotRaised) {
+  MonitorRig rig;
+  rig.estimate.status = EstimatorStatus::kFault;
+  rig.estimate.faults = static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables);
+  EXPECT_EQ(rig.monitor.check(rig.input()).cause, FaultCause::kNone);
+  EXPECT_EQ(rig.monitor.estimator_warnings(), 1u);
+  EXPECT_TRUE(estimate_healthy(rig.estimate));
+  rig.estimate.x(idx::kPosition) = rig.controller.position_max(0) + rig.safety.workspace_margin + 0.1;
+  const Fault f = rig.monitor.check(rig.input());
+  EXPECT_EQ(f.cause, FaultCause::kWorkspace);
+  EXPECT_EQ(f.source, 0);
 }
 
 }  // namespace

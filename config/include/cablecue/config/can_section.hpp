@@ -54,8 +54,9 @@ inline constexpr std::size_t kCanFramePayloadMax = 8;
 void read_can_section(MapReader& reader, drivers::CanSettings& settings);
 
 /// Checks of the CAN settings on their own (drivers::validate()) and, when given (sections that
-/// read cleanly), against the machine (torque limit within the winch's max_torque, load-cell
-/// range covering the cable force limit) and the controller (TPDO window within a cycle).
+/// read cleanly), against the controller (TPDO window within a cycle). The torque limit and the
+/// load-cell range are not CAN settings (machine.winch.max_torque, estimator.force_min/max); the
+/// machine is accepted for the callers' uniformity.
 void validate_can(const drivers::CanSettings& settings, const MachineParameters* machine,
                   const ControllerSettings* controller, Validator& validator);
 

@@ -1,12 +1,15 @@
 #pragma once
 /// @file
 /// One control cycle of cablecued (DESIGN §7), as a read → update → write step that the cycle
-/// thread calls once per period:
+/// thread calls once per period, over small named parts:
 ///
 ///   requests (operator commands, weights, live settings) at the cycle boundary
-///   → SYNC, TPDOs within the window → state estimate → fault detection → supervisor
-///   → reference (source, shaper, predictor) → RTI feedback → torque setpoints to the drives
-///   → telemetry record → RTI preparation for the next cycle.
+///   → read: the winch drives (drivers::WinchDrives: SYNC, TPDOs within the window, SI units,
+///     one health) → state estimate
+///   → update: fault monitor (FaultMonitor) → supervisor (Supervisor) → reference (source,
+///     shaper) → controller (CableController: the MPC or the controlled stop)
+///   → write: torques in N·m and the drive command to the drives → the cycle record
+///     (CycleRecord, for telemetry and status) → RTI preparation for the next cycle.
 ///
 /// Everything is sized in the constructor; `run()` allocates nothing, throws nothing and logs
 /// nothing. What other threads need leaves through lock-free structures only: `CycleEvent`s
@@ -19,17 +22,18 @@
 #include <cstdint>
 #include <memory>
 
-#include "cablecue/core/controlled_stop.hpp"
 #include "cablecue/core/reference_prediction.hpp"
 #include "cablecue/core/rti_controller.hpp"
 #include "cablecue/core/state_estimator.hpp"
-#include "cablecue/core/winch.hpp"
+#include "cablecue/daemon/cable_controller.hpp"
+#include "cablecue/daemon/cycle_record.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
+#include "cablecue/daemon/fault_monitor.hpp"
 #include "cablecue/daemon/realtime.hpp"
 #include "cablecue/daemon/reference_input.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/daemon/telemetry.hpp"
-#include "cablecue/drivers/canopen_master.hpp"
+#include "cablecue/drivers/winch_drives.hpp"
 
 namespace cablecue::daemon {
 
@@ -166,8 +170,7 @@ struct CycleStatus {
 
 /// The parts a cycle works with; all owned by the daemon and alive for the cycle's life.
 struct CycleParts {
-  drivers::CanBus& bus;
-  drivers::CanopenMaster& master;
+  drivers::WinchDrives& drives;
   StateEstimator& estimator;
   RtiController& controller;
   ReferencePredictor& predictor;
@@ -184,8 +187,7 @@ class ControlCycle {
 
   /// Sizes everything. Throws std::invalid_argument (set-up only) when the parts do not fit
   /// together (drive count, sample times, horizon of the shaper).
-  ControlCycle(CycleParts parts, const MachineParameters& machine, const DaemonSettings& settings,
-               std::uint32_t tpdo_window_us);
+  ControlCycle(CycleParts parts, const MachineParameters& machine, const DaemonSettings& settings);
 
   /// One cycle released at `release_ns` (CLOCK_MONOTONIC) and woken at `wakeup_ns`. In state
   /// connecting it runs the (blocking) start-up of the drives. Returns false once a shutdown has
@@ -222,41 +224,38 @@ class ControlCycle {
   void set_realtime(bool realtime) { realtime_ = realtime; }
 
  private:
-  struct Measured {
-    EstimatorMeasurements measurements;
-    bool complete = false;
-  };
-
+  // Requests and acknowledgements (cycle_requests.cpp).
   void apply_requests() noexcept;
   void apply_request(const CycleRequest& r) noexcept;
+  void acknowledge(std::uint64_t id, bool accepted, CycleEvent::Detail detail) noexcept;
+  void emit(const CycleEvent& event) noexcept { (void)events_.push(event); }
+  void emit(CycleEvent::Kind kind) noexcept;
+  /// The operator command of this cycle from a shutdown or the end of a playback; a shutdown
+  /// that finds no rest in time is a stop_timeout fault.
+  Fault internal_commands() noexcept;
+  void finish_shutdown(bool drives_disabled) noexcept;
+
+  // The cycle (control_cycle.cpp).
   void start_up() noexcept;
-  void read_measurements(const drivers::CollectResult& collected) noexcept;
-  Fault detect_fault(const StateEstimate& estimate) noexcept;
-  void command_drives(const SupervisorOutput& out) noexcept;
+  void estimate(const drivers::DrivesReading& reading) noexcept;
+  SupervisorInput observe(const drivers::DrivesReading& reading, const StateEstimate& e) noexcept;
+  void supervise(const SupervisorInput& in) noexcept;
   void on_mode_change(ControlMode from, ControlMode to) noexcept;
   ReferenceView reference_view() noexcept;
-  void compute_and_send(const SupervisorOutput& out, const StateEstimate& estimate) noexcept;
-  /// An estimate the controlled stop may start from and close its loop on: healthy, and when an
-  /// encoder's position step disagreed with its velocity, its velocity consistent with the
-  /// position change since the previous update.
-  bool estimate_trusted_for_stop(const StateEstimate& e) const noexcept;
-  void start_controlled_stop() noexcept;
-  void controlled_stop_step(const StateEstimate& estimate) noexcept;
-  bool controlled_stop_done() const noexcept;
-  void accumulate_tracking(const ReferenceView& view) noexcept;
-  void write_telemetry(const StateEstimate& estimate) noexcept;
+  void control_and_write(const StateEstimate& estimate, std::int64_t data_ready_ns) noexcept;
+  void accumulate_tracking() noexcept;
+  void record(const StateEstimate& estimate) noexcept;
   void publish_status() noexcept;
-  void emit(const CycleEvent& event) noexcept { (void)events_.push(event); }
-  void acknowledge(std::uint64_t id, bool accepted, CycleEvent::Detail detail) noexcept;
 
   CycleParts parts_;
   MachineParameters machine_;
   DaemonSettings settings_;
-  WinchModel winch_;
-  std::int64_t window_ns_;
   int drives_;
 
   Supervisor supervisor_;
+  FaultMonitor monitor_;
+  MpcControl mpc_;
+  StopControl stop_;
   CycleStatistics stats_;
   SpscRing<CycleRequest> requests_;
   SpscRing<CycleEvent> events_;
@@ -270,56 +269,27 @@ class ControlCycle {
   std::int64_t release_ns_ = 0;
   std::int64_t wakeup_ns_ = 0;
   bool was_start_up_ = false;
-  bool previous_was_start_up_ = false;
-  bool configured_ = false;
   drivers::StartUpResult start_up_result_{};
-  Measured measured_;
-  drivers::CollectResult collected_{};
+  EstimatorMeasurements measurements_;
   OperatorCommand pending_command_ = OperatorCommand::kNone;
   std::uint64_t pending_command_id_ = 0;
   bool shutdown_requested_ = false;
   bool shutdown_done_ = false;
   int shutdown_wait_cycles_ = 0;     // in holding, waiting for rest
   int shutdown_disable_cycles_ = 0;  // waiting for the drives to report disabled
-  DriveCommand last_drive_command_ = DriveCommand::kDisable;
   ControlMode mode_ = ControlMode::kOff;
   SupervisorOutput output_{};
-  FeedbackResult feedback_{};
-  bool feedback_valid_ = false;
-  int consecutive_qp_failures_ = 0;
-  std::uint32_t injected_qp_failures_ = 0;
   std::uint32_t injected_stall_us_ = 0;
   std::uint32_t injected_stall_cycles_ = 0;
-  int enabled_cycles_ = 0;  ///< consecutive cycles with the drives enabled (force check delay)
-  std::uint64_t qp_fallbacks_ = 0, qp_solved_ = 0, qp_max_iterations_ = 0;
-  std::uint64_t estimator_warnings_ = 0;
   std::int64_t playback_step_ = 0;
   bool playback_ended_ = false;
   CostWeights cueing_weights_;
   Vector3 cueing_neutral_ = Vector3::Zero();
-  ReferenceView view_{};
-  ReferenceHorizon horizon_;
-  // The last estimate trusted for a stop (estimate_trusted_for_stop), where a controlled stop
-  // plans from.
-  State trusted_state_ = State::Zero();
-  std::uint64_t trusted_cycle_ = 0;
-  bool estimate_trusted_ = false;          // this cycle's
-  State previous_update_ = State::Zero();  // the last healthy estimate, and its cycle
-  std::uint64_t previous_update_cycle_ = 0;
-  ControlledStopPlan stop_plan_{};
-  std::uint64_t stop_plan_cycle_ = 0;  // the cycle of the plan's t = 0
-  bool stop_open_loop_ = false;        // no trusted estimate since the stop began
-  Input stop_forces_ = Input::Zero();
-  Input torque_Nm_ = Input::Zero();
-  std::array<double, 16> torque_permille_{};
-  Input force_measured_ = Input::Zero();
-  Output output_measured_ = Output::Zero();  // y(x̂, measured forces), this cycle's
   double sum_ef2_ = 0.0, sum_ew2_ = 0.0, sum_ey2_ = 0.0;
   std::uint64_t tracking_samples_ = 0;
   bool realtime_ = false;
-  // Phase times of this cycle, µs.
-  double bus_us_ = 0.0, estimate_us_ = 0.0, feedback_us_ = 0.0, send_us_ = 0.0,
-         preparation_us_ = 0.0, feedback_latency_us_ = 0.0;
+  Input force_measured_ = Input::Zero();  // N, each cable's latest fresh reading
+  CycleRecord record_;  // this cycle's, filled once
   LatencySummary summaries_[6]{};
 };
 

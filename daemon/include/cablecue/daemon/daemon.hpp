@@ -107,6 +107,7 @@ class Daemon final : public CommandHandler {
 
   std::unique_ptr<drivers::CanBus> bus_;
   std::unique_ptr<drivers::CanopenMaster> master_;
+  std::unique_ptr<drivers::WinchDrives> drives_;
   std::unique_ptr<StateEstimator> estimator_;
   std::unique_ptr<RtiController> controller_;
   std::unique_ptr<ReferencePredictor> predictor_;

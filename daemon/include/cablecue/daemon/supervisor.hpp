@@ -26,6 +26,8 @@
 #include <array>
 #include <cstdint>
 
+#include "cablecue/drivers/drive_command.hpp"
+
 namespace cablecue::daemon {
 
 enum class DaemonState : std::uint8_t {
@@ -96,8 +98,8 @@ enum class OperatorCommand : std::uint8_t {
 };
 const char* to_string(OperatorCommand command);
 
-/// What the drives should do.
-enum class DriveCommand : std::uint8_t { kDisable, kEnable, kQuickStop };
+/// What the drives should do (the winch-drive boundary's command type).
+using drivers::DriveCommand;
 /// What the controller should do.
 enum class ControlMode : std::uint8_t {
   kOff,             ///< no setpoints (drives not enabled)

@@ -105,9 +105,10 @@ struct CanSettings {
   std::uint32_t tpdo_window_us = 5000;        ///< collect window after SYNC
   std::uint32_t missing_pdo_fault_count = 3;  ///< consecutive cycles without a TPDO → fault
   std::uint32_t send_failures_down = 20;      ///< consecutive failing sends → bus down
-  double torque_limit_permille = 1500.0;      ///< |target torque| clamp
-  double cable_force_min_N = -1000.0;         ///< load-cell plausibility range
-  double cable_force_max_N = 20000.0;
+  /// |target torque| clamp, ‰ of the configured rated torque. Not a configuration key: derived
+  /// from the one torque limit, machine.winch.max_torque (with_torque_limit() in
+  /// winch_drives.hpp), wherever the master of the winch drives is built.
+  double torque_limit_permille = 1500.0;
 
   CanSettings();
 };

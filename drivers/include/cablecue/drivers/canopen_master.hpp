@@ -26,8 +26,7 @@ struct DriveFeedback {
   double position_counts = 0.0;
   double velocity_counts_s = 0.0;
   double torque_actual_permille = 0.0;
-  double cable_force_N = 0.0;
-  bool force_in_range = false;  ///< load cell value inside the plausibility range
+  double cable_force_N = 0.0;  ///< as read (its plausibility is the estimator's to judge)
   bool tpdo1_fresh = false;     ///< received in this cycle's window
   bool tpdo2_fresh = false;
   std::int64_t tpdo1_time_ns = 0;  ///< reception time (bus clock)

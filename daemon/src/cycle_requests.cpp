@@ -1,0 +1,160 @@
+// The control cycle's requests, acknowledgements, internal commands and shutdown.
+#include "cablecue/daemon/control_cycle.hpp"
+
+namespace cablecue::daemon {
+
+const char* to_string(CycleEvent::Detail detail) {
+  switch (detail) {
+    case CycleEvent::Detail::kNone:
+      return "none";
+    case CycleEvent::Detail::kNotAllowedNow:
+      return "not allowed in this state";
+    case CycleEvent::Detail::kInvalidWeights:
+      return "invalid weights (must be finite, >= 0, input weights > 0)";
+    case CycleEvent::Detail::kInvalidNeutral:
+      return "neutral position outside the position box or without a static force distribution";
+    case CycleEvent::Detail::kBusy:
+      return "another operator command is being executed";
+  }
+  return "unknown";
+}
+
+void ControlCycle::emit(CycleEvent::Kind kind) noexcept {
+  CycleEvent e;
+  e.kind = kind;
+  e.cycle = cycle_;
+  emit(e);
+}
+
+void ControlCycle::acknowledge(std::uint64_t id, bool accepted,
+                               CycleEvent::Detail detail) noexcept {
+  if (id == 0) return;  // internal request
+  CycleEvent e;
+  e.kind = CycleEvent::Kind::kAcknowledge;
+  e.cycle = cycle_;
+  e.id = id;
+  e.accepted = accepted;
+  e.detail = detail;
+  emit(e);
+}
+
+void ControlCycle::apply_request(const CycleRequest& r) noexcept {
+  RtiController& mpc = parts_.controller;
+  switch (r.kind) {
+    case CycleRequest::Kind::kOperator:
+      if (pending_command_ != OperatorCommand::kNone) {
+        acknowledge(r.id, false, CycleEvent::Detail::kBusy);
+      } else {
+        pending_command_ = r.command;
+        pending_command_id_ = r.id;
+      }
+      break;
+    case CycleRequest::Kind::kWeights: {
+      CostWeights w = cueing_weights_;
+      if (r.weights_given[0]) w.output = r.weights_all.output;
+      if (r.weights_given[1]) w.state = r.weights_all.state;
+      if (r.weights_given[2]) w.terminal_state = r.weights_all.terminal_state;
+      if (r.weights_given[3]) w.input = r.weights_all.input;
+      if (!w.is_valid()) {
+        acknowledge(r.id, false, CycleEvent::Detail::kInvalidWeights);
+        break;
+      }
+      cueing_weights_ = w;
+      if (mode_ != ControlMode::kPark) (void)mpc.set_weights(w);
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
+    }
+    case CycleRequest::Kind::kLiveSettings: {
+      if (!r.weights_all.is_valid()) {
+        acknowledge(r.id, false, CycleEvent::Detail::kInvalidWeights);
+        break;
+      }
+      const Vector3 previous = mpc.state_reference().head<3>();
+      if (!mpc.set_input_reference(r.input_reference, r.uniform_input_reference_kN) ||
+          (mode_ != ControlMode::kPark && !mpc.set_neutral_position(r.neutral_position))) {
+        (void)mpc.set_neutral_position(previous);
+        acknowledge(r.id, false, CycleEvent::Detail::kInvalidNeutral);
+        break;
+      }
+      cueing_neutral_ = r.neutral_position;
+      cueing_weights_ = r.weights_all;
+      if (mode_ != ControlMode::kPark) (void)mpc.set_weights(r.weights_all);
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
+    }
+    case CycleRequest::Kind::kShutdown:
+      shutdown_requested_ = true;
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
+    case CycleRequest::Kind::kInjectQpFailures:
+      mpc_.inject_failures(r.count);
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
+    case CycleRequest::Kind::kInjectStall:
+      injected_stall_us_ = r.count;
+      injected_stall_cycles_ = r.repeat;
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
+  }
+}
+
+void ControlCycle::apply_requests() noexcept {
+  CycleRequest r;
+  for (std::size_t i = 0; i < kRequestCapacity && requests_.pop(r); ++i) apply_request(r);
+  if (injected_stall_cycles_ > 0) {  // test hook: overruns
+    const std::int64_t until =
+        monotonic_ns() + static_cast<std::int64_t>(injected_stall_us_) * 1000;
+    while (monotonic_ns() < until) {
+    }
+    --injected_stall_cycles_;
+  }
+}
+
+Fault ControlCycle::internal_commands() noexcept {
+  Fault shutdown_fault{};
+  if (shutdown_requested_ && pending_command_ == OperatorCommand::kNone) {
+    switch (supervisor_.state()) {
+      case DaemonState::kRunning:
+      case DaemonState::kParking:
+        pending_command_ = OperatorCommand::kStop;
+        break;
+      case DaemonState::kHolding:
+      case DaemonState::kEnabling:
+        // Back to neutral with the positioning weights (the cueing ones wash out over tens of
+        // seconds), disabled once at rest; no rest in time is a quick stop.
+        pending_command_ = OperatorCommand::kDisable;
+        if (shutdown_wait_cycles_ == 0)
+          (void)parts_.controller.set_weights(positioning_weights(cueing_weights_));
+        if (++shutdown_wait_cycles_ > 2 * settings_.supervisor.stop_timeout_cycles)
+          shutdown_fault = Fault{FaultCause::kStopTimeout, -1, 0, cycle_};
+        break;
+      default:
+        break;
+    }
+    pending_command_id_ = 0;
+  }
+  if (parts_.playback != nullptr && mode_ == ControlMode::kTrack && !playback_ended_ &&
+      parts_.playback->finished(playback_step_) && pending_command_ == OperatorCommand::kNone) {
+    playback_ended_ = true;
+    pending_command_ = OperatorCommand::kStop;
+    pending_command_id_ = 0;
+    emit(CycleEvent::Kind::kPlaybackEnded);
+  }
+  return shutdown_fault;
+}
+
+void ControlCycle::finish_shutdown(bool drives_disabled) noexcept {
+  if (!shutdown_requested_ || shutdown_done_) return;
+  const DaemonState s = supervisor_.state();
+  const bool braked = s == DaemonState::kFault && supervisor_.brake_delay_left() == 0;
+  if (s == DaemonState::kDisabled || braked || s == DaemonState::kConnecting) {
+    // Leave the drives disabled (from quick stop too) before the process ends; their own
+    // watchdogs would quick-stop them anyway once our heartbeat stops.
+    if (s == DaemonState::kFault) parts_.drives.disable_now();
+    shutdown_done_ =
+        !parts_.drives.configured() || drives_disabled || ++shutdown_disable_cycles_ > 40;
+    if (shutdown_done_) emit(CycleEvent::Kind::kShutdownDone);
+  }
+}
+
+}  // namespace cablecue::daemon
