@@ -35,7 +35,7 @@ machine:
     drum_radius: 0.1                # m
     gear_ratio: 10.0                # motor revolutions per drum revolution
     rated_torque: 150.0             # N m, motor rated torque (CiA 402 0x6076)
-    max_torque: 225.0               # N m, limit of every torque setpoint
+    max_torque: 225.0               # N m, the one torque limit (the drives' ‰ clamp derives from it)
     motor_inertia: 0.008            # kg m², rotor and gearbox input
     drum_inertia: 0.15              # kg m², drum side
     viscous_friction: 0.02          # N m s/rad
