@@ -383,3 +383,33 @@ TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
 
 }  // namespace
 }  // namespace cablecue::daemon
+
+namespace cablecue::daemon {
+namespace {
+
+// The classical washout sits behind the cycle's controller interface: through it, the same
+// forces as washout_step itself, and the motion its feed-forward follows.
+TEST(CableController, TheWashoutSitsBehindTheCyclesInterface) {
+  const MachineParameters machine = default_machine();
+  const ControllerSettings settings;
+  const WashoutModel model(machine, settings);
+  WashoutControl washout(model);
+  WashoutData reference_data;
+  const State x0 = model.neutral();
+  washout.reset(x0);
+  washout_reset(model, reference_data, x0);
+  CableController& controller = washout;
+  Output y = Output::Zero();
+  y(2) = -9.81;
+  for (int k = 0; k < 20; ++k) {
+    y(0) = k < 10 ? 2.0 : 0.0;  // a surge step, then release
+    const CableCommand c = controller.step(x0, y);
+    const WashoutCommand expected = washout_step(model, reference_data, y, x0);
+    ASSERT_EQ(c.forces, expected.forces) << k;
+    EXPECT_EQ(c.next, reference_data.predicted_next) << k;
+    EXPECT_EQ(c.from, x0);
+  }
+}
+
+}  // namespace
+}  // namespace cablecue::daemon
