@@ -103,9 +103,9 @@ CableCommand StopControl::step(const State& x, const Output& /*reference*/) noex
   // Open loop once the estimate has not been trusted: it may not be again after an encoder jump.
   if (!trusted_) open_loop_ = true;
   const double t = static_cast<double>(cycle_ - plan_cycle_) * T;
-  const ControlledStopCommand cmd = controlled_stop_forces(
-      mpc_.model(), settings_, plan_, t, T, open_loop_ ? nullptr : &x, forces_,
-      cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
+  const ControlledStopCommand cmd =
+      controlled_stop_forces(mpc_.model(), settings_, plan_, t, T, open_loop_ ? nullptr : &x,
+                             forces_, cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
   forces_ = cmd.forces;
   return CableCommand{cmd.forces, open_loop_ ? cmd.planned : x, cmd.planned_next};
 }

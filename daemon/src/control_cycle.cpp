@@ -229,7 +229,7 @@ void ControlCycle::control_and_write(const StateEstimate& estimate,
       r.feedback_us = static_cast<double>(mpc_.wall_ns()) * kUs;
     }
     r.torque = parts_.drives.winch().torque_setpoints_along(mpc.model(), c.forces, c.from, c.next,
-                                                             mpc.sample_time());
+                                                            mpc.sample_time());
   }
   // Shutting down from a fault: the drives were disabled on purpose (finish_shutdown).
   DriveCommand command = output_.drives;

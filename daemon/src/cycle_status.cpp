@@ -27,7 +27,6 @@ TrackingErrors ControlCycle::tracking() const {
   return t;
 }
 
-
 void ControlCycle::publish_status() noexcept {
   if (cycle_ % 20 == 0) {
     summaries_[0] = summarize(stats_.wakeup_latency);

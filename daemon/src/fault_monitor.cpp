@@ -51,12 +51,14 @@ Fault FaultMonitor::check(const FaultMonitorInput& in) noexcept {
     return Fault{};
   }
   const drivers::DrivesFault& d = in.drives->fault;
-  if (d.cause == drivers::DrivesFaultCause::kBusOff || d.cause == drivers::DrivesFaultCause::kBusDown)
+  if (d.cause == drivers::DrivesFaultCause::kBusOff ||
+      d.cause == drivers::DrivesFaultCause::kBusDown)
     return fault(cause_of(d.cause));
   if (d.cause != drivers::DrivesFaultCause::kNone)
     return fault(cause_of(d.cause), d.node_id, d.emcy_code);
   if (in.consecutive_overruns >= static_cast<std::uint64_t>(safety_.overrun_cycles))
-    return fault(FaultCause::kCycleOverrun, -1, static_cast<std::uint32_t>(in.consecutive_overruns));
+    return fault(FaultCause::kCycleOverrun, -1,
+                 static_cast<std::uint32_t>(in.consecutive_overruns));
   if (in.consecutive_qp_failures >= safety_.qp_failure_cycles)
     return fault(FaultCause::kQpFailure, -1, static_cast<std::uint32_t>(in.qp_status));
   if (!in.calibrated) return Fault{};

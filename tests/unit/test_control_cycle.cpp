@@ -106,7 +106,8 @@ struct CycleRig {
 #endif
     sim = std::make_unique<SimulatorThread>(link, can, machine);
     EXPECT_EQ(bus.open(link), drivers::OpenStatus::kOk);
-    master = std::make_unique<drivers::CanopenMaster>(bus, drivers::with_torque_limit(can, machine.winch));
+    master = std::make_unique<drivers::CanopenMaster>(
+        bus, drivers::with_torque_limit(can, machine.winch));
     drives = std::make_unique<drivers::WinchDrives>(bus, *master, machine.winch);
     estimator = std::make_unique<StateEstimator>(machine, estimator_settings);
     mpc = std::make_unique<RtiController>(machine, controller);
@@ -124,7 +125,7 @@ struct CycleRig {
                    ("cablecue-test-cycle-" + std::to_string(getpid()));
     telemetry = std::make_unique<TelemetryWriter>(ts);
     EXPECT_TRUE(telemetry->start(error)) << error;
-    CycleParts parts{*drives, *estimator, *mpc,     *predictor,
+    CycleParts parts{*drives, *estimator, *mpc,      *predictor,
                      *shaper, nullptr,    &playback, telemetry.get()};
     cycle = std::make_unique<ControlCycle>(parts, machine, settings);
     release = monotonic_ns() + kPeriodNs;

@@ -525,7 +525,8 @@ TEST(FaultMonitor, EstimatorWarningsAloneAreCountedNotRaised) {
   EXPECT_EQ(rig.monitor.check(rig.input()).cause, FaultCause::kNone);
   EXPECT_EQ(rig.monitor.estimator_warnings(), 1u);
   EXPECT_TRUE(estimate_healthy(rig.estimate));
-  rig.estimate.x(idx::kPosition) = rig.controller.position_max(0) + rig.safety.workspace_margin + 0.1;
+  rig.estimate.x(idx::kPosition) =
+      rig.controller.position_max(0) + rig.safety.workspace_margin + 0.1;
   const Fault f = rig.monitor.check(rig.input());
   EXPECT_EQ(f.cause, FaultCause::kWorkspace);
   EXPECT_EQ(f.source, 0);

@@ -289,7 +289,7 @@ class ControlCycle {
   std::uint64_t tracking_samples_ = 0;
   bool realtime_ = false;
   Input force_measured_ = Input::Zero();  // N, each cable's latest fresh reading
-  CycleRecord record_;  // this cycle's, filled once
+  CycleRecord record_;                    // this cycle's, filled once
   LatencySummary summaries_[6]{};
 };
 

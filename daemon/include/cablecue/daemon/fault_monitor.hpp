@@ -54,7 +54,7 @@ class FaultMonitor {
 
  private:
   SafetySettings safety_;
-  double force_low_, force_high_;  // N, the machine's cable force limits with the margin
+  double force_low_, force_high_;         // N, the machine's cable force limits with the margin
   const ControllerSettings& controller_;  // the workspace box
   int torque_cycles_ = 0;  // consecutive cycles with torque applied (the force check's delay)
   std::uint64_t estimator_warnings_ = 0;

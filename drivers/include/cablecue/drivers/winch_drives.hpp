@@ -36,9 +36,9 @@ const char* to_string(DrivesFaultCause cause);
 /// The first drives fault and where it came from.
 struct DrivesFault {
   DrivesFaultCause cause = DrivesFaultCause::kNone;
-  int drive = -1;              ///< drive index (0-based), −1 for the bus
-  std::uint8_t node_id = 0;    ///< its CANopen node id, 0 for the bus
-  std::uint16_t emcy_code = 0; ///< the EMCY error code (kEmergency)
+  int drive = -1;               ///< drive index (0-based), −1 for the bus
+  std::uint8_t node_id = 0;     ///< its CANopen node id, 0 for the bus
+  std::uint16_t emcy_code = 0;  ///< the EMCY error code (kEmergency)
 };
 
 /// The drives as a whole, for the fault monitor and the supervisor.
@@ -54,8 +54,8 @@ struct DrivesHealth {
 
 /// Optional platform IMU, SI units, platform frame.
 struct ImuMeasurement {
-  bool valid = false;  ///< both vectors this cycle's and inside their ranges
-  Vector3 specific_force = Vector3::Zero();    ///< m/s²
+  bool valid = false;                        ///< both vectors this cycle's and inside their ranges
+  Vector3 specific_force = Vector3::Zero();  ///< m/s²
   Vector3 angular_velocity = Vector3::Zero();  ///< rad/s
 };
 
@@ -66,8 +66,8 @@ struct DrivesReading {
   WinchMeasurements winches;
   ImuMeasurement imu;
   DrivesHealth health;
-  bool complete = false;         ///< every TPDO of this cycle arrived
-  std::int64_t sync_ns = 0;      ///< when SYNC was handed to the bus (bus clock; 0: none)
+  bool complete = false;           ///< every TPDO of this cycle arrived
+  std::int64_t sync_ns = 0;        ///< when SYNC was handed to the bus (bus clock; 0: none)
   std::int64_t data_ready_ns = 0;  ///< the last TPDO's reception, else sync_ns
 };
 
