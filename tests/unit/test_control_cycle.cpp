@@ -87,6 +87,7 @@ struct CycleRig {
   std::unique_ptr<SimulatorThread> sim;
   drivers::UnixLinkBus bus;
   std::unique_ptr<drivers::CanopenMaster> master;
+  std::unique_ptr<drivers::WinchDrives> drives;
   std::unique_ptr<StateEstimator> estimator;
   std::unique_ptr<RtiController> mpc;
   std::unique_ptr<ReferencePredictor> predictor = make_predictor("oracle");
@@ -105,7 +106,9 @@ struct CycleRig {
 #endif
     sim = std::make_unique<SimulatorThread>(link, can, machine);
     EXPECT_EQ(bus.open(link), drivers::OpenStatus::kOk);
-    master = std::make_unique<drivers::CanopenMaster>(bus, can);
+    master = std::make_unique<drivers::CanopenMaster>(
+        bus, drivers::with_torque_limit(can, machine.winch));
+    drives = std::make_unique<drivers::WinchDrives>(bus, *master, machine.winch);
     estimator = std::make_unique<StateEstimator>(machine, estimator_settings);
     mpc = std::make_unique<RtiController>(machine, controller);
     ReferenceShaperSettings shaping;
@@ -122,9 +125,9 @@ struct CycleRig {
                    ("cablecue-test-cycle-" + std::to_string(getpid()));
     telemetry = std::make_unique<TelemetryWriter>(ts);
     EXPECT_TRUE(telemetry->start(error)) << error;
-    CycleParts parts{bus,     *master, *estimator, *mpc,           *predictor,
-                     *shaper, nullptr, &playback,  telemetry.get()};
-    cycle = std::make_unique<ControlCycle>(parts, machine, settings, can.tpdo_window_us);
+    CycleParts parts{*drives, *estimator, *mpc,      *predictor,
+                     *shaper, nullptr,    &playback, telemetry.get()};
+    cycle = std::make_unique<ControlCycle>(parts, machine, settings);
     release = monotonic_ns() + kPeriodNs;
   }
   ~CycleRig() {
@@ -376,6 +379,36 @@ TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
     EXPECT_TRUE(braked[static_cast<std::size_t>(i)] >= 0 && lag >= 0 && lag <= kMaxLag)
         << "node " << i + 1 << " braked in cycle " << braked[static_cast<std::size_t>(i)]
         << ", the silent node 3 in " << braked[2];
+  }
+}
+
+}  // namespace
+}  // namespace cablecue::daemon
+
+namespace cablecue::daemon {
+namespace {
+
+// The classical washout sits behind the cycle's controller interface: through it, the same
+// forces as washout_step itself, and the motion its feed-forward follows.
+TEST(CableController, TheWashoutSitsBehindTheCyclesInterface) {
+  const MachineParameters machine = default_machine();
+  const ControllerSettings settings;
+  const WashoutModel model(machine, settings);
+  WashoutControl washout(model);
+  WashoutData reference_data;
+  const State x0 = model.neutral();
+  washout.reset(x0);
+  washout_reset(model, reference_data, x0);
+  CableController& controller = washout;
+  Output y = Output::Zero();
+  y(2) = -9.81;
+  for (int k = 0; k < 20; ++k) {
+    y(0) = k < 10 ? 2.0 : 0.0;  // a surge step, then release
+    const CableCommand c = controller.step(x0, y);
+    const WashoutCommand expected = washout_step(model, reference_data, y, x0);
+    ASSERT_EQ(c.forces, expected.forces) << k;
+    EXPECT_EQ(c.next, reference_data.predicted_next) << k;
+    EXPECT_EQ(c.from, x0);
   }
 }
 

@@ -45,6 +45,7 @@
 #include "cablecue/core/robot_model.hpp"
 #include "cablecue/core/types.hpp"
 #include "cablecue/core/winch.hpp"
+#include "cablecue/core/imu_measurement.hpp"
 #include "cablecue/core/winch_measurements.hpp"
 
 namespace cablecue {
@@ -118,15 +119,6 @@ struct EstimatorSettings {
 
 /// nullptr when every setting is in range, otherwise the name of the first offending key.
 const char* find_invalid_setting(const EstimatorSettings& settings);
-
-/// The optional IMU at the centre of mass, axes along the platform frame.
-struct ImuMeasurement {
-  bool valid = false;  ///< the fields below are this cycle's
-  /// Specific force in the platform frame, DESIGN §3 convention f = Rᵀ (g − v̇): at rest
-  /// (0, 0, −9.81). (An accelerometer reads the opposite sign: the driver converts.)
-  Vector3 specific_force = Vector3::Zero();
-  Vector3 angular_velocity = Vector3::Zero();  ///< rad/s, platform frame
-};
 
 /// What the estimator reads in one cycle: the winches (DESIGN §6 TPDO contents, in SI units)
 /// and the optional IMU. Cables whose bit is clear in `winches.fresh` are not used (their
