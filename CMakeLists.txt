@@ -21,6 +21,7 @@ include(cmake/Dependencies.cmake)
 add_compile_definitions(CABLECUE_VERSION="${PROJECT_VERSION}")
 
 add_subdirectory(core)
+add_subdirectory(platform)
 add_subdirectory(config)
 add_subdirectory(drivers)
 add_subdirectory(daemon)

@@ -8,13 +8,13 @@ add_library(cablecue_daemon_io STATIC
   src/command_server.cpp
 )
 target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_daemon_io PUBLIC cablecue_core cablecue_tools_common
+target_link_libraries(cablecue_daemon_io PUBLIC cablecue_core cablecue_platform cablecue_tools_common
   nlohmann_json::nlohmann_json Threads::Threads cablecue_options)
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp)
 target_include_directories(cablecue_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon PUBLIC cablecue_core cablecue_control cablecue_estimator
-  cablecue_drivers cablecue_daemon_io Threads::Threads cablecue_options)
+  cablecue_platform cablecue_drivers cablecue_daemon_io Threads::Threads cablecue_options)
 # --- cablecued: the daemon (Daemon object, threads, signals, systemd) ---
 add_library(cablecue_daemon_app STATIC src/daemon.cpp)
 target_link_libraries(cablecue_daemon_app PUBLIC cablecue_daemon cablecue_config spdlog::spdlog

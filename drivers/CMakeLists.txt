@@ -11,5 +11,5 @@ add_library(cablecue_drivers STATIC
   src/drive_emulator.cpp
 )
 target_include_directories(cablecue_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_drivers PUBLIC cablecue_options)
+target_link_libraries(cablecue_drivers PUBLIC cablecue_platform cablecue_options)
 # (drivers library block)

@@ -10,7 +10,8 @@ target_include_directories(cablecue_qpdump PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cablecue_qpdump PUBLIC cablecue_qp nlohmann_json::nlohmann_json
                       cablecue_options)
 add_executable(cablecue-qpbench qpbench.cpp)
-target_link_libraries(cablecue-qpbench PRIVATE cablecue_qpdump CLI11::CLI11 cablecue_options)
+target_link_libraries(cablecue-qpbench PRIVATE cablecue_qpdump cablecue_platform CLI11::CLI11
+                      cablecue_options)
 # (qp tools block)
 add_library(cablecue_maneuver STATIC
   maneuver/signal_tools.cpp maneuver/vehicle_motion.cpp maneuver/reference_csv.cpp
@@ -35,7 +36,7 @@ target_link_libraries(cablecue_tools_common PUBLIC cablecue_core cablecue_option
 add_library(cablecue_replay STATIC replay/replay.cpp)
 target_include_directories(cablecue_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/replay)
 target_link_libraries(cablecue_replay PUBLIC cablecue_tools_common cablecue_control cablecue_config cablecue_plant
-                      cablecue_qpdump nlohmann_json::nlohmann_json)
+                      cablecue_qpdump cablecue_platform nlohmann_json::nlohmann_json)
 add_executable(cablecue-replay replay/main.cpp)
 target_link_libraries(cablecue-replay PRIVATE cablecue_replay CLI11::CLI11 cablecue_options)
 # (replay tools block)

@@ -1,8 +1,6 @@
 // cablecue-qpbench [--json] [--repeat K] DIR…  (DESIGN §12): solves every dumped QP (*.json) in
 // the directories with the project's solver, K times each, and reports per QP and in total:
 // iterations, solve time (median over the repeats, thread CPU time) and time per iteration.
-#include <time.h>
-
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -13,6 +11,7 @@
 #include <vector>
 
 #include "cablecue/core/qp_solver.hpp"
+#include "cablecue/platform/clock.hpp"
 #include "qp_dump.hpp"
 
 namespace {
@@ -20,11 +19,7 @@ namespace {
 using namespace cablecue;
 namespace fs = std::filesystem;
 
-double thread_us() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return 1e6 * static_cast<double>(t.tv_sec) + 1e-3 * static_cast<double>(t.tv_nsec);
-}
+double thread_us() { return 1e-3 * static_cast<double>(platform::thread_cpu_ns()); }
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;

@@ -4,11 +4,12 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "cablecue/core/machine.hpp"
+#include "cablecue/core/robot_model.hpp"
+
 namespace cablecue {
 
 namespace {
-
-constexpr double kGravity = 9.81;  ///< |g| of the rest reference f = (0, 0, −g), DESIGN §3
 
 void require(bool condition, const char* what) {
   if (!condition) throw std::invalid_argument(std::string("DecayPredictor: ") + what);
@@ -34,8 +35,10 @@ void OraclePredictor::predict(const ReferenceKnowledge& known,
   for (Eigen::Index k = copied; k < n; ++k) horizon.col(k) = known.future.col(m - 1);
 }
 
-DecayPredictor::DecayPredictor(double sample_time, const DecayPredictorParameters& p)
-    : parameters_(p), sample_time_(sample_time), last_tau_(p.time_constant) {
+DecayPredictor::DecayPredictor(double sample_time, const Output& rest,
+                               const DecayPredictorParameters& p)
+    : parameters_(p), rest_(rest), sample_time_(sample_time), last_tau_(p.time_constant) {
+  require(rest.allFinite(), "the rest output must be finite");
   require(std::isfinite(sample_time) && sample_time > 0.0, "sample_time must be > 0");
   require(p.time_constant.allFinite() && (p.time_constant.array() > 0.0).all(),
           "time constants must be > 0");
@@ -82,8 +85,7 @@ void DecayPredictor::predict(const ReferenceKnowledge& known,
   const Eigen::Index first = known.history.cols() - m;  // oldest column used
   const Eigen::Index last = known.history.cols() - 1;   // the current sample
   const int lag = lag_samples_;
-  Output rest = Output::Zero();
-  rest(2) = -kGravity;
+  const Output& rest = rest_;
   if (known.history.cols() < 1) {  // violated precondition: predict rest rather than read past
     horizon.colwise() = rest;      // the caller's storage
     return;
@@ -260,16 +262,19 @@ const std::vector<std::string>& predictor_names() {
   return names;
 }
 
-std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double sample_time) {
+std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double sample_time,
+                                                   const Output& rest) {
   if (name == "constant") return std::make_unique<ConstantPredictor>();
   if (name == "oracle") return std::make_unique<OraclePredictor>();
   if (!(std::isfinite(sample_time) && sample_time > 0.0)) return nullptr;
-  if (name == "decay" || name == "predict") return std::make_unique<DecayPredictor>(sample_time);
+  if (!rest.allFinite()) return nullptr;
+  if (name == "decay" || name == "predict")
+    return std::make_unique<DecayPredictor>(sample_time, rest);
   return nullptr;
 }
 
 std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name) {
-  return make_predictor(name, kDefaultPredictorSampleTime);
+  return make_predictor(name, kDefaultPredictorSampleTime, rest_output(MachineParameters{}.gravity));
 }
 
 }  // namespace cablecue

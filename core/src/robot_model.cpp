@@ -192,6 +192,12 @@ void output_jacobian(const RobotModel& model, const State& x, const Input& u, Ou
   dydu.topRows<3>() = s * rot.transpose() * d.dforce_du;
 }
 
+Output rest_output(const Vector3& gravity) {
+  Output y = Output::Zero();
+  y.head<3>() = gravity;
+  return y;
+}
+
 State neutral_state(const Vector3& position) {
   State x = State::Zero();
   x.segment<3>(idx::kPosition) = position;

@@ -106,9 +106,7 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
   dydx_.resize(static_cast<std::size_t>(n_));
   dydu_.resize(static_cast<std::size_t>(n_));
   reference_.resize(kNy, n_ + 1);
-  Output at_rest = Output::Zero();
-  at_rest.head<3>() = model_.gravity;  // upright at rest: f = Rᵀ g = g
-  reference_.colwise() = at_rest;
+  reference_.colwise() = rest_output(model_);
   initialize(x_ref_);
 }
 

@@ -16,17 +16,13 @@
 #include <cstring>
 #include <exception>
 
+#include "cablecue/platform/clock.hpp"
+
 namespace cablecue::daemon {
 
 namespace {
 
 constexpr std::size_t kMaxPendingReply = 1 << 20;
-
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 void bump(std::atomic<std::uint64_t>& c) {
   c.fetch_add(1, std::memory_order_relaxed);
@@ -231,7 +227,7 @@ void CommandServer::run() {
         close(c.fd);
         c.fd = -1;
       }
-      if (c.fd >= 0 && now_ns() - c.last_active_ns > idle_ns) {
+      if (c.fd >= 0 && platform::monotonic_ns() - c.last_active_ns > idle_ns) {
         bump(idle_disconnects_);
         close(c.fd);
         c.fd = -1;
@@ -267,7 +263,7 @@ void CommandServer::accept_clients() {
     Client c;
     c.fd = fd;
     c.peer = std::move(peer);
-    c.last_active_ns = now_ns();
+    c.last_active_ns = platform::monotonic_ns();
     clients_.push_back(std::move(c));
   }
 }
@@ -282,7 +278,7 @@ void CommandServer::read_client(Client& c) {
       c.closing = true;
       break;
     }
-    c.last_active_ns = now_ns();
+    c.last_active_ns = platform::monotonic_ns();
     c.in.append(buffer, static_cast<std::size_t>(n));
     // Lines are handled as they complete; a line over the limit ends the connection.
     std::size_t start = 0;

@@ -442,13 +442,7 @@ void ControlCycle::accumulate_tracking(const ReferenceView& view) noexcept {
   if (mode_ != ControlMode::kTrack || parts_.shaper.phase() != ShaperPhase::kTracking ||
       view.stale || view.columns < 1)
     return;
-  const Eigen::Map<const Output> ref(view.samples);
-  const Output e = output_measured_ - ref;
-  if (!e.allFinite()) return;
-  sum_ef2_ += e.head<3>().squaredNorm();
-  sum_ew2_ += e.tail<3>().squaredNorm();
-  sum_ey2_ += e.cwiseAbs2().dot(cueing_weights_.output);
-  ++tracking_samples_;
+  tracking_.add(output_measured_, Eigen::Map<const Output>(view.samples), cueing_weights_.output);
 }
 
 void ControlCycle::compute_and_send(const SupervisorOutput& out,
@@ -556,17 +550,7 @@ void ControlCycle::write_telemetry(const StateEstimate& estimate) noexcept {
   parts_.telemetry->commit();
 }
 
-TrackingErrors ControlCycle::tracking() const {
-  TrackingErrors t;
-  t.samples = tracking_samples_;
-  if (tracking_samples_ > 0) {
-    const double n = static_cast<double>(tracking_samples_);
-    t.e_f = std::sqrt(sum_ef2_ / n);
-    t.e_omega = std::sqrt(sum_ew2_ / n);
-    t.e_y = std::sqrt(sum_ey2_ / n);
-  }
-  return t;
-}
+TrackingErrors ControlCycle::tracking() const { return tracking_.result(); }
 
 void ControlCycle::publish_status() noexcept {
   if (cycle_ % 20 == 0) {

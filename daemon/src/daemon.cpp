@@ -125,7 +125,8 @@ bool Daemon::start(std::string& error) {
     master_ = std::make_unique<drivers::CanopenMaster>(*bus_, cfg.can);
     estimator_ = std::make_unique<StateEstimator>(cfg.machine, cfg.estimator);
     controller_ = std::make_unique<RtiController>(cfg.machine, cfg.controller);
-    predictor_ = make_predictor(cfg.controller.prediction, sample_time);
+    predictor_ = make_predictor(cfg.controller.prediction, sample_time,
+                                rest_output(cfg.machine.gravity));
     if (!predictor_) {
       error = "controller.prediction: unknown predictor " + cfg.controller.prediction;
       return false;
@@ -135,8 +136,7 @@ bool Daemon::start(std::string& error) {
     shaper.fade_time = ds.reference.fade_time;
     shaper.horizon_columns = controller_->horizon() + 1;
     shaper.history_columns = std::max(1, predictor_->history_length());
-    shaper.neutral.head<3>() = cfg.machine.gravity;
-    shaper.neutral.tail<3>().setZero();
+    shaper.neutral = rest_output(cfg.machine.gravity);
     if (const std::string e = validate(shaper); !e.empty()) {
       error = "daemon.reference: " + e;
       return false;

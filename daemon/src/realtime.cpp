@@ -8,15 +8,11 @@
 #include <cerrno>
 #include <cstring>
 
+#include "cablecue/platform/clock.hpp"
+
 namespace cablecue::daemon {
 
 namespace {
-
-std::int64_t read_clock(clockid_t id) {
-  timespec ts{};
-  clock_gettime(id, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 // Touches `bytes` of stack so the pages are mapped (and locked) before the loop.
 __attribute__((noinline)) void touch_stack(int kib) {
@@ -29,12 +25,8 @@ __attribute__((noinline)) void touch_stack(int kib) {
 
 }  // namespace
 
-std::int64_t monotonic_ns() {
-  return read_clock(CLOCK_MONOTONIC);
-}
-std::int64_t thread_cpu_ns() {
-  return read_clock(CLOCK_THREAD_CPUTIME_ID);
-}
+std::int64_t monotonic_ns() { return platform::monotonic_ns(); }
+std::int64_t thread_cpu_ns() { return platform::thread_cpu_ns(); }
 
 void sleep_until_ns(std::int64_t t_ns) {
   timespec ts{};

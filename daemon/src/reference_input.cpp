@@ -15,6 +15,7 @@
 #include <cstring>
 #include <numbers>
 
+#include "cablecue/platform/clock.hpp"
 #include "reference_csv.hpp"
 
 namespace cablecue::daemon {
@@ -50,12 +51,6 @@ void bump(std::atomic<std::uint64_t>& counter) {
 }
 
 }  // namespace
-
-std::int64_t monotonic_now_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 std::string validate(const ReferenceInputSettings& s) {
   in_addr a{};
@@ -151,7 +146,7 @@ bool ReferenceInput::start(std::string& error) {
   if (!datagram_) datagram_ = std::make_unique<ReferenceDatagram>();
   sequences_ = SequenceTracker(static_cast<std::int64_t>(settings_.sequence_forget_after * 1e9));
   tokens_ = settings_.rate_burst;
-  tokens_time_ns_ = monotonic_now_ns();
+  tokens_time_ns_ = platform::monotonic_ns();
   thread_ = std::thread([this] { receive_loop(); });
   pthread_setname_np(thread_.native_handle(), "cc-refinput");
   return true;
@@ -194,7 +189,7 @@ void ReferenceInput::receive_loop() {
       // A datagram longer than the buffer is reported with its true size (MSG_TRUNC); the
       // parser sees the truncated bytes and rejects the size.
       const std::size_t size = std::min(static_cast<std::size_t>(n), kBufferBytes);
-      handle_datagram(size, ntohl(from.sin_addr.s_addr), ntohs(from.sin_port), monotonic_now_ns());
+      handle_datagram(size, ntohl(from.sin_addr.s_addr), ntohs(from.sin_port), platform::monotonic_ns());
     }
   }
 }
@@ -385,7 +380,7 @@ ReferenceShaper::ReferenceShaper(const ReferenceShaperSettings& settings) : sett
   if (!(std::isfinite(s.fade_time) && s.fade_time >= 0.0)) s.fade_time = 0.0;
   s.horizon_columns = std::clamp(s.horizon_columns, 1, kMaxReferenceColumns);
   s.history_columns = std::max(s.history_columns, 1);
-  if (!s.neutral.allFinite()) s.neutral << 0.0, 0.0, -9.81, 0.0, 0.0, 0.0;
+  if (!s.neutral.allFinite()) s.neutral = ReferenceShaperSettings{}.neutral;
   // A whole number of cycles, so a fade ends exactly after fade_time (rounded up to T).
   fade_steps_ = std::max(1, static_cast<int>(std::ceil(s.fade_time / s.sample_time - 1e-9)));
   held_.resize(kNy, s.horizon_columns);

@@ -18,6 +18,8 @@
 #include <fstream>
 #include <string_view>
 
+#include "cablecue/platform/clock.hpp"
+
 namespace cablecue::daemon {
 
 namespace {
@@ -83,12 +85,6 @@ std::string local_stamp() {
 
 void bump(std::atomic<std::uint64_t>& c) {
   c.store(c.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
-}
-
-std::int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 }  // namespace
@@ -290,10 +286,10 @@ void TelemetryWriter::stop() {
 
 void TelemetryWriter::run() {
   const auto poll = std::chrono::duration<double>(settings_.poll_interval_s);
-  last_flush_ns_ = now_ns();
+  last_flush_ns_ = platform::monotonic_ns();
   while (!stop_requested_.load(std::memory_order_acquire)) {
     drain();
-    if (static_cast<double>(now_ns() - last_flush_ns_) * 1e-9 >= settings_.flush_interval_s)
+    if (static_cast<double>(platform::monotonic_ns() - last_flush_ns_) * 1e-9 >= settings_.flush_interval_s)
       flush();
     std::this_thread::sleep_for(poll);
   }
@@ -381,7 +377,7 @@ bool TelemetryWriter::open_next_file() {
 }
 
 void TelemetryWriter::flush() {
-  last_flush_ns_ = now_ns();
+  last_flush_ns_ = platform::monotonic_ns();
   std::size_t done = 0;
   while (file_fd_ >= 0 && done < buffered_) {
     const ssize_t n = write(file_fd_, buffer_.data() + done, buffered_ - done);

@@ -1,5 +1,7 @@
 #include "cablecue/drivers/can_bus.hpp"
 
+#include "cablecue/platform/clock.hpp"
+
 #include <linux/can/error.h>
 #include <time.h>
 
@@ -57,11 +59,7 @@ BusErrorInfo decode_error_frame(std::uint32_t error_class,
   return info;
 }
 
-std::int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
+std::int64_t monotonic_ns() { return platform::monotonic_ns(); }
 
 void account_send(BusStatistics& stats, BusState& state, SendResult result,
                   std::uint32_t down_after) {

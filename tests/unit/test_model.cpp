@@ -1,12 +1,16 @@
-// Model, output, structure matrix, force distribution and RK4 sensitivities.
+// Model, output, rest output, structure matrix, force distribution, RK4 sensitivities and the
+// eq. (10) tracking-error accumulator.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "cablecue/core/force_distribution.hpp"
 #include "cablecue/core/quaternion.hpp"
 #include "cablecue/core/rk4.hpp"
 #include "cablecue/core/robot_model.hpp"
+#include "cablecue/core/tracking_error.hpp"
 
 namespace cablecue {
 namespace {
@@ -184,6 +188,38 @@ TEST_F(ModelTest, EulerRoundTrip) {
   EXPECT_NEAR(e(2), 0.05, 1e-12);
   const Matrix3 r = rotation_matrix(q);
   EXPECT_LT((r * r.transpose() - Matrix3::Identity()).norm(), 1e-14);
+}
+
+TEST(RestOutput, IsTheMachinesGravityWithNoRotation) {
+  MachineParameters machine = default_machine();
+  machine.gravity = Vector3(0.0, 0.0, -3.71);
+  const RobotModel model(machine);
+  EXPECT_EQ(rest_output(model), (Output() << 0.0, 0.0, -3.71, 0.0, 0.0, 0.0).finished());
+  // It is what the model outputs at rest, hanging in its static force distribution.
+  const State x = neutral_state();
+  const ForceDistribution fd = distribute_forces(structure_matrix(model, x), static_wrench(model, x),
+                                                 Input::Constant(5000.0), 1000.0, 9000.0);
+  ASSERT_EQ(fd.status, ForceDistributionStatus::kFeasible);
+  EXPECT_LT((output(model, x, fd.forces) - rest_output(model)).norm(), 1e-9);
+}
+
+TEST(TrackingErrorAccumulator, IsTheRmsOfEquationTen) {
+  TrackingErrorAccumulator acc;
+  EXPECT_EQ(acc.result().samples, 0u);
+  EXPECT_EQ(acc.result().e_y, 0.0);
+  const Vector6 w = (Vector6() << 1, 1, 1, 100, 100, 100).finished();
+  const Output ref = Output::Zero();
+  // e = (3, 4, 0, 0.1, 0, 0) and e = (0, 0, 0, 0, 0, 0): Σ‖e_f‖² = 25, Σ‖e_ω‖² = 0.01.
+  EXPECT_TRUE(acc.add((Output() << 3, 4, 0, 0.1, 0, 0).finished(), ref, w));
+  EXPECT_TRUE(acc.add(ref, ref, w));
+  Output bad = ref;
+  bad(4) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(acc.add(bad, ref, w));  // not counted
+  const TrackingErrors t = acc.result();
+  EXPECT_EQ(t.samples, 2u);
+  EXPECT_DOUBLE_EQ(t.e_f, std::sqrt(25.0 / 2.0));
+  EXPECT_DOUBLE_EQ(t.e_omega, std::sqrt(0.01 / 2.0));
+  EXPECT_DOUBLE_EQ(t.e_y, std::sqrt((25.0 + 100.0 * 0.01) / 2.0));
 }
 
 }  // namespace

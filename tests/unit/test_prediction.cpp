@@ -1,5 +1,5 @@
 // Reference predictors: the strategy names, the decay predictor's extrapolation (exact at t0,
-// rest stays rest, a sustained cue held for its longest time constant, an oscillation decays
+// rest stays rest — at the configured gravity —, a sustained cue held for its longest time constant, an oscillation decays
 // fast, a damped trend), its parameter checks, no allocation in predict(), and its purpose in
 // closed loop: better than `constant` on a maneuver it was not fitted on.
 #include "cablecue/core/reference_prediction.hpp"
@@ -12,6 +12,7 @@
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/config/configuration.hpp"
+#include "cablecue/core/robot_model.hpp"
 #include "replay.hpp"
 
 namespace cablecue {
@@ -63,18 +64,18 @@ ReferenceHorizon predict(ReferencePredictor& p, const ReferenceHorizon& past, in
 
 TEST(Prediction, EveryNamedStrategyExists) {
   for (const auto name : kPredictorNames) {
-    auto p = make_predictor(name, kT);
+    auto p = make_predictor(name, kT, at_rest());
     ASSERT_TRUE(p) << name;
     EXPECT_EQ(p->needs_future(), name == "oracle") << name;
   }
   EXPECT_EQ(predictor_names().size(), kPredictorNames.size());
   EXPECT_EQ(make_predictor("predict")->name(), "decay");  // the best causal predictor
   EXPECT_FALSE(make_predictor("crystal-ball"));
-  EXPECT_FALSE(make_predictor("decay", 0.0));
+  EXPECT_FALSE(make_predictor("decay", 0.0, at_rest()));
 }
 
 TEST(Prediction, DecayIsExactAtTheCurrentSampleAndKeepsRest) {
-  DecayPredictor p(kT);
+  DecayPredictor p(kT, at_rest());
   const ReferenceHorizon rest = history(100, [](double) { return at_rest(); });
   const ReferenceHorizon r = predict(p, rest, 40);
   for (int k = 0; k <= 40; ++k) EXPECT_LT((r.col(k) - at_rest()).norm(), 1e-12) << k;
@@ -94,7 +95,7 @@ TEST(Prediction, DecayIsExactAtTheCurrentSampleAndKeepsRest) {
 TEST(Prediction, DecayHoldsASustainedCueForItsLongestTimeConstant) {
   DecayPredictorParameters params = decay_only();
   params.trend_gain.setZero();
-  DecayPredictor p(kT, params);
+  DecayPredictor p(kT, at_rest(), params);
   const ReferenceHorizon past = history(100, [](double) {
     Output y = at_rest();
     y(0) = 2.0;
@@ -110,7 +111,7 @@ TEST(Prediction, DecayHoldsASustainedCueForItsLongestTimeConstant) {
 TEST(Prediction, DecayLetsAnOscillationDieOutFast) {
   DecayPredictorParameters params = decay_only();
   params.trend_gain.setZero();
-  DecayPredictor p(kT, params);
+  DecayPredictor p(kT, at_rest(), params);
   const ReferenceHorizon past = history(100, [](double t) {
     Output y = at_rest();
     y(1) = 3.0 * std::sin(2.0 * kPi * t / 1.2 + 0.5);  // a slalom, period 1.2 s
@@ -136,7 +137,7 @@ TEST(Prediction, DecayExtrapolatesADampedTrend) {
   DecayPredictorParameters params = decay_only();
   params.time_constant_min(0) = params.time_constant_max(0) = 100.0;  // no decay
   params.time_constant(0) = 100.0;
-  DecayPredictor p(kT, params);
+  DecayPredictor p(kT, at_rest(), params);
   const ReferenceHorizon past = history(100, [](double t) {
     Output y = at_rest();
     y(0) = 0.5 * t;  // rising at 0.5 m/s³
@@ -154,7 +155,7 @@ TEST(Prediction, DecayExtrapolatesADampedTrend) {
 }
 
 TEST(Prediction, DecayWorksFromASingleSample) {
-  DecayPredictor p(kT, decay_only());
+  DecayPredictor p(kT, at_rest(), decay_only());
   ReferenceHorizon one(kNy, 1);
   one.col(0) = at_rest();
   one(3, 0) = 0.1;
@@ -164,7 +165,7 @@ TEST(Prediction, DecayWorksFromASingleSample) {
 }
 
 TEST(Prediction, ArExtrapolatesARampExactly) {
-  DecayPredictor p(kT, ar_only(2));
+  DecayPredictor p(kT, at_rest(), ar_only(2));
   auto ramp = [](double t) {
     Output y = at_rest();
     y(0) = 1.0 + 0.5 * t;
@@ -179,7 +180,7 @@ TEST(Prediction, ArExtrapolatesARampExactly) {
 }
 
 TEST(Prediction, ArExtrapolatesADecayingSineExactly) {
-  DecayPredictor p(kT, ar_only(2));
+  DecayPredictor p(kT, at_rest(), ar_only(2));
   const double sigma = 0.3, omega = 2.0 * kPi / 1.5;
   auto sine = [&](double t) {
     Output y = at_rest();
@@ -198,7 +199,7 @@ TEST(Prediction, ArExtrapolatesADecayingSineExactly) {
 }
 
 TEST(Prediction, ArOfOrderThreeFollowsAVibrationAboutAnOffset) {
-  DecayPredictor p(kT, ar_only(3));
+  DecayPredictor p(kT, at_rest(), ar_only(3));
   auto vibration = [](double t) {  // 7 Hz about a trim of 0.8 rad/s
     Output y = at_rest();
     y(3) = 0.8 + 0.1 * std::sin(2.0 * kPi * 7.0 * t + 1.0);
@@ -208,7 +209,7 @@ TEST(Prediction, ArOfOrderThreeFollowsAVibrationAboutAnOffset) {
   const ReferenceHorizon r = predict(p, past, 40);
   for (int k = 0; k <= 40; ++k) EXPECT_NEAR(r(3, k), vibration(k * kT)(3), 1e-6) << k;
   // Order 2 cannot represent it: the same signal is not followed.
-  DecayPredictor p2(kT, ar_only(2));
+  DecayPredictor p2(kT, at_rest(), ar_only(2));
   const ReferenceHorizon r2 = predict(p2, past, 40);
   EXPECT_GT((r2.row(3) - r.row(3)).cwiseAbs().maxCoeff(), 0.01);
 }
@@ -217,7 +218,7 @@ TEST(Prediction, ArTermIsDampedClippedAndHoldsWithoutData) {
   DecayPredictorParameters params = ar_only(2);
   params.ar_time_constant(0) = 0.5;
   params.ar_clip = 1.5;
-  DecayPredictor p(kT, params);
+  DecayPredictor p(kT, at_rest(), params);
   auto ramp = [](double t) {
     Output y = at_rest();
     y(0) = 1.0 + 0.5 * t;  // 0 … 1 over the 2 s window
@@ -239,17 +240,37 @@ TEST(Prediction, ArTermIsDampedClippedAndHoldsWithoutData) {
 }
 
 TEST(Prediction, DecayPredictsRestForAnEmptyHistory) {
-  DecayPredictor p(kT);
+  DecayPredictor p(kT, at_rest());
   ReferenceHorizon out = ReferenceHorizon::Constant(kNy, 11, 7.0);
   ReferenceHorizon none(kNy, 0);
   p.predict(ReferenceKnowledge(none.data(), 0), out);
   for (int k = 0; k <= 10; ++k) EXPECT_EQ(out.col(k), at_rest()) << k;
 }
 
+TEST(Prediction, DecayRestIsTheConfiguredGravity) {
+  // A machine with standard gravity or on Mars: at rest the decay predictor holds (0, 0, −g),
+  // and an empty history predicts that rest, not the default machine's.
+  for (const double g : {9.80665, 3.71}) {
+    MachineParameters machine;
+    machine.gravity = Vector3(0.0, 0.0, -g);
+    const Output rest = rest_output(RobotModel(machine));
+    EXPECT_EQ(rest, (Output() << 0.0, 0.0, -g, 0.0, 0.0, 0.0).finished()) << g;
+    auto p = make_predictor("decay", kT, rest);
+    ASSERT_TRUE(p);
+    const ReferenceHorizon still = history(p->history_length(), [&](double) { return rest; });
+    const ReferenceHorizon r = predict(*p, still, 40);
+    for (int k = 0; k <= 40; ++k) EXPECT_LT((r.col(k) - rest).norm(), 1e-12) << g << " k " << k;
+    ReferenceHorizon out = ReferenceHorizon::Constant(kNy, 11, 7.0);
+    ReferenceHorizon none(kNy, 0);
+    p->predict(ReferenceKnowledge(none.data(), 0), out);
+    for (int k = 0; k <= 10; ++k) EXPECT_EQ(out.col(k), rest) << g << " k " << k;
+  }
+}
+
 TEST(Prediction, PredictIsCausal) {
   // The output depends on the window of past samples only: not on the known future, not on
   // samples older than history_length(); and it does depend on the current sample.
-  auto p = make_predictor("predict", kT);
+  auto p = make_predictor("predict", kT, at_rest());
   const int n_hist = p->history_length();
   auto signal = [](double t) {
     Output y = at_rest();
@@ -281,31 +302,31 @@ TEST(Prediction, PredictIsCausal) {
 TEST(Prediction, DecayRejectsInvalidParametersAndSetsThemByName) {
   DecayPredictorParameters params;
   params.time_constant_min(2) = 20.0;  // above the maximum
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
   params = {};
   params.shape(0) = 0.5;
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
   params = {};
   params.window = 0.1;  // shorter than the lag
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
-  EXPECT_THROW(DecayPredictor(-kT), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(-kT, at_rest()), std::invalid_argument);
   for (double order : {-1.0, 1.5, 5.0}) {
     params = {};
     params.ar_order = order;
-    EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument) << order;
+    EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument) << order;
   }
   params = {};
   params.ar_window = 0.0;
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
   params = {};
   params.ar_clip = 0.5;
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
   params = {};
   params.ar_ridge = -1.0;
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
   params = {};
   params.ar_time_constant(4) = 0.0;
-  EXPECT_THROW(DecayPredictor(kT, params), std::invalid_argument);
+  EXPECT_THROW(DecayPredictor(kT, at_rest(), params), std::invalid_argument);
 
   params = {};
   EXPECT_TRUE(set_decay_predictor_parameter(params, "lag", 0.5));
@@ -330,7 +351,7 @@ TEST(Prediction, PredictAllocatesNothing) {
   largest.ar_order = kMaxArOrder;
   largest.ar_gain.setConstant(0.5);
   std::unique_ptr<ReferencePredictor> predictors[] = {
-      make_predictor("predict", kT), std::make_unique<DecayPredictor>(kT, largest)};
+      make_predictor("predict", kT, at_rest()), std::make_unique<DecayPredictor>(kT, at_rest(), largest)};
   for (auto& p : predictors) {
     const ReferenceHorizon past = history(p->history_length(), [](double t) {
       Output y = at_rest();

@@ -21,6 +21,7 @@
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/daemon/reference_input.hpp"
+#include "cablecue/platform/clock.hpp"
 
 namespace cablecue::daemon {
 namespace {
@@ -85,12 +86,12 @@ std::unique_ptr<ReferenceInput> started(const ReferenceInputSettings& s) {
 TEST(ReferenceInput, AcceptsAValidStreamAndPublishesTheNewest) {
   auto input = started(loopback());
   Sender tx(input->port());
-  EXPECT_EQ(input->latest(monotonic_now_ns()).columns, 0);  // nothing yet
-  EXPECT_TRUE(input->latest(monotonic_now_ns()).stale);
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).columns, 0);  // nothing yet
+  EXPECT_TRUE(input->latest(platform::monotonic_ns()).stale);
   for (std::uint64_t seq = 1; seq <= 10; ++seq)
     tx.send(datagram(seq, 0.1 * static_cast<double>(seq)));
   ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 10; }));
-  const auto view = input->latest(monotonic_now_ns());
+  const auto view = input->latest(platform::monotonic_ns());
   ASSERT_EQ(view.columns, 1);
   EXPECT_EQ(view.sequence, 10u);
   EXPECT_DOUBLE_EQ(view.samples[0], 1.0);
@@ -149,7 +150,7 @@ TEST(ReferenceInput, CountsEachRejectionClassAndKeepsTheLastValidReference) {
   EXPECT_EQ(j["rejected"]["size_mismatch"], 2);
   EXPECT_EQ(j["rejected"].size(), static_cast<std::size_t>(kDatagramStatusCount - 1));
   EXPECT_EQ(j["accepted"], 1);
-  const auto view = input->latest(monotonic_now_ns());
+  const auto view = input->latest(platform::monotonic_ns());
   EXPECT_EQ(view.sequence, 100u);
   EXPECT_DOUBLE_EQ(view.samples[0], 2.0);
 }
@@ -163,7 +164,7 @@ TEST(ReferenceInput, RefusesSendersOffTheAllowList) {
   ASSERT_TRUE(wait_for([&] { return input->counters().received == 5; }));
   EXPECT_EQ(input->counters().refused_sender, 5u);
   EXPECT_EQ(input->counters().accepted, 0u);
-  EXPECT_EQ(input->latest(monotonic_now_ns()).columns, 0);
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).columns, 0);
   input->stop();
 
   s.allowed_senders = {"127.0.0.0/8"};
@@ -211,7 +212,7 @@ TEST(ReferenceInput, AFloodNeverBlocksTheReaderOfTheLatestReference) {
   bool monotonic = true;
   while (!done.load()) {
     const auto t0 = std::chrono::steady_clock::now();
-    const auto view = input->latest(monotonic_now_ns());
+    const auto view = input->latest(platform::monotonic_ns());
     const auto t1 = std::chrono::steady_clock::now();
     call_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     if (view.columns > 0) {
@@ -250,7 +251,7 @@ TEST(ReferenceInput, LatestIsAllocationFreeAndAdvancesThroughAnAgingHorizon) {
     for (double x : {double(k), 0.0, -9.81, 0.0, 0.0, 0.0}) v.push_back(x);
   tx.send(encode_reference_datagram(1, 0.0, 0.025, v, 9));
   ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 1; }));
-  const std::int64_t now = monotonic_now_ns();
+  const std::int64_t now = platform::monotonic_ns();
   ReferenceView fresh, older, oldest, stale;
   {
     testing::AllocationCounter allocations;
@@ -386,7 +387,7 @@ TEST_F(PlaybackTest, CablecueSendStreamsAFileInRealTime) {
   ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 41; }))
       << input->counters().accepted;
   EXPECT_EQ(input->counters().rejected_total(), 0u);
-  const auto view = input->latest(monotonic_now_ns());
+  const auto view = input->latest(platform::monotonic_ns());
   EXPECT_EQ(view.sequence, 41u);
   EXPECT_NEAR(view.sender_t0, 1.0, 1e-9);
   // 3 samples 0.05 s apart on the 0.05 s grid, less the columns already past by its age.

@@ -1,7 +1,5 @@
 #include "replay.hpp"
 
-#include <time.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,8 +13,10 @@
 #include "cablecue/core/quaternion.hpp"
 #include "cablecue/core/rigid_body_plant.hpp"
 #include "cablecue/core/rti_controller.hpp"
+#include "cablecue/core/tracking_error.hpp"
 #include "cablecue/core/washout.hpp"
 #include "cablecue/core/winch.hpp"
+#include "cablecue/platform/clock.hpp"
 #include "qp_dump.hpp"
 
 namespace cablecue::tools {
@@ -25,11 +25,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-double thread_cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
+double thread_cpu_ms() { return 1e-6 * static_cast<double>(platform::thread_cpu_ns()); }
 
 nlohmann::json stats(std::vector<double> v) {
   if (v.empty()) return {{"mean", 0.0}, {"p99", 0.0}, {"max", 0.0}};
@@ -40,6 +36,10 @@ nlohmann::json stats(std::vector<double> v) {
   return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
 }
 
+nlohmann::json rms_json(const TrackingErrors& t) {
+  return {{"e_f", t.e_f}, {"e_omega", t.e_omega}, {"e_y", t.e_y}};
+}
+
 /// Everything measured in one run, per step.
 struct RunRecord {
   std::vector<double> preparation_ms, feedback_ms;
@@ -47,8 +47,8 @@ struct RunRecord {
   int solved = 0, max_iter = 0, failed = 0;
   double force_min = 1e300, force_max = -1e300;
   int violations_force = 0, violations_workspace = 0, violations_velocity = 0;
-  double sum_ef2 = 0, sum_ew2 = 0, sum_ey2 = 0;
-  double still_ef2 = 0, still_ew2 = 0, still_ey2 = 0;
+  TrackingErrorAccumulator tracking;  ///< y against the reference
+  TrackingErrorAccumulator still;     ///< a platform that never moves, against the reference
 };
 
 }  // namespace
@@ -131,8 +131,9 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
   // The decay predictor (and `predict`, its alias) takes the options' tuning.
   const bool decay = settings.prediction == "decay" || settings.prediction == "predict";
   auto new_predictor = [&]() -> std::unique_ptr<ReferencePredictor> {
-    if (decay) return std::make_unique<DecayPredictor>(settings.sample_time, options.decay);
-    return make_predictor(settings.prediction, settings.sample_time);
+    const Output rest = rest_output(configuration.machine.gravity);
+    if (decay) return std::make_unique<DecayPredictor>(settings.sample_time, rest, options.decay);
+    return make_predictor(settings.prediction, settings.sample_time, rest);
   };
   try {
     if (!new_predictor()) {
@@ -280,16 +281,8 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
 
       if (first) {
         const Output y = output(model, x, u_applied);
-        const Output e = y - grid.col(k);
-        rec.sum_ef2 += e.head<3>().squaredNorm();
-        rec.sum_ew2 += e.tail<3>().squaredNorm();
-        rec.sum_ey2 += e.cwiseAbs2().dot(wy);
-        Output still = Output::Zero();
-        still.head<3>() = machine.gravity;
-        const Output es = still - grid.col(k);
-        rec.still_ef2 += es.head<3>().squaredNorm();
-        rec.still_ew2 += es.tail<3>().squaredNorm();
-        rec.still_ey2 += es.cwiseAbs2().dot(wy);
+        rec.tracking.add(y, grid.col(k), wy);
+        rec.still.add(rest_output(machine.gravity), grid.col(k), wy);
         rec.iterations[static_cast<std::size_t>(k)] = fb.qp_iterations;
         if (!washout_model) {
           switch (fb.qp_status) {
@@ -379,14 +372,8 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
       {"repeat", std::max(1, options.repeat)},
       {"sqp_iterations", use_washout ? 0 : options.sqp_iterations},
       {"e_y_weight", vec(wy)},
-      {"rms",
-       {{"e_f", std::sqrt(rec.sum_ef2 / ns)},
-        {"e_omega", std::sqrt(rec.sum_ew2 / ns)},
-        {"e_y", std::sqrt(rec.sum_ey2 / ns)}}},
-      {"still_platform_rms",
-       {{"e_f", std::sqrt(rec.still_ef2 / ns)},
-        {"e_omega", std::sqrt(rec.still_ew2 / ns)},
-        {"e_y", std::sqrt(rec.still_ey2 / ns)}}},
+      {"rms", rms_json(rec.tracking.result())},
+      {"still_platform_rms", rms_json(rec.still.result())},
       {"timing_ms",
        {{"preparation", stats(best_prep)}, {"feedback", stats(best_fb)}, {"total", stats(total)}}},
       {"qp_iterations", {{"mean", it_sum / ns}, {"max", it_max}}},

@@ -20,6 +20,7 @@
 
 #include "cablecue/daemon/reference_datagram.hpp"
 #include "cablecue/daemon/reference_input.hpp"
+#include "cablecue/platform/clock.hpp"
 #include "reference_csv.hpp"
 
 namespace {
@@ -96,7 +97,7 @@ int main(int argc, char** argv) {
   std::vector<std::byte> bytes(daemon::datagram_size(horizon));
   std::vector<double> values(static_cast<std::size_t>(6 * horizon));
   std::uint64_t sequence = 0, errors = 0;
-  const std::int64_t start_ns = daemon::monotonic_now_ns();
+  const std::int64_t start_ns = platform::monotonic_ns();
   for (std::int64_t k = 0; !g_stop.load(); ++k) {
     double t = start_s + static_cast<double>(k) / rate_hz;
     if (t > duration) {

@@ -127,7 +127,10 @@ class DecayPredictor final : public ReferencePredictor {
   /// constant, inverted bounds, a shape outside [1, 4], a lag or window outside
   /// 0 < lag <= window <= 600 s, an AR order that is not an integer in [0, kMaxArOrder], an AR
   /// window outside (0, 600] s, a negative ridge weight or a clip factor below 1.
-  explicit DecayPredictor(double sample_time, const DecayPredictorParameters& parameters = {});
+  /// `rest` is the output at rest the deviations are taken from and decay to: the model's
+  /// `rest_output`, so that the configured gravity is the one predicted.
+  DecayPredictor(double sample_time, const Output& rest,
+                 const DecayPredictorParameters& parameters = {});
   void predict(const ReferenceKnowledge& known, Eigen::Ref<ReferenceHorizon> horizon) override;
   int history_length() const override { return history_samples_; }
   std::string_view name() const override { return "decay"; }
@@ -137,9 +140,11 @@ class DecayPredictor final : public ReferencePredictor {
   /// AR coefficients a_1 … a_p per channel (column) of the last predict(); zero where the
   /// term is off or the window was too short.
   const Eigen::Matrix<double, kMaxArOrder, kNy>& last_ar_coefficients() const { return last_ar_; }
+  const Output& rest() const { return rest_; }
 
  private:
   DecayPredictorParameters parameters_;
+  Output rest_;
   double sample_time_;
   int lag_samples_;
   int window_samples_;
@@ -163,11 +168,13 @@ const std::vector<std::string>& predictor_names();
 /// Sample time the predictors assume when `make_predictor` is not told (s): the paper's T.
 inline constexpr double kDefaultPredictorSampleTime = 0.05;
 
-/// Creates a predictor by name for the controller's sample time T; nullptr for an unknown
-/// name or an invalid T.
-std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double sample_time);
+/// Creates a predictor by name for the controller's sample time T and the output at rest (the
+/// model's `rest_output`); nullptr for an unknown name or an invalid T.
+std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double sample_time,
+                                                   const Output& rest);
 
-/// As above with T = kDefaultPredictorSampleTime.
+/// As above with T = kDefaultPredictorSampleTime and the rest output of the default machine
+/// (`MachineParameters{}`), for tests and studies that use the paper's machine.
 std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name);
 
 }  // namespace cablecue

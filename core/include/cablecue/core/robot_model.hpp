@@ -49,6 +49,12 @@ Output output(const RobotModel& model, const State& x, const Input& u);
 void output_jacobian(const RobotModel& model, const State& x, const Input& u, Output& y,
                      OutputStateMatrix& dydx, OutputInputMatrix& dydu);
 
+/// The output at rest, upright: y = (Rᵀ g, 0) = (g, 0), the specific force an occupant feels when
+/// nothing moves. Every rest reference (predictor, controller, reference shaper, replay's
+/// still-platform baseline) is this one value, so a configured gravity reaches all of them.
+Output rest_output(const Vector3& gravity);
+inline Output rest_output(const RobotModel& model) { return rest_output(model.gravity); }
+
 /// The neutral pose: position (0, 0, 2.5) m by default, upright, at rest.
 State neutral_state(const Vector3& position = Vector3{0.0, 0.0, 2.5});
 

@@ -23,6 +23,7 @@
 #include "cablecue/core/reference_prediction.hpp"
 #include "cablecue/core/rti_controller.hpp"
 #include "cablecue/core/state_estimator.hpp"
+#include "cablecue/core/tracking_error.hpp"
 #include "cablecue/core/winch.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/realtime.hpp"
@@ -110,14 +111,6 @@ struct DriveStatus {
   double torque_setpoint_Nm = 0.0;
 };
 
-/// RMS tracking errors (paper eq. 10) over the cycles spent tracking a fresh reference at full
-/// gain: y(x̂, measured forces) against the source's reference.
-struct TrackingErrors {
-  std::uint64_t samples = 0;
-  double e_f = 0.0;
-  double e_omega = 0.0;
-  double e_y = 0.0;
-};
 
 /// A consistent snapshot of the cycle for the status command (trivially copyable).
 struct CycleStatus {
@@ -218,6 +211,8 @@ class ControlCycle {
   /// Cycle thread / tests.
   const Supervisor& supervisor() const { return supervisor_; }
   const CycleStatistics& statistics() const { return stats_; }
+  /// RMS tracking errors (paper eq. 10) over the cycles spent tracking a fresh reference at full
+  /// gain: y(x̂, measured forces) against the source's reference.
   TrackingErrors tracking() const;
   void set_realtime(bool realtime) { realtime_ = realtime; }
 
@@ -314,8 +309,7 @@ class ControlCycle {
   std::array<double, 16> torque_permille_{};
   Input force_measured_ = Input::Zero();
   Output output_measured_ = Output::Zero();  // y(x̂, measured forces), this cycle's
-  double sum_ef2_ = 0.0, sum_ew2_ = 0.0, sum_ey2_ = 0.0;
-  std::uint64_t tracking_samples_ = 0;
+  TrackingErrorAccumulator tracking_;
   bool realtime_ = false;
   // Phase times of this cycle, µs.
   double bus_us_ = 0.0, estimate_us_ = 0.0, feedback_us_ = 0.0, send_us_ = 0.0,

@@ -12,7 +12,7 @@
 ///   true future, so the `oracle` predictor can be used.
 /// - `ReferenceShaper` (cycle thread, pure computation): turns a `ReferenceView` into the
 ///   reference the controller tracks, fading in when running starts and out to neutral
-///   (f = (0, 0, −9.81), ω = 0) on stop or stale input, with a raised cosine. Its output is
+///   (the machine's rest output: f = g, ω = 0) on stop or stale input, with a raised cosine. Its output is
 ///   always finite.
 ///
 /// Threads: `ReferenceInput::start/stop` and `ReferencePlayback::load` at set-up;
@@ -31,14 +31,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cablecue/core/machine.hpp"
 #include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/core/robot_model.hpp"
 #include "cablecue/core/types.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {
-
-/// CLOCK_MONOTONIC in ns (the clock of the cycle thread).
-std::int64_t monotonic_now_ns() noexcept;
 
 inline constexpr std::uint16_t kDefaultReferencePort = 47800;
 /// Capacity of a published reference on the controller grid (N + 1 for N = 1000).
@@ -245,7 +244,8 @@ struct ReferenceShaperSettings {
   double fade_time = 2.0;     ///< duration of a full fade in or out, s (0: switch at once)
   int horizon_columns = 41;   ///< columns produced: N + 1
   int history_columns = 1;    ///< past samples kept, the current one included (predictors)
-  Vector6 neutral = (Vector6() << 0.0, 0.0, -9.81, 0.0, 0.0, 0.0).finished();
+  /// The rest output the shaper fades to (the daemon passes the machine's `rest_output`).
+  Vector6 neutral = rest_output(MachineParameters{}.gravity);
 };
 
 /// Empty when valid, else what is wrong.
