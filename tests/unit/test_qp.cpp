@@ -9,7 +9,9 @@
 #include <cstdlib>
 #include <limits>
 #include <new>
+#include <ostream>
 #include <random>
+#include <string>
 
 #include "../support/allocation_counter.hpp"
 #include "cable_robot_qp.hpp"
@@ -71,6 +73,24 @@ struct RandomCase {
   std::vector<int> nx, nu;
 };
 
+/// "8, 13" for one size on every stage, "3…6" where the stages differ.
+std::string sizes_text(const std::vector<int>& sizes, const char* range) {
+  const auto [lo, hi] = std::minmax_element(sizes.begin(), sizes.end());
+  return *lo == *hi ? std::to_string(*lo) : std::to_string(*lo) + range + std::to_string(*hi);
+}
+
+/// Test name, e.g. "N8_nx13_nu8" or "N6_nx3to6_nu1to4" (stage sizes that vary).
+std::string case_name(const ::testing::TestParamInfo<RandomCase>& info) {
+  const RandomCase& c = info.param;
+  return "N" + std::to_string(c.horizon) + "_nx" + sizes_text(c.nx, "to") + "_nu" +
+         sizes_text(c.nu, "to");
+}
+
+void PrintTo(const RandomCase& c, std::ostream* os) {
+  *os << "N = " << c.horizon << ", nx " << sizes_text(c.nx, "…") << ", nu "
+      << sizes_text(c.nu, "…");
+}
+
 class RandomQpTest : public ::testing::TestWithParam<RandomCase> {};
 
 TEST_P(RandomQpTest, MatchesDenseInteriorPoint) {
@@ -106,7 +126,8 @@ INSTANTIATE_TEST_SUITE_P(Sizes, RandomQpTest,
                                            RandomCase{10, {4}, {2}}, RandomCase{15, {6}, {3}},
                                            RandomCase{8, {13}, {8}},
                                            RandomCase{6, {3, 5, 4, 2, 6, 3, 4}, {2, 1, 3, 2, 4, 1}},
-                                           RandomCase{25, {5}, {5}}));
+                                           RandomCase{25, {5}, {5}}),
+                         case_name);
 
 TEST(QpSolver, WithoutBoundsEqualsOneRiccatiSolve) {
   std::mt19937 rng(7);

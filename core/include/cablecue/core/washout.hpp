@@ -19,13 +19,13 @@
 /// The filters are discretised by the bilinear transform (prewarped at their natural
 /// frequency) at the controller's sample time T; they see the reference once per sample.
 ///
-/// Tuning (docs/evaluation.md, `tools/sweep --tune-washout`): the defaults below minimise the
-/// pooled RMS e_y (paper eq. 10) of the closed-loop replay over all 13 shipped car
-/// and helicopter maneuvers, found by coordinate search over the gains, filter frequencies,
-/// tilt limits and tracking gains (three rounds from hand-set values; the last changed e_y by
-/// 0.1 %), subject to: zero workspace, velocity and cable-force violations on every maneuver,
-/// and peaks inside 95 % of the workspace (|r − r_neutral| ≤ 1.9, 1.9, 1.425 m; attitude
-/// 2·asin|q_i| ≤ 38°, 38°, 4.75°). One set for both vehicle types, as an operator would run it.
+/// Tuning: the defaults below minimise the pooled RMS e_y (paper eq. 10) of the closed-loop
+/// replay over the shipped car and helicopter maneuvers, by coordinate search over the gains,
+/// filter frequencies, tilt limits and tracking gains (`tools/sweep --tune-washout`; the search
+/// and its results are in docs/evaluation.md), subject to zero workspace, velocity and
+/// cable-force violations on every maneuver and peaks inside 95 % of the workspace, so that the
+/// baseline is as good as it can be made within the limits the MPC has. One set for both vehicle
+/// types, as an operator would run it.
 ///
 /// Constant data (`WashoutModel`, built once, validated there) and preallocated state
 /// (`WashoutData`) are separate; `washout_reset` and `washout_step` allocate nothing and throw
