@@ -22,6 +22,7 @@ add_compile_definitions(CABLECUE_VERSION="${PROJECT_VERSION}")
 
 add_subdirectory(core)
 add_subdirectory(platform)
+add_subdirectory(formats)
 add_subdirectory(config)
 add_subdirectory(drivers)
 add_subdirectory(daemon)

@@ -8,7 +8,7 @@ add_library(cablecue_daemon_io STATIC
   src/command_server.cpp
 )
 target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_daemon_io PUBLIC cablecue_core cablecue_platform cablecue_tools_common
+target_link_libraries(cablecue_daemon_io PUBLIC cablecue_core cablecue_platform cablecue_formats
   nlohmann_json::nlohmann_json Threads::Threads cablecue_options)
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp)

@@ -2,7 +2,7 @@
 add_executable(cablecuectl cablecuectl.cpp)
 target_link_libraries(cablecuectl PRIVATE cablecue_daemon_io CLI11::CLI11 cablecue_options)
 add_executable(cablecue-send send/cablecue_send.cpp)
-target_link_libraries(cablecue-send PRIVATE cablecue_daemon_io cablecue_tools_common CLI11::CLI11
+target_link_libraries(cablecue-send PRIVATE cablecue_daemon_io cablecue_formats CLI11::CLI11
                       cablecue_options)
 # (daemon tools block)
 add_library(cablecue_qpdump STATIC qp_dump.cpp)
@@ -14,11 +14,12 @@ target_link_libraries(cablecue-qpbench PRIVATE cablecue_qpdump cablecue_platform
                       cablecue_options)
 # (qp tools block)
 add_library(cablecue_maneuver STATIC
-  maneuver/signal_tools.cpp maneuver/vehicle_motion.cpp maneuver/reference_csv.cpp
+  maneuver/signal_tools.cpp maneuver/vehicle_motion.cpp
   maneuver/car_track.cpp maneuver/car_scenarios.cpp maneuver/helicopter_track.cpp
   maneuver/helicopter_scenarios.cpp maneuver/maneuver.cpp maneuver/maneuver_cli.cpp)
 target_include_directories(cablecue_maneuver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cablecue_maneuver PUBLIC Eigen3::Eigen cablecue_options PRIVATE CLI11::CLI11)
+target_link_libraries(cablecue_maneuver PUBLIC cablecue_formats Eigen3::Eigen cablecue_options
+                      PRIVATE CLI11::CLI11)
 add_executable(cablecue-maneuver maneuver/main.cpp)
 target_link_libraries(cablecue-maneuver PRIVATE cablecue_maneuver cablecue_options)
 # (maneuver tools block)
@@ -29,13 +30,9 @@ target_link_libraries(cablecue_sim PUBLIC cablecue_drivers cablecue_plant cablec
 add_executable(cablecue-sim sim/main.cpp)
 target_link_libraries(cablecue-sim PRIVATE cablecue_sim cablecue_config CLI11::CLI11 cablecue_options)
 # (can tools block)
-add_library(cablecue_tools_common STATIC common/reference_csv.cpp)
-target_include_directories(cablecue_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
-target_link_libraries(cablecue_tools_common PUBLIC cablecue_core cablecue_options)
-
 add_library(cablecue_replay STATIC replay/replay.cpp)
 target_include_directories(cablecue_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/replay)
-target_link_libraries(cablecue_replay PUBLIC cablecue_tools_common cablecue_control cablecue_config cablecue_plant
+target_link_libraries(cablecue_replay PUBLIC cablecue_formats cablecue_control cablecue_config cablecue_plant
                       cablecue_qpdump cablecue_platform nlohmann_json::nlohmann_json)
 add_executable(cablecue-replay replay/main.cpp)
 target_link_libraries(cablecue-replay PRIVATE cablecue_replay CLI11::CLI11 cablecue_options)

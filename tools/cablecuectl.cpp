@@ -20,6 +20,7 @@
 
 namespace {
 
+using cablecue::CostWeightsUpdate;
 using cablecue::daemon::CommandReply;
 using nlohmann::json;
 
@@ -85,8 +86,10 @@ void print_human(const json& value, const std::string& prefix) {
   std::printf("%s: %s\n", prefix.c_str(), text.c_str());
 }
 
+// Fills `out` from `values` and marks `part` given, unless the option was not used.
 template <class Vector>
-bool parse_list(const std::vector<double>& values, const char* option, std::optional<Vector>& out) {
+bool parse_list(const std::vector<double>& values, const char* option, Vector& out,
+                CostWeightsUpdate& update, CostWeightsUpdate::Part part) {
   if (values.empty()) return true;
   const auto n = static_cast<std::size_t>(Vector::RowsAtCompileTime);
   if (values.size() != n) {
@@ -97,6 +100,7 @@ bool parse_list(const std::vector<double>& values, const char* option, std::opti
   Vector v;
   for (std::size_t i = 0; i < n; ++i) v(static_cast<Eigen::Index>(i)) = values[i];
   out = v;
+  update.given |= part;
   return true;
 }
 
@@ -157,10 +161,12 @@ int main(int argc, char** argv) {
     if (sub->parsed()) request.kind = kind;
   if (request.kind == CommandKind::kSetWeights) {
     auto& w = request.weights;
-    if (!parse_list(output_w, "--output-weight", w.output_weight) ||
-        !parse_list(state_w, "--state-weight", w.state_weight) ||
-        !parse_list(terminal_w, "--terminal-state-weight", w.terminal_state_weight) ||
-        !parse_list(input_w, "--input-weight", w.input_weight))
+    using P = CostWeightsUpdate;
+    if (!parse_list(output_w, "--output-weight", w.values.output, w, P::kOutput) ||
+        !parse_list(state_w, "--state-weight", w.values.state, w, P::kState) ||
+        !parse_list(terminal_w, "--terminal-state-weight", w.values.terminal_state, w,
+                    P::kTerminalState) ||
+        !parse_list(input_w, "--input-weight", w.values.input, w, P::kInput))
       return 2;
   }
   request.injection.qp_failures = qp_failures;

@@ -11,11 +11,11 @@ namespace cablecue::config {
 void read_controller_section(MapReader& r, ControllerSettings& s) {
   r.optional("sample_time", s.sample_time, RealRange::closed(0.001, 1.0));
   r.optional("horizon", s.horizon, IntRange{2, 1000});
-  r.optional("output_weight", s.output_weight, RealRange::non_negative());
-  r.optional("state_weight", s.state_weight, RealRange::non_negative());
-  r.optional("terminal_state_weight", s.terminal_state_weight, RealRange::non_negative());
+  r.optional("output_weight", s.weights.output, RealRange::non_negative());
+  r.optional("state_weight", s.weights.state, RealRange::non_negative());
+  r.optional("terminal_state_weight", s.weights.terminal_state, RealRange::non_negative());
   // W_u > 0 keeps the overactuated problem locally convex (paper §3.2).
-  r.optional("input_weight", s.input_weight, RealRange::positive());
+  r.optional("input_weight", s.weights.input, RealRange::positive());
   r.optional("position_min", s.position_min);
   r.optional("position_max", s.position_max);
   r.optional("velocity_max", s.velocity_max, RealRange::positive());

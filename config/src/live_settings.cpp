@@ -28,15 +28,11 @@ bool is_live_key(std::string_view path) {
 }
 
 LiveSettings live_settings(const ControllerSettings& s) {
-  return {s.output_weight,    s.state_weight,    s.terminal_state_weight,     s.input_weight,
-          s.neutral_position, s.input_reference, s.uniform_input_reference_kN};
+  return {s.weights, s.neutral_position, s.input_reference, s.uniform_input_reference_kN};
 }
 
 void apply_live_settings(const LiveSettings& live, ControllerSettings& s) {
-  s.output_weight = live.output_weight;
-  s.state_weight = live.state_weight;
-  s.terminal_state_weight = live.terminal_state_weight;
-  s.input_weight = live.input_weight;
+  s.weights = live.weights;
   s.neutral_position = live.neutral_position;
   s.input_reference = live.input_reference;
   s.uniform_input_reference_kN = live.uniform_input_reference_kN;

@@ -20,21 +20,12 @@ void require(bool condition, const std::string& what) {
 
 }  // namespace
 
-CostWeights CostWeights::from(const ControllerSettings& s) {
-  return CostWeights{s.output_weight, s.state_weight, s.terminal_state_weight, s.input_weight};
-}
-
-bool CostWeights::is_valid() const {
-  auto ok = [](const auto& v) { return v.allFinite() && (v.array() >= 0.0).all(); };
-  return ok(output) && ok(state) && ok(terminal_state) && ok(input) && (input.array() > 0.0).all();
-}
-
 RtiController::RtiController(const MachineParameters& machine, const ControllerSettings& settings)
     : machine_(machine),
       settings_(settings),
       model_(machine),
       n_(settings.horizon),
-      weights_(CostWeights::from(settings)),
+      weights_(settings.weights),
       qp_([&] {
         require(settings.horizon >= 2 && settings.horizon <= 1000, "horizon must be in [2, 1000]");
         const int nbx = 3 + (settings.rotational_workspace ? 3 : 0) + 6;

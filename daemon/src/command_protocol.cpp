@@ -32,7 +32,7 @@ std::string got(const json& value) {
 
 // Reads a weight vector: `size` finite numbers, each >= 0 (> 0 when `positive`).
 template <class Vector>
-bool read_weights(const json& value, const char* key, bool positive, std::optional<Vector>& out,
+bool read_weights(const json& value, const char* key, bool positive, Vector& out,
                   std::string& error) {
   const auto size = static_cast<std::size_t>(Vector::RowsAtCompileTime);
   const std::string k(key);
@@ -177,18 +177,18 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
   if (r.kind == CommandKind::kSetWeights) {
     auto& w = r.weights;
     const json& j = request;
-    if (j.contains("output_weight") &&
-        !read_weights(j["output_weight"], "output_weight", false, w.output_weight, error))
-      return false;
-    if (j.contains("state_weight") &&
-        !read_weights(j["state_weight"], "state_weight", false, w.state_weight, error))
-      return false;
-    if (j.contains("terminal_state_weight") &&
-        !read_weights(j["terminal_state_weight"], "terminal_state_weight", false,
-                      w.terminal_state_weight, error))
-      return false;
-    if (j.contains("input_weight") &&
-        !read_weights(j["input_weight"], "input_weight", true, w.input_weight, error))
+    // Reads one diagonal when the request names it, and marks it given.
+    auto part = [&](const char* key, bool positive, auto& values, CostWeightsUpdate::Part bit) {
+      if (!j.contains(key)) return true;
+      if (!read_weights(j[key], key, positive, values, error)) return false;
+      w.given |= bit;
+      return true;
+    };
+    if (!part("output_weight", false, w.values.output, CostWeightsUpdate::kOutput) ||
+        !part("state_weight", false, w.values.state, CostWeightsUpdate::kState) ||
+        !part("terminal_state_weight", false, w.values.terminal_state,
+              CostWeightsUpdate::kTerminalState) ||
+        !part("input_weight", true, w.values.input, CostWeightsUpdate::kInput))
       return false;
     if (w.empty()) {
       error =
@@ -228,10 +228,11 @@ json command_request_json(const CommandRequest& request) {
   json j = {{"command", to_string(request.kind)}};
   if (request.kind == CommandKind::kSetWeights) {
     const auto& w = request.weights;
-    if (w.output_weight) j["output_weight"] = to_array(*w.output_weight);
-    if (w.state_weight) j["state_weight"] = to_array(*w.state_weight);
-    if (w.terminal_state_weight) j["terminal_state_weight"] = to_array(*w.terminal_state_weight);
-    if (w.input_weight) j["input_weight"] = to_array(*w.input_weight);
+    if (w.has(CostWeightsUpdate::kOutput)) j["output_weight"] = to_array(w.values.output);
+    if (w.has(CostWeightsUpdate::kState)) j["state_weight"] = to_array(w.values.state);
+    if (w.has(CostWeightsUpdate::kTerminalState))
+      j["terminal_state_weight"] = to_array(w.values.terminal_state);
+    if (w.has(CostWeightsUpdate::kInput)) j["input_weight"] = to_array(w.values.input);
   }
   if (request.kind == CommandKind::kInject) {
     if (request.injection.qp_failures > 0) j["qp_failures"] = request.injection.qp_failures;

@@ -158,10 +158,7 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       break;
     case CycleRequest::Kind::kWeights: {
       CostWeights w = cueing_weights_;
-      if (r.weights_given[0]) w.output = r.weights_all.output;
-      if (r.weights_given[1]) w.state = r.weights_all.state;
-      if (r.weights_given[2]) w.terminal_state = r.weights_all.terminal_state;
-      if (r.weights_given[3]) w.input = r.weights_all.input;
+      r.weights.apply_to(w);
       if (!w.is_valid()) {
         acknowledge(r.id, false, CycleEvent::Detail::kInvalidWeights);
         break;
@@ -172,7 +169,9 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       break;
     }
     case CycleRequest::Kind::kLiveSettings: {
-      if (!r.weights_all.is_valid()) {
+      CostWeights w = cueing_weights_;
+      r.weights.apply_to(w);
+      if (!w.is_valid()) {
         acknowledge(r.id, false, CycleEvent::Detail::kInvalidWeights);
         break;
       }
@@ -185,8 +184,8 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
         break;
       }
       cueing_neutral_ = r.neutral_position;
-      cueing_weights_ = r.weights_all;
-      if (mode_ != ControlMode::kPark) (void)parts_.controller.set_weights(r.weights_all);
+      cueing_weights_ = w;
+      if (mode_ != ControlMode::kPark) (void)parts_.controller.set_weights(w);
       acknowledge(r.id, true, CycleEvent::Detail::kNone);
       break;
     }

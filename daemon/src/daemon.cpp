@@ -353,10 +353,7 @@ bool Daemon::reload(std::string& error) {
   const config::LiveSettings& live = loaded.value();
   CycleRequest r;
   r.kind = CycleRequest::Kind::kLiveSettings;
-  r.weights_all.output = live.output_weight;
-  r.weights_all.state = live.state_weight;
-  r.weights_all.terminal_state = live.terminal_state_weight;
-  r.weights_all.input = live.input_weight;
+  r.weights = CostWeightsUpdate::all(live.weights);
   r.neutral_position = live.neutral_position;
   r.input_reference = live.input_reference;
   r.uniform_input_reference_kN = live.uniform_input_reference_kN;
@@ -412,13 +409,7 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
     spdlog::warn("fault injection: {}", command_request_json(request).dump());
   } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;
-    const WeightUpdate& w = request.weights;
-    if (w.output_weight) r.weights_all.output = *w.output_weight;
-    if (w.state_weight) r.weights_all.state = *w.state_weight;
-    if (w.terminal_state_weight) r.weights_all.terminal_state = *w.terminal_state_weight;
-    if (w.input_weight) r.weights_all.input = *w.input_weight;
-    r.weights_given = {w.output_weight.has_value(), w.state_weight.has_value(),
-                       w.terminal_state_weight.has_value(), w.input_weight.has_value()};
+    r.weights = request.weights;
   } else if (const auto command = operator_command(request.kind)) {
     r.kind = CycleRequest::Kind::kOperator;
     r.command = *command;

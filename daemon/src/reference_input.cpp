@@ -15,8 +15,8 @@
 #include <cstring>
 #include <numbers>
 
+#include "cablecue/formats/reference_csv.hpp"
 #include "cablecue/platform/clock.hpp"
-#include "reference_csv.hpp"
 
 namespace cablecue::daemon {
 
@@ -306,8 +306,8 @@ bool ReferencePlayback::load(const std::filesystem::path& path, double sample_ti
     error = path.string() + ": playback needs sample_time > 0 and future_columns >= 1";
     return false;
   }
-  tools::ReferenceSignal signal;
-  if (!tools::read_reference_csv(path, signal, error)) return false;
+  formats::ReferenceSignal signal;
+  if (!formats::read_reference_csv(path, signal, error)) return false;
   for (Eigen::Index k = 0; k < signal.y.cols(); ++k) {
     for (int i = 0; i < kSampleValues; ++i) {
       const double bound = i < 3 ? bounds.specific_force_max : bounds.angular_velocity_max;
@@ -319,8 +319,8 @@ bool ReferencePlayback::load(const std::filesystem::path& path, double sample_ti
       }
     }
   }
-  const int length = tools::grid_points(signal, sample_time);
-  const ReferenceHorizon pass = tools::resample(signal, signal.t.front(), sample_time, length);
+  const int length = formats::grid_points(signal, sample_time);
+  const ReferenceHorizon pass = formats::resample(signal, signal.t.front(), sample_time, length);
   const Eigen::Index total = loop ? length + future_columns : length;
   samples_.resize(kNy, total);
   for (Eigen::Index k = 0; k < total; ++k) samples_.col(k) = pass.col(k % length);

@@ -15,19 +15,19 @@ namespace {
 
 using namespace cablecue::daemon;
 
-template <class Vector>
-bool weights_valid(const std::optional<Vector>& w, bool positive) {
-  if (!w) return true;
-  return w->allFinite() && (positive ? w->minCoeff() > 0.0 : w->minCoeff() >= 0.0);
+// The given diagonals, applied to valid weights, leave them valid.
+bool weights_valid(const CostWeightsUpdate& w) {
+  CostWeights applied;
+  w.apply_to(applied);
+  return applied.is_valid();
 }
 
-bool same_weights(const WeightUpdate& a, const WeightUpdate& b) {
-  const auto same = [](const auto& x, const auto& y) {
-    return x.has_value() == y.has_value() && (!x || *x == *y);
-  };
-  return same(a.output_weight, b.output_weight) && same(a.state_weight, b.state_weight) &&
-         same(a.terminal_state_weight, b.terminal_state_weight) &&
-         same(a.input_weight, b.input_weight);
+// The same diagonals given, with the same values.
+bool same_weights(const CostWeightsUpdate& a, const CostWeightsUpdate& b) {
+  CostWeights x, y;
+  a.apply_to(x);
+  b.apply_to(y);
+  return a.given == b.given && x == y;
 }
 
 // The reply line reads back as a reply with the same outcome.
@@ -54,12 +54,8 @@ int fuzz_command_request(const std::uint8_t* data, std::size_t size) {
     check_reply(CommandReply::failure(error), nullptr);  // the error may echo any bytes
   } else {
     if (request.kind == CommandKind::kSetWeights) {
-      const WeightUpdate& w = request.weights;
-      FUZZ_CHECK(!w.empty());
-      FUZZ_CHECK(weights_valid(w.output_weight, false));
-      FUZZ_CHECK(weights_valid(w.state_weight, false));
-      FUZZ_CHECK(weights_valid(w.terminal_state_weight, false));
-      FUZZ_CHECK(weights_valid(w.input_weight, true));
+      FUZZ_CHECK(!request.weights.empty());
+      FUZZ_CHECK(weights_valid(request.weights));
     } else {
       FUZZ_CHECK(request.weights.empty());
     }

@@ -60,10 +60,10 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
   out.u_bar.resize(static_cast<std::size_t>(n));
   out.x_bar[0] = x_hat;
 
-  const Eigen::DiagonalMatrix<double, kNy> wy(cs.output_weight);
-  const Eigen::DiagonalMatrix<double, kNx> wx(cs.state_weight);
-  const Eigen::DiagonalMatrix<double, kNx> wxn(cs.terminal_state_weight);
-  const Eigen::DiagonalMatrix<double, kNu> wu(cs.input_weight);
+  const Eigen::DiagonalMatrix<double, kNy> wy(cs.weights.output);
+  const Eigen::DiagonalMatrix<double, kNx> wx(cs.weights.state);
+  const Eigen::DiagonalMatrix<double, kNx> wxn(cs.weights.terminal_state);
+  const Eigen::DiagonalMatrix<double, kNu> wu(cs.weights.input);
   const double scale = 2.0 / n;  // ½ zᵀHz convention of the QP, 1/N of the paper
   for (int k = 0; k < n; ++k) {
     const auto ks = static_cast<std::size_t>(k);
@@ -83,8 +83,7 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
     OutputInputMatrix dy;
     output_jacobian(model, out.x_bar[ks], u, y, cy, dy);
     dy /= kToKn;
-    Output y_ref = Output::Zero();
-    y_ref.head<3>() = model.gravity;  // at rest f = Rᵀ g
+    Output y_ref = rest_output(model);
     if (k >= o.reference_step_stage) y_ref(0) += o.reference_step_fx;
     const Output ey = y - y_ref;
 

@@ -40,19 +40,23 @@ TEST(CommandProtocol, ParsesSetWeightsPartiallyAcceptingIntegers) {
   const auto r = parsed(
       R"({"command":"set-weights","output_weight":[1,1,1,100,100,100.5],"input_weight":[0.01,0.01,0.01,0.01,0.01,0.01,0.01,2]})");
   EXPECT_EQ(r.kind, CommandKind::kSetWeights);
-  ASSERT_TRUE(r.weights.output_weight.has_value());
-  EXPECT_EQ((*r.weights.output_weight)(5), 100.5);
-  EXPECT_EQ((*r.weights.output_weight)(0), 1.0);
-  ASSERT_TRUE(r.weights.input_weight.has_value());
-  EXPECT_EQ((*r.weights.input_weight)(7), 2.0);
-  EXPECT_FALSE(r.weights.state_weight.has_value());
-  EXPECT_FALSE(r.weights.terminal_state_weight.has_value());
+  EXPECT_EQ(r.weights.given, CostWeightsUpdate::kOutput | CostWeightsUpdate::kInput);
+  EXPECT_EQ(r.weights.values.output(5), 100.5);
+  EXPECT_EQ(r.weights.values.output(0), 1.0);
+  EXPECT_EQ(r.weights.values.input(7), 2.0);
+  // Applied, it changes the given diagonals only.
+  CostWeights w;
+  r.weights.apply_to(w);
+  EXPECT_EQ(w.output(5), 100.5);
+  EXPECT_EQ(w.input(7), 2.0);
+  EXPECT_EQ(w.state, CostWeights{}.state);
+  EXPECT_EQ(w.terminal_state, CostWeights{}.terminal_state);
 
   std::string zeros13 = "[0,0,0,0,0,0,0,0,0,0,0,0,0]";
   const auto s = parsed(R"({"command":"set-weights","state_weight":)" + zeros13 +
                         R"(,"terminal_state_weight":)" + zeros13 + "}");
-  ASSERT_TRUE(s.weights.state_weight && s.weights.terminal_state_weight);
-  EXPECT_EQ(*s.weights.state_weight, State::Zero());
+  EXPECT_EQ(s.weights.given, CostWeightsUpdate::kState | CostWeightsUpdate::kTerminalState);
+  EXPECT_EQ(s.weights.values.state, State::Zero());
 }
 
 TEST(CommandProtocol, RefusesMalformedRequestsWithExactMessages) {
@@ -141,13 +145,13 @@ TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
 TEST(CommandProtocol, RequestJsonRoundTrips) {
   CommandRequest r;
   r.kind = CommandKind::kSetWeights;
-  r.weights.state_weight = State::Constant(0.25);
-  r.weights.input_weight = Input::Constant(0.5);
+  r.weights.set_state(State::Constant(0.25));
+  r.weights.set_input(Input::Constant(0.5));
   const auto back = parsed(command_request_json(r).dump());
   EXPECT_EQ(back.kind, CommandKind::kSetWeights);
-  EXPECT_EQ(*back.weights.state_weight, State::Constant(0.25));
-  EXPECT_EQ(*back.weights.input_weight, Input::Constant(0.5));
-  EXPECT_FALSE(back.weights.output_weight.has_value());
+  EXPECT_EQ(back.weights.given, CostWeightsUpdate::kState | CostWeightsUpdate::kInput);
+  EXPECT_EQ(back.weights.values.state, State::Constant(0.25));
+  EXPECT_EQ(back.weights.values.input, Input::Constant(0.5));
   CommandRequest status;
   EXPECT_EQ(command_request_json(status).dump(), R"({"command":"status"})");
 }
@@ -156,14 +160,13 @@ TEST(CommandProtocol, RequestsTravelByValueThroughALockFreeQueue) {
   SpscRing<CommandRequest> queue(4);  // server thread → cycle thread
   CommandRequest r;
   r.kind = CommandKind::kSetWeights;
-  r.weights.output_weight = (Vector6() << 1, 2, 3, 4, 5, 6).finished();
+  r.weights.set_output((Vector6() << 1, 2, 3, 4, 5, 6).finished());
   ASSERT_TRUE(queue.push(r));
   CommandRequest out;
   ASSERT_TRUE(queue.pop(out));
   EXPECT_EQ(out.kind, CommandKind::kSetWeights);
-  ASSERT_TRUE(out.weights.output_weight.has_value());
-  EXPECT_EQ(*out.weights.output_weight, *r.weights.output_weight);
-  EXPECT_FALSE(out.weights.input_weight.has_value());
+  EXPECT_EQ(out.weights.given, CostWeightsUpdate::kOutput);
+  EXPECT_EQ(out.weights.values.output, r.weights.values.output);
   EXPECT_FALSE(queue.pop(out));
 }
 

@@ -142,7 +142,7 @@ TEST_F(CommandServerTest, AnswersOneJsonLinePerRequest) {
             R"({"command":"set-weights","ok":true})");
   ASSERT_EQ(handler_.count(), 3u);
   EXPECT_EQ(handler_.requests[2].kind, CommandKind::kSetWeights);
-  EXPECT_EQ((*handler_.requests[2].weights.output_weight)(5), 6.0);
+  EXPECT_EQ(handler_.requests[2].weights.values.output(5), 6.0);
   EXPECT_EQ(handler_.peers[0].uid, geteuid());
   EXPECT_EQ(handler_.peers[0].pid, getpid());
 }
@@ -353,10 +353,9 @@ TEST_F(CommandServerTest, CablecuectlTalksToTheServer) {
   EXPECT_EQ(r.status, 0) << r.out;
   ASSERT_EQ(handler_.count(), 5u);
   const auto& w = handler_.requests.back().weights;
-  ASSERT_TRUE(w.output_weight && w.input_weight);
-  EXPECT_EQ((*w.output_weight)(3), 50.0);
-  EXPECT_EQ((*w.input_weight)(7), 0.5);
-  EXPECT_FALSE(w.state_weight.has_value());
+  EXPECT_EQ(w.given, CostWeightsUpdate::kOutput | CostWeightsUpdate::kInput);
+  EXPECT_EQ(w.values.output(3), 50.0);
+  EXPECT_EQ(w.values.input(7), 0.5);
   // Refused locally, before anything is sent.
   r = run(socket + "set-weights --output-weight 1,1,1,-1,1,1");
   EXPECT_EQ(r.status, 2);

@@ -397,10 +397,7 @@ void expect_machine_equal(const MachineParameters& a, const MachineParameters& b
 void expect_controller_equal(const ControllerSettings& a, const ControllerSettings& b) {
   EXPECT_EQ(a.sample_time, b.sample_time);
   EXPECT_EQ(a.horizon, b.horizon);
-  EXPECT_TRUE(a.output_weight == b.output_weight);
-  EXPECT_TRUE(a.state_weight == b.state_weight);
-  EXPECT_TRUE(a.terminal_state_weight == b.terminal_state_weight);
-  EXPECT_TRUE(a.input_weight == b.input_weight);
+  EXPECT_TRUE(a.weights == b.weights);
   EXPECT_TRUE(a.position_min == b.position_min);
   EXPECT_TRUE(a.position_max == b.position_max);
   EXPECT_EQ(a.velocity_max, b.velocity_max);
@@ -606,10 +603,10 @@ TEST_F(ConfigTest, LiveReloadAcceptsWeightsAndRejectsOtherChanges) {
   write("controller.yaml", "controller:\n  horizon: 40\n  output_weight: [2, 2, 2, 50, 50, 50]\n");
   const auto live = load_live_settings(dir_ / "cablecue.yaml", running.value());
   ASSERT_TRUE(live.ok()) << live.error_text();
-  EXPECT_EQ(live.value().output_weight(3), 50.0);
+  EXPECT_EQ(live.value().weights.output(3), 50.0);
   ControllerSettings applied = running.value().controller;
   apply_live_settings(live.value(), applied);
-  EXPECT_EQ(applied.output_weight(0), 2.0);
+  EXPECT_EQ(applied.weights.output(0), 2.0);
 
   // An explicit value equal to the running default is no change.
   write("controller.yaml", "controller:\n  horizon: 40\n  sample_time: 0.050\n");

@@ -174,9 +174,9 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
     CycleRequest weights;
     weights.kind = CycleRequest::Kind::kWeights;
     weights.id = 3;
-    weights.weights_all = rig.mpc->weights();
-    weights.weights_all.output(0) = 2.0;
-    weights.weights_given = {true, false, false, false};
+    Vector6 output = rig.mpc->weights().output;
+    output(0) = 2.0;
+    weights.weights.set_output(output);
     ASSERT_TRUE(rig.cycle->post(weights));
     rig.step();
     rig.post(OperatorCommand::kStop, 4);

@@ -1,4 +1,4 @@
-// Maneuver generator: rest signal, band limit, kinematic consistency, CSV round trip, CLI.
+// Maneuver generator: rest signal, band limit, kinematic consistency, the file it writes, CLI.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -22,6 +22,8 @@
 namespace cablecue::maneuver {
 namespace {
 
+using formats::ReferenceSignal;
+
 constexpr double kG = 9.81;
 
 Maneuver generate(VehicleType vehicle, const std::string& scenario, double duration,
@@ -40,7 +42,7 @@ Maneuver generate(VehicleType vehicle, const std::string& scenario, double durat
 
 // Sample of a band-limited track at time t (the output grid is k / rate).
 Vector6 at(const ReferenceSignal& s, double t, double rate) {
-  return s.y.row(static_cast<Eigen::Index>(std::lround(t * rate))).transpose();
+  return s.y.col(static_cast<Eigen::Index>(std::lround(t * rate)));
 }
 
 ReferenceSignal band_limited(const VehicleMotion& m) {
@@ -77,11 +79,11 @@ double energy_fraction_above(const Eigen::VectorXd& x, double rate_hz, double f_
 TEST(Maneuver, StillIsExactlyRestForBothVehicles) {
   for (const VehicleType v : {VehicleType::kCar, VehicleType::kHelicopter}) {
     const Maneuver m = generate(v, "still", 60.0);
-    ASSERT_EQ(m.signal.size(), 6001);
-    EXPECT_DOUBLE_EQ(m.signal.t(6000), 60.0);
+    ASSERT_EQ(m.signal.t.size(), 6001u);
+    EXPECT_DOUBLE_EQ(m.signal.t[6000], 60.0);
     Vector6 rest;
     rest << 0.0, 0.0, -kG, 0.0, 0.0, 0.0;
-    EXPECT_LT((m.signal.y.rowwise() - rest.transpose()).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_LT((m.signal.y.colwise() - rest).cwiseAbs().maxCoeff(), 1e-12);
   }
 }
 
@@ -94,7 +96,7 @@ TEST(Maneuver, FilesStartAtRestOrInTrimmedFlight) {
     const bool cruise = heli && (s.name == "banked-turn" || s.name == "climb-descent" ||
                                  s.name == "rotor-vibration");
     const Maneuver m = generate(s.vehicle, std::string(s.name), minimum_duration(s));
-    const Vector6 y0 = m.signal.y.row(0).transpose();
+    const Vector6 y0 = m.signal.y.col(0);
     EXPECT_LT(y0.tail<3>().cwiseAbs().maxCoeff(), 1e-9) << s.name;
     EXPECT_NEAR(y0(1), 0.0, 1e-9) << s.name;
     EXPECT_NEAR(y0.head<3>().norm(), kG, 1e-9) << s.name;
@@ -224,7 +226,7 @@ TEST(Maneuver, SpectralEnergyAboveTwelveHertzIsNegligible) {
   for (const auto& [vehicle, name] : cases) {
     const Maneuver m = generate(vehicle, name, 20.0, 5);
     for (int j = 0; j < 6; ++j) {
-      const double fraction = energy_fraction_above(m.signal.y.col(j), 100.0, 12.0);
+      const double fraction = energy_fraction_above(m.signal.y.row(j).transpose(), 100.0, 12.0);
       EXPECT_LT(fraction, 1e-7) << name << " channel " << j;
     }
   }
@@ -232,7 +234,7 @@ TEST(Maneuver, SpectralEnergyAboveTwelveHertzIsNegligible) {
 
 TEST(Maneuver, RotorVibrationIsPresentBelowTheBandLimit) {
   const Maneuver m = generate(VehicleType::kHelicopter, "rotor-vibration", 20.0, 5);
-  const double above_5hz = energy_fraction_above(m.signal.y.col(2), 100.0, 5.0);
+  const double above_5hz = energy_fraction_above(m.signal.y.row(2).transpose(), 100.0, 5.0);
   EXPECT_GT(above_5hz, 0.05);  // the 7 Hz one-per-revolution component carries real energy
 }
 
@@ -246,18 +248,19 @@ TEST(Maneuver, StepIsSharpAndFlat) {
   EXPECT_NEAR(at(s, 7.5, 100)(0), 2.0, 1e-6);
   EXPECT_NEAR(at(s, 12.0, 100)(0), 0.0, 1e-6);
   // Nothing but f_x moves: the test vehicle is rigid and noise-free.
-  EXPECT_LT((s.y.col(2).array() + kG).abs().maxCoeff(), 1e-9);
-  for (int c : {1, 3, 4, 5}) EXPECT_LT(s.y.col(c).cwiseAbs().maxCoeff(), 1e-9) << c;
+  EXPECT_LT((s.y.row(2).array() + kG).abs().maxCoeff(), 1e-9);
+  for (int c : {1, 3, 4, 5}) EXPECT_LT(s.y.row(c).cwiseAbs().maxCoeff(), 1e-9) << c;
   // 10 % → 90 % within 0.1 s, ringing of the band limit small.
   double t10 = 0, t90 = 0;
-  for (Eigen::Index k = 0; k < s.size() && s.t(k) < 7.0; ++k) {
-    if (t10 == 0 && s.y(k, 0) > 0.2) t10 = s.t(k);
-    if (t90 == 0 && s.y(k, 0) > 1.8) t90 = s.t(k);
+  for (std::size_t k = 0; k < s.t.size() && s.t[k] < 7.0; ++k) {
+    const auto c = static_cast<Eigen::Index>(k);
+    if (t10 == 0 && s.y(0, c) > 0.2) t10 = s.t[k];
+    if (t90 == 0 && s.y(0, c) > 1.8) t90 = s.t[k];
   }
   EXPECT_GT(t10, 4.8);
   EXPECT_LT(t90 - t10, 0.1);
-  EXPECT_LT(s.y.col(0).maxCoeff(), 2.0 * 1.03);
-  EXPECT_GT(s.y.col(0).minCoeff(), -2.0 * 0.03);
+  EXPECT_LT(s.y.row(0).maxCoeff(), 2.0 * 1.03);
+  EXPECT_GT(s.y.row(0).minCoeff(), -2.0 * 0.03);
 }
 
 TEST(Maneuver, MagnitudesAreRealistic) {
@@ -268,14 +271,14 @@ TEST(Maneuver, MagnitudesAreRealistic) {
     const auto& y = m.signal.y;
     EXPECT_TRUE(y.allFinite()) << s.name;
     if (s.vehicle == VehicleType::kCar) {
-      car_long = std::max(car_long, y.col(0).cwiseAbs().maxCoeff());
-      car_lat = std::max(car_lat, y.col(1).cwiseAbs().maxCoeff());
+      car_long = std::max(car_long, y.row(0).cwiseAbs().maxCoeff());
+      car_lat = std::max(car_lat, y.row(1).cwiseAbs().maxCoeff());
     } else {
-      heli_xy = std::max({heli_xy, y.col(0).cwiseAbs().maxCoeff(), y.col(1).cwiseAbs().maxCoeff()});
-      heli_rate = std::max(heli_rate, y.rightCols<3>().rowwise().norm().maxCoeff());
+      heli_xy = std::max({heli_xy, y.row(0).cwiseAbs().maxCoeff(), y.row(1).cwiseAbs().maxCoeff()});
+      heli_rate = std::max(heli_rate, y.bottomRows<3>().colwise().norm().maxCoeff());
     }
-    EXPECT_LT(y.col(2).maxCoeff(), -5.0) << s.name;  // never weightless
-    EXPECT_GT(y.col(2).minCoeff(), -15.0) << s.name;
+    EXPECT_LT(y.row(2).maxCoeff(), -5.0) << s.name;  // never weightless
+    EXPECT_GT(y.row(2).minCoeff(), -15.0) << s.name;
   }
   EXPECT_GT(car_long, 6.0);
   EXPECT_LT(car_long, 9.5);
@@ -327,35 +330,18 @@ TEST(Maneuver, RejectsBadRequests) {
 // ---------------------------------------------------------------------------------------------
 // CSV
 
-TEST(ReferenceCsv, RoundTrips) {
-  const Maneuver m = generate(VehicleType::kHelicopter, "pedal-turn", 20.0, 4, 50.0);
+TEST(Maneuver, FileRoundTripsWithinTheSixDecimals) {
+  Maneuver m = generate(VehicleType::kHelicopter, "pedal-turn", 20.0, 4, 50.0);
+  m.signal.comments = {"first comment", "second"};
   std::stringstream io;
-  write_reference_csv(io, m.signal, {"first comment", "second"});
+  formats::write_reference_csv(io, m.signal);
   ReferenceSignal back;
-  std::vector<std::string> comments;
-  const CsvReadResult r = read_reference_csv(io, back, &comments);
-  ASSERT_EQ(r.status, CsvStatus::kOk) << r.message;
-  ASSERT_EQ(back.size(), m.signal.size());
-  EXPECT_LT((back.t - m.signal.t).cwiseAbs().maxCoeff(), 5e-7);
+  std::string error;
+  ASSERT_TRUE(formats::read_reference_csv(io, "io", back, error)) << error;
+  ASSERT_EQ(back.t.size(), m.signal.t.size());
+  for (std::size_t k = 0; k < back.t.size(); ++k) EXPECT_NEAR(back.t[k], m.signal.t[k], 5e-7);
   EXPECT_LT((back.y - m.signal.y).cwiseAbs().maxCoeff(), 5.0001e-7);
-  EXPECT_EQ(comments, (std::vector<std::string>{"first comment", "second"}));
-}
-
-TEST(ReferenceCsv, RejectsMalformedFiles) {
-  const auto read = [](const std::string& text) {
-    std::istringstream in(text);
-    ReferenceSignal s;
-    return read_reference_csv(in, s);
-  };
-  const std::string h = std::string(kReferenceHeader) + "\n";
-  EXPECT_EQ(read("t,f_x\n0,1\n").status, CsvStatus::kMissingHeader);
-  EXPECT_EQ(read(h).status, CsvStatus::kEmpty);
-  EXPECT_EQ(read(h + "0,0,0,-9.81,0,0\n").status, CsvStatus::kBadRow);
-  EXPECT_EQ(read(h + "0,0,0,-9.81,0,0,0,1\n").status, CsvStatus::kBadRow);
-  EXPECT_EQ(read(h + "0,0,0,nan,0,0,0\n").status, CsvStatus::kBadRow);
-  const CsvReadResult r = read("# c\n" + h + "0,0,0,-9.81,0,0,0\n0,0,0,-9.81,0,0,0\n");
-  EXPECT_EQ(r.status, CsvStatus::kTimeNotIncreasing);
-  EXPECT_EQ(r.line, 4);
+  EXPECT_EQ(back.comments, m.signal.comments);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -410,15 +396,14 @@ TEST(ManeuverCli, ListsScenariosAndWritesAReadableFile) {
   const CliRun r = run_cli({"--type", "helicopter", "--scenario", "hover", "--duration", "25",
                             "--seed", "7", "--rate", "50", "--out", path.string()});
   ASSERT_EQ(r.code, kExitOk) << r.err;
-  std::ifstream in(path);
   ReferenceSignal s;
-  std::vector<std::string> comments;
-  ASSERT_EQ(read_reference_csv(in, s, &comments).status, CsvStatus::kOk);
+  std::string error;
+  ASSERT_TRUE(formats::read_reference_csv(path, s, error)) << error;
   std::filesystem::remove(path);
-  EXPECT_EQ(s.size(), 25 * 50 + 1);
-  EXPECT_NEAR(s.t(1), 0.02, 1e-12);
+  EXPECT_EQ(s.t.size(), 25u * 50u + 1u);
+  EXPECT_NEAR(s.t[1], 0.02, 1e-12);
   bool seed_named = false, scenario_named = false;
-  for (const auto& c : comments) {
+  for (const auto& c : s.comments) {
     seed_named |= c == "seed: 7";
     scenario_named |= c.rfind("scenario: hover", 0) == 0;
   }

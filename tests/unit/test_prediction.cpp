@@ -376,10 +376,10 @@ TEST(Prediction, DecayBeatsConstantInClosedLoopOnAHeldOutManeuver) {
   const fs::path source = CABLECUE_SOURCE_DIR;
   auto loaded = config::load_configuration(source / "config" / "cablecue.yaml");
   ASSERT_TRUE(loaded.ok()) << loaded.error_text();
-  tools::ReferenceSignal reference;
+  formats::ReferenceSignal reference;
   std::string error;
-  ASSERT_TRUE(
-      tools::read_reference_csv(source / "data" / "maneuvers" / "car_slalom.csv", reference, error))
+  ASSERT_TRUE(formats::read_reference_csv(source / "data" / "maneuvers" / "car_slalom.csv",
+                                          reference, error))
       << error;
   double e_y[2];
   const char* strategies[2] = {"constant", "predict"};

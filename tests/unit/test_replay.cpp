@@ -1,5 +1,5 @@
-// cablecue-replay's engine and the reference CSV reader: contract form of the summary, errors
-// with file and line, violations on the ideal plant, QP dumps that read back.
+// cablecue-replay's engine: contract form of the summary, violations on the ideal plant, QP dumps
+// that read back (the reference CSV reader's own tests are in test_reference_csv.cpp).
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -8,14 +8,16 @@
 #include <limits>
 
 #include "cablecue/config/configuration.hpp"
+#include "cablecue/formats/reference_csv.hpp"
 #include "qp_dump.hpp"
-#include "reference_csv.hpp"
 #include "replay.hpp"
 
 namespace cablecue::tools {
 namespace {
 
 namespace fs = std::filesystem;
+using formats::read_reference_csv;
+using formats::ReferenceSignal;
 
 const fs::path kSource = CABLECUE_SOURCE_DIR;
 const fs::path kChecker = kSource / ".." / "shared" / "tools" / "check_contract.py";
@@ -65,39 +67,6 @@ std::string refusal(const ReplayOptions& o) {
   return error;
 }
 
-TEST(ReferenceCsv, ErrorsNameFileAndLine) {
-  const fs::path d = temp_dir("csv");
-  auto write = [&](const std::string& text) {
-    std::ofstream(d / "r.csv") << text;
-    ReferenceSignal s;
-    std::string error;
-    EXPECT_FALSE(read_reference_csv(d / "r.csv", s, error));
-    return error;
-  };
-  const std::string f = (d / "r.csv").string();
-  EXPECT_EQ(write("t,f_x\n0,1\n"),
-            f + ":1: expected the header 't,f_x,f_y,f_z,omega_x,omega_y,omega_z', got 't,f_x'");
-  EXPECT_EQ(write("# c\nt,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,0,0,-9.81,0,0\n"),
-            f + ":3: expected 7 fields, got 6");
-  EXPECT_EQ(write("t,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,0,0,-9.81,0,0,0\n0,0,0,-9.81,0,0,0\n"),
-            f + ":3: t must increase: 0.000000 after 0.000000");
-  EXPECT_EQ(write("t,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,nan,0,-9.81,0,0,0\n"),
-            f + ":2: field 2: expected a finite number, got 'nan'");
-}
-
-TEST(ReferenceCsv, ResamplesLinearlyOntoTheGrid) {
-  ReferenceSignal s;
-  s.t = {0.0, 0.1};
-  s.y = ReferenceHorizon::Zero(kNy, 2);
-  s.y(0, 1) = 1.0;
-  const ReferenceHorizon g = resample(s, 0.0, 0.05, 4);
-  EXPECT_DOUBLE_EQ(g(0, 0), 0.0);
-  EXPECT_DOUBLE_EQ(g(0, 1), 0.5);
-  EXPECT_DOUBLE_EQ(g(0, 2), 1.0);
-  EXPECT_DOUBLE_EQ(g(0, 3), 1.0);  // held at the end
-  EXPECT_EQ(grid_points(s, 0.05), 3);
-}
-
 TEST(Replay, IdealPlantSummaryHasTheContractFormAndNoViolations) {
   const config::Configuration cfg = default_configuration();
   const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "step.csv");
@@ -140,7 +109,7 @@ TEST(Replay, OracleBeatsConstantOnTheStep) {
 }
 
 TEST(Replay, OutputWeightChangesTheCostButNotTheMeasureOfE_y) {
-  const Vector6 configured = default_configuration().controller.output_weight;
+  const Vector6 configured = default_configuration().controller.weights.output;
   nlohmann::json s[2];
   for (int i = 0; i < 2; ++i) {
     ReplayOptions o;

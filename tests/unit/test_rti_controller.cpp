@@ -150,7 +150,7 @@ double step_error(const std::string& strategy) {
     if (k == 0) mpc.prepare();
     const FeedbackResult fb = mpc.feedback(plant.state());
     const Output e = output(mpc.model(), plant.state(), fb.u0) - signal.col(k);
-    sum += e.cwiseAbs2().dot(s.output_weight);
+    sum += e.cwiseAbs2().dot(s.weights.output);
     EXPECT_EQ(plant.step(fb.u0, s.sample_time), PlantStatus::kOk);
     mpc.prepare();
   }

@@ -198,10 +198,10 @@ TEST(Washout, ReplaysAShippedManeuverInsideTheWorkspace) {
   const fs::path source = CABLECUE_SOURCE_DIR;
   auto loaded = config::load_configuration(source / "config" / "cablecue.yaml");
   ASSERT_TRUE(loaded.ok()) << loaded.error_text();
-  tools::ReferenceSignal reference;
+  formats::ReferenceSignal reference;
   std::string error;
-  ASSERT_TRUE(tools::read_reference_csv(source / "data" / "maneuvers" / "car_braking.csv",
-                                        reference, error))
+  ASSERT_TRUE(formats::read_reference_csv(source / "data" / "maneuvers" / "car_braking.csv",
+                                          reference, error))
       << error;
   tools::ReplayOptions options;
   options.controller = "washout";

@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-#include "maneuver/reference_csv.hpp"
+#include "cablecue/formats/reference_csv.hpp"
 #include "maneuver/unit_plan.hpp"
 
 namespace cablecue::maneuver {
@@ -70,10 +70,10 @@ struct ManeuverResult {
 };
 
 struct Maneuver {
-  ReferenceSignal signal;         ///< t(k) = k / rate, k = 0 … ⌊duration · rate⌋
-  std::vector<Segment> segments;  ///< the maneuvers played, in order
-  double duration_s = 0.0;        ///< duration used (the request's or the default)
-  double internal_rate_hz = 0.0;  ///< synthesis rate before band-limiting and decimation
+  formats::ReferenceSignal signal;  ///< t(k) = k / rate, k = 0 … ⌊duration · rate⌋
+  std::vector<Segment> segments;    ///< the maneuvers played, in order
+  double duration_s = 0.0;          ///< duration used (the request's or the default)
+  double internal_rate_hz = 0.0;    ///< synthesis rate before band-limiting and decimation
 };
 
 /// Validates the request and generates the maneuver. Deterministic in (request, library version).

@@ -109,9 +109,9 @@ int run_maneuver_cli(int argc, const char* const* argv, std::ostream& out, std::
   const ManeuverResult result = generate_maneuver(request, maneuver);
   if (result.status != ManeuverStatus::kOk) return usage_error(err, result.message);
 
-  const std::vector<std::string> comments = describe(request, maneuver);
+  maneuver.signal.comments = describe(request, maneuver);
   if (out_path == "-") {
-    write_reference_csv(out, maneuver.signal, comments);
+    formats::write_reference_csv(out, maneuver.signal);
     return out.good() ? kExitOk : kExitIoError;
   }
   std::ofstream file(out_path);
@@ -119,15 +119,14 @@ int run_maneuver_cli(int argc, const char* const* argv, std::ostream& out, std::
     err << kProgram << ": error: cannot open '" << out_path << "' for writing\n";
     return kExitIoError;
   }
-  write_reference_csv(file, maneuver.signal, comments);
+  formats::write_reference_csv(file, maneuver.signal);
   file.close();
   if (!file) {
     err << kProgram << ": error: writing '" << out_path << "' failed\n";
     return kExitIoError;
   }
-  out << "wrote " << out_path << ": " << maneuver.signal.size() << " samples, "
-      << maneuver.signal.t(maneuver.signal.size() - 1) << " s, " << maneuver.segments.size()
-      << " maneuver(s)\n";
+  out << "wrote " << out_path << ": " << maneuver.signal.t.size() << " samples, "
+      << maneuver.signal.t.back() << " s, " << maneuver.segments.size() << " maneuver(s)\n";
   return kExitOk;
 }
 

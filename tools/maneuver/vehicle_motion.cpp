@@ -33,39 +33,40 @@ Vector6 inertial_sample(const Eigen::Vector3d& accel_heading, double roll, doubl
   return y;
 }
 
-ReferenceSignal inertial_signal(const VehicleMotion& m) {
+formats::ReferenceSignal inertial_signal(const VehicleMotion& m) {
   const auto n = static_cast<Eigen::Index>(m.size());
-  ReferenceSignal s;
-  s.t.resize(n);
-  s.y.resize(n, 6);
+  formats::ReferenceSignal s;
+  s.t.reserve(static_cast<std::size_t>(n));
+  s.y.resize(6, n);
   const bool vibration = m.body_vibration.rows() == n;
   for (Eigen::Index k = 0; k < n; ++k) {
     const auto i = static_cast<std::size_t>(k);
-    s.t(k) = static_cast<double>(k) / m.rate_hz;
+    s.t.push_back(static_cast<double>(k) / m.rate_hz);
     Vector6 y =
         inertial_sample(Eigen::Vector3d(m.accel_x[i], m.accel_y[i], m.accel_z[i]), m.roll[i],
                         m.pitch[i], m.roll_rate[i], m.pitch_rate[i], m.yaw_rate[i]);
     if (vibration) y += m.body_vibration.row(k).transpose();
-    s.y.row(k) = y.transpose();
+    s.y.col(k) = y;
   }
   return s;
 }
 
-ReferenceSignal band_limit(const ReferenceSignal& signal, double rate_hz, int decimation) {
+formats::ReferenceSignal band_limit(const formats::ReferenceSignal& signal, double rate_hz,
+                                    int decimation) {
   const LowPassFilter filter(rate_hz);
-  const Eigen::Index n = signal.size();
+  const auto n = static_cast<Eigen::Index>(signal.t.size());
   const Eigen::Index n_out = n == 0 ? 0 : (n - 1) / decimation + 1;
-  ReferenceSignal out;
-  out.t.resize(n_out);
-  out.y.resize(n_out, 6);
+  formats::ReferenceSignal out;
+  out.t.reserve(static_cast<std::size_t>(n_out));
+  out.y.resize(6, n_out);
   const double out_rate = rate_hz / decimation;
-  for (Eigen::Index k = 0; k < n_out; ++k) out.t(k) = static_cast<double>(k) / out_rate;
+  for (Eigen::Index k = 0; k < n_out; ++k) out.t.push_back(static_cast<double>(k) / out_rate);
   std::vector<double> channel(static_cast<std::size_t>(n));
   for (int j = 0; j < 6; ++j) {
-    for (Eigen::Index k = 0; k < n; ++k) channel[static_cast<std::size_t>(k)] = signal.y(k, j);
+    for (Eigen::Index k = 0; k < n; ++k) channel[static_cast<std::size_t>(k)] = signal.y(j, k);
     const std::vector<double> filtered = filter.apply(channel);
     for (Eigen::Index k = 0; k < n_out; ++k) {
-      out.y(k, j) = filtered[static_cast<std::size_t>(k * decimation)];
+      out.y(j, k) = filtered[static_cast<std::size_t>(k * decimation)];
     }
   }
   return out;

@@ -11,7 +11,7 @@
 #include <cstddef>
 #include <vector>
 
-#include "maneuver/reference_csv.hpp"
+#include "cablecue/formats/reference_csv.hpp"
 
 namespace cablecue::maneuver {
 
@@ -42,10 +42,11 @@ Vector6 inertial_sample(const Eigen::Vector3d& accel_heading, double roll, doubl
                         double roll_rate, double pitch_rate, double yaw_rate);
 
 /// IMU signal of the motion at the motion's own rate (not yet band-limited), t(k) = k / rate.
-ReferenceSignal inertial_signal(const VehicleMotion& motion);
+formats::ReferenceSignal inertial_signal(const VehicleMotion& motion);
 
 /// Band-limits every channel with the zero-phase 10 Hz low-pass at the signal's rate and keeps
 /// every `decimation`-th sample; the output's rate is rate / decimation.
-ReferenceSignal band_limit(const ReferenceSignal& signal, double rate_hz, int decimation);
+formats::ReferenceSignal band_limit(const formats::ReferenceSignal& signal, double rate_hz,
+                                    int decimation);
 
 }  // namespace cablecue::maneuver

@@ -125,9 +125,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s", loaded.error_text().c_str());
     return 1;
   }
-  tools::ReferenceSignal reference;
+  formats::ReferenceSignal reference;
   std::string error;
-  if (!tools::read_reference_csv(reference_file, reference, error)) {
+  if (!formats::read_reference_csv(reference_file, reference, error)) {
     std::fprintf(stderr, "%s\n", error.c_str());
     return 1;
   }

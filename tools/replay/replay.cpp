@@ -83,8 +83,9 @@ nlohmann::json iteration_timing(const std::vector<double>& feedback_ms,
 
 }  // namespace
 
-bool run_replay(const config::Configuration& configuration, const ReferenceSignal& reference,
-                const ReplayOptions& options, nlohmann::json& summary, std::string& error) {
+bool run_replay(const config::Configuration& configuration,
+                const formats::ReferenceSignal& reference, const ReplayOptions& options,
+                nlohmann::json& summary, std::string& error) {
   ControllerSettings settings = configuration.controller;
   const bool use_washout = options.controller == "washout";
   if (options.horizon != 0) settings.horizon = options.horizon;
@@ -98,14 +99,14 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
     return false;
   }
   // e_y keeps the configured W_y (paper eq. 10) whatever weights the MPC's cost is given.
-  const Vector6 wy = settings.output_weight;
+  const Vector6 wy = settings.weights.output;
   if (options.output_weight) {
     if (use_washout) {
       error = "--output-weight: applies to --controller mpc only (the washout has no cost)";
       return false;
     }
-    settings.output_weight = *options.output_weight;
-    if (!CostWeights::from(settings).is_valid()) {
+    settings.weights.output = *options.output_weight;
+    if (!settings.weights.is_valid()) {
       error = "--output-weight: expected 6 finite weights >= 0, got " +
               config::format_real_array(kNy, 1, options.output_weight->data());
       return false;
@@ -396,7 +397,7 @@ bool run_replay(const config::Configuration& configuration, const ReferenceSigna
                                  {"wrench_scaled", washout_counts[1]},
                                  {"saturated", washout_counts[2]}};
   } else {
-    summary["output_weight"] = vec(settings.output_weight);
+    summary["output_weight"] = vec(settings.weights.output);
   }
   return true;
 }

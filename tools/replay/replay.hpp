@@ -14,7 +14,7 @@
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/core/reference_prediction.hpp"
 #include "cablecue/core/washout.hpp"
-#include "reference_csv.hpp"
+#include "cablecue/formats/reference_csv.hpp"
 
 namespace cablecue::tools {
 
@@ -51,7 +51,8 @@ struct ReplayOptions {
 /// per axis in °, |v| and |ω| per component in m/s and °/s) and, for the washout, `washout_status`
 /// (steps tracked / with a scaled wrench / saturated). The washout reports strategy "none", horizon
 /// 0, no preparation time and no QP.
-bool run_replay(const config::Configuration& configuration, const ReferenceSignal& reference,
-                const ReplayOptions& options, nlohmann::json& summary, std::string& error);
+bool run_replay(const config::Configuration& configuration,
+                const formats::ReferenceSignal& reference, const ReplayOptions& options,
+                nlohmann::json& summary, std::string& error);
 
 }  // namespace cablecue::tools

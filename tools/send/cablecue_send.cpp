@@ -20,8 +20,8 @@
 
 #include "cablecue/daemon/reference_datagram.hpp"
 #include "cablecue/daemon/reference_input.hpp"
+#include "cablecue/formats/reference_csv.hpp"
 #include "cablecue/platform/clock.hpp"
-#include "reference_csv.hpp"
 
 namespace {
 
@@ -69,9 +69,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", quiet, "No summary on stderr");
   CLI11_PARSE(app, argc, argv);
 
-  tools::ReferenceSignal signal;
+  formats::ReferenceSignal signal;
   std::string error;
-  if (!tools::read_reference_csv(file, signal, error)) {
+  if (!formats::read_reference_csv(file, signal, error)) {
     std::fprintf(stderr, "cablecue-send: %s\n", error.c_str());
     return 1;
   }
@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
       if (!loop) break;
       t = std::fmod(t, duration > 0.0 ? duration : 1.0);
     }
-    const ReferenceHorizon h = tools::resample(signal, t_first + t, dt, horizon);
+    const ReferenceHorizon h = formats::resample(signal, t_first + t, dt, horizon);
     std::copy(h.data(), h.data() + h.size(), values.begin());
     const std::size_t size = daemon::encode_reference_datagram(
         ++sequence, t_first + t, horizon > 1 ? dt : 0.0, values, horizon, bytes);

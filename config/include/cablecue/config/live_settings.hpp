@@ -19,10 +19,7 @@ namespace cablecue::config {
 
 /// The live-reloadable subset of ControllerSettings.
 struct LiveSettings {
-  Vector6 output_weight;               ///< W_y diagonal
-  State state_weight;                  ///< W_x diagonal
-  State terminal_state_weight;         ///< W_xN diagonal
-  Input input_weight;                  ///< W_u diagonal
+  CostWeights weights;                 ///< W_y, W_x, W_xN, W_u
   Vector3 neutral_position;            ///< x̂ position, m
   InputReferenceMode input_reference;  ///< how û is chosen
   double uniform_input_reference_kN;   ///< û (or the value û is nearest to)

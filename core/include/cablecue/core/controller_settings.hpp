@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "cablecue/core/cost_weights.hpp"
 #include "cablecue/core/qp_settings.hpp"
 #include "cablecue/core/types.hpp"
 
@@ -21,11 +22,9 @@ struct ControllerSettings {
   double sample_time = 0.05;  ///< T, s
   int horizon = 40;           ///< N, 2 … 1000
 
-  // Weights (diagonals): W_y, W_x, W_xN, W_u.
-  Vector6 output_weight = (Vector6() << 1, 1, 1, 100, 100, 100).finished();
-  State state_weight = State::Constant(0.001);
-  State terminal_state_weight = State::Constant(0.001);
-  Input input_weight = Input::Constant(0.01);
+  /// W_y, W_x, W_xN, W_u (config keys output_weight, state_weight, terminal_state_weight,
+  /// input_weight).
+  CostWeights weights;
 
   // Bounds at k = 1 … N−1 (Table 2).
   Vector3 position_min{-2.0, -2.0, 1.0};      ///< m

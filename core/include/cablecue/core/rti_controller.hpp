@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "cablecue/core/controller_settings.hpp"
+#include "cablecue/core/cost_weights.hpp"
 #include "cablecue/core/machine.hpp"
 #include "cablecue/core/ocp_qp.hpp"
 #include "cablecue/core/qp_solver.hpp"
@@ -24,18 +25,6 @@
 #include "cablecue/core/robot_model.hpp"
 
 namespace cablecue {
-
-/// Diagonal cost weights W_y, W_x, W_xN, W_u (paper eq. 8–9); forces in kN.
-struct CostWeights {
-  Vector6 output;
-  State state;
-  State terminal_state;
-  Input input;
-
-  static CostWeights from(const ControllerSettings& settings);
-  /// True when every weight is finite and non-negative and W_u is positive.
-  bool is_valid() const;
-};
 
 /// What feedback() did.
 struct FeedbackResult {

@@ -26,6 +26,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cablecue/core/cost_weights.hpp"
 #include "cablecue/core/types.hpp"
 
 namespace cablecue::daemon {
@@ -53,20 +54,6 @@ const char* to_string(CommandKind kind);
 /// The kind for a wire name; nullopt when unknown.
 std::optional<CommandKind> command_kind(std::string_view name);
 
-/// Weights named in a set-weights request (the others stay as they are). Fixed size, so a
-/// request can be handed to the cycle thread by value through a lock-free queue
-/// (`SpscRing<CommandRequest>` of telemetry.hpp) without allocating.
-struct WeightUpdate {
-  std::optional<Vector6> output_weight;        ///< W_y diagonal
-  std::optional<State> state_weight;           ///< W_x diagonal
-  std::optional<State> terminal_state_weight;  ///< W_xN diagonal
-  std::optional<Input> input_weight;           ///< W_u diagonal (kN⁻² scale of the OCP)
-
-  bool empty() const {
-    return !output_weight && !state_weight && !terminal_state_weight && !input_weight;
-  }
-};
-
 /// Largest `qp_failures` and `stall_us` of an inject request.
 inline constexpr std::uint32_t kMaxInjectedQpFailures = 10000;
 inline constexpr std::uint32_t kMaxInjectedStallUs = 5000000;
@@ -82,7 +69,10 @@ struct FaultInjection {
 /// A validated request.
 struct CommandRequest {
   CommandKind kind = CommandKind::kStatus;
-  WeightUpdate weights;      ///< set-weights only
+  /// set-weights only: the diagonals named (the others stay as they are). Fixed size, so a
+  /// request can be handed to the cycle thread by value through a lock-free queue
+  /// (`SpscRing<CommandRequest>` of telemetry.hpp) without allocating.
+  CostWeightsUpdate weights;
   FaultInjection injection;  ///< inject only
 };
 

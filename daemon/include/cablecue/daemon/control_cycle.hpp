@@ -39,7 +39,7 @@ struct CycleRequest {
   enum class Kind : std::uint8_t {
     kOperator,          ///< `command`
     kWeights,           ///< `weights` (only the given diagonals change)
-    kLiveSettings,      ///< `weights_all`, `neutral_position`, `input_reference` (SIGHUP reload)
+    kLiveSettings,      ///< `weights` (all four), `neutral_position`, `input_reference` (SIGHUP)
     kShutdown,          ///< stop the platform safely, disable the drives, then end the loop
     kInjectQpFailures,  ///< test hook: the next `count` QPs count as failed
     kInjectStall,       ///< test hook: busy-wait `count` µs in each of the next `repeat` cycles
@@ -47,8 +47,7 @@ struct CycleRequest {
   Kind kind = Kind::kOperator;
   std::uint64_t id = 0;  ///< echoed in the acknowledgement
   OperatorCommand command = OperatorCommand::kNone;
-  CostWeights weights_all{};
-  std::array<bool, 4> weights_given{};  ///< output, state, terminal state, input
+  CostWeightsUpdate weights{};
   Vector3 neutral_position = Vector3::Zero();
   InputReferenceMode input_reference = InputReferenceMode::kStaticEquilibrium;
   double uniform_input_reference_kN = 5.0;

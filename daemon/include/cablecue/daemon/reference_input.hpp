@@ -211,7 +211,7 @@ int resample_onto_grid(const ReferenceDatagram& datagram, double sample_time, do
 /// the grid T at load. Step k is the control instant k·T after playback started.
 class ReferencePlayback {
  public:
-  /// Reads `path` (tools/common reference CSV), checks it against `bounds`, resamples onto T.
+  /// Reads `path` (a reference CSV), checks it against `bounds`, resamples onto T.
   /// With `loop`, step k plays sample k mod length and views stay `future_columns` long across
   /// the wrap. False with `error` ("FILE:LINE: ...") on failure.
   bool load(const std::filesystem::path& path, double sample_time, const ReferenceBounds& bounds,
