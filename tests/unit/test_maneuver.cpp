@@ -49,8 +49,10 @@ ReferenceSignal band_limited(const VehicleMotion& m) {
   return band_limit(inertial_signal(m), m.rate_hz, 2);
 }
 
-// Fraction of the (mean-removed, Hann-windowed) signal energy above f_hz, by a direct DFT.
-double energy_fraction_above(const Eigen::VectorXd& x, double rate_hz, double f_hz) {
+// Fraction of the (mean-removed, Hann-windowed) energy of channel `c` of `s` above f_hz, by a
+// direct DFT.
+double energy_fraction_above(const ReferenceSignal& s, int c, double rate_hz, double f_hz) {
+  const auto x = s.y.row(c);
   const auto n = x.size();
   Eigen::VectorXd w(n);
   const double mean = x.mean();
@@ -226,7 +228,7 @@ TEST(Maneuver, SpectralEnergyAboveTwelveHertzIsNegligible) {
   for (const auto& [vehicle, name] : cases) {
     const Maneuver m = generate(vehicle, name, 20.0, 5);
     for (int j = 0; j < 6; ++j) {
-      const double fraction = energy_fraction_above(m.signal.y.row(j).transpose(), 100.0, 12.0);
+      const double fraction = energy_fraction_above(m.signal, j, 100.0, 12.0);
       EXPECT_LT(fraction, 1e-7) << name << " channel " << j;
     }
   }
@@ -234,7 +236,7 @@ TEST(Maneuver, SpectralEnergyAboveTwelveHertzIsNegligible) {
 
 TEST(Maneuver, RotorVibrationIsPresentBelowTheBandLimit) {
   const Maneuver m = generate(VehicleType::kHelicopter, "rotor-vibration", 20.0, 5);
-  const double above_5hz = energy_fraction_above(m.signal.y.row(2).transpose(), 100.0, 5.0);
+  const double above_5hz = energy_fraction_above(m.signal, 2, 100.0, 5.0);
   EXPECT_GT(above_5hz, 0.05);  // the 7 Hz one-per-revolution component carries real energy
 }
 
