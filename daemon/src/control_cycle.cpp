@@ -178,13 +178,7 @@ void ControlCycle::accumulate_tracking() noexcept {
   if (mode_ != ControlMode::kTrack || parts_.shaper.phase() != ShaperPhase::kTracking ||
       view.stale || view.columns < 1)
     return;
-  const Eigen::Map<const Output> ref(view.samples);
-  const Output e = record_.output - ref;
-  if (!e.allFinite()) return;
-  sum_ef2_ += e.head<3>().squaredNorm();
-  sum_ew2_ += e.tail<3>().squaredNorm();
-  sum_ey2_ += e.cwiseAbs2().dot(cueing_weights_.output);
-  ++tracking_samples_;
+  tracking_.add(record_.output, Eigen::Map<const Output>(view.samples), cueing_weights_.output);
 }
 
 void ControlCycle::control_and_write(const StateEstimate& estimate,

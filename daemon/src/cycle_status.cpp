@@ -15,17 +15,7 @@ LatencySummary summarize(const LatencyHistogram& h) {
   return s;
 }
 
-TrackingErrors ControlCycle::tracking() const {
-  TrackingErrors t;
-  t.samples = tracking_samples_;
-  if (tracking_samples_ > 0) {
-    const double n = static_cast<double>(tracking_samples_);
-    t.e_f = std::sqrt(sum_ef2_ / n);
-    t.e_omega = std::sqrt(sum_ew2_ / n);
-    t.e_y = std::sqrt(sum_ey2_ / n);
-  }
-  return t;
-}
+TrackingErrors ControlCycle::tracking() const { return tracking_.result(); }
 
 void ControlCycle::publish_status() noexcept {
   if (cycle_ % 20 == 0) {

@@ -127,7 +127,8 @@ bool Daemon::start(std::string& error) {
     drives_ = std::make_unique<drivers::WinchDrives>(*bus_, *master_, cfg.machine.winch);
     estimator_ = std::make_unique<StateEstimator>(cfg.machine, cfg.estimator);
     controller_ = std::make_unique<RtiController>(cfg.machine, cfg.controller);
-    predictor_ = make_predictor(cfg.controller.prediction, sample_time);
+    predictor_ = make_predictor(cfg.controller.prediction, sample_time,
+                                rest_output(cfg.machine.gravity));
     if (!predictor_) {
       error = "controller.prediction: unknown predictor " + cfg.controller.prediction;
       return false;
@@ -137,8 +138,7 @@ bool Daemon::start(std::string& error) {
     shaper.fade_time = ds.reference.fade_time;
     shaper.horizon_columns = controller_->horizon() + 1;
     shaper.history_columns = std::max(1, predictor_->history_length());
-    shaper.neutral.head<3>() = cfg.machine.gravity;
-    shaper.neutral.tail<3>().setZero();
+    shaper.neutral = rest_output(cfg.machine.gravity);
     if (const std::string e = validate(shaper); !e.empty()) {
       error = "daemon.reference: " + e;
       return false;
@@ -355,10 +355,7 @@ bool Daemon::reload(std::string& error) {
   const config::LiveSettings& live = loaded.value();
   CycleRequest r;
   r.kind = CycleRequest::Kind::kLiveSettings;
-  r.weights_all.output = live.output_weight;
-  r.weights_all.state = live.state_weight;
-  r.weights_all.terminal_state = live.terminal_state_weight;
-  r.weights_all.input = live.input_weight;
+  r.weights = CostWeightsUpdate::all(live.weights);
   r.neutral_position = live.neutral_position;
   r.input_reference = live.input_reference;
   r.uniform_input_reference_kN = live.uniform_input_reference_kN;
@@ -414,13 +411,7 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
     spdlog::warn("fault injection: {}", command_request_json(request).dump());
   } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;
-    const WeightUpdate& w = request.weights;
-    if (w.output_weight) r.weights_all.output = *w.output_weight;
-    if (w.state_weight) r.weights_all.state = *w.state_weight;
-    if (w.terminal_state_weight) r.weights_all.terminal_state = *w.terminal_state_weight;
-    if (w.input_weight) r.weights_all.input = *w.input_weight;
-    r.weights_given = {w.output_weight.has_value(), w.state_weight.has_value(),
-                       w.terminal_state_weight.has_value(), w.input_weight.has_value()};
+    r.weights = request.weights;
   } else if (const auto command = operator_command(request.kind)) {
     r.kind = CycleRequest::Kind::kOperator;
     r.command = *command;

@@ -19,18 +19,21 @@ constexpr std::int64_t kCycle = 50 * kMs;
 
 /// Eight emulated drives rated 120 N·m (0x6076) under a machine configured with 150 N·m.
 struct Rig {
-  explicit Rig(std::uint32_t rated_mNm = 120000)
+  explicit Rig(double drive_rated_Nm = 120.0)
       : master_bus(net.add_endpoint()),
         master(master_bus, settings),
         winch(make_winch()),
         drives(master_bus, master, winch) {
     net.set_delay_ns(100'000);
-    for (std::uint8_t id : settings.node_ids) {
+    WinchParameters drive = make_winch();
+    drive.rated_torque = drive_rated_Nm;
+    for (std::size_t i = 0; i < settings.node_ids.size(); ++i) {
       FakeCanBus& bus = net.add_endpoint();
-      emulated.push_back(std::make_unique<EmulatedDrive>(bus, settings, id, rated_mNm));
+      emulated.push_back(std::make_unique<EmulatedDrive>(bus, settings, settings.node_ids[i], drive));
       EmulatedDrive* d = emulated.back().get();
-      bus.set_handler([this, d](const CanFrame& f) {
-        if (d->handle(f, net.now_ns()) == DriveEvent::kSync) d->send_tpdos(measure(*d));
+      const int cable = static_cast<int>(i);
+      bus.set_handler([this, d, cable](const CanFrame& f) {
+        if (d->handle(f, net.now_ns()) == DriveEvent::kSync) d->send_tpdos(measure(), cable);
       });
     }
     net.add_ticker([this](std::int64_t t) {
@@ -45,12 +48,17 @@ struct Rig {
     w.encoder_counts_per_rev = 4096;
     return w;
   }
-  DriveMeasurement measure(const EmulatedDrive& d) const {
-    DriveMeasurement m;
-    m.position_counts = 1024.0 * d.node_id();  // a quarter turn per node id
-    m.velocity_counts_s = -2048.0;             // half a turn per second
-    m.torque_actual_permille = 500.0;
-    m.cable_force_N = 1000.0 * d.node_id();
+  /// What every winch measures: a quarter turn per node id (1024 counts of 4096), half a turn
+  /// per second backwards, 60 N·m (500 ‰ of the drives' 120 N·m), 1 kN per node id.
+  WinchMeasurements measure() const {
+    WinchMeasurements m;
+    for (int i = 0; i < kCables; ++i) {
+      const double node = settings.node_ids[static_cast<std::size_t>(i)];
+      m.motor_angle(i) = node * std::numbers::pi / 2.0;
+      m.motor_velocity(i) = -std::numbers::pi;
+      m.motor_torque(i) = 60.0;
+      m.cable_force(i) = 1000.0 * node;
+    }
     return m;
   }
   const DrivesReading& cycle(const Input& torque, DriveCommand command) {
@@ -109,7 +117,7 @@ TEST(WinchDrives, ScalesTorqueByTheReportedRatedTorqueAndLimitsIt) {
 }
 
 TEST(WinchDrives, FallsBackToTheConfiguredRatedTorque) {
-  Rig rig(0);  // the drive reports no rated torque
+  Rig rig(0.0);  // the drive reports no rated torque
   rig.start_and_enable();
   EXPECT_DOUBLE_EQ(rig.drives.rated_torque(3), 150.0);
   for (int k = 0; k < 2; ++k) rig.cycle(Input::Constant(75.0), DriveCommand::kEnable);

@@ -20,7 +20,8 @@
 
 #include "cablecue/daemon/reference_datagram.hpp"
 #include "cablecue/daemon/reference_input.hpp"
-#include "reference_csv.hpp"
+#include "cablecue/formats/reference_csv.hpp"
+#include "cablecue/platform/clock.hpp"
 
 namespace {
 
@@ -68,9 +69,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", quiet, "No summary on stderr");
   CLI11_PARSE(app, argc, argv);
 
-  tools::ReferenceSignal signal;
+  formats::ReferenceSignal signal;
   std::string error;
-  if (!tools::read_reference_csv(file, signal, error)) {
+  if (!formats::read_reference_csv(file, signal, error)) {
     std::fprintf(stderr, "cablecue-send: %s\n", error.c_str());
     return 1;
   }
@@ -96,14 +97,14 @@ int main(int argc, char** argv) {
   std::vector<std::byte> bytes(daemon::datagram_size(horizon));
   std::vector<double> values(static_cast<std::size_t>(6 * horizon));
   std::uint64_t sequence = 0, errors = 0;
-  const std::int64_t start_ns = daemon::monotonic_now_ns();
+  const std::int64_t start_ns = platform::monotonic_ns();
   for (std::int64_t k = 0; !g_stop.load(); ++k) {
     double t = start_s + static_cast<double>(k) / rate_hz;
     if (t > duration) {
       if (!loop) break;
       t = std::fmod(t, duration > 0.0 ? duration : 1.0);
     }
-    const ReferenceHorizon h = tools::resample(signal, t_first + t, dt, horizon);
+    const ReferenceHorizon h = formats::resample(signal, t_first + t, dt, horizon);
     std::copy(h.data(), h.data() + h.size(), values.begin());
     const std::size_t size = daemon::encode_reference_datagram(
         ++sequence, t_first + t, horizon > 1 ? dt : 0.0, values, horizon, bytes);

@@ -27,6 +27,7 @@
 #include "cablecue/core/state_estimator.hpp"
 #include "cablecue/daemon/cable_controller.hpp"
 #include "cablecue/daemon/cycle_record.hpp"
+#include "cablecue/core/tracking_error.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/fault_monitor.hpp"
 #include "cablecue/daemon/realtime.hpp"
@@ -42,7 +43,7 @@ struct CycleRequest {
   enum class Kind : std::uint8_t {
     kOperator,          ///< `command`
     kWeights,           ///< `weights` (only the given diagonals change)
-    kLiveSettings,      ///< `weights_all`, `neutral_position`, `input_reference` (SIGHUP reload)
+    kLiveSettings,      ///< `weights` (all four), `neutral_position`, `input_reference` (SIGHUP)
     kShutdown,          ///< stop the platform safely, disable the drives, then end the loop
     kInjectQpFailures,  ///< test hook: the next `count` QPs count as failed
     kInjectStall,       ///< test hook: busy-wait `count` µs in each of the next `repeat` cycles
@@ -50,8 +51,7 @@ struct CycleRequest {
   Kind kind = Kind::kOperator;
   std::uint64_t id = 0;  ///< echoed in the acknowledgement
   OperatorCommand command = OperatorCommand::kNone;
-  CostWeights weights_all{};
-  std::array<bool, 4> weights_given{};  ///< output, state, terminal state, input
+  CostWeightsUpdate weights{};
   Vector3 neutral_position = Vector3::Zero();
   InputReferenceMode input_reference = InputReferenceMode::kStaticEquilibrium;
   double uniform_input_reference_kN = 5.0;
@@ -114,14 +114,6 @@ struct DriveStatus {
   double torque_setpoint_Nm = 0.0;
 };
 
-/// RMS tracking errors (paper eq. 10) over the cycles spent tracking a fresh reference at full
-/// gain: y(x̂, measured forces) against the source's reference.
-struct TrackingErrors {
-  std::uint64_t samples = 0;
-  double e_f = 0.0;
-  double e_omega = 0.0;
-  double e_y = 0.0;
-};
 
 /// A consistent snapshot of the cycle for the status command (trivially copyable).
 struct CycleStatus {
@@ -220,6 +212,8 @@ class ControlCycle {
   /// Cycle thread / tests.
   const Supervisor& supervisor() const { return supervisor_; }
   const CycleStatistics& statistics() const { return stats_; }
+  /// RMS tracking errors (paper eq. 10) over the cycles spent tracking a fresh reference at full
+  /// gain: y(x̂, measured forces) against the source's reference.
   TrackingErrors tracking() const;
   void set_realtime(bool realtime) { realtime_ = realtime; }
 
@@ -285,8 +279,7 @@ class ControlCycle {
   bool playback_ended_ = false;
   CostWeights cueing_weights_;
   Vector3 cueing_neutral_ = Vector3::Zero();
-  double sum_ef2_ = 0.0, sum_ew2_ = 0.0, sum_ey2_ = 0.0;
-  std::uint64_t tracking_samples_ = 0;
+  TrackingErrorAccumulator tracking_;
   bool realtime_ = false;
   Input force_measured_ = Input::Zero();  // N, each cable's latest fresh reading
   CycleRecord record_;                    // this cycle's, filled once
