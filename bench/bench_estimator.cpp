@@ -4,7 +4,7 @@
 
 #include <vector>
 
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "estimator_harness.hpp"
 
 namespace {

@@ -1,9 +1,9 @@
 // RK4 step with exact sensitivities: the per-stage cost of the RTI preparation phase.
 #include <benchmark/benchmark.h>
 
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/rk4.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/model/rk4.hpp"
 
 namespace {
 

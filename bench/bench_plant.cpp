@@ -3,9 +3,9 @@
 
 #include <cmath>
 
-#include "cablecue/core/drives_plant.hpp"
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/rigid_body_plant.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
 
 namespace {
 

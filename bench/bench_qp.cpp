@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "cable_robot_qp.hpp"
-#include "cablecue/core/qp_solver.hpp"
+#include "cablecue/qp/qp_solver.hpp"
 
 namespace {
 

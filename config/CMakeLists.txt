@@ -18,7 +18,7 @@ add_library(cablecue_config STATIC
 # daemon's libraries do not depend on config, so there is no cycle). Its include directory also
 # provides the header-only parts of DaemonSettings (realtime.hpp, supervisor.hpp).
 target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_config PUBLIC cablecue_core cablecue_estimator cablecue_drivers
+target_link_libraries(cablecue_config PUBLIC cablecue_model cablecue_control cablecue_plant cablecue_estimator cablecue_drivers
                       cablecue_daemon_io yaml-cpp cablecue_options)
 # Only the configuration's path lookup needs the source tree (config_path.hpp); nothing else of
 # the product is compiled with it, so a binary does not depend on where it was built.

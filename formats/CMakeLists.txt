@@ -3,4 +3,4 @@
 # reference files: the daemon's playback must not depend on tools/.
 add_library(cablecue_formats STATIC src/reference_csv.cpp)
 target_include_directories(cablecue_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cablecue_formats PUBLIC cablecue_core cablecue_options)
+target_link_libraries(cablecue_formats PUBLIC cablecue_model cablecue_control cablecue_options)

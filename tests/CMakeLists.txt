@@ -15,14 +15,14 @@ endfunction()
 # The cable-robot QP generator, shared by the QP tests and bench_qp.
 add_library(cablecue_bench_support STATIC support/cable_robot_qp.cpp)
 target_include_directories(cablecue_bench_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(cablecue_bench_support PUBLIC cablecue_qp cablecue_core cablecue_options)
+target_link_libraries(cablecue_bench_support PUBLIC cablecue_qp cablecue_control cablecue_model cablecue_options)
 
 # The drives plant in a loop (tests/support/estimator_harness), shared by the estimator's tests
 # and bench_estimator.
 add_library(cablecue_estimator_harness STATIC support/estimator_harness.cpp)
 target_include_directories(cablecue_estimator_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(cablecue_estimator_harness
-  PUBLIC cablecue_estimator cablecue_plant cablecue_core cablecue_options)
+  PUBLIC cablecue_estimator cablecue_plant cablecue_model cablecue_options)
 
 add_subdirectory(unit)
 add_subdirectory(hil)

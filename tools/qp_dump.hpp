@@ -13,7 +13,7 @@
 #include <optional>
 #include <string>
 
-#include "cablecue/core/ocp_qp.hpp"
+#include "cablecue/qp/ocp_qp.hpp"
 
 namespace cablecue::tools {
 

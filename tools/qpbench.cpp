@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "cablecue/core/qp_solver.hpp"
+#include "cablecue/qp/qp_solver.hpp"
 #include "cablecue/platform/clock.hpp"
 #include "qp_dump.hpp"
 

@@ -3,8 +3,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/robot_model.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/robot_model.hpp"
 
 namespace cablecue::config {
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "cablecue/core/winch.hpp"
+#include "cablecue/model/winch.hpp"
 
 namespace cablecue::drivers {
 

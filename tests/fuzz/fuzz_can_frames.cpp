@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "../support/allocation_counter.hpp"
-#include "cablecue/core/winch.hpp"
+#include "cablecue/model/winch.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "cablecue/drivers/fake_can_bus.hpp"

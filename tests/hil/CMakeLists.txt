@@ -1,7 +1,7 @@
 # HIL tests (label hil): cablecue-sim and a test master on a real vcan — natively, or inside
 # User-Mode Linux where the kernel has no CAN (tests/hil/run-on-vcan) — checked from candump.
 add_executable(hil_master hil_master.cpp)
-target_link_libraries(hil_master PRIVATE cablecue_drivers cablecue_core CLI11::CLI11 cablecue_options)
+target_link_libraries(hil_master PRIVATE cablecue_drivers cablecue_model CLI11::CLI11 cablecue_options)
 set_target_properties(hil_master PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 
 foreach(scenario run loss heartbeat-loss emcy bus-off kill)

@@ -16,9 +16,9 @@
 #include <string>
 #include <vector>
 
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/robot_model.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/model/robot_model.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
 #include "cablecue/drivers/socketcan_bus.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"

@@ -4,9 +4,9 @@
 #include <numbers>
 #include <stdexcept>
 
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/rk4.hpp"
-#include "cablecue/core/robot_model.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/rk4.hpp"
+#include "cablecue/model/robot_model.hpp"
 
 namespace cablecue::bench {
 

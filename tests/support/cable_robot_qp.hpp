@@ -8,9 +8,9 @@
 
 #include <vector>
 
-#include "cablecue/core/controller_settings.hpp"
-#include "cablecue/core/ocp_qp.hpp"
-#include "cablecue/core/types.hpp"
+#include "cablecue/control/controller_settings.hpp"
+#include "cablecue/qp/ocp_qp.hpp"
+#include "cablecue/model/types.hpp"
 
 namespace cablecue::bench {
 

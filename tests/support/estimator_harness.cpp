@@ -4,8 +4,8 @@
 #include <limits>
 #include <numbers>
 
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/quaternion.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/quaternion.hpp"
 
 namespace cablecue::harness {
 

@@ -7,11 +7,11 @@
 
 #include <vector>
 
-#include "cablecue/core/drives_plant.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/robot_model.hpp"
-#include "cablecue/core/state_estimator.hpp"
-#include "cablecue/core/winch_measurements.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/model/robot_model.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
+#include "cablecue/model/winch_measurements.hpp"
 
 namespace cablecue::harness {
 

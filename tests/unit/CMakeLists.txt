@@ -1,4 +1,4 @@
-cablecue_add_test(test_model unit SOURCES test_model.cpp LIBS cablecue_core)
+cablecue_add_test(test_model unit SOURCES test_model.cpp LIBS cablecue_model cablecue_control)
 cablecue_add_test(test_qp unit SOURCES test_qp.cpp qp_test_support.cpp ../support/allocation_counter.cpp
   LIBS cablecue_qp cablecue_bench_support)
 cablecue_add_test(test_qp_dump unit SOURCES test_qp_dump.cpp qp_test_support.cpp
@@ -6,11 +6,10 @@ cablecue_add_test(test_qp_dump unit SOURCES test_qp_dump.cpp qp_test_support.cpp
 target_compile_definitions(test_qp_dump PRIVATE CABLECUE_QPBENCH="$<TARGET_FILE:cablecue-qpbench>")
 add_dependencies(test_qp_dump cablecue-qpbench)
 # Eigen's allocation check is an assertion: the solver's sources again, with it enabled.
-set(CABLECUE_QP_SOURCES ocp_qp.cpp qp_solver.cpp qp_solver_fixed.cpp qp_solver_dynamic.cpp)
-list(TRANSFORM CABLECUE_QP_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/core/src/)
 cablecue_add_test(test_qp_no_malloc unit
   SOURCES test_qp_no_malloc.cpp qp_test_support.cpp ${CABLECUE_QP_SOURCES} LIBS Eigen3::Eigen)
-target_include_directories(test_qp_no_malloc PRIVATE ${PROJECT_SOURCE_DIR}/core/include)
+target_include_directories(test_qp_no_malloc PRIVATE ${PROJECT_SOURCE_DIR}/core/qp/include
+  ${PROJECT_SOURCE_DIR}/core/model/include)
 target_compile_definitions(test_qp_no_malloc PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 target_compile_options(test_qp_no_malloc PRIVATE -UNDEBUG)
 # (qp tests)
@@ -32,7 +31,7 @@ cablecue_add_test(test_winch_drives unit SOURCES test_winch_drives.cpp LIBS cabl
 cablecue_add_test(test_rti_controller unit
   SOURCES test_rti_controller.cpp ../support/allocation_counter.cpp
   LIBS cablecue_control cablecue_plant)
-cablecue_add_test(test_maneuver unit SOURCES test_maneuver.cpp LIBS cablecue_maneuver cablecue_core)
+cablecue_add_test(test_maneuver unit SOURCES test_maneuver.cpp LIBS cablecue_maneuver cablecue_model)
 # (maneuver tests)
 cablecue_add_test(test_state_estimator unit
   SOURCES test_state_estimator.cpp test_state_estimator_kinematics.cpp
@@ -68,7 +67,7 @@ set_tests_properties(test_cablecued_cli PROPERTIES LABELS unit TIMEOUT 120)
 cablecue_add_test(test_washout unit SOURCES test_washout.cpp ../support/allocation_counter.cpp
   LIBS cablecue_replay cablecue_plant)
 cablecue_add_test(test_controlled_stop unit
-  SOURCES test_controlled_stop.cpp ../support/allocation_counter.cpp LIBS cablecue_core)
+  SOURCES test_controlled_stop.cpp ../support/allocation_counter.cpp LIBS cablecue_control)
 cablecue_add_test(test_prediction unit SOURCES test_prediction.cpp ../support/allocation_counter.cpp
   LIBS cablecue_replay)
 add_test(NAME test_sweep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_sweep.sh ${CMAKE_BINARY_DIR})

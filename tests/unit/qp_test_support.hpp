@@ -6,7 +6,7 @@
 
 #include <Eigen/Core>
 
-#include "cablecue/core/ocp_qp.hpp"
+#include "cablecue/qp/ocp_qp.hpp"
 
 namespace cablecue::testing {
 

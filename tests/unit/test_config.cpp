@@ -14,7 +14,7 @@
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/config/live_settings.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/robot_model.hpp"
+#include "cablecue/model/robot_model.hpp"
 
 namespace cablecue::config {
 namespace {

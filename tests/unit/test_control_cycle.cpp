@@ -15,8 +15,8 @@
 #include <thread>
 
 #include "../support/allocation_counter.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/plant_settings.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"
 #include "drive_simulator.hpp"

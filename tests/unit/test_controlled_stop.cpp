@@ -7,9 +7,9 @@
 #include <cmath>
 
 #include "../support/allocation_counter.hpp"
-#include "cablecue/core/controlled_stop.hpp"
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/rk4.hpp"
+#include "cablecue/control/controlled_stop.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/model/rk4.hpp"
 
 namespace cablecue {
 namespace {

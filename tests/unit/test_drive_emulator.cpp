@@ -8,8 +8,8 @@
 #include <numbers>
 #include <vector>
 
-#include "cablecue/core/drives_plant.hpp"
-#include "cablecue/core/winch.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/model/winch.hpp"
 #include "cablecue/drivers/canopen.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "cablecue/drivers/fake_can_bus.hpp"

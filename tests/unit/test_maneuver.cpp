@@ -11,7 +11,7 @@
 #include <set>
 #include <sstream>
 
-#include "cablecue/core/quaternion.hpp"
+#include "cablecue/model/quaternion.hpp"
 #include "maneuver/car_track.hpp"
 #include "maneuver/helicopter_track.hpp"
 #include "maneuver/maneuver.hpp"

@@ -6,11 +6,11 @@
 #include <limits>
 #include <random>
 
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/rk4.hpp"
-#include "cablecue/core/robot_model.hpp"
-#include "cablecue/core/tracking_error.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/model/rk4.hpp"
+#include "cablecue/model/robot_model.hpp"
+#include "cablecue/control/tracking_error.hpp"
 
 namespace cablecue {
 namespace {

@@ -12,12 +12,12 @@
 #include <random>
 #include <vector>
 
-#include "cablecue/core/drives_plant.hpp"
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/rigid_body_plant.hpp"
-#include "cablecue/core/rk4.hpp"
-#include "cablecue/core/winch.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
+#include "cablecue/model/rk4.hpp"
+#include "cablecue/model/winch.hpp"
 
 // Allocation counter: malloc, calloc and realloc (operator new goes through malloc) are
 // interposed for this executable and the shared SUNDIALS libraries. Sanitizers interpose them

@@ -2,7 +2,7 @@
 // rest stays rest — at the configured gravity —, a sustained cue held for its longest time constant, an oscillation decays
 // fast, a damped trend), its parameter checks, no allocation in predict(), and its purpose in
 // closed loop: better than `constant` on a maneuver it was not fitted on.
-#include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/control/reference_prediction.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/config/configuration.hpp"
-#include "cablecue/core/robot_model.hpp"
+#include "cablecue/model/robot_model.hpp"
 #include "replay.hpp"
 
 namespace cablecue {

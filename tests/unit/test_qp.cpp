@@ -15,7 +15,7 @@
 
 #include "../support/allocation_counter.hpp"
 #include "cable_robot_qp.hpp"
-#include "cablecue/core/qp_solver.hpp"
+#include "cablecue/qp/qp_solver.hpp"
 #include "qp_test_support.hpp"
 
 namespace cablecue {

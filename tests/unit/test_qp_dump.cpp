@@ -13,7 +13,7 @@
 #include <string>
 
 #include "cable_robot_qp.hpp"
-#include "cablecue/core/qp_solver.hpp"
+#include "cablecue/qp/qp_solver.hpp"
 #include "qp_dump.hpp"
 #include "qp_test_support.hpp"
 

@@ -6,7 +6,7 @@
 #include <limits>
 #include <random>
 
-#include "cablecue/core/qp_solver.hpp"
+#include "cablecue/qp/qp_solver.hpp"
 #include "qp_test_support.hpp"
 
 #ifndef EIGEN_RUNTIME_NO_MALLOC

@@ -5,9 +5,9 @@
 #include <cmath>
 
 #include "../support/allocation_counter.hpp"
-#include "cablecue/core/rigid_body_plant.hpp"
-#include "cablecue/core/rk4.hpp"
-#include "cablecue/core/rti_controller.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
+#include "cablecue/model/rk4.hpp"
+#include "cablecue/control/rti_controller.hpp"
 
 namespace cablecue {
 namespace {

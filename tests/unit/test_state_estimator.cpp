@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "../support/allocation_counter.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "estimator_test_support.hpp"
 
 namespace cablecue {

@@ -5,8 +5,8 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "estimator_test_support.hpp"
 
 namespace cablecue {

@@ -8,7 +8,7 @@
 #include <random>
 #include <vector>
 
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "estimator_test_support.hpp"
 
 namespace cablecue {

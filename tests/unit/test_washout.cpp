@@ -1,7 +1,7 @@
 // The classical washout baseline: filter discretisation, holding at rest, tilt coordination
 // with its rate and angle limits, washout of sustained cues back to neutral, force bounds,
 // parameter checks, no allocation per step, and the closed-loop replay of a shipped maneuver.
-#include "cablecue/core/washout.hpp"
+#include "cablecue/control/washout.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,8 +14,8 @@
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/config/configuration.hpp"
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/rigid_body_plant.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
 #include "replay.hpp"
 
 namespace cablecue {

@@ -11,8 +11,8 @@
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
-#include "cablecue/core/reference_prediction.hpp"
-#include "cablecue/core/washout.hpp"
+#include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/control/washout.hpp"
 #include "replay.hpp"
 
 int main(int argc, char** argv) {
@@ -55,10 +55,10 @@ int main(int argc, char** argv) {
   std::vector<std::string> washout_settings, predictor_settings;
   app.add_option("--predictor-parameter", predictor_settings,
                  "With --strategy decay|predict: NAME=VALUE overriding a parameter of the decay "
-                 "predictor (repeatable; see core/include/cablecue/core/reference_prediction.hpp)");
+                 "predictor (repeatable; see core/control/include/cablecue/control/reference_prediction.hpp)");
   app.add_option("--washout-parameter", washout_settings,
                  "With --controller washout: NAME=VALUE overriding a washout parameter "
-                 "(repeatable; see core/include/cablecue/core/washout.hpp)");
+                 "(repeatable; see core/control/include/cablecue/control/washout.hpp)");
   app.add_option("--plant", options.plant,
                  "Plant: ideal (paper model, commanded forces applied) or drives (winches, "
                  "elastic cables, torque path of the daemon)")

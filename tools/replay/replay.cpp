@@ -8,14 +8,14 @@
 #include <vector>
 
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/drives_plant.hpp"
-#include "cablecue/core/force_distribution.hpp"
-#include "cablecue/core/quaternion.hpp"
-#include "cablecue/core/rigid_body_plant.hpp"
-#include "cablecue/core/rti_controller.hpp"
-#include "cablecue/core/tracking_error.hpp"
-#include "cablecue/core/washout.hpp"
-#include "cablecue/core/winch.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/quaternion.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
+#include "cablecue/control/rti_controller.hpp"
+#include "cablecue/control/tracking_error.hpp"
+#include "cablecue/control/washout.hpp"
+#include "cablecue/model/winch.hpp"
 #include "cablecue/platform/clock.hpp"
 #include "qp_dump.hpp"
 

@@ -12,8 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "cablecue/config/configuration.hpp"
-#include "cablecue/core/reference_prediction.hpp"
-#include "cablecue/core/washout.hpp"
+#include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/control/washout.hpp"
 #include "cablecue/formats/reference_csv.hpp"
 
 namespace cablecue::tools {

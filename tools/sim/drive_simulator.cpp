@@ -9,8 +9,8 @@
 #include <limits>
 #include <sstream>
 
-#include "cablecue/core/robot_model.hpp"
-#include "cablecue/core/winch.hpp"
+#include "cablecue/model/robot_model.hpp"
+#include "cablecue/model/winch.hpp"
 
 namespace cablecue::sim {
 

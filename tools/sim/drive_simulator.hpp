@@ -13,10 +13,10 @@
 #include <string>
 #include <vector>
 
-#include "cablecue/core/drives_plant.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/plant_settings.hpp"
-#include "cablecue/core/winch_measurements.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
+#include "cablecue/model/winch_measurements.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "impaired_bus.hpp"

@@ -23,8 +23,8 @@
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/plant_settings.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 #include "cablecue/drivers/socketcan_bus.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"

@@ -16,8 +16,8 @@
 
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/controller_settings.hpp"
-#include "cablecue/core/machine.hpp"
+#include "cablecue/control/controller_settings.hpp"
+#include "cablecue/model/machine.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 
 namespace cablecue::config {

@@ -27,10 +27,10 @@
 #include <vector>
 
 #include "cablecue/config/diagnostics.hpp"
-#include "cablecue/core/controller_settings.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/plant_settings.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/control/controller_settings.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 

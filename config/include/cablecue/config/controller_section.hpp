@@ -10,9 +10,9 @@
 
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/controller_settings.hpp"
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/control/controller_settings.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/control/reference_prediction.hpp"
 
 namespace cablecue::config {
 

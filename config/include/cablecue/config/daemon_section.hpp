@@ -16,7 +16,7 @@
 
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/controller_settings.hpp"
+#include "cablecue/control/controller_settings.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 
 namespace cablecue::config {

@@ -8,8 +8,8 @@
 
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/controller_settings.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/control/controller_settings.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 
 namespace cablecue::config {

@@ -7,7 +7,7 @@
 
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/machine.hpp"
+#include "cablecue/model/machine.hpp"
 
 namespace cablecue::config {
 

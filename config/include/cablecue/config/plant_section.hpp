@@ -5,7 +5,7 @@
 
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/core/plant_settings.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 
 namespace cablecue::config {
 

@@ -8,11 +8,11 @@
 
 #include <cstdint>
 
-#include "cablecue/core/controlled_stop.hpp"
-#include "cablecue/core/reference_prediction.hpp"
-#include "cablecue/core/rti_controller.hpp"
-#include "cablecue/core/state_estimator.hpp"
-#include "cablecue/core/washout.hpp"
+#include "cablecue/control/controlled_stop.hpp"
+#include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/control/rti_controller.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
+#include "cablecue/control/washout.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/realtime.hpp"
 #include "cablecue/daemon/reference_input.hpp"

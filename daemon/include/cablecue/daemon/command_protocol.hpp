@@ -26,8 +26,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cablecue/core/cost_weights.hpp"
-#include "cablecue/core/types.hpp"
+#include "cablecue/control/cost_weights.hpp"
+#include "cablecue/model/types.hpp"
 
 namespace cablecue::daemon {
 

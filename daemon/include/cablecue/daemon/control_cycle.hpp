@@ -22,12 +22,12 @@
 #include <cstdint>
 #include <memory>
 
-#include "cablecue/core/reference_prediction.hpp"
-#include "cablecue/core/rti_controller.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/control/rti_controller.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/cable_controller.hpp"
 #include "cablecue/daemon/cycle_record.hpp"
-#include "cablecue/core/tracking_error.hpp"
+#include "cablecue/control/tracking_error.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/fault_monitor.hpp"
 #include "cablecue/daemon/realtime.hpp"

@@ -5,8 +5,8 @@
 
 #include <cstdint>
 
-#include "cablecue/core/rti_controller.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/control/rti_controller.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/reference_input.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/daemon/telemetry.hpp"

@@ -7,8 +7,8 @@
 #include <cstdint>
 #include <filesystem>
 
-#include "cablecue/core/controlled_stop.hpp"
-#include "cablecue/core/types.hpp"
+#include "cablecue/control/controlled_stop.hpp"
+#include "cablecue/model/types.hpp"
 #include "cablecue/daemon/command_server.hpp"   // CommandServerSettings
 #include "cablecue/daemon/realtime.hpp"         // RealtimeSettings
 #include "cablecue/daemon/reference_input.hpp"  // ReferenceInputSettings, ReferenceBounds

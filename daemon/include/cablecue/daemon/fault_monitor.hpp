@@ -6,8 +6,8 @@
 
 #include <cstdint>
 
-#include "cablecue/core/rti_controller.hpp"
-#include "cablecue/core/state_estimator.hpp"
+#include "cablecue/control/rti_controller.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/drivers/winch_drives.hpp"

@@ -31,10 +31,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/reference_prediction.hpp"
-#include "cablecue/core/robot_model.hpp"
-#include "cablecue/core/types.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/model/robot_model.hpp"
+#include "cablecue/model/types.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {

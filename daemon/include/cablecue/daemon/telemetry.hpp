@@ -24,7 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cablecue/core/types.hpp"
+#include "cablecue/model/types.hpp"
 
 namespace cablecue::daemon {
 

@@ -10,8 +10,8 @@
 
 #include <cstdint>
 
-#include "cablecue/core/machine.hpp"
-#include "cablecue/core/winch_measurements.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/model/winch_measurements.hpp"
 
 #include "cablecue/drivers/can_bus.hpp"
 #include "cablecue/drivers/can_settings.hpp"

@@ -11,10 +11,10 @@
 
 #include <cstdint>
 
-#include "cablecue/core/types.hpp"
-#include "cablecue/core/winch.hpp"
-#include "cablecue/core/imu_measurement.hpp"
-#include "cablecue/core/winch_measurements.hpp"
+#include "cablecue/model/types.hpp"
+#include "cablecue/model/winch.hpp"
+#include "cablecue/model/imu_measurement.hpp"
+#include "cablecue/model/winch_measurements.hpp"
 #include "cablecue/drivers/can_bus.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
 #include "cablecue/drivers/drive_command.hpp"

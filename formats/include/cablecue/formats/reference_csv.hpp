@@ -13,7 +13,7 @@
 #include <string_view>
 #include <vector>
 
-#include "cablecue/core/reference_prediction.hpp"
+#include "cablecue/control/reference_prediction.hpp"
 
 namespace cablecue::formats {
 
