@@ -3,8 +3,8 @@
 
 #include <cmath>
 
-#include "cablecue/plant/drives_plant.hpp"
 #include "cablecue/model/force_distribution.hpp"
+#include "cablecue/plant/drives_plant.hpp"
 #include "cablecue/plant/rigid_body_plant.hpp"
 
 namespace {
@@ -26,7 +26,7 @@ Input moving_forces(const RobotModel& model) {
 }
 
 void BM_RigidBodyPlantStep(benchmark::State& st) {
-  RigidBodyPlant plant{default_machine(), PlantSettings{}};
+  plant::RigidBodyPlant plant{default_machine(), plant::PlantSettings{}};
   const Input u = moving_forces(plant.model());
   State x0 = neutral_state();
   x0.segment<3>(idx::kVelocity) << 0.3, -0.2, 0.1;
@@ -36,7 +36,7 @@ void BM_RigidBodyPlantStep(benchmark::State& st) {
     benchmark::DoNotOptimize(plant.step(u, kStep));
     benchmark::DoNotOptimize(plant.state().data());
   }
-  const IntegratorStatistics s = plant.statistics();
+  const plant::IntegratorStatistics s = plant.statistics();
   st.counters["cvodes_steps"] =
       benchmark::Counter(static_cast<double>(s.steps), benchmark::Counter::kAvgIterations);
   st.counters["rhs_evals"] = benchmark::Counter(static_cast<double>(s.rhs_evaluations),
@@ -50,7 +50,8 @@ void BM_DrivesPlantStep(benchmark::State& st) {
   const State x0 = neutral_state();
   Input signs;
   signs << 1, -1, 1, -1, 1, -1, 1, -1;
-  DrivesPlant plant{machine, PlantSettings{}, calibration_at_pose(model, x0, Input::Zero(), signs)};
+  plant::DrivesPlant plant{machine, plant::PlantSettings{},
+                           calibration_at_pose(model, x0, Input::Zero(), signs)};
   const Input hold = distribute_forces(structure_matrix(model, x0), static_wrench(model, x0),
                                        Input::Constant(5000.0), 1000.0, 9000.0)
                          .forces;
@@ -60,7 +61,7 @@ void BM_DrivesPlantStep(benchmark::State& st) {
     benchmark::DoNotOptimize(plant.step(torque, kStep));
     benchmark::DoNotOptimize(plant.state().data());
   }
-  const IntegratorStatistics s = plant.statistics();
+  const plant::IntegratorStatistics s = plant.statistics();
   st.counters["cvodes_steps"] =
       benchmark::Counter(static_cast<double>(s.steps), benchmark::Counter::kAvgIterations);
   st.counters["rhs_evals"] = benchmark::Counter(static_cast<double>(s.rhs_evaluations),

@@ -22,14 +22,14 @@ void BM_SolveCableRobotQp(benchmark::State& st) {
   bench::CableRobotQpOptions o;
   o.horizon = static_cast<int>(st.range(0));
   const bench::CableRobotQp cr = bench::make_cable_robot_qp(o);
-  OcpQpSolver solver(cr.qp.dims());
-  OcpQpSolution sol(cr.qp.dims());
+  qp::OcpQpSolver solver(cr.qp.dims());
+  qp::OcpQpSolution sol(cr.qp.dims());
   for (auto _ : st) {
     solver.solve(cr.qp, sol);
     benchmark::DoNotOptimize(sol.x.back().data());
     benchmark::ClobberMemory();
   }
-  if (sol.status != QpStatus::kSolved) st.SkipWithError(to_string(sol.status));
+  if (sol.status != qp::QpStatus::kSolved) st.SkipWithError(to_string(sol.status));
   st.counters["iterations"] = sol.iterations;
   st.counters["solve_time"] =
       benchmark::Counter(static_cast<double>(st.iterations()),
@@ -65,8 +65,8 @@ bool check_linear_growth() {
     bench::CableRobotQpOptions o;
     o.horizon = n;
     const bench::CableRobotQp cr = bench::make_cable_robot_qp(o);
-    OcpQpSolver solver(cr.qp.dims());
-    OcpQpSolution sol(cr.qp.dims());
+    qp::OcpQpSolver solver(cr.qp.dims());
+    qp::OcpQpSolution sol(cr.qp.dims());
     const int repeats = std::max(5, 4000 / n);
     double best = 1e300;
     for (int batch = 0; batch < 7; ++batch) {

@@ -20,7 +20,7 @@
 
 namespace {
 
-using cablecue::CostWeightsUpdate;
+using cablecue::control::CostWeightsUpdate;
 using cablecue::daemon::CommandReply;
 using nlohmann::json;
 

@@ -14,7 +14,7 @@ namespace {
 using nlohmann::json;
 
 double finite_bound(double v) {
-  return std::clamp(v, -kInfiniteBound, kInfiniteBound);
+  return std::clamp(v, -qp::kInfiniteBound, qp::kInfiniteBound);
 }
 
 json vector_json(const Eigen::VectorXd& v, bool bound = false) {
@@ -131,7 +131,7 @@ Eigen::Index list_length(const json& obj, const std::string& path, const char* k
   return static_cast<Eigen::Index>(j.size());
 }
 
-OcpQp parse(const json& root) {
+qp::OcpQp parse(const json& root) {
   if (!root.is_object()) fail("(root)", "an object", kind(root));
   const json& jn = member(root, "", "N");
   if (!jn.is_number_integer()) fail("N", "an integer", kind(jn));
@@ -143,7 +143,7 @@ OcpQp parse(const json& root) {
   const json& jst = member(root, "", "stages");
   list(jst, "stages", static_cast<std::size_t>(n + 1));
 
-  OcpQpDims d;
+  qp::OcpQpDims d;
   d.horizon = n;
   for (int k = 0; k <= n; ++k) {
     const json& s = jst[static_cast<std::size_t>(k)];
@@ -160,12 +160,12 @@ OcpQp parse(const json& root) {
          "a list of " + std::to_string(jx0.size()));
   if (const std::string why = d.validate(); !why.empty()) fail("stages", "valid sizes", why);
 
-  OcpQp qp(d);
+  qp::OcpQp qp(d);
   qp.x0 = read_vector(jx0, "x0", d.nx[0]);
   for (int k = 0; k <= n; ++k) {
     const auto ks = static_cast<std::size_t>(k);
     const json& s = jst[ks];
-    OcpQpStage& st = qp.stages[ks];
+    qp::OcpQpStage& st = qp.stages[ks];
     const std::string at = "stages[" + std::to_string(k) + "]";
     const int nx = d.nx[ks], nu = d.nu[ks];
     st.Q = read_matrix(member(s, at, "Q"), at + ".Q", nx, nx);
@@ -192,14 +192,14 @@ OcpQp parse(const json& root) {
 
 }  // namespace
 
-std::string qp_dump_string(const OcpQp& qp) {
+std::string qp_dump_string(const qp::OcpQp& qp) {
   const int n = qp.horizon();
   json root;
   root["N"] = n;
   root["x0"] = vector_json(qp.x0);
   json stages = json::array();
   for (int k = 0; k <= n; ++k) {
-    const OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
+    const qp::OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
     json js;
     if (k < n) {
       js["A"] = matrix_json(s.A);
@@ -227,7 +227,7 @@ std::string qp_dump_string(const OcpQp& qp) {
   return root.dump();
 }
 
-bool write_qp_dump(const std::filesystem::path& path, const OcpQp& qp, std::string& error) {
+bool write_qp_dump(const std::filesystem::path& path, const qp::OcpQp& qp, std::string& error) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) {
     error = path.string() + ": cannot open for writing";
@@ -242,8 +242,8 @@ bool write_qp_dump(const std::filesystem::path& path, const OcpQp& qp, std::stri
   return true;
 }
 
-std::optional<OcpQp> parse_qp_dump(const std::string& text, const std::string& source,
-                                   std::string& error) {
+std::optional<qp::OcpQp> parse_qp_dump(const std::string& text, const std::string& source,
+                                       std::string& error) {
   json root;
   try {
     root = json::parse(text);
@@ -261,7 +261,7 @@ std::optional<OcpQp> parse_qp_dump(const std::string& text, const std::string& s
   return std::nullopt;
 }
 
-std::optional<OcpQp> read_qp_dump(const std::filesystem::path& path, std::string& error) {
+std::optional<qp::OcpQp> read_qp_dump(const std::filesystem::path& path, std::string& error) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     error = path.string() + ": cannot open for reading";

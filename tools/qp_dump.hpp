@@ -18,17 +18,17 @@
 namespace cablecue::tools {
 
 /// The dump of qp as JSON text (numbers round-trip exactly).
-std::string qp_dump_string(const OcpQp& qp);
+std::string qp_dump_string(const qp::OcpQp& qp);
 
 /// Writes the dump of qp to path. Returns false and sets error on failure.
-bool write_qp_dump(const std::filesystem::path& path, const OcpQp& qp, std::string& error);
+bool write_qp_dump(const std::filesystem::path& path, const qp::OcpQp& qp, std::string& error);
 
 /// Parses a dump. On failure returns nothing and sets error to
 /// "SOURCE: JSON.PATH: expected WHAT, got WHAT" (or the JSON syntax error with its byte offset).
-std::optional<OcpQp> parse_qp_dump(const std::string& text, const std::string& source,
-                                   std::string& error);
+std::optional<qp::OcpQp> parse_qp_dump(const std::string& text, const std::string& source,
+                                       std::string& error);
 
 /// Reads and parses the dump in path (errors as parse_qp_dump, source = path).
-std::optional<OcpQp> read_qp_dump(const std::filesystem::path& path, std::string& error);
+std::optional<qp::OcpQp> read_qp_dump(const std::filesystem::path& path, std::string& error);
 
 }  // namespace cablecue::tools

@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "cablecue/qp/qp_solver.hpp"
 #include "cablecue/platform/clock.hpp"
+#include "cablecue/qp/qp_solver.hpp"
 #include "qp_dump.hpp"
 
 namespace {
@@ -19,7 +19,9 @@ namespace {
 using namespace cablecue;
 namespace fs = std::filesystem;
 
-double thread_us() { return 1e-3 * static_cast<double>(platform::thread_cpu_ns()); }
+double thread_us() {
+  return 1e-3 * static_cast<double>(platform::thread_cpu_ns());
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -31,7 +33,7 @@ double median(std::vector<double> v) {
 struct QpResult {
   std::string file;
   int horizon = 0;
-  QpStatus status = QpStatus::kInvalidInput;
+  qp::QpStatus status = qp::QpStatus::kInvalidInput;
   int iterations = 0;
   double solve_us = 0.0;  // median over the repeats
   double residual = 0.0;  // largest final residual
@@ -68,15 +70,15 @@ int main(int argc, char** argv) {
   int failed = 0;
   for (const fs::path& f : files) {
     std::string error;
-    const std::optional<OcpQp> qp = tools::read_qp_dump(f, error);
+    const std::optional<qp::OcpQp> qp = tools::read_qp_dump(f, error);
     if (!qp) {
       std::cerr << "cablecue-qpbench: " << error << '\n';
       read_errors = true;
       ++failed;
       continue;
     }
-    OcpQpSolver solver(qp->dims());
-    OcpQpSolution sol(qp->dims());
+    qp::OcpQpSolver solver(qp->dims());
+    qp::OcpQpSolution sol(qp->dims());
     std::vector<double> times;
     for (int r = 0; r < repeat; ++r) {
       const double t0 = thread_us();
@@ -90,7 +92,7 @@ int main(int argc, char** argv) {
                  median(times),
                  std::max({sol.residuals.stationarity, sol.residuals.equality,
                            sol.residuals.inequality, sol.residuals.complementarity})};
-    if (res.status != QpStatus::kSolved) ++failed;
+    if (res.status != qp::QpStatus::kSolved) ++failed;
     results.push_back(res);
   }
   if (files.empty()) {

@@ -212,7 +212,7 @@ void read_can_section(MapReader& r, CanSettings& s) {
 }
 
 void validate_can(const CanSettings& s, const MachineParameters* /*machine: nothing to check*/,
-                  const ControllerSettings* controller, Validator& v) {
+                  const control::ControllerSettings* controller, Validator& v) {
   const std::vector<std::string> messages = drivers::validate(s);
   // A repeated node id makes COB-IDs collide: report the cause only.
   const bool ids_wrong = std::any_of(messages.begin(), messages.end(), [](const std::string& m) {

@@ -111,7 +111,7 @@ ConfigResult<Configuration> load(const std::filesystem::path& path) {
   }
   // Checks against other sections run when those read cleanly (null otherwise).
   const MachineParameters* machine = machine_valid ? &cfg.machine : nullptr;
-  const ControllerSettings* controller = controller_clean ? &cfg.controller : nullptr;
+  const control::ControllerSettings* controller = controller_clean ? &cfg.controller : nullptr;
   const bool can_clean = clean[section_index("can")];
   const drivers::CanSettings* can = can_clean ? &cfg.can : nullptr;
   if (clean[section_index("estimator")]) {

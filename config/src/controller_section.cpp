@@ -8,7 +8,7 @@
 
 namespace cablecue::config {
 
-void read_controller_section(MapReader& r, ControllerSettings& s) {
+void read_controller_section(MapReader& r, control::ControllerSettings& s) {
   r.optional("sample_time", s.sample_time, RealRange::closed(0.001, 1.0));
   r.optional("horizon", s.horizon, IntRange{2, 1000});
   r.optional("output_weight", s.weights.output, RealRange::non_negative());
@@ -30,10 +30,10 @@ void read_controller_section(MapReader& r, ControllerSettings& s) {
   r.optional("input_reference", s.input_reference, kInputReferenceNames);
   r.optional("uniform_input_reference_kN", s.uniform_input_reference_kN, RealRange::positive());
   r.optional("neutral_position", s.neutral_position);
-  r.optional("prediction", s.prediction, OneOf{kPredictorNames});
+  r.optional("prediction", s.prediction, OneOf{control::kPredictorNames});
 
   MapReader q = r.map("qp", Presence::kOptional);
-  QpSettings& qp = s.qp;
+  qp::QpSettings& qp = s.qp;
   q.optional("max_iterations", qp.max_iterations, IntRange{0, 1000});
   q.optional("tol_stationarity", qp.tol_stationarity, RealRange::open(0.0, 1.0));
   q.optional("tol_equality", qp.tol_equality, RealRange::open(0.0, 1.0));
@@ -60,8 +60,8 @@ std::string vector_text(const Vector3& v) {
 }
 
 /// The platform held at rest at the neutral pose within the force bounds (DESIGN §4).
-void validate_static_equilibrium(const ControllerSettings& s, const MachineParameters& machine,
-                                 Validator& v) {
+void validate_static_equilibrium(const control::ControllerSettings& s,
+                                 const MachineParameters& machine, Validator& v) {
   const RobotModel model(machine);
   const State x = neutral_state(s.neutral_position);
   const Input lengths = cable_lengths(model, x);
@@ -92,7 +92,8 @@ void validate_static_equilibrium(const ControllerSettings& s, const MachineParam
 
 }  // namespace
 
-void validate_controller(const ControllerSettings& s, const MachineParameters& m, Validator& v) {
+void validate_controller(const control::ControllerSettings& s, const MachineParameters& m,
+                         Validator& v) {
   bool box_ok = true;
   for (int i = 0; i < 3; ++i) {
     const std::string pmin = "controller.position_min" + idx(i);

@@ -421,7 +421,7 @@ void report_io_finding(Validator& v, const std::string& map, const std::string& 
 }
 
 void check_inside_box(const Vector3& position, const std::string& key,
-                      const ControllerSettings& controller, Validator& v) {
+                      const control::ControllerSettings& controller, Validator& v) {
   for (int i = 0; i < 3; ++i) {
     const std::string index = '[' + std::to_string(i) + ']';
     v.at_least(key + index, position(i), controller.position_min(i),
@@ -461,7 +461,7 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
     sf.optional("force_check_delay_cycles", safety.force_check_delay_cycles, IntRange{0, 100});
     {
       MapReader cs = sf.map("controlled_stop", Presence::kOptional);
-      ControlledStopSettings& stop = safety.controlled_stop;
+      control::ControlledStopSettings& stop = safety.controlled_stop;
       cs.optional("enabled", s.supervisor.controlled_stop);
       cs.optional("deceleration", stop.deceleration, RealRange::positive());
       cs.optional("deceleration_max", stop.deceleration_max, RealRange::positive());
@@ -486,10 +486,10 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
   }
 }
 
-void validate_daemon(daemon::DaemonSettings& s, const ControllerSettings* controller,
+void validate_daemon(daemon::DaemonSettings& s, const control::ControllerSettings* controller,
                      Validator& v) {
   const std::size_t errors_before = v.diagnostics().error_count();
-  const ControlledStopSettings& stop = s.safety.controlled_stop;
+  const control::ControlledStopSettings& stop = s.safety.controlled_stop;
   v.at_least("daemon.safety.controlled_stop.deceleration_max", stop.deceleration_max,
              stop.deceleration, "daemon.safety.controlled_stop.deceleration");
   daemon::ReferenceSettings& reference = s.reference;

@@ -4,7 +4,7 @@
 
 namespace cablecue::config {
 
-void read_estimator_section(MapReader& r, EstimatorSettings& s) {
+void read_estimator_section(MapReader& r, estimator::EstimatorSettings& s) {
   r.optional("sample_time", s.sample_time, RealRange::positive());
 
   r.optional("max_iterations", s.max_iterations, IntRange{1, 100});
@@ -41,12 +41,13 @@ void read_estimator_section(MapReader& r, EstimatorSettings& s) {
   r.optional("innovation_gate", s.innovation_gate, RealRange::positive());
 }
 
-void validate_estimator(const EstimatorSettings& s, const ControllerSettings* controller,
+void validate_estimator(const estimator::EstimatorSettings& s,
+                        const control::ControllerSettings* controller,
                         const drivers::CanSettings* can, Validator& v) {
   const bool forces_ok =
       v.less("estimator.force_min", s.force_min, "estimator.force_max", s.force_max);
   // The estimator's own check, for anything the ranges above do not cover.
-  if (const char* key = find_invalid_setting(s); key != nullptr && forces_ok) {
+  if (const char* key = estimator::find_invalid_setting(s); key != nullptr && forces_ok) {
     v.error("estimator." + std::string(key), "rejected by the state estimator");
   }
   if (controller != nullptr && s.sample_time != controller->sample_time) {

@@ -27,11 +27,11 @@ bool is_live_key(std::string_view path) {
   return std::find(kLiveKeys.begin(), kLiveKeys.end(), path) != kLiveKeys.end();
 }
 
-LiveSettings live_settings(const ControllerSettings& s) {
+LiveSettings live_settings(const control::ControllerSettings& s) {
   return {s.weights, s.neutral_position, s.input_reference, s.uniform_input_reference_kN};
 }
 
-void apply_live_settings(const LiveSettings& live, ControllerSettings& s) {
+void apply_live_settings(const LiveSettings& live, control::ControllerSettings& s) {
   s.weights = live.weights;
   s.neutral_position = live.neutral_position;
   s.input_reference = live.input_reference;

@@ -2,7 +2,7 @@
 
 namespace cablecue::config {
 
-void read_plant_section(MapReader& r, PlantSettings& s) {
+void read_plant_section(MapReader& r, plant::PlantSettings& s) {
   r.optional("relative_tolerance", s.relative_tolerance, RealRange::left_open(0.0, 0.1));
   r.optional("absolute_tolerance", s.absolute_tolerance, RealRange::positive());
   r.optional("drives_relative_tolerance", s.drives_relative_tolerance,

@@ -18,7 +18,7 @@ constexpr double kStopConsistencyWindow = 0.25;
 
 // --- MPC ---------------------------------------------------------------------------------------
 
-MpcControl::MpcControl(RtiController& mpc, ReferencePredictor& predictor,
+MpcControl::MpcControl(control::RtiController& mpc, control::ReferencePredictor& predictor,
                        const ReferenceShaper& shaper)
     : mpc_(mpc), predictor_(predictor), shaper_(shaper), horizon_(kNy, mpc.horizon() + 1) {
   horizon_.colwise() = shaper.settings().neutral;
@@ -49,19 +49,21 @@ CableCommand MpcControl::step(const State& x, const Output& /*reference: the sha
   } else {
     consecutive_failures_ = 0;
   }
-  if (feedback_.qp_status == QpStatus::kSolved) ++solved_;
-  if (feedback_.qp_status == QpStatus::kMaxIterations) ++max_iterations_;
+  if (feedback_.qp_status == qp::QpStatus::kSolved) ++solved_;
+  if (feedback_.qp_status == qp::QpStatus::kMaxIterations) ++max_iterations_;
   return CableCommand{feedback_.u0, x, mpc_.predicted_state(1)};
 }
 
 // --- controlled stop ---------------------------------------------------------------------------
 
-StopControl::StopControl(const RtiController& mpc, const ControlledStopSettings& settings)
+StopControl::StopControl(const control::RtiController& mpc,
+                         const control::ControlledStopSettings& settings)
     : mpc_(mpc), settings_(settings) {}
 
-bool StopControl::trusted_for_stop(const StateEstimate& e) const noexcept {
+bool StopControl::trusted_for_stop(const estimator::StateEstimate& e) const noexcept {
   if (!estimate_healthy(e)) return false;
-  if (!has_fault(e.faults, EstimatorFault::kPositionRateMismatch)) return true;
+  if (!estimator::has_fault(e.faults, estimator::EstimatorFault::kPositionRateMismatch))
+    return true;
   // An encoder's step disagreed with its velocity: trusted only when the platform's velocity
   // agrees with how far the estimate moved since the previous update.
   const double dt = static_cast<double>(cycle_ - previous_update_cycle_) * mpc_.sample_time();
@@ -72,7 +74,8 @@ bool StopControl::trusted_for_stop(const StateEstimate& e) const noexcept {
   return (moved - mean_velocity).norm() < kStopVelocityConsistency;
 }
 
-void StopControl::observe(const StateEstimate& e, bool calibrated, std::uint64_t cycle) noexcept {
+void StopControl::observe(const estimator::StateEstimate& e, bool calibrated,
+                          std::uint64_t cycle) noexcept {
   cycle_ = cycle;
   trusted_ = calibrated && trusted_for_stop(e);
   if (estimate_healthy(e)) {
@@ -86,11 +89,12 @@ void StopControl::observe(const StateEstimate& e, bool calibrated, std::uint64_t
 }
 
 void StopControl::start(const Input* forces) noexcept {
-  const ControllerSettings& cs = mpc_.settings();
+  const control::ControllerSettings& cs = mpc_.settings();
   // From the last trusted estimate (this cycle's when it is trusted), at its own time.
   open_loop_ = !trusted_;
   plan_cycle_ = trusted_cycle_;
-  plan_ = plan_controlled_stop(trusted_state_, settings_, cs.position_min, cs.position_max);
+  plan_ =
+      control::plan_controlled_stop(trusted_state_, settings_, cs.position_min, cs.position_max);
   const double f_min = cs.cable_force_min_kN * 1e3, f_max = cs.cable_force_max_kN * 1e3;
   forces_ = forces != nullptr && forces->allFinite()
                 ? Input(forces->cwiseMax(f_min).cwiseMin(f_max))
@@ -98,14 +102,14 @@ void StopControl::start(const Input* forces) noexcept {
 }
 
 CableCommand StopControl::step(const State& x, const Output& /*reference*/) noexcept {
-  const ControllerSettings& cs = mpc_.settings();
+  const control::ControllerSettings& cs = mpc_.settings();
   const double T = mpc_.sample_time();
   // Open loop once the estimate has not been trusted: it may not be again after an encoder jump.
   if (!trusted_) open_loop_ = true;
   const double t = static_cast<double>(cycle_ - plan_cycle_) * T;
-  const ControlledStopCommand cmd =
-      controlled_stop_forces(mpc_.model(), settings_, plan_, t, T, open_loop_ ? nullptr : &x,
-                             forces_, cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
+  const control::ControlledStopCommand cmd = control::controlled_stop_forces(
+      mpc_.model(), settings_, plan_, t, T, open_loop_ ? nullptr : &x, forces_,
+      cs.cable_force_min_kN * 1e3, cs.cable_force_max_kN * 1e3);
   forces_ = cmd.forces;
   return CableCommand{cmd.forces, open_loop_ ? cmd.planned : x, cmd.planned_next};
 }
@@ -118,7 +122,7 @@ bool StopControl::done(std::uint64_t cycle) const noexcept {
 // --- washout -----------------------------------------------------------------------------------
 
 CableCommand WashoutControl::step(const State& x, const Output& reference) noexcept {
-  const WashoutCommand cmd = washout_step(model_, data_, reference, x);
+  const control::WashoutCommand cmd = control::washout_step(model_, data_, reference, x);
   return CableCommand{cmd.forces, x, data_.predicted_next};
 }
 

@@ -178,17 +178,18 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
     auto& w = r.weights;
     const json& j = request;
     // Reads one diagonal when the request names it, and marks it given.
-    auto part = [&](const char* key, bool positive, auto& values, CostWeightsUpdate::Part bit) {
+    auto part = [&](const char* key, bool positive, auto& values,
+                    control::CostWeightsUpdate::Part bit) {
       if (!j.contains(key)) return true;
       if (!read_weights(j[key], key, positive, values, error)) return false;
       w.given |= bit;
       return true;
     };
-    if (!part("output_weight", false, w.values.output, CostWeightsUpdate::kOutput) ||
-        !part("state_weight", false, w.values.state, CostWeightsUpdate::kState) ||
+    if (!part("output_weight", false, w.values.output, control::CostWeightsUpdate::kOutput) ||
+        !part("state_weight", false, w.values.state, control::CostWeightsUpdate::kState) ||
         !part("terminal_state_weight", false, w.values.terminal_state,
-              CostWeightsUpdate::kTerminalState) ||
-        !part("input_weight", true, w.values.input, CostWeightsUpdate::kInput))
+              control::CostWeightsUpdate::kTerminalState) ||
+        !part("input_weight", true, w.values.input, control::CostWeightsUpdate::kInput))
       return false;
     if (w.empty()) {
       error =
@@ -228,11 +229,11 @@ json command_request_json(const CommandRequest& request) {
   json j = {{"command", to_string(request.kind)}};
   if (request.kind == CommandKind::kSetWeights) {
     const auto& w = request.weights;
-    if (w.has(CostWeightsUpdate::kOutput)) j["output_weight"] = to_array(w.values.output);
-    if (w.has(CostWeightsUpdate::kState)) j["state_weight"] = to_array(w.values.state);
-    if (w.has(CostWeightsUpdate::kTerminalState))
+    if (w.has(control::CostWeightsUpdate::kOutput)) j["output_weight"] = to_array(w.values.output);
+    if (w.has(control::CostWeightsUpdate::kState)) j["state_weight"] = to_array(w.values.state);
+    if (w.has(control::CostWeightsUpdate::kTerminalState))
       j["terminal_state_weight"] = to_array(w.values.terminal_state);
-    if (w.has(CostWeightsUpdate::kInput)) j["input_weight"] = to_array(w.values.input);
+    if (w.has(control::CostWeightsUpdate::kInput)) j["input_weight"] = to_array(w.values.input);
   }
   if (request.kind == CommandKind::kInject) {
     if (request.injection.qp_failures > 0) j["qp_failures"] = request.injection.qp_failures;

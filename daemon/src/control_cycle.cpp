@@ -67,7 +67,7 @@ void ControlCycle::start_up() noexcept {
 }
 
 void ControlCycle::estimate(const drivers::DrivesReading& reading) noexcept {
-  StateEstimator& estimator = parts_.estimator;
+  estimator::StateEstimator& estimator = parts_.estimator;
   const bool configured = parts_.drives.configured();
   if (configured) {
     const WinchMeasurements& w = reading.winches;
@@ -77,15 +77,14 @@ void ControlCycle::estimate(const drivers::DrivesReading& reading) noexcept {
     measurements_.imu = reading.imu;
   }
   if (configured && !estimator.calibrated() && reading.complete) {
-    (void)estimator.calibrate(neutral_state(settings_.calibration_position),
-                              measurements_.winches);
+    (void)estimator.calibrate(neutral_state(settings_.calibration_position), measurements_.winches);
     if (estimator.calibrated()) emit(CycleEvent::Kind::kCalibrated);
   }
   if (estimator.calibrated() && configured) (void)estimator.update(measurements_);
 }
 
 SupervisorInput ControlCycle::observe(const drivers::DrivesReading& reading,
-                                      const StateEstimate& e) noexcept {
+                                      const estimator::StateEstimate& e) noexcept {
   const drivers::DrivesHealth& h = reading.health;
   const bool configured = parts_.drives.configured();
   const bool calibrated = parts_.estimator.calibrated();
@@ -181,9 +180,9 @@ void ControlCycle::accumulate_tracking() noexcept {
   tracking_.add(record_.output, Eigen::Map<const Output>(view.samples), cueing_weights_.output);
 }
 
-void ControlCycle::control_and_write(const StateEstimate& estimate,
+void ControlCycle::control_and_write(const estimator::StateEstimate& estimate,
                                      std::int64_t data_ready_ns) noexcept {
-  const RtiController& mpc = parts_.controller;
+  const control::RtiController& mpc = parts_.controller;
   CycleRecord& r = record_;
   r.torque.setZero();
   r.view = reference_view();
@@ -223,7 +222,7 @@ void ControlCycle::control_and_write(const StateEstimate& estimate,
   accumulate_tracking();
 }
 
-void ControlCycle::record(const StateEstimate& estimate) noexcept {
+void ControlCycle::record(const estimator::StateEstimate& estimate) noexcept {
   CycleRecord& r = record_;
   r.cycle = cycle_;
   r.time_s = static_cast<double>(wakeup_ns_ - first_release_ns_) * 1e-9;
@@ -236,7 +235,7 @@ void ControlCycle::record(const StateEstimate& estimate) noexcept {
   r.gain = parts_.shaper.gain();
   r.reference = parts_.shaper.current();
   r.estimate = &estimate;
-  const FeedbackResult& fb = mpc_.feedback();
+  const control::FeedbackResult& fb = mpc_.feedback();
   r.force_commanded = mode_ == ControlMode::kControlledStop ? stop_.forces()
                       : mpc_.feedback_valid()               ? fb.u0
                                                             : Input::Zero();
@@ -295,7 +294,7 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   const std::int64_t e0 = monotonic_ns();
   record_.bus_us = static_cast<double>(e0 - b0) * kUs;
   estimate(reading);
-  const StateEstimate& estimate = parts_.estimator.estimate();
+  const estimator::StateEstimate& estimate = parts_.estimator.estimate();
   record_.estimate_us = static_cast<double>(monotonic_ns() - e0) * kUs;
 
   // Update: faults, the supervisor with the operator command of this cycle, the controller.

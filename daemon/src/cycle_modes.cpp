@@ -12,8 +12,8 @@ bool mpc_mode(ControlMode m) {
 
 }  // namespace
 
-CostWeights positioning_weights(const CostWeights& cueing) {
-  CostWeights w = cueing;
+control::CostWeights positioning_weights(const control::CostWeights& cueing) {
+  control::CostWeights w = cueing;
   // From 1.9 m away (rigid-body plant, N = 40): at rest at neutral in 8.5 s with the specific
   // force at most 0.62 m/s² off gravity, forces 2.1 … 7.5 kN (the cueing weights take 57 s;
   // pose 10 / velocity 1 takes 4.5 s but 5.9 m/s² and forces on their 1 kN bound).
@@ -25,8 +25,8 @@ CostWeights positioning_weights(const CostWeights& cueing) {
 
 /// A fault's MPC stop: the velocities weighted to come to rest, the position barely (it need
 /// not go back to where the fault struck), the attitude levelled as when positioning.
-CostWeights stopping_weights(const CostWeights& cueing) {
-  CostWeights w = positioning_weights(cueing);
+control::CostWeights stopping_weights(const control::CostWeights& cueing) {
+  control::CostWeights w = positioning_weights(cueing);
   w.state.head<3>() = w.state.head<3>().cwiseMin(0.01);
   w.state.tail<6>() = w.state.tail<6>().cwiseMax(10.0);
   w.terminal_state = w.terminal_state.cwiseMax(w.state);
@@ -34,7 +34,7 @@ CostWeights stopping_weights(const CostWeights& cueing) {
 }
 
 void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
-  RtiController& mpc = parts_.controller;
+  control::RtiController& mpc = parts_.controller;
   if (from == ControlMode::kPark) {
     (void)mpc.set_neutral_position(cueing_neutral_);
     (void)mpc.set_weights(cueing_weights_);
@@ -47,7 +47,7 @@ void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
   // cueing weights wash out over tens, and the way back to neutral can take longer than
   // stop_timeout); an operator's stop keeps the cueing feel and returns to neutral.
   if (to == ControlMode::kStop && supervisor_.state() == DaemonState::kFaultStop) {
-    const ControllerSettings& cs = mpc.settings();
+    const control::ControllerSettings& cs = mpc.settings();
     const Vector3 here = parts_.estimator.estimate().x.head<3>();
     (void)mpc.set_neutral_position(here.cwiseMax(cs.position_min).cwiseMin(cs.position_max));
     (void)mpc.set_weights(stopping_weights(cueing_weights_));

@@ -29,7 +29,7 @@ void fill_telemetry(const CycleRecord& c, double cycle_time_us, TelemetryRecord&
     r.reference[static_cast<std::size_t>(i)] = c.reference(i);
     r.output[static_cast<std::size_t>(i)] = c.output(i);
   }
-  const StateEstimate& e = *c.estimate;
+  const estimator::StateEstimate& e = *c.estimate;
   for (int i = 0; i < kNx; ++i) r.estimated_state[static_cast<std::size_t>(i)] = e.x(i);
   r.estimator_residual = e.residual_rms;
   r.estimator_rate_residual = e.rate_residual_rms;

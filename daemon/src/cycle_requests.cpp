@@ -39,7 +39,7 @@ void ControlCycle::acknowledge(std::uint64_t id, bool accepted,
 }
 
 void ControlCycle::apply_request(const CycleRequest& r) noexcept {
-  RtiController& mpc = parts_.controller;
+  control::RtiController& mpc = parts_.controller;
   switch (r.kind) {
     case CycleRequest::Kind::kOperator:
       if (pending_command_ != OperatorCommand::kNone) {
@@ -50,7 +50,7 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       }
       break;
     case CycleRequest::Kind::kWeights: {
-      CostWeights w = cueing_weights_;
+      control::CostWeights w = cueing_weights_;
       r.weights.apply_to(w);
       if (!w.is_valid()) {
         acknowledge(r.id, false, CycleEvent::Detail::kInvalidWeights);
@@ -62,7 +62,7 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       break;
     }
     case CycleRequest::Kind::kLiveSettings: {
-      CostWeights w = cueing_weights_;
+      control::CostWeights w = cueing_weights_;
       r.weights.apply_to(w);
       if (!w.is_valid()) {
         acknowledge(r.id, false, CycleEvent::Detail::kInvalidWeights);

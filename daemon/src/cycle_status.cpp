@@ -15,7 +15,9 @@ LatencySummary summarize(const LatencyHistogram& h) {
   return s;
 }
 
-TrackingErrors ControlCycle::tracking() const { return tracking_.result(); }
+control::TrackingErrors ControlCycle::tracking() const {
+  return tracking_.result();
+}
 
 void ControlCycle::publish_status() noexcept {
   if (cycle_ % 20 == 0) {
@@ -28,7 +30,7 @@ void ControlCycle::publish_status() noexcept {
   }
   CycleStatus& s = status_buffer_.write_buffer();
   const CycleRecord& r = record_;
-  const StateEstimate& e = *r.estimate;
+  const estimator::StateEstimate& e = *r.estimate;
   s.cycle = r.cycle;
   s.time_s = r.time_s;
   s.state = supervisor_.state();

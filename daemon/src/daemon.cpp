@@ -36,10 +36,10 @@ json vector_json(const Eigen::Ref<const Eigen::VectorXd>& v) {
   return a;
 }
 
-json estimator_faults_json(EstimatorFaults faults) {
+json estimator_faults_json(estimator::EstimatorFaults faults) {
   json a = json::array();
   for (std::uint32_t bit = 1; bit != 0 && bit <= faults; bit <<= 1)
-    if ((faults & bit) != 0u) a.push_back(to_string(static_cast<EstimatorFault>(bit)));
+    if ((faults & bit) != 0u) a.push_back(to_string(static_cast<estimator::EstimatorFault>(bit)));
   return a;
 }
 
@@ -73,7 +73,7 @@ json statistics_json(const CycleStatus& s) {
           {"feedback_cpu_us", latency_json(s.feedback_cpu)}};
 }
 
-json tracking_json(const TrackingErrors& t) {
+json tracking_json(const control::TrackingErrors& t) {
   return {{"samples", t.samples}, {"e_f", t.e_f}, {"e_omega", t.e_omega}, {"e_y", t.e_y}};
 }
 
@@ -125,10 +125,10 @@ bool Daemon::start(std::string& error) {
     master_ = std::make_unique<drivers::CanopenMaster>(
         *bus_, drivers::with_torque_limit(cfg.can, cfg.machine.winch));
     drives_ = std::make_unique<drivers::WinchDrives>(*bus_, *master_, cfg.machine.winch);
-    estimator_ = std::make_unique<StateEstimator>(cfg.machine, cfg.estimator);
-    controller_ = std::make_unique<RtiController>(cfg.machine, cfg.controller);
-    predictor_ = make_predictor(cfg.controller.prediction, sample_time,
-                                rest_output(cfg.machine.gravity));
+    estimator_ = std::make_unique<estimator::StateEstimator>(cfg.machine, cfg.estimator);
+    controller_ = std::make_unique<control::RtiController>(cfg.machine, cfg.controller);
+    predictor_ = control::make_predictor(cfg.controller.prediction, sample_time,
+                                         rest_output(cfg.machine.gravity));
     if (!predictor_) {
       error = "controller.prediction: unknown predictor " + cfg.controller.prediction;
       return false;
@@ -163,8 +163,8 @@ bool Daemon::start(std::string& error) {
       }
     }
     telemetry_ = std::make_unique<TelemetryWriter>(ds.telemetry);
-    CycleParts parts{*drives_, *estimator_, *controller_, *predictor_, *shaper_, udp_.get(),
-                     playback_.get(), telemetry_.get()};
+    CycleParts parts{*drives_, *estimator_, *controller_,    *predictor_,
+                     *shaper_, udp_.get(),  playback_.get(), telemetry_.get()};
     cycle_ = std::make_unique<ControlCycle>(parts, cfg.machine, ds);
   } catch (const std::exception& e) {
     error = std::string("set-up failed: ") + e.what();
@@ -355,7 +355,7 @@ bool Daemon::reload(std::string& error) {
   const config::LiveSettings& live = loaded.value();
   CycleRequest r;
   r.kind = CycleRequest::Kind::kLiveSettings;
-  r.weights = CostWeightsUpdate::all(live.weights);
+  r.weights = control::CostWeightsUpdate::all(live.weights);
   r.neutral_position = live.neutral_position;
   r.input_reference = live.input_reference;
   r.uniform_input_reference_kN = live.uniform_input_reference_kN;

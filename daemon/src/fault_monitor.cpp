@@ -26,13 +26,14 @@ FaultCause cause_of(drivers::DrivesFaultCause c) {
 
 }  // namespace
 
-bool estimate_healthy(const StateEstimate& e) {
-  if (e.status == EstimatorStatus::kOk) return true;
-  return e.status == EstimatorStatus::kFault && (e.faults & ~kEstimatorWarningsOnly) == 0u;
+bool estimate_healthy(const estimator::StateEstimate& e) {
+  if (e.status == estimator::EstimatorStatus::kOk) return true;
+  return e.status == estimator::EstimatorStatus::kFault &&
+         (e.faults & ~kEstimatorWarningsOnly) == 0u;
 }
 
 FaultMonitor::FaultMonitor(const SafetySettings& safety, const MachineParameters& machine,
-                           const ControllerSettings& controller)
+                           const control::ControllerSettings& controller)
     : safety_(safety),
       force_low_(machine.cable_force_min - safety.force_margin),
       force_high_(machine.cable_force_max + safety.force_margin),
@@ -63,11 +64,11 @@ Fault FaultMonitor::check(const FaultMonitorInput& in) noexcept {
     return fault(FaultCause::kQpFailure, -1, static_cast<std::uint32_t>(in.qp_status));
   if (!in.calibrated) return Fault{};
 
-  const StateEstimate& estimate = *in.estimate;
-  const EstimatorFaults health = estimate.faults & ~kEstimatorWarningsOnly;
+  const estimator::StateEstimate& estimate = *in.estimate;
+  const estimator::EstimatorFaults health = estimate.faults & ~kEstimatorWarningsOnly;
   if ((estimate.faults & kEstimatorWarningsOnly) != 0u) ++estimator_warnings_;
-  if (estimate.status == EstimatorStatus::kFault && health != 0u) {
-    if (has_fault(estimate.faults, EstimatorFault::kForceOutOfRange)) {
+  if (estimate.status == estimator::EstimatorStatus::kFault && health != 0u) {
+    if (estimator::has_fault(estimate.faults, estimator::EstimatorFault::kForceOutOfRange)) {
       int cable = -1;
       for (int i = 0; i < kCables; ++i)
         if ((estimate.out_of_range_forces >> i) & 1u) cable = i;
@@ -75,8 +76,8 @@ Fault FaultMonitor::check(const FaultMonitorInput& in) noexcept {
     }
     return fault(FaultCause::kEstimatorResidual, estimate.suspect_cable, health);
   }
-  if (estimate.status == EstimatorStatus::kInputRejected &&
-      has_fault(estimate.faults, EstimatorFault::kNonFiniteInput))
+  if (estimate.status == estimator::EstimatorStatus::kInputRejected &&
+      estimator::has_fault(estimate.faults, estimator::EstimatorFault::kNonFiniteInput))
     return fault(FaultCause::kSensorOutOfRange, -1, estimate.faults);
 
   if (torque_cycles_ > safety_.force_check_delay_cycles) {

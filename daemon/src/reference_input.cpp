@@ -189,7 +189,8 @@ void ReferenceInput::receive_loop() {
       // A datagram longer than the buffer is reported with its true size (MSG_TRUNC); the
       // parser sees the truncated bytes and rejects the size.
       const std::size_t size = std::min(static_cast<std::size_t>(n), kBufferBytes);
-      handle_datagram(size, ntohl(from.sin_addr.s_addr), ntohs(from.sin_port), platform::monotonic_ns());
+      handle_datagram(size, ntohl(from.sin_addr.s_addr), ntohs(from.sin_port),
+                      platform::monotonic_ns());
     }
   }
 }
@@ -320,7 +321,8 @@ bool ReferencePlayback::load(const std::filesystem::path& path, double sample_ti
     }
   }
   const int length = formats::grid_points(signal, sample_time);
-  const ReferenceHorizon pass = formats::resample(signal, signal.t.front(), sample_time, length);
+  const control::ReferenceHorizon pass =
+      formats::resample(signal, signal.t.front(), sample_time, length);
   const Eigen::Index total = loop ? length + future_columns : length;
   samples_.resize(kNy, total);
   for (Eigen::Index k = 0; k < total; ++k) samples_.col(k) = pass.col(k % length);
@@ -438,8 +440,9 @@ void ReferenceShaper::update(const ReferenceView& view, bool track) noexcept {
   history_.col(h - 1) = horizon_.col(0);
 }
 
-ReferenceKnowledge ReferenceShaper::knowledge() const {
-  return ReferenceKnowledge(history_.data(), history_.cols(), horizon_.data(), horizon_.cols());
+control::ReferenceKnowledge ReferenceShaper::knowledge() const {
+  return control::ReferenceKnowledge(history_.data(), history_.cols(), horizon_.data(),
+                                     horizon_.cols());
 }
 
 }  // namespace cablecue::daemon

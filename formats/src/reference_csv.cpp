@@ -103,8 +103,8 @@ bool read_reference_csv(std::istream& in, const std::string& source, ReferenceSi
     return fail("expected the header '" + std::string(kReferenceHeader) +
                 "', got the end of the file");
   if (signal.t.empty()) return fail("expected at least one sample, got the end of the file");
-  signal.y = Eigen::Map<const ReferenceHorizon>(values.data(), kNy,
-                                                static_cast<Eigen::Index>(signal.t.size()));
+  signal.y = Eigen::Map<const control::ReferenceHorizon>(
+      values.data(), kNy, static_cast<Eigen::Index>(signal.t.size()));
   return true;
 }
 
@@ -134,8 +134,8 @@ void write_reference_csv(std::ostream& out, const ReferenceSignal& signal) {
   }
 }
 
-ReferenceHorizon resample(const ReferenceSignal& signal, double t0, double dt, int count) {
-  ReferenceHorizon out(kNy, count);
+control::ReferenceHorizon resample(const ReferenceSignal& signal, double t0, double dt, int count) {
+  control::ReferenceHorizon out(kNy, count);
   const auto& t = signal.t;
   std::size_t j = 0;
   for (int k = 0; k < count; ++k) {

@@ -16,15 +16,15 @@ namespace {
 using namespace cablecue::daemon;
 
 // The given diagonals, applied to valid weights, leave them valid.
-bool weights_valid(const CostWeightsUpdate& w) {
-  CostWeights applied;
+bool weights_valid(const control::CostWeightsUpdate& w) {
+  control::CostWeights applied;
   w.apply_to(applied);
   return applied.is_valid();
 }
 
 // The same diagonals given, with the same values.
-bool same_weights(const CostWeightsUpdate& a, const CostWeightsUpdate& b) {
-  CostWeights x, y;
+bool same_weights(const control::CostWeightsUpdate& a, const control::CostWeightsUpdate& b) {
+  control::CostWeights x, y;
   a.apply_to(x);
   b.apply_to(y);
   return a.given == b.given && x == y;

@@ -28,10 +28,10 @@ std::vector<int> stage_state_bounds(bool terminal, bool rotational_workspace) {
 
 }  // namespace
 
-OcpQpDims cable_robot_dims(int horizon, bool rotational_workspace) {
+qp::OcpQpDims cable_robot_dims(int horizon, bool rotational_workspace) {
   const int nbx = static_cast<int>(stage_state_bounds(false, rotational_workspace).size());
   const int nbx_n = static_cast<int>(stage_state_bounds(true, rotational_workspace).size());
-  OcpQpDims d = OcpQpDims::uniform(horizon, kNx, kNu, nbx, kNu, nbx_n);
+  qp::OcpQpDims d = qp::OcpQpDims::uniform(horizon, kNx, kNu, nbx, kNu, nbx_n);
   if (horizon >= 1) d.nbx[0] = 0;
   return d;
 }
@@ -39,7 +39,7 @@ OcpQpDims cable_robot_dims(int horizon, bool rotational_workspace) {
 CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
   const int n = o.horizon;
   if (n < 1) throw std::invalid_argument("make_cable_robot_qp: horizon < 1");
-  const ControllerSettings& cs = o.controller;
+  const control::ControllerSettings& cs = o.controller;
   const RobotModel model{default_machine()};
   const State x_hat = neutral_state(cs.neutral_position);
   const ForceDistribution fd =
@@ -49,13 +49,13 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
   if (fd.status != ForceDistributionStatus::kFeasible)
     throw std::invalid_argument("make_cable_robot_qp: no static force distribution");
   const Input u_static = fd.forces;
-  const Input u_hat_kn = cs.input_reference == InputReferenceMode::kStaticEquilibrium
+  const Input u_hat_kn = cs.input_reference == control::InputReferenceMode::kStaticEquilibrium
                              ? Input(u_static * kToKn)
                              : Input::Constant(cs.uniform_input_reference_kN);
 
   const bool rot = cs.rotational_workspace;
-  CableRobotQp out{OcpQp(cable_robot_dims(n, rot)), {}, {}};
-  OcpQp& qp = out.qp;
+  CableRobotQp out{qp::OcpQp(cable_robot_dims(n, rot)), {}, {}};
+  qp::OcpQp& qp = out.qp;
   out.x_bar.resize(static_cast<std::size_t>(n + 1));
   out.u_bar.resize(static_cast<std::size_t>(n));
   out.x_bar[0] = x_hat;
@@ -87,7 +87,7 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
     if (k >= o.reference_step_stage) y_ref(0) += o.reference_step_fx;
     const Output ey = y - y_ref;
 
-    OcpQpStage& s = qp.stages[ks];
+    qp::OcpQpStage& s = qp.stages[ks];
     s.A = a;
     s.B = b / kToKn;
     s.b.setZero();  // x̄_{k+1} = F(x̄_k, ū_k) exactly
@@ -102,12 +102,12 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
       s.ubu(i) = cs.cable_force_max_kN - u(i) * kToKn;
     }
   }
-  OcpQpStage& sn = qp.stages[static_cast<std::size_t>(n)];
+  qp::OcpQpStage& sn = qp.stages[static_cast<std::size_t>(n)];
   sn.Q = 2.0 * StateMatrix(wxn);
   sn.q = 2.0 * (wxn * (out.x_bar[static_cast<std::size_t>(n)] - x_hat));
 
   // State bounds (delta form): Table 2 and the rotational workspace of DESIGN §4.
-  State lo = State::Constant(-kInfiniteBound), hi = State::Constant(kInfiniteBound);
+  State lo = State::Constant(-qp::kInfiniteBound), hi = State::Constant(qp::kInfiniteBound);
   lo.segment<3>(idx::kPosition) = cs.position_min;
   hi.segment<3>(idx::kPosition) = cs.position_max;
   const double deg = std::numbers::pi / 180.0;
@@ -130,7 +130,7 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
   for (int k = 1; k <= n; ++k) {
     const bool terminal = k == n;
     const std::vector<int> idx = stage_state_bounds(terminal, rot);
-    OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
     const State& xb = out.x_bar[static_cast<std::size_t>(k)];
     for (std::size_t i = 0; i < idx.size(); ++i) {
       const auto ii = static_cast<Eigen::Index>(i);

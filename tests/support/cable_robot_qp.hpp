@@ -9,31 +9,31 @@
 #include <vector>
 
 #include "cablecue/control/controller_settings.hpp"
-#include "cablecue/qp/ocp_qp.hpp"
 #include "cablecue/model/types.hpp"
+#include "cablecue/qp/ocp_qp.hpp"
 
 namespace cablecue::bench {
 
 struct CableRobotQpOptions {
   int horizon = 40;
-  ControllerSettings controller;   ///< weights and bounds (Table 2 defaults)
-  double perturbation_kN = 0.4;    ///< amplitude of the sinusoidal force perturbation
-  double perturbation_hz = 0.7;    ///< its frequency (phase shifted per cable)
-  int reference_step_stage = 5;    ///< stage from which the reference f_x is stepped
-  double reference_step_fx = 3.0;  ///< m/s²
+  control::ControllerSettings controller;  ///< weights and bounds (Table 2 defaults)
+  double perturbation_kN = 0.4;            ///< amplitude of the sinusoidal force perturbation
+  double perturbation_hz = 0.7;            ///< its frequency (phase shifted per cable)
+  int reference_step_stage = 5;            ///< stage from which the reference f_x is stepped
+  double reference_step_fx = 3.0;          ///< m/s²
   Vector3 initial_velocity_offset{0.05, -0.02, 0.0};  ///< x0 − x̄_0 in v, m/s
 };
 
 /// The QP and the trajectory it was linearised around (x̄_k, ū_k in N).
 struct CableRobotQp {
-  OcpQp qp;
+  qp::OcpQp qp;
   std::vector<State> x_bar;
   std::vector<Input> u_bar;
 };
 
 /// Dimensions: nx = 13, nu = 8; 12 state bounds at k = 1 … N−1 (9 without the rotational
 /// workspace), 9 at N (6 without), 8 input bounds at k < N.
-OcpQpDims cable_robot_dims(int horizon, bool rotational_workspace = true);
+qp::OcpQpDims cable_robot_dims(int horizon, bool rotational_workspace = true);
 
 /// Builds the QP (throws std::invalid_argument for a horizon < 1 or an infeasible static
 /// force distribution).

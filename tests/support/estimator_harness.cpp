@@ -22,7 +22,7 @@ void Motion::profile(double a, double f, double t, double& p, double& d, double&
   dd = 0.5 * a * w * w * std::cos(w * t);
 }
 
-Input MotionDriver::torques(const DrivesPlant& plant, double t) {
+Input MotionDriver::torques(const plant::DrivesPlant& plant, double t) {
   const State x = plant.platform_state();
   State ref = neutral_state();
   Vector3 acc;
@@ -38,7 +38,7 @@ Input MotionDriver::torques(const DrivesPlant& plant, double t) {
   const double wn = 2.0 * std::numbers::pi * 0.5;
   const double kp = wn * wn;
   const double kd = 2.0 * 0.8 * wn;
-  const StateIncrement err = state_difference(x, ref);
+  const estimator::StateIncrement err = estimator::state_difference(x, ref);
   const Vector3 a = acc + kp * err.head<3>() + kd * err.segment<3>(6);
   const Vector3 alpha = euler_acc + kp * err.segment<3>(3) + kd * err.segment<3>(9);
   const Vector3 omega = x.segment<3>(idx::kAngularVelocity);
@@ -52,18 +52,18 @@ Input MotionDriver::torques(const DrivesPlant& plant, double t) {
   return plant.winch().torque_setpoints(forces_, speeds);
 }
 
-EstimatorMeasurements estimator_input(const WinchMeasurements& winches) {
-  EstimatorMeasurements m;
+estimator::EstimatorMeasurements estimator_input(const WinchMeasurements& winches) {
+  estimator::EstimatorMeasurements m;
   m.winches = winches;
   m.winches.time = std::numeric_limits<double>::quiet_NaN();  // nominal sample times
   return m;
 }
 
-EstimatorStatus PlantRun::calibrate(StateEstimator& estimator) const {
+estimator::EstimatorStatus PlantRun::calibrate(estimator::StateEstimator& estimator) const {
   return estimator.calibrate(plant.platform_state(), plant.measurements(), alternating_signs());
 }
 
-PlantStatus PlantRun::step() {
+plant::PlantStatus PlantRun::step() {
   return plant.step(driver.torques(plant, plant.time()), kSampleTime);
 }
 
@@ -75,7 +75,7 @@ std::vector<PlantSample> PlantRun::record(int cycles) {
   std::vector<PlantSample> samples;
   samples.reserve(static_cast<std::size_t>(cycles) + 1);
   samples.push_back(sample());
-  for (int k = 0; k < cycles && step() == PlantStatus::kOk; ++k) samples.push_back(sample());
+  for (int k = 0; k < cycles && step() == plant::PlantStatus::kOk; ++k) samples.push_back(sample());
   return samples;
 }
 

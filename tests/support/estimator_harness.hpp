@@ -7,11 +7,11 @@
 
 #include <vector>
 
-#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/model/winch_measurements.hpp"
+#include "cablecue/plant/drives_plant.hpp"
 
 namespace cablecue::harness {
 
@@ -37,7 +37,7 @@ struct Motion {
 class MotionDriver {
  public:
   explicit MotionDriver(const RobotModel& model) : model_(model) {}
-  Input torques(const DrivesPlant& plant, double t);
+  Input torques(const plant::DrivesPlant& plant, double t);
 
  private:
   const RobotModel& model_;
@@ -53,7 +53,7 @@ struct PlantSample {
 };
 
 /// The estimator's input from the winches' measurements alone (no IMU).
-EstimatorMeasurements estimator_input(const WinchMeasurements& winches);
+estimator::EstimatorMeasurements estimator_input(const WinchMeasurements& winches);
 
 /// The default machine's drives plant (calibrated with angle offsets and alternating winding
 /// signs, so that the estimator's calibration has something to find) under the MotionDriver.
@@ -63,13 +63,13 @@ class PlantRun {
   RobotModel model{machine};
   WinchCalibration plant_calibration = calibration_at_pose(
       model, neutral_state(), Input::LinSpaced(-40.0, 60.0), alternating_signs());
-  DrivesPlant plant{machine, PlantSettings{}, plant_calibration};
+  plant::DrivesPlant plant{machine, plant::PlantSettings{}, plant_calibration};
   MotionDriver driver{model};
 
   /// Calibrates `estimator` at the current pose from the plant's readings.
-  EstimatorStatus calibrate(StateEstimator& estimator) const;
+  estimator::EstimatorStatus calibrate(estimator::StateEstimator& estimator) const;
   /// One cycle of kSampleTime under the driver's torques.
-  PlantStatus step();
+  plant::PlantStatus step();
   PlantSample sample() const;
   /// The sample now and after each of `cycles` steps (fewer if a step fails).
   std::vector<PlantSample> record(int cycles);

@@ -21,7 +21,7 @@ inline constexpr double kRadToDeg = 180.0 / std::numbers::pi;
 
 /// Angle of the rotation between the attitudes of two states, rad.
 inline double attitude_error(const State& a, const State& b) {
-  return state_difference(a, b).segment<3>(3).norm();
+  return estimator::state_difference(a, b).segment<3>(3).norm();
 }
 
 /// RMS errors of a run against the true state.
@@ -29,7 +29,7 @@ struct ErrorStatistics {
   double position = 0, attitude = 0, velocity = 0, angular_velocity = 0;
   int n = 0;
   void add(const State& estimate, const State& truth) {
-    const StateIncrement d = state_difference(truth, estimate);
+    const estimator::StateIncrement d = estimator::state_difference(truth, estimate);
     position += d.head<3>().squaredNorm();
     attitude += d.segment<3>(3).squaredNorm();
     velocity += d.segment<3>(6).squaredNorm();
@@ -63,13 +63,14 @@ class RecordedRun : public ::testing::Test {
     samples_ = std::make_unique<std::vector<PlantSample>>(run_->record(kRecordedCycles));
     ASSERT_EQ(samples_->size(), static_cast<std::size_t>(kRecordedCycles) + 1);
   }
-  static EstimatorMeasurements measured(std::size_t k) {
+  static estimator::EstimatorMeasurements measured(std::size_t k) {
     return estimator_input((*samples_)[k].measured);
   }
-  static StateEstimator calibrated(const EstimatorSettings& settings = EstimatorSettings{}) {
-    StateEstimator e{run_->machine, settings};
+  static estimator::StateEstimator calibrated(
+      const estimator::EstimatorSettings& settings = estimator::EstimatorSettings{}) {
+    estimator::StateEstimator e{run_->machine, settings};
     EXPECT_EQ(e.calibrate((*samples_)[0].truth, (*samples_)[0].measured, alternating_signs()),
-              EstimatorStatus::kOk);
+              estimator::EstimatorStatus::kOk);
     return e;
   }
   static inline std::unique_ptr<PlantRun> run_;                      ///< the plant after the run

@@ -6,8 +6,8 @@
 
 namespace cablecue::testing {
 
-DenseQp make_dense_qp(const OcpQp& qp) {
-  const OcpQpDims& dm = qp.dims();
+DenseQp make_dense_qp(const qp::OcpQp& qp) {
+  const qp::OcpQpDims& dm = qp.dims();
   const int n = dm.horizon;
   DenseQp d;
   d.u_offset.assign(static_cast<std::size_t>(n + 1), -1);
@@ -29,12 +29,12 @@ DenseQp make_dense_qp(const OcpQp& qp) {
   d.f = Eigen::VectorXd::Zero(nz);
   d.E = Eigen::MatrixXd::Zero(ne, nz);
   d.e = Eigen::VectorXd::Zero(ne);
-  d.lb = Eigen::VectorXd::Constant(nz, -kInfiniteBound);
-  d.ub = Eigen::VectorXd::Constant(nz, kInfiniteBound);
+  d.lb = Eigen::VectorXd::Constant(nz, -qp::kInfiniteBound);
+  d.ub = Eigen::VectorXd::Constant(nz, qp::kInfiniteBound);
   int row = 0;
   for (int k = 0; k <= n; ++k) {
     const auto ks = static_cast<std::size_t>(k);
-    const OcpQpStage& s = qp.stages[ks];
+    const qp::OcpQpStage& s = qp.stages[ks];
     const int xo = d.x_offset[ks], uo = d.u_offset[ks];
     const int nx = dm.nx[ks], nu = dm.nu[ks];
     const Eigen::MatrixXd qsym = s.Q.selfadjointView<Eigen::Lower>();
@@ -89,8 +89,8 @@ DenseSolution solve_dense_equality(const DenseQp& d) {
 
 DenseSolution solve_dense_ipm(const DenseQp& d, double tol, int max_iterations) {
   const Eigen::Index nz = d.H.rows(), ne = d.E.rows();
-  const Eigen::ArrayXd hl = (d.lb.array() > -kInfiniteBound).cast<double>();
-  const Eigen::ArrayXd hu = (d.ub.array() < kInfiniteBound).cast<double>();
+  const Eigen::ArrayXd hl = (d.lb.array() > -qp::kInfiniteBound).cast<double>();
+  const Eigen::ArrayXd hu = (d.ub.array() < qp::kInfiniteBound).cast<double>();
   const Eigen::ArrayXd lb = hl * d.lb.array(), ub = hu * d.ub.array();
   const double m = std::max(1.0, hl.sum() + hu.sum());
   Eigen::VectorXd z = Eigen::VectorXd::Zero(nz), y = Eigen::VectorXd::Zero(ne);
@@ -187,20 +187,20 @@ DenseSolution solve_dense_ipm(const DenseQp& d, double tol, int max_iterations) 
   return out;
 }
 
-Eigen::VectorXd dense_x(const DenseQp& d, const DenseSolution& s, const OcpQp& qp, int k) {
+Eigen::VectorXd dense_x(const DenseQp& d, const DenseSolution& s, const qp::OcpQp& qp, int k) {
   if (k == 0) return qp.x0;
   const auto ks = static_cast<std::size_t>(k);
   return s.z.segment(d.x_offset[ks], qp.dims().nx[ks]);
 }
 
-Eigen::VectorXd dense_u(const DenseQp& d, const DenseSolution& s, const OcpQp& qp, int k) {
+Eigen::VectorXd dense_u(const DenseQp& d, const DenseSolution& s, const qp::OcpQp& qp, int k) {
   const auto ks = static_cast<std::size_t>(k);
   return s.z.segment(d.u_offset[ks], qp.dims().nu[ks]);
 }
 
-OcpQp make_random_qp(const RandomQpOptions& o, std::mt19937& rng) {
+qp::OcpQp make_random_qp(const RandomQpOptions& o, std::mt19937& rng) {
   const int n = o.horizon;
-  OcpQpDims dm;
+  qp::OcpQpDims dm;
   dm.horizon = n;
   for (int k = 0; k <= n; ++k) {
     const auto ks = static_cast<std::size_t>(k);
@@ -231,7 +231,7 @@ OcpQp make_random_qp(const RandomQpOptions& o, std::mt19937& rng) {
     dm.nbu.push_back(static_cast<int>(bu[ks].size()));
     dm.ns.push_back(0);
   }
-  OcpQp qp(dm);
+  qp::OcpQp qp(dm);
   // A strictly feasible trajectory (inside every bound) fixes b: the QP is feasible.
   std::vector<Eigen::VectorXd> xf, uf;
   for (int k = 0; k <= n; ++k) {
@@ -241,7 +241,7 @@ OcpQp make_random_qp(const RandomQpOptions& o, std::mt19937& rng) {
   }
   for (int k = 0; k <= n; ++k) {
     const auto ks = static_cast<std::size_t>(k);
-    OcpQpStage& s = qp.stages[ks];
+    qp::OcpQpStage& s = qp.stages[ks];
     const int nx = dm.nx[ks], nu = dm.nu[ks];
     // Strictly convex stage cost: [Q Sᵀ; S R] = M Mᵀ / n + 0.1 I.
     const Eigen::MatrixXd m = random_matrix(nx + nu, nx + nu);

@@ -18,7 +18,7 @@ struct DenseQp {
   std::vector<int> u_offset, x_offset;  ///< where u_k, x_k start in z (x_0: −1)
 };
 
-DenseQp make_dense_qp(const OcpQp& qp);
+DenseQp make_dense_qp(const qp::OcpQp& qp);
 
 struct DenseSolution {
   bool converged = false;
@@ -36,8 +36,8 @@ DenseSolution solve_dense_equality(const DenseQp& d);
 DenseSolution solve_dense_ipm(const DenseQp& d, double tol = 1e-11, int max_iterations = 300);
 
 /// x_k, u_k of a dense solution.
-Eigen::VectorXd dense_x(const DenseQp& d, const DenseSolution& s, const OcpQp& qp, int k);
-Eigen::VectorXd dense_u(const DenseQp& d, const DenseSolution& s, const OcpQp& qp, int k);
+Eigen::VectorXd dense_x(const DenseQp& d, const DenseSolution& s, const qp::OcpQp& qp, int k);
+Eigen::VectorXd dense_u(const DenseQp& d, const DenseSolution& s, const qp::OcpQp& qp, int k);
 
 struct RandomQpOptions {
   int horizon = 10;
@@ -50,6 +50,6 @@ struct RandomQpOptions {
 
 /// A random strictly convex OCP-QP, feasible by construction: b_k is chosen so that a random
 /// trajectory strictly inside the bounds (±width/2) satisfies the dynamics from x0.
-OcpQp make_random_qp(const RandomQpOptions& o, std::mt19937& rng);
+qp::OcpQp make_random_qp(const RandomQpOptions& o, std::mt19937& rng);
 
 }  // namespace cablecue::testing

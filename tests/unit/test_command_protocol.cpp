@@ -40,22 +40,24 @@ TEST(CommandProtocol, ParsesSetWeightsPartiallyAcceptingIntegers) {
   const auto r = parsed(
       R"({"command":"set-weights","output_weight":[1,1,1,100,100,100.5],"input_weight":[0.01,0.01,0.01,0.01,0.01,0.01,0.01,2]})");
   EXPECT_EQ(r.kind, CommandKind::kSetWeights);
-  EXPECT_EQ(r.weights.given, CostWeightsUpdate::kOutput | CostWeightsUpdate::kInput);
+  EXPECT_EQ(r.weights.given,
+            control::CostWeightsUpdate::kOutput | control::CostWeightsUpdate::kInput);
   EXPECT_EQ(r.weights.values.output(5), 100.5);
   EXPECT_EQ(r.weights.values.output(0), 1.0);
   EXPECT_EQ(r.weights.values.input(7), 2.0);
   // Applied, it changes the given diagonals only.
-  CostWeights w;
+  control::CostWeights w;
   r.weights.apply_to(w);
   EXPECT_EQ(w.output(5), 100.5);
   EXPECT_EQ(w.input(7), 2.0);
-  EXPECT_EQ(w.state, CostWeights{}.state);
-  EXPECT_EQ(w.terminal_state, CostWeights{}.terminal_state);
+  EXPECT_EQ(w.state, control::CostWeights{}.state);
+  EXPECT_EQ(w.terminal_state, control::CostWeights{}.terminal_state);
 
   std::string zeros13 = "[0,0,0,0,0,0,0,0,0,0,0,0,0]";
   const auto s = parsed(R"({"command":"set-weights","state_weight":)" + zeros13 +
                         R"(,"terminal_state_weight":)" + zeros13 + "}");
-  EXPECT_EQ(s.weights.given, CostWeightsUpdate::kState | CostWeightsUpdate::kTerminalState);
+  EXPECT_EQ(s.weights.given,
+            control::CostWeightsUpdate::kState | control::CostWeightsUpdate::kTerminalState);
   EXPECT_EQ(s.weights.values.state, State::Zero());
 }
 
@@ -149,7 +151,8 @@ TEST(CommandProtocol, RequestJsonRoundTrips) {
   r.weights.set_input(Input::Constant(0.5));
   const auto back = parsed(command_request_json(r).dump());
   EXPECT_EQ(back.kind, CommandKind::kSetWeights);
-  EXPECT_EQ(back.weights.given, CostWeightsUpdate::kState | CostWeightsUpdate::kInput);
+  EXPECT_EQ(back.weights.given,
+            control::CostWeightsUpdate::kState | control::CostWeightsUpdate::kInput);
   EXPECT_EQ(back.weights.values.state, State::Constant(0.25));
   EXPECT_EQ(back.weights.values.input, Input::Constant(0.5));
   CommandRequest status;
@@ -165,7 +168,7 @@ TEST(CommandProtocol, RequestsTravelByValueThroughALockFreeQueue) {
   CommandRequest out;
   ASSERT_TRUE(queue.pop(out));
   EXPECT_EQ(out.kind, CommandKind::kSetWeights);
-  EXPECT_EQ(out.weights.given, CostWeightsUpdate::kOutput);
+  EXPECT_EQ(out.weights.given, control::CostWeightsUpdate::kOutput);
   EXPECT_EQ(out.weights.values.output, r.weights.values.output);
   EXPECT_FALSE(queue.pop(out));
 }

@@ -353,7 +353,7 @@ TEST_F(CommandServerTest, CablecuectlTalksToTheServer) {
   EXPECT_EQ(r.status, 0) << r.out;
   ASSERT_EQ(handler_.count(), 5u);
   const auto& w = handler_.requests.back().weights;
-  EXPECT_EQ(w.given, CostWeightsUpdate::kOutput | CostWeightsUpdate::kInput);
+  EXPECT_EQ(w.given, control::CostWeightsUpdate::kOutput | control::CostWeightsUpdate::kInput);
   EXPECT_EQ(w.values.output(3), 50.0);
   EXPECT_EQ(w.values.input(7), 0.5);
   // Refused locally, before anything is sent.

@@ -394,7 +394,8 @@ void expect_machine_equal(const MachineParameters& a, const MachineParameters& b
   EXPECT_EQ(a.cable.damping_ratio, b.cable.damping_ratio);
 }
 
-void expect_controller_equal(const ControllerSettings& a, const ControllerSettings& b) {
+void expect_controller_equal(const control::ControllerSettings& a,
+                             const control::ControllerSettings& b) {
   EXPECT_EQ(a.sample_time, b.sample_time);
   EXPECT_EQ(a.horizon, b.horizon);
   EXPECT_TRUE(a.weights == b.weights);
@@ -426,7 +427,7 @@ void expect_controller_equal(const ControllerSettings& a, const ControllerSettin
   EXPECT_EQ(a.qp.tol_infeasibility_gap, b.qp.tol_infeasibility_gap);
 }
 
-void expect_plant_equal(const PlantSettings& a, const PlantSettings& b) {
+void expect_plant_equal(const plant::PlantSettings& a, const plant::PlantSettings& b) {
   EXPECT_EQ(a.relative_tolerance, b.relative_tolerance);
   EXPECT_EQ(a.absolute_tolerance, b.absolute_tolerance);
   EXPECT_EQ(a.drives_relative_tolerance, b.drives_relative_tolerance);
@@ -438,7 +439,8 @@ void expect_plant_equal(const PlantSettings& a, const PlantSettings& b) {
   EXPECT_EQ(a.seed, b.seed);
 }
 
-void expect_estimator_equal(const EstimatorSettings& a, const EstimatorSettings& b) {
+void expect_estimator_equal(const estimator::EstimatorSettings& a,
+                            const estimator::EstimatorSettings& b) {
   EXPECT_EQ(a.sample_time, b.sample_time);
   EXPECT_EQ(a.max_iterations, b.max_iterations);
   EXPECT_EQ(a.cold_start_iterations, b.cold_start_iterations);
@@ -577,9 +579,9 @@ TEST(ShippedConfig, ValidatesAndEqualsBuiltInDefaults) {
   EXPECT_TRUE(cfg.warnings.empty()) << format_errors(cfg.warnings);
   EXPECT_EQ(cfg.files.size(), 7u);
   expect_machine_equal(cfg.machine, default_machine());
-  expect_controller_equal(cfg.controller, ControllerSettings{});
-  expect_plant_equal(cfg.plant, PlantSettings{});
-  expect_estimator_equal(cfg.estimator, EstimatorSettings{});
+  expect_controller_equal(cfg.controller, control::ControllerSettings{});
+  expect_plant_equal(cfg.plant, plant::PlantSettings{});
+  expect_estimator_equal(cfg.estimator, estimator::EstimatorSettings{});
   expect_can_equal(cfg.can, drivers::CanSettings{});
   expect_daemon_equal(cfg.daemon, daemon::DaemonSettings{});
   // The start-up pose defaults to the model's neutral state.
@@ -602,7 +604,7 @@ TEST_F(ConfigTest, LiveReloadAcceptsWeightsAndRejectsOtherChanges) {
   const auto live = load_live_settings(dir_ / "cablecue.yaml", running.value());
   ASSERT_TRUE(live.ok()) << live.error_text();
   EXPECT_EQ(live.value().weights.output(3), 50.0);
-  ControllerSettings applied = running.value().controller;
+  control::ControllerSettings applied = running.value().controller;
   apply_live_settings(live.value(), applied);
   EXPECT_EQ(applied.weights.output(0), 2.0);
 

@@ -15,10 +15,10 @@
 #include <thread>
 
 #include "../support/allocation_counter.hpp"
-#include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 #include "drive_simulator.hpp"
 
 namespace cablecue::daemon {
@@ -32,7 +32,7 @@ class SimulatorThread {
   SimulatorThread(const std::string& path, const drivers::CanSettings& can,
                   const MachineParameters& machine) {
     EXPECT_EQ(hub_.open(path), drivers::OpenStatus::kOk);
-    sim_ = std::make_unique<sim::DriveSimulator>(hub_, can, machine, PlantSettings{},
+    sim_ = std::make_unique<sim::DriveSimulator>(hub_, can, machine, plant::PlantSettings{},
                                                  sim::SimulatorOptions{});
     sim_->start(hub_.now_ns());
     thread_ = std::thread([this] {
@@ -65,7 +65,7 @@ class SimulatorThread {
     stop_ = true;
     thread_.join();
   }
-  const DrivesPlant& plant() const { return sim_->plant(); }
+  const plant::DrivesPlant& plant() const { return sim_->plant(); }
 
  private:
   drivers::UnixLinkHub hub_;
@@ -80,17 +80,17 @@ class SimulatorThread {
 struct CycleRig {
   MachineParameters machine = default_machine();
   drivers::CanSettings can;
-  ControllerSettings controller;
-  EstimatorSettings estimator_settings;
+  control::ControllerSettings controller;
+  estimator::EstimatorSettings estimator_settings;
   DaemonSettings settings;
   std::string link = "@cablecue-test-cycle-" + std::to_string(getpid());
   std::unique_ptr<SimulatorThread> sim;
   drivers::UnixLinkBus bus;
   std::unique_ptr<drivers::CanopenMaster> master;
   std::unique_ptr<drivers::WinchDrives> drives;
-  std::unique_ptr<StateEstimator> estimator;
-  std::unique_ptr<RtiController> mpc;
-  std::unique_ptr<ReferencePredictor> predictor = make_predictor("oracle");
+  std::unique_ptr<estimator::StateEstimator> estimator;
+  std::unique_ptr<control::RtiController> mpc;
+  std::unique_ptr<control::ReferencePredictor> predictor = control::make_predictor("oracle");
   std::unique_ptr<ReferenceShaper> shaper;
   ReferencePlayback playback;
   std::unique_ptr<TelemetryWriter> telemetry;
@@ -109,8 +109,8 @@ struct CycleRig {
     master = std::make_unique<drivers::CanopenMaster>(
         bus, drivers::with_torque_limit(can, machine.winch));
     drives = std::make_unique<drivers::WinchDrives>(bus, *master, machine.winch);
-    estimator = std::make_unique<StateEstimator>(machine, estimator_settings);
-    mpc = std::make_unique<RtiController>(machine, controller);
+    estimator = std::make_unique<estimator::StateEstimator>(machine, estimator_settings);
+    mpc = std::make_unique<control::RtiController>(machine, controller);
     ReferenceShaperSettings shaping;
     shaping.fade_time = 0.5;
     shaping.horizon_columns = controller.horizon + 1;
@@ -392,20 +392,20 @@ namespace {
 // forces as washout_step itself, and the motion its feed-forward follows.
 TEST(CableController, TheWashoutSitsBehindTheCyclesInterface) {
   const MachineParameters machine = default_machine();
-  const ControllerSettings settings;
-  const WashoutModel model(machine, settings);
+  const control::ControllerSettings settings;
+  const control::WashoutModel model(machine, settings);
   WashoutControl washout(model);
-  WashoutData reference_data;
+  control::WashoutData reference_data;
   const State x0 = model.neutral();
   washout.reset(x0);
-  washout_reset(model, reference_data, x0);
+  control::washout_reset(model, reference_data, x0);
   CableController& controller = washout;
   Output y = Output::Zero();
   y(2) = -9.81;
   for (int k = 0; k < 20; ++k) {
     y(0) = k < 10 ? 2.0 : 0.0;  // a surge step, then release
     const CableCommand c = controller.step(x0, y);
-    const WashoutCommand expected = washout_step(model, reference_data, y, x0);
+    const control::WashoutCommand expected = control::washout_step(model, reference_data, y, x0);
     ASSERT_EQ(c.forces, expected.forces) << k;
     EXPECT_EQ(c.next, reference_data.predicted_next) << k;
     EXPECT_EQ(c.from, x0);

@@ -27,32 +27,32 @@ State moving_state() {
 }
 
 TEST(ControlledStop, PlanRampsBothVelocitiesToZeroInOneDuration) {
-  const ControlledStopSettings s;
+  const control::ControlledStopSettings s;
   const State x0 = moving_state();
-  const ControlledStopPlan plan = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  const control::ControlledStopPlan plan = control::plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
   const double speed = x0.segment<3>(idx::kVelocity).norm();
   EXPECT_NEAR(plan.duration,
               std::max(speed / s.deceleration,
                        x0.segment<3>(idx::kAngularVelocity).norm() / s.angular_deceleration),
               1e-12);
-  const State end = controlled_stop_state(plan, plan.duration);
+  const State end = control::controlled_stop_state(plan, plan.duration);
   EXPECT_LT(end.segment<6>(idx::kVelocity).norm(), 1e-12);
   EXPECT_TRUE(end.segment<3>(idx::kPosition)
                   .isApprox(x0.segment<3>(idx::kPosition) +
                                 0.5 * plan.duration * x0.segment<3>(idx::kVelocity),
                             1e-12));
-  const State later = controlled_stop_state(plan, plan.duration + 3.0);
+  const State later = control::controlled_stop_state(plan, plan.duration + 3.0);
   EXPECT_TRUE(later.isApprox(end, 1e-12));
 }
 
 TEST(ControlledStop, PlannedPoseDerivativesAreThePlannedVelocities) {
-  const ControlledStopPlan plan =
-      plan_controlled_stop(moving_state(), ControlledStopSettings{}, kBoxMin, kBoxMax);
+  const control::ControlledStopPlan plan = control::plan_controlled_stop(
+      moving_state(), control::ControlledStopSettings{}, kBoxMin, kBoxMax);
   const double h = 1e-6;
   for (double t : {0.0, 0.1, 0.25, 0.9 * plan.duration}) {
-    const State x = controlled_stop_state(plan, t);
-    const State xp = controlled_stop_state(plan, t + h);
-    const State xm = controlled_stop_state(plan, t - h < 0.0 ? 0.0 : t - h);
+    const State x = control::controlled_stop_state(plan, t);
+    const State xp = control::controlled_stop_state(plan, t + h);
+    const State xm = control::controlled_stop_state(plan, t - h < 0.0 ? 0.0 : t - h);
     const double span = t - h < 0.0 ? h : 2.0 * h;
     const Vector3 dr = (xp.segment<3>(idx::kPosition) - xm.segment<3>(idx::kPosition)) / span;
     EXPECT_TRUE(dr.isApprox(x.segment<3>(idx::kVelocity), 1e-5)) << t;
@@ -68,28 +68,28 @@ TEST(ControlledStop, PlannedPoseDerivativesAreThePlannedVelocities) {
 }
 
 TEST(ControlledStop, StoppingPointStaysInTheBox) {
-  ControlledStopSettings s;
+  control::ControlledStopSettings s;
   State x0 = neutral_state(Vector3{1.7, 0.0, 2.5});
   x0(idx::kVelocity) = 1.5;  // 0.45 m at 2.5 m/s²: past the wall at 2 m
-  const ControlledStopPlan plan = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
-  const State end = controlled_stop_state(plan, plan.duration);
+  const control::ControlledStopPlan plan = control::plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  const State end = control::controlled_stop_state(plan, plan.duration);
   EXPECT_LE(end(idx::kPosition), kBoxMax(0) + 1e-9);
   EXPECT_GT(end(idx::kPosition), 1.9);  // at the wall, not short of it
   // Capped at deceleration_max: from 0.05 m away it overshoots rather than exceed the cap.
   x0(idx::kPosition) = 1.95;
-  const ControlledStopPlan capped = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  const control::ControlledStopPlan capped = control::plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
   EXPECT_NEAR(capped.duration, 1.5 / s.deceleration_max, 1e-12);
 }
 
 TEST(ControlledStop, SettingsAreValidated) {
-  EXPECT_STREQ(ControlledStopSettings{}.invalid_reason(), "");
-  ControlledStopSettings s;
+  EXPECT_STREQ(control::ControlledStopSettings{}.invalid_reason(), "");
+  control::ControlledStopSettings s;
   s.deceleration = 0.0;
   EXPECT_STRNE(s.invalid_reason(), "");
-  s = ControlledStopSettings{};
+  s = control::ControlledStopSettings{};
   s.deceleration_max = 1.0;  // below deceleration
   EXPECT_STRNE(s.invalid_reason(), "");
-  s = ControlledStopSettings{};
+  s = control::ControlledStopSettings{};
   s.angular_deceleration = std::nan("");
   EXPECT_STRNE(s.invalid_reason(), "");
 }
@@ -100,9 +100,9 @@ TEST(ControlledStop, SettingsAreValidated) {
 State run_stop(const State& x0, bool closed_loop, double after, double* peak_force,
                double* low_force, std::size_t* allocations) {
   const RobotModel model(default_machine());
-  const ControlledStopSettings s;
+  const control::ControlledStopSettings s;
   const double u_min = 1000.0, u_max = 9000.0;
-  const ControlledStopPlan plan = plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+  const control::ControlledStopPlan plan = control::plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
   State x = x0;
   Input u = Input::Constant(5000.0);
   *peak_force = 0.0;
@@ -110,11 +110,11 @@ State run_stop(const State& x0, bool closed_loop, double after, double* peak_for
   *allocations = 0;
   const int samples = static_cast<int>(std::ceil((plan.duration + after) / kT));
   for (int k = 0; k < samples; ++k) {
-    ControlledStopCommand cmd;
+    control::ControlledStopCommand cmd;
     {
       testing::AllocationCounter counter;
-      cmd = controlled_stop_forces(model, s, plan, k * kT, kT, closed_loop ? &x : nullptr, u, u_min,
-                                   u_max);
+      cmd = control::controlled_stop_forces(model, s, plan, k * kT, kT, closed_loop ? &x : nullptr,
+                                            u, u_min, u_max);
       *allocations += counter.count();
     }
     u = cmd.forces;
@@ -145,9 +145,9 @@ TEST(ControlledStop, OpenLoopFromTheLastTrustedStateComesNearlyToRest) {
   // its own plan from 1 m/s and 0.36 rad/s (forces from the plan at mid-sample).
   EXPECT_LT(x.segment<3>(idx::kVelocity).norm(), 0.02);
   EXPECT_LT(x.segment<3>(idx::kAngularVelocity).norm(), 0.02);
-  const ControlledStopPlan plan =
-      plan_controlled_stop(x0, ControlledStopSettings{}, kBoxMin, kBoxMax);
-  const State end = controlled_stop_state(plan, plan.duration);
+  const control::ControlledStopPlan plan =
+      control::plan_controlled_stop(x0, control::ControlledStopSettings{}, kBoxMin, kBoxMax);
+  const State end = control::controlled_stop_state(plan, plan.duration);
   EXPECT_LT((x.segment<3>(idx::kPosition) - end.segment<3>(idx::kPosition)).norm(), 0.005);
   EXPECT_LE(hi, 9000.0);
   EXPECT_GE(lo, 1000.0);

@@ -8,11 +8,11 @@
 #include <numbers>
 #include <vector>
 
-#include "cablecue/plant/drives_plant.hpp"
-#include "cablecue/model/winch.hpp"
 #include "cablecue/drivers/canopen.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
 #include "cablecue/drivers/fake_can_bus.hpp"
+#include "cablecue/model/winch.hpp"
+#include "cablecue/plant/drives_plant.hpp"
 
 namespace cablecue::drivers {
 namespace {
@@ -51,11 +51,12 @@ std::vector<canopen::PdoValues> wire_values(const WinchMeasurements& m,
 TEST(EmulatedDrive, PutsTheCountsAndPermilleOfThePhysicalStateOnTheWire) {
   const MachineParameters machine = default_machine();
   const RobotModel model{machine};
-  DrivesPlant plant{machine, PlantSettings{},
-                    calibration_at_pose(model, neutral_state(), Input::LinSpaced(-40.0, 60.0))};
+  plant::DrivesPlant plant{
+      machine, plant::PlantSettings{},
+      calibration_at_pose(model, neutral_state(), Input::LinSpaced(-40.0, 60.0))};
   // Off the start: non-trivial angles, rates and torques.
   const Input torques = plant.winch().torque_setpoints(plant.cable_tensions());
-  ASSERT_EQ(plant.step(torques + Input::LinSpaced(-7.3, 9.1), 0.05), PlantStatus::kOk);
+  ASSERT_EQ(plant.step(torques + Input::LinSpaced(-7.3, 9.1), 0.05), plant::PlantStatus::kOk);
   const WinchMeasurements& m = plant.measurements();
   const std::vector<canopen::PdoValues> wire = wire_values(m, machine.winch);
   const double counts_per_rad = machine.winch.encoder_counts_per_rev / (2.0 * std::numbers::pi);

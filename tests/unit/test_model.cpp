@@ -6,11 +6,11 @@
 #include <limits>
 #include <random>
 
+#include "cablecue/control/tracking_error.hpp"
 #include "cablecue/model/force_distribution.hpp"
 #include "cablecue/model/quaternion.hpp"
 #include "cablecue/model/rk4.hpp"
 #include "cablecue/model/robot_model.hpp"
-#include "cablecue/control/tracking_error.hpp"
 
 namespace cablecue {
 namespace {
@@ -197,14 +197,14 @@ TEST(RestOutput, IsTheMachinesGravityWithNoRotation) {
   EXPECT_EQ(rest_output(model), (Output() << 0.0, 0.0, -3.71, 0.0, 0.0, 0.0).finished());
   // It is what the model outputs at rest, hanging in its static force distribution.
   const State x = neutral_state();
-  const ForceDistribution fd = distribute_forces(structure_matrix(model, x), static_wrench(model, x),
-                                                 Input::Constant(5000.0), 1000.0, 9000.0);
+  const ForceDistribution fd = distribute_forces(
+      structure_matrix(model, x), static_wrench(model, x), Input::Constant(5000.0), 1000.0, 9000.0);
   ASSERT_EQ(fd.status, ForceDistributionStatus::kFeasible);
   EXPECT_LT((output(model, x, fd.forces) - rest_output(model)).norm(), 1e-9);
 }
 
 TEST(TrackingErrorAccumulator, IsTheRmsOfEquationTen) {
-  TrackingErrorAccumulator acc;
+  control::TrackingErrorAccumulator acc;
   EXPECT_EQ(acc.result().samples, 0u);
   EXPECT_EQ(acc.result().e_y, 0.0);
   const Vector6 w = (Vector6() << 1, 1, 1, 100, 100, 100).finished();
@@ -215,7 +215,7 @@ TEST(TrackingErrorAccumulator, IsTheRmsOfEquationTen) {
   Output bad = ref;
   bad(4) = std::numeric_limits<double>::quiet_NaN();
   EXPECT_FALSE(acc.add(bad, ref, w));  // not counted
-  const TrackingErrors t = acc.result();
+  const control::TrackingErrors t = acc.result();
   EXPECT_EQ(t.samples, 2u);
   EXPECT_DOUBLE_EQ(t.e_f, std::sqrt(25.0 / 2.0));
   EXPECT_DOUBLE_EQ(t.e_omega, std::sqrt(0.01 / 2.0));

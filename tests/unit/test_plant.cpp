@@ -12,12 +12,12 @@
 #include <random>
 #include <vector>
 
-#include "cablecue/plant/drives_plant.hpp"
 #include "cablecue/model/force_distribution.hpp"
 #include "cablecue/model/quaternion.hpp"
-#include "cablecue/plant/rigid_body_plant.hpp"
 #include "cablecue/model/rk4.hpp"
 #include "cablecue/model/winch.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
 
 // Allocation counter: malloc, calloc and realloc (operator new goes through malloc) are
 // interposed for this executable and the shared SUNDIALS libraries. Sanitizers interpose them
@@ -232,16 +232,16 @@ Invariants invariants(const RobotModel& model, const State& x) {
 TEST(RigidBodyPlant, ConservesMomentumAndEnergyWithoutForces) {
   MachineParameters machine = default_machine();
   machine.gravity.setZero();
-  RigidBodyPlant plant{machine, PlantSettings{}};
+  plant::RigidBodyPlant plant{machine, plant::PlantSettings{}};
   State x = neutral_state();
   x.segment<4>(idx::kQuaternion) = quaternion_from_euler(0.3, -0.2, 0.5);
   x.segment<3>(idx::kVelocity) << 0.3, -0.2, 0.1;
   x.segment<3>(idx::kAngularVelocity) << 0.8, -1.5, 0.6;  // tumbling about no principal axis
-  ASSERT_EQ(plant.reset(x), PlantStatus::kOk);
+  ASSERT_EQ(plant.reset(x), plant::PlantStatus::kOk);
   const Invariants start = invariants(plant.model(), x);
   double p_err = 0.0, h_err = 0.0, e_err = 0.0, q_err = 0.0;
   for (int k = 0; k < 200; ++k) {  // 10 s in control steps (a ReInit each)
-    ASSERT_EQ(plant.step(Input::Zero(), kT), PlantStatus::kOk);
+    ASSERT_EQ(plant.step(Input::Zero(), kT), plant::PlantStatus::kOk);
     const Invariants now = invariants(plant.model(), plant.state());
     p_err = std::max(
         p_err, (now.linear_momentum - start.linear_momentum).norm() / start.linear_momentum.norm());
@@ -267,10 +267,10 @@ TEST(RigidBodyPlant, ConservesMomentumAndEnergyWithoutForces) {
 
 TEST(RigidBodyPlant, Rk4ConvergesWithOrderFour) {
   const MachineParameters machine = default_machine();
-  PlantSettings tight;
+  plant::PlantSettings tight;
   tight.relative_tolerance = 1e-13;
   tight.absolute_tolerance = 1e-14;
-  RigidBodyPlant plant{machine, tight};
+  plant::RigidBodyPlant plant{machine, tight};
   const RobotModel& model = plant.model();
   State x0 = neutral_state(Vector3{0.3, -0.2, 2.2});
   x0.segment<4>(idx::kQuaternion) = quaternion_from_euler(0.1, 0.05, -0.03);
@@ -281,8 +281,8 @@ TEST(RigidBodyPlant, Rk4ConvergesWithOrderFour) {
   pattern << 1.0, -1.0, 0.5, -0.5, 0.8, -0.2, -1.0, 0.4;
   const Input u = distribution(model, x0, static_wrench(model, x0), 5000.0) + 300.0 * pattern;
   const double horizon = 0.5;
-  ASSERT_EQ(plant.reset(x0), PlantStatus::kOk);
-  ASSERT_EQ(plant.step(u, horizon), PlantStatus::kOk);
+  ASSERT_EQ(plant.reset(x0), plant::PlantStatus::kOk);
+  ASSERT_EQ(plant.step(u, horizon), plant::PlantStatus::kOk);
   const State reference = plant.state();
   ASSERT_GT((reference.head<3>() - x0.head<3>()).norm(), 0.1);  // it moved
 
@@ -305,15 +305,15 @@ TEST(RigidBodyPlant, Rk4ConvergesWithOrderFour) {
 }
 
 TEST(RigidBodyPlant, StaticForceDistributionHoldsThePlatform) {
-  RigidBodyPlant plant{default_machine(), PlantSettings{}};
+  plant::RigidBodyPlant plant{default_machine(), plant::PlantSettings{}};
   const State x0 = neutral_state();
   const Input u = distribution(plant.model(), x0, static_wrench(plant.model(), x0), 5000.0);
   EXPECT_GE(u.minCoeff(), 1000.0);
   EXPECT_LE(u.maxCoeff(), 9000.0);
-  ASSERT_EQ(plant.reset(x0), PlantStatus::kOk);
+  ASSERT_EQ(plant.reset(x0), plant::PlantStatus::kOk);
   double drift = 0.0;
   for (int k = 0; k < 20; ++k) {
-    ASSERT_EQ(plant.step(u, kT), PlantStatus::kOk);
+    ASSERT_EQ(plant.step(u, kT), plant::PlantStatus::kOk);
     drift = std::max(drift, (plant.state().head<3>() - x0.head<3>()).norm());
   }
   std::printf("[ figures  ] static hold 1 s: drift %.2e m\n", drift);
@@ -322,33 +322,34 @@ TEST(RigidBodyPlant, StaticForceDistributionHoldsThePlatform) {
 }
 
 TEST(RigidBodyPlant, ReportsBadArgumentsAndSolverFailures) {
-  RigidBodyPlant plant{default_machine(), PlantSettings{}};
+  plant::RigidBodyPlant plant{default_machine(), plant::PlantSettings{}};
   State x0 = neutral_state();
   x0.segment<3>(idx::kAngularVelocity) << 1.0, -2.0, 0.5;
-  ASSERT_EQ(plant.reset(x0), PlantStatus::kOk);
+  ASSERT_EQ(plant.reset(x0), plant::PlantStatus::kOk);
   Input u = Input::Constant(5000.0);
   u(2) = std::nan("");
-  EXPECT_EQ(plant.step(u, kT), PlantStatus::kInvalidArgument);
-  EXPECT_EQ(plant.step(Input::Constant(5000.0), 0.0), PlantStatus::kInvalidArgument);
-  EXPECT_EQ(plant.step(Input::Constant(5000.0), -kT), PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.step(u, kT), plant::PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.step(Input::Constant(5000.0), 0.0), plant::PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.step(Input::Constant(5000.0), -kT), plant::PlantStatus::kInvalidArgument);
   State bad = x0;
   bad(0) = std::numeric_limits<double>::infinity();
-  EXPECT_EQ(plant.reset(bad), PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.reset(bad), plant::PlantStatus::kInvalidArgument);
   EXPECT_EQ(plant.state(), x0);
   // Tensions that overflow the wrench: the right-hand side is not finite and CVODES gives up;
   // state and time stay as they were.
-  ASSERT_EQ(plant.reset(x0, 1.0), PlantStatus::kOk);
+  ASSERT_EQ(plant.reset(x0, 1.0), plant::PlantStatus::kOk);
   EXPECT_EQ(plant.step(Input::Constant(std::numeric_limits<double>::max()), kT),
-            PlantStatus::kSolverFailure);
+            plant::PlantStatus::kSolverFailure);
   EXPECT_LT(plant.last_solver_flag(), 0);
   EXPECT_EQ(plant.state(), x0);
   EXPECT_EQ(plant.time(), 1.0);
   // And it recovers after a reset.
-  ASSERT_EQ(plant.reset(x0), PlantStatus::kOk);
-  EXPECT_EQ(plant.step(Input::Zero(), kT), PlantStatus::kOk);
+  ASSERT_EQ(plant.reset(x0), plant::PlantStatus::kOk);
+  EXPECT_EQ(plant.step(Input::Zero(), kT), plant::PlantStatus::kOk);
   EXPECT_NEAR(plant.time(), kT, 1e-15);
-  EXPECT_THROW((RigidBodyPlant{default_machine(), PlantSettings{.relative_tolerance = 0.0}}),
-               std::invalid_argument);
+  EXPECT_THROW(
+      (plant::RigidBodyPlant{default_machine(), plant::PlantSettings{.relative_tolerance = 0.0}}),
+      std::invalid_argument);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -364,8 +365,8 @@ class DrivesPlantTest : public ::testing::Test {
       calibration_at_pose(model, pose, Input::LinSpaced(-50.0, 50.0), alternating_signs());
   Input hold = distribution(model, pose, static_wrench(model, pose), 5000.0);
 
-  static PlantSettings noise_free() {
-    PlantSettings s;
+  static plant::PlantSettings noise_free() {
+    plant::PlantSettings s;
     s.force_noise_std = 0.0;
     s.force_bias_max = 0.0;
     s.quantize_torque = false;
@@ -374,8 +375,8 @@ class DrivesPlantTest : public ::testing::Test {
 };
 
 TEST_F(DrivesPlantTest, StartsInStaticEquilibriumWithExactTensions) {
-  DrivesPlant plant{machine, noise_free(), calibration};
-  ASSERT_EQ(plant.reset(pose, hold), PlantStatus::kOk);
+  plant::DrivesPlant plant{machine, noise_free(), calibration};
+  ASSERT_EQ(plant.reset(pose, hold), plant::PlantStatus::kOk);
   EXPECT_LT((plant.cable_tensions() - hold).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((plant.measurements().cable_force - hold).cwiseAbs().maxCoeff(), 1e-6);
   // Encoders read the calibration's angles for the geometric lengths (whole counts).
@@ -396,13 +397,13 @@ TEST_F(DrivesPlantTest, StartsInStaticEquilibriumWithExactTensions) {
   EXPECT_LT(stretch.maxCoeff(), 0.01);
   // Holding torques keep it there exactly.
   for (int k = 0; k < 10; ++k)
-    ASSERT_EQ(plant.step(plant.winch().torque_setpoints(hold), kT), PlantStatus::kOk);
+    ASSERT_EQ(plant.step(plant.winch().torque_setpoints(hold), kT), plant::PlantStatus::kOk);
   EXPECT_LT((plant.platform_state() - pose).cwiseAbs().maxCoeff(), 1e-8);
   EXPECT_LT((plant.cable_tensions() - hold).cwiseAbs().maxCoeff(), 1e-3);
 }
 
 TEST_F(DrivesPlantTest, AnalyticJacobianMatchesFiniteDifferences) {
-  DrivesPlant plant{machine, noise_free(), calibration};
+  plant::DrivesPlant plant{machine, noise_free(), calibration};
   // A moving, rotated state with every cable stretched (the no-push clamp inactive), then winch
   // angles and rates off their consistent values (±0.5 mm of cable, ±0.2 m/s), one motor turning
   // inside the friction's tanh zone.
@@ -410,31 +411,31 @@ TEST_F(DrivesPlantTest, AnalyticJacobianMatchesFiniteDifferences) {
   x.segment<4>(idx::kQuaternion) = quaternion_from_euler(0.05, -0.04, 0.02);
   x.segment<3>(idx::kVelocity) << 0.4, -0.3, 0.2;
   x.segment<3>(idx::kAngularVelocity) << 0.2, -0.1, 0.3;
-  ASSERT_EQ(plant.reset(x, hold), PlantStatus::kOk);
-  DrivesState z = plant.state();
+  ASSERT_EQ(plant.reset(x, hold), plant::PlantStatus::kOk);
+  plant::DrivesState z = plant.state();
   std::mt19937 rng{7};
   std::uniform_real_distribution<double> d(-1.0, 1.0);
   for (int i = 0; i < kCables; ++i) {
-    z(drives_idx::kMotorAngle + i) += 0.05 * d(rng);
-    z(drives_idx::kMotorRate + i) += 20.0 * d(rng);
+    z(plant::drives_idx::kMotorAngle + i) += 0.05 * d(rng);
+    z(plant::drives_idx::kMotorRate + i) += 20.0 * d(rng);
   }
-  z(drives_idx::kMotorRate + 3) = 0.004;  // ε = 0.01 rad/s
+  z(plant::drives_idx::kMotorRate + 3) = 0.004;  // ε = 0.01 rad/s
   const Input torque = plant.winch().torque_setpoints(hold) + Input::Constant(3.0);
-  DrivesState zdot;
-  DrivesJacobian jac;
+  plant::DrivesState zdot;
+  plant::DrivesJacobian jac;
   plant.derivative_jacobian(z, torque, zdot, jac);
   EXPECT_LT((zdot - plant.derivative(z, torque)).cwiseAbs().maxCoeff(), 1e-9);
-  DrivesJacobian fd;
-  for (int j = 0; j < kDrivesNx; ++j) {
+  plant::DrivesJacobian fd;
+  for (int j = 0; j < plant::kDrivesNx; ++j) {
     const double h = 1e-6 * std::max(1.0, std::abs(z(j)));
-    DrivesState zp = z;
-    DrivesState zm = z;
+    plant::DrivesState zp = z;
+    plant::DrivesState zm = z;
     zp(j) += h;
     zm(j) -= h;
     fd.col(j) = (plant.derivative(zp, torque) - plant.derivative(zm, torque)) / (2.0 * h);
   }
   // Entry-wise, relative to the size of each row.
-  for (int r = 0; r < kDrivesNx; ++r) {
+  for (int r = 0; r < plant::kDrivesNx; ++r) {
     const double scale = std::max(1.0, fd.row(r).cwiseAbs().maxCoeff());
     EXPECT_LT((jac.row(r) - fd.row(r)).cwiseAbs().maxCoeff() / scale, 1e-6) << "row " << r;
   }
@@ -446,12 +447,12 @@ TEST_F(DrivesPlantTest, FeedforwardReproducesCommandedForcesAtSteadyState) {
   const Input start = distribution(model, pose, static_wrench(model, pose), 4000.0);
   const Input target = distribution(model, pose, static_wrench(model, pose), 6000.0);
   ASSERT_GT((target - start).cwiseAbs().maxCoeff(), 500.0);
-  DrivesPlant plant{machine, noise_free(), calibration};
-  ASSERT_EQ(plant.reset(pose, start), PlantStatus::kOk);
+  plant::DrivesPlant plant{machine, noise_free(), calibration};
+  ASSERT_EQ(plant.reset(pose, start), plant::PlantStatus::kOk);
   const Input torque = plant.winch().torque_setpoints(target);
   double max_position = 0.0;
   for (int k = 1; k <= 60; ++k) {  // 3 s
-    ASSERT_EQ(plant.step(torque, kT), PlantStatus::kOk);
+    ASSERT_EQ(plant.step(torque, kT), plant::PlantStatus::kOk);
     max_position =
         std::max(max_position, (plant.platform_state().head<3>() - pose.head<3>()).norm());
     if (k % 20 == 0)
@@ -461,7 +462,7 @@ TEST_F(DrivesPlantTest, FeedforwardReproducesCommandedForcesAtSteadyState) {
   // What remains is the winch friction while the platform creeps to rest: at rate θ̇_in the
   // motor balance gives F = G/r (τ − b θ̇_in − c tanh(θ̇_in/ε)) (inertia negligible by now).
   const WinchParameters& p = machine.winch;
-  const DrivesPlantOptions options;
+  const plant::DrivesPlantOptions options;
   Input explained;
   for (int i = 0; i < kCables; ++i) {
     const double rate_in = -calibration.winding_sign(i) * plant.motor_rates()(i);
@@ -485,8 +486,8 @@ TEST_F(DrivesPlantTest, FeedforwardReproducesCommandedForcesAtSteadyState) {
 }
 
 TEST_F(DrivesPlantTest, IntegratesFasterThanRealTime) {
-  DrivesPlant plant{machine, PlantSettings{}, calibration};
-  ASSERT_EQ(plant.reset(pose, hold), PlantStatus::kOk);
+  plant::DrivesPlant plant{machine, plant::PlantSettings{}, calibration};
+  ASSERT_EQ(plant.reset(pose, hold), plant::PlantStatus::kOk);
   const double duration = 4.0;
   const int steps = static_cast<int>(std::lround(duration / kT));
   double max_excursion = 0.0;
@@ -502,7 +503,8 @@ TEST_F(DrivesPlantTest, IntegratesFasterThanRealTime) {
     const Input forces = distribution(model, x, wrench, 5000.0);
     // Cable speeds l̇ = −Wᵀ [v; ω] for the friction feed-forward.
     const Input speeds = -structure_matrix(model, x).transpose() * x.tail<6>();
-    ASSERT_EQ(plant.step(plant.winch().torque_setpoints(forces, speeds), kT), PlantStatus::kOk);
+    ASSERT_EQ(plant.step(plant.winch().torque_setpoints(forces, speeds), kT),
+              plant::PlantStatus::kOk);
     max_excursion =
         std::max(max_excursion, (plant.platform_state().head<3>() - pose.head<3>()).norm());
   }
@@ -510,7 +512,7 @@ TEST_F(DrivesPlantTest, IntegratesFasterThanRealTime) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
   const double cpu = thread_cpu_seconds() - cpu_begin;
   const double factor = duration / wall;
-  const IntegratorStatistics s = plant.statistics();
+  const plant::IntegratorStatistics s = plant.statistics();
   std::printf(
       "[ figures  ] drives plant: %.1f s simulated in %.3f s wall (%.3f s CPU): %.1fx real time "
       "(%ld CVODES steps, %ld rhs, %ld Jacobians), max excursion %.3f m\n",
@@ -521,12 +523,12 @@ TEST_F(DrivesPlantTest, IntegratesFasterThanRealTime) {
 }
 
 TEST_F(DrivesPlantTest, TorqueLimitAndQuantization) {
-  DrivesPlant plant{machine, PlantSettings{}, calibration};
-  ASSERT_EQ(plant.reset(pose, hold), PlantStatus::kOk);
+  plant::DrivesPlant plant{machine, plant::PlantSettings{}, calibration};
+  ASSERT_EQ(plant.reset(pose, hold), plant::PlantStatus::kOk);
   Input torque = plant.winch().torque_setpoints(hold) + Input::Constant(0.0123);
   torque(0) = 1e4;
   torque(1) = -1e4;
-  ASSERT_EQ(plant.step(torque, 0.001), PlantStatus::kOk);
+  ASSERT_EQ(plant.step(torque, 0.001), plant::PlantStatus::kOk);
   const WinchParameters& p = machine.winch;
   EXPECT_DOUBLE_EQ(plant.applied_torques()(0), p.max_torque);
   EXPECT_DOUBLE_EQ(plant.applied_torques()(1), -p.max_torque);
@@ -539,22 +541,22 @@ TEST_F(DrivesPlantTest, TorqueLimitAndQuantization) {
     EXPECT_LE(std::abs(plant.applied_torques()(i) - torque(i)), 0.5e-3 * p.rated_torque + 1e-12);
   Input nan_torque = torque;
   nan_torque(4) = std::nan("");
-  EXPECT_EQ(plant.step(nan_torque, kT), PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.step(nan_torque, kT), plant::PlantStatus::kInvalidArgument);
 }
 
 TEST_F(DrivesPlantTest, SensorNoiseAndBiasAreSeededAndBounded) {
-  PlantSettings settings;
+  plant::PlantSettings settings;
   settings.force_noise_std = 5.0;
   settings.force_bias_max = 20.0;
-  DrivesPlant a{machine, settings, calibration};
-  DrivesPlant b{machine, settings, calibration};
+  plant::DrivesPlant a{machine, settings, calibration};
+  plant::DrivesPlant b{machine, settings, calibration};
   settings.seed = 2;
-  DrivesPlant c{machine, settings, calibration};
+  plant::DrivesPlant c{machine, settings, calibration};
   EXPECT_EQ(a.load_cell_bias(), b.load_cell_bias());
   EXPECT_NE(a.load_cell_bias(), c.load_cell_bias());
   EXPECT_LE(a.load_cell_bias().cwiseAbs().maxCoeff(), 20.0);
-  ASSERT_EQ(a.reset(pose, hold), PlantStatus::kOk);
-  ASSERT_EQ(b.reset(pose, hold), PlantStatus::kOk);
+  ASSERT_EQ(a.reset(pose, hold), plant::PlantStatus::kOk);
+  ASSERT_EQ(b.reset(pose, hold), plant::PlantStatus::kOk);
   EXPECT_EQ(a.measurements().cable_force, b.measurements().cable_force);
   // Sample mean and deviation of the load-cell error, per sensor.
   const int n = 4000;
@@ -573,16 +575,19 @@ TEST_F(DrivesPlantTest, SensorNoiseAndBiasAreSeededAndBounded) {
 }
 
 TEST_F(DrivesPlantTest, FaultHooksAlterOnlyTheChosenSensor) {
-  DrivesPlant plant{machine, noise_free(), calibration};
-  ASSERT_EQ(plant.reset(pose, hold), PlantStatus::kOk);
+  plant::DrivesPlant plant{machine, noise_free(), calibration};
+  ASSERT_EQ(plant.reset(pose, hold), plant::PlantStatus::kOk);
   const WinchMeasurements clean = plant.measurements();
   const double count = plant.winch().angle_per_count();
-  ASSERT_EQ(plant.set_stuck(DriveSensor::kCableForce, 2, 1234.5), PlantStatus::kOk);
-  ASSERT_EQ(plant.add_bias(DriveSensor::kVelocity, 5, 77.0 * count), PlantStatus::kOk);
-  ASSERT_EQ(plant.jump_encoder(7, 4096.0), PlantStatus::kOk);
-  ASSERT_EQ(plant.add_bias(DriveSensor::kTorque, 1, -0.45), PlantStatus::kOk);
-  EXPECT_EQ(plant.set_stuck(DriveSensor::kPosition, 8, 0.0), PlantStatus::kInvalidArgument);
-  EXPECT_EQ(plant.add_bias(DriveSensor::kPosition, -1, 1.0), PlantStatus::kInvalidArgument);
+  ASSERT_EQ(plant.set_stuck(plant::DriveSensor::kCableForce, 2, 1234.5), plant::PlantStatus::kOk);
+  ASSERT_EQ(plant.add_bias(plant::DriveSensor::kVelocity, 5, 77.0 * count),
+            plant::PlantStatus::kOk);
+  ASSERT_EQ(plant.jump_encoder(7, 4096.0), plant::PlantStatus::kOk);
+  ASSERT_EQ(plant.add_bias(plant::DriveSensor::kTorque, 1, -0.45), plant::PlantStatus::kOk);
+  EXPECT_EQ(plant.set_stuck(plant::DriveSensor::kPosition, 8, 0.0),
+            plant::PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.add_bias(plant::DriveSensor::kPosition, -1, 1.0),
+            plant::PlantStatus::kInvalidArgument);
   plant.refresh_measurements();
   const WinchMeasurements& m = plant.measurements();
   EXPECT_EQ(m.cable_force(2), 1234.5);
@@ -598,7 +603,7 @@ TEST_F(DrivesPlantTest, FaultHooksAlterOnlyTheChosenSensor) {
     }
   }
   // A stuck sensor stays stuck while the plant moves; clearing restores the true readings.
-  ASSERT_EQ(plant.step(plant.winch().torque_setpoints(hold * 1.05), kT), PlantStatus::kOk);
+  ASSERT_EQ(plant.step(plant.winch().torque_setpoints(hold * 1.05), kT), plant::PlantStatus::kOk);
   EXPECT_EQ(plant.measurements().cable_force(2), 1234.5);
   EXPECT_NE(plant.measurements().cable_force(3), clean.cable_force(3));
   plant.clear_faults();
@@ -609,30 +614,32 @@ TEST_F(DrivesPlantTest, FaultHooksAlterOnlyTheChosenSensor) {
 TEST_F(DrivesPlantTest, RejectsInvalidSetUp) {
   WinchCalibration bad = calibration;
   bad.winding_sign(0) = 0.0;
-  EXPECT_THROW((DrivesPlant{machine, PlantSettings{}, bad}), std::invalid_argument);
-  EXPECT_THROW((DrivesPlant{machine, PlantSettings{}, calibration, DrivesPlantOptions{0.0}}),
+  EXPECT_THROW((plant::DrivesPlant{machine, plant::PlantSettings{}, bad}), std::invalid_argument);
+  EXPECT_THROW((plant::DrivesPlant{machine, plant::PlantSettings{}, calibration,
+                                   plant::DrivesPlantOptions{0.0}}),
                std::invalid_argument);
-  DrivesPlant plant{machine, PlantSettings{}, calibration};
+  plant::DrivesPlant plant{machine, plant::PlantSettings{}, calibration};
   Input slack = hold;
   slack(3) = 0.0;
-  EXPECT_EQ(plant.reset(pose, slack), PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.reset(pose, slack), plant::PlantStatus::kInvalidArgument);
   State not_finite = pose;
   not_finite(idx::kQuaternion + 1) = std::nan("");
-  EXPECT_EQ(plant.reset(not_finite, hold), PlantStatus::kInvalidArgument);
+  EXPECT_EQ(plant.reset(not_finite, hold), plant::PlantStatus::kInvalidArgument);
   EXPECT_EQ(plant.platform_state(), pose);
 }
 
 #if CABLECUE_COUNT_ALLOCATIONS
 TEST_F(DrivesPlantTest, StepsAndResetsDoNotAllocate) {
-  RigidBodyPlant rigid{machine, PlantSettings{}};
-  DrivesPlant drives{machine, PlantSettings{}, calibration};
+  plant::RigidBodyPlant rigid{machine, plant::PlantSettings{}};
+  plant::DrivesPlant drives{machine, plant::PlantSettings{}, calibration};
   const Input torque = drives.winch().torque_setpoints(hold);
   const long before = g_allocations.load();
-  bool ok = rigid.reset(pose) == PlantStatus::kOk && drives.reset(pose, hold) == PlantStatus::kOk;
+  bool ok = rigid.reset(pose) == plant::PlantStatus::kOk &&
+            drives.reset(pose, hold) == plant::PlantStatus::kOk;
   for (int k = 0; k < 10; ++k) {
     const Input delta = Input::Constant(20.0 * k);
-    ok = ok && rigid.step(hold + delta, kT) == PlantStatus::kOk;
-    ok = ok && drives.step(torque + 0.01 * delta, kT) == PlantStatus::kOk;
+    ok = ok && rigid.step(hold + delta, kT) == plant::PlantStatus::kOk;
+    ok = ok && drives.step(torque + 0.01 * delta, kT) == plant::PlantStatus::kOk;
   }
   const long allocations = g_allocations.load() - before;
   ASSERT_TRUE(ok);

@@ -27,7 +27,7 @@ using AllocationScope = testing::AllocationCounter;
 using testing::DenseSolution;
 
 // Largest difference of the primal solutions (x_k, u_k) of the solver and the dense solver.
-double primal_difference(const OcpQp& qp, const OcpQpSolution& sol, const DenseQp& d,
+double primal_difference(const qp::OcpQp& qp, const qp::OcpQpSolution& sol, const DenseQp& d,
                          const DenseSolution& ds) {
   double diff = 0.0;
   for (int k = 0; k <= qp.horizon(); ++k) {
@@ -40,11 +40,12 @@ double primal_difference(const OcpQp& qp, const OcpQpSolution& sol, const DenseQ
 }
 
 // Number of bound sides within tol of being active in the solution.
-int active_bounds(const OcpQp& qp, const OcpQpSolution& sol, bool states, double tol = 1e-6) {
+int active_bounds(const qp::OcpQp& qp, const qp::OcpQpSolution& sol, bool states,
+                  double tol = 1e-6) {
   int count = 0;
   for (int k = 0; k <= qp.horizon(); ++k) {
     const auto ks = static_cast<std::size_t>(k);
-    const OcpQpStage& s = qp.stages[ks];
+    const qp::OcpQpStage& s = qp.stages[ks];
     if (states && k > 0)
       for (Eigen::Index i = 0; i < s.idxbx.size(); ++i) {
         const double v = sol.x[ks](s.idxbx(i));
@@ -61,8 +62,8 @@ int active_bounds(const OcpQp& qp, const OcpQpSolution& sol, bool states, double
 
 // Tight tolerances for the agreement tests: the barrier solution is O(μ/λ) away from the
 // optimum at bounds with small multipliers λ (and O(√μ) at degenerate ones).
-QpSettings tight_settings() {
-  QpSettings s;
+qp::QpSettings tight_settings() {
+  qp::QpSettings s;
   s.tol_stationarity = s.tol_equality = s.tol_inequality = 1e-10;
   s.tol_complementarity = 1e-12;
   return s;
@@ -102,11 +103,11 @@ TEST_P(RandomQpTest, MatchesDenseInteriorPoint) {
     o.horizon = c.horizon;
     o.nx = c.nx;
     o.nu = c.nu;
-    const OcpQp qp = testing::make_random_qp(o, rng);
+    const qp::OcpQp qp = testing::make_random_qp(o, rng);
     ASSERT_EQ(qp.validate(), "");
-    OcpQpSolver solver(qp.dims(), tight_settings());
-    OcpQpSolution sol(qp.dims());
-    ASSERT_EQ(solver.solve(qp, sol), QpStatus::kSolved) << "trial " << trial;
+    qp::OcpQpSolver solver(qp.dims(), tight_settings());
+    qp::OcpQpSolution sol(qp.dims());
+    ASSERT_EQ(solver.solve(qp, sol), qp::QpStatus::kSolved) << "trial " << trial;
     EXPECT_TRUE(sol.all_finite());
     EXPECT_LE(sol.residuals.stationarity, 1e-6);
     EXPECT_LE(sol.residuals.equality, 1e-6);
@@ -137,11 +138,11 @@ TEST(QpSolver, WithoutBoundsEqualsOneRiccatiSolve) {
     o.nx = {nx};
     o.nu = {nu};
     o.bounds = false;
-    const OcpQp qp = testing::make_random_qp(o, rng);
-    OcpQpSolver solver(qp.dims());
+    const qp::OcpQp qp = testing::make_random_qp(o, rng);
+    qp::OcpQpSolver solver(qp.dims());
     EXPECT_EQ(solver.uses_fixed_size_kernels(), nx == 13 && nu == 8);
-    OcpQpSolution sol(qp.dims());
-    ASSERT_EQ(solver.solve(qp, sol), QpStatus::kSolved);
+    qp::OcpQpSolution sol(qp.dims());
+    ASSERT_EQ(solver.solve(qp, sol), qp::QpStatus::kSolved);
     EXPECT_EQ(sol.iterations, 1);  // one Newton step from any start is the LQ solution
     const DenseQp d = testing::make_dense_qp(qp);
     const DenseSolution ds = testing::solve_dense_equality(d);
@@ -156,16 +157,16 @@ TEST(QpSolver, InfiniteBoundsAreAbsent) {
   o.horizon = 6;
   o.nx = {3};
   o.nu = {2};
-  OcpQp qp = testing::make_random_qp(o, rng);
-  for (OcpQpStage& s : qp.stages) {
+  qp::OcpQp qp = testing::make_random_qp(o, rng);
+  for (qp::OcpQpStage& s : qp.stages) {
     s.lbx.setConstant(-std::numeric_limits<double>::infinity());
-    s.ubx.setConstant(kInfiniteBound);
-    s.lbu.setConstant(-2.0 * kInfiniteBound);
+    s.ubx.setConstant(qp::kInfiniteBound);
+    s.lbu.setConstant(-2.0 * qp::kInfiniteBound);
     s.ubu.setConstant(std::numeric_limits<double>::infinity());
   }
-  OcpQpSolver solver(qp.dims());
-  OcpQpSolution sol(qp.dims());
-  ASSERT_EQ(solver.solve(qp, sol), QpStatus::kSolved);
+  qp::OcpQpSolver solver(qp.dims());
+  qp::OcpQpSolution sol(qp.dims());
+  ASSERT_EQ(solver.solve(qp, sol), qp::QpStatus::kSolved);
   EXPECT_EQ(sol.iterations, 1);
   const DenseQp d = testing::make_dense_qp(qp);
   EXPECT_LT(primal_difference(qp, sol, d, testing::solve_dense_equality(d)), 1e-12);
@@ -185,11 +186,11 @@ bench::CableRobotQp tight_cable_robot_qp(int horizon) {
 
 TEST(QpSolver, CableRobotQpMatchesDenseWithActiveBounds) {
   const bench::CableRobotQp cr = tight_cable_robot_qp(20);
-  const OcpQp& qp = cr.qp;
-  OcpQpSolver solver(qp.dims(), tight_settings());
+  const qp::OcpQp& qp = cr.qp;
+  qp::OcpQpSolver solver(qp.dims(), tight_settings());
   EXPECT_TRUE(solver.uses_fixed_size_kernels());
-  OcpQpSolution sol(qp.dims());
-  ASSERT_EQ(solver.solve(qp, sol), QpStatus::kSolved);
+  qp::OcpQpSolution sol(qp.dims());
+  ASSERT_EQ(solver.solve(qp, sol), qp::QpStatus::kSolved);
   EXPECT_TRUE(sol.all_finite());
   const DenseQp d = testing::make_dense_qp(qp);
   const DenseSolution ds = testing::solve_dense_ipm(d);
@@ -200,7 +201,7 @@ TEST(QpSolver, CableRobotQpMatchesDenseWithActiveBounds) {
   EXPECT_GT(active_bounds(qp, sol, false), 0);
   int position = 0, terminal = 0;
   for (int k = 1; k <= qp.horizon(); ++k) {
-    const OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
+    const qp::OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
     for (Eigen::Index i = 0; i < s.idxbx.size(); ++i) {
       const double v = sol.x[static_cast<std::size_t>(k)](s.idxbx(i));
       const bool active = v - s.lbx(i) < 1e-6 || s.ubx(i) - v < 1e-6;
@@ -217,9 +218,9 @@ TEST(QpSolver, CableRobotQpAtDefaultBoundsConvergesTightly) {
     bench::CableRobotQpOptions o;
     o.horizon = n;
     const bench::CableRobotQp cr = bench::make_cable_robot_qp(o);
-    OcpQpSolver solver(cr.qp.dims());
-    OcpQpSolution sol(cr.qp.dims());
-    ASSERT_EQ(solver.solve(cr.qp, sol), QpStatus::kSolved) << "N = " << n;
+    qp::OcpQpSolver solver(cr.qp.dims());
+    qp::OcpQpSolution sol(cr.qp.dims());
+    ASSERT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kSolved) << "N = " << n;
     EXPECT_LE(sol.residuals.stationarity, 1e-6);
     EXPECT_LE(sol.residuals.equality, 1e-6);
     EXPECT_LE(sol.residuals.inequality, 1e-6);
@@ -234,25 +235,25 @@ TEST(QpSolver, ContradictoryBoundsAreInfeasible) {
   o.horizon = 5;
   o.nx = {3};
   o.nu = {2};
-  OcpQp qp = testing::make_random_qp(o, rng);
-  OcpQpStage& s = qp.stages[2];
+  qp::OcpQp qp = testing::make_random_qp(o, rng);
+  qp::OcpQpStage& s = qp.stages[2];
   ASSERT_GT(s.idxbu.size() + s.idxbx.size(), 0);
   if (s.idxbu.size() > 0)
     s.lbu(0) = s.ubu(0) + 0.1;
   else
     s.lbx(0) = s.ubx(0) + 0.1;
-  OcpQpSolver solver(qp.dims());
-  OcpQpSolution sol(qp.dims());
-  EXPECT_EQ(solver.solve(qp, sol), QpStatus::kInfeasible);
+  qp::OcpQpSolver solver(qp.dims());
+  qp::OcpQpSolution sol(qp.dims());
+  EXPECT_EQ(solver.solve(qp, sol), qp::QpStatus::kInfeasible);
   EXPECT_TRUE(sol.all_finite());
 }
 
 // x_{k+1} = x_k + u_k with |u| ≤ 1 cannot reach x_N ≥ 2N from 0.
-OcpQp unreachable_qp(int n) {
-  OcpQpDims d = OcpQpDims::uniform(n, 1, 1, 0, 1, 1);
-  OcpQp qp(d);
+qp::OcpQp unreachable_qp(int n) {
+  qp::OcpQpDims d = qp::OcpQpDims::uniform(n, 1, 1, 0, 1, 1);
+  qp::OcpQp qp(d);
   for (int k = 0; k <= n; ++k) {
-    OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& s = qp.stages[static_cast<std::size_t>(k)];
     s.Q.setConstant(1.0);
     if (k < n) {
       s.A.setConstant(1.0);
@@ -269,10 +270,10 @@ OcpQp unreachable_qp(int n) {
 
 TEST(QpSolver, BoundsTheDynamicsCannotMeetAreInfeasible) {
   for (int n : {3, 10, 30}) {
-    const OcpQp qp = unreachable_qp(n);
-    OcpQpSolver solver(qp.dims());
-    OcpQpSolution sol(qp.dims());
-    EXPECT_EQ(solver.solve(qp, sol), QpStatus::kInfeasible) << "N = " << n;
+    const qp::OcpQp qp = unreachable_qp(n);
+    qp::OcpQpSolver solver(qp.dims());
+    qp::OcpQpSolution sol(qp.dims());
+    EXPECT_EQ(solver.solve(qp, sol), qp::QpStatus::kInfeasible) << "N = " << n;
     EXPECT_TRUE(sol.all_finite());
   }
   // The cable robot at 40 m/s: no cable forces in [1, 9] kN bring it below 5 m/s in one step.
@@ -280,16 +281,16 @@ TEST(QpSolver, BoundsTheDynamicsCannotMeetAreInfeasible) {
   o.horizon = 5;
   o.initial_velocity_offset = {40.0, 0.0, 0.0};
   const bench::CableRobotQp cr = bench::make_cable_robot_qp(o);
-  OcpQpSolver solver(cr.qp.dims());
-  OcpQpSolution sol(cr.qp.dims());
-  EXPECT_EQ(solver.solve(cr.qp, sol), QpStatus::kInfeasible);
+  qp::OcpQpSolver solver(cr.qp.dims());
+  qp::OcpQpSolution sol(cr.qp.dims());
+  EXPECT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kInfeasible);
   EXPECT_TRUE(sol.all_finite());
 }
 
 TEST(QpSolver, StateBoundsOnFixedX0AreChecked) {
-  OcpQpDims d = OcpQpDims::uniform(3, 2, 1, 1, 0, 0);
-  OcpQp qp(d);
-  for (OcpQpStage& s : qp.stages) s.Q.setIdentity();
+  qp::OcpQpDims d = qp::OcpQpDims::uniform(3, 2, 1, 1, 0, 0);
+  qp::OcpQp qp(d);
+  for (qp::OcpQpStage& s : qp.stages) s.Q.setIdentity();
   for (int k = 0; k < 3; ++k) {
     qp.stages[static_cast<std::size_t>(k)].A.setIdentity();
     qp.stages[static_cast<std::size_t>(k)].B.setOnes();
@@ -298,22 +299,22 @@ TEST(QpSolver, StateBoundsOnFixedX0AreChecked) {
   qp.stages[0].lbx << -1.0;
   qp.stages[0].ubx << 1.0;
   qp.x0 << 0.5, 3.0;
-  OcpQpSolver solver(qp.dims());
-  OcpQpSolution sol(qp.dims());
-  EXPECT_EQ(solver.solve(qp, sol), QpStatus::kSolved);
+  qp::OcpQpSolver solver(qp.dims());
+  qp::OcpQpSolution sol(qp.dims());
+  EXPECT_EQ(solver.solve(qp, sol), qp::QpStatus::kSolved);
   qp.x0 << 1.5, 3.0;
-  EXPECT_EQ(solver.solve(qp, sol), QpStatus::kInfeasible);
+  EXPECT_EQ(solver.solve(qp, sol), qp::QpStatus::kInfeasible);
   EXPECT_TRUE(sol.all_finite());
 }
 
 TEST(QpSolver, IterationCapGivesMaxIterationsWithFiniteIterate) {
   const bench::CableRobotQp cr = tight_cable_robot_qp(30);
   for (int cap : {1, 2, 5}) {
-    QpSettings s;
+    qp::QpSettings s;
     s.max_iterations = cap;
-    OcpQpSolver solver(cr.qp.dims(), s);
-    OcpQpSolution sol(cr.qp.dims());
-    EXPECT_EQ(solver.solve(cr.qp, sol), QpStatus::kMaxIterations) << "cap " << cap;
+    qp::OcpQpSolver solver(cr.qp.dims(), s);
+    qp::OcpQpSolution sol(cr.qp.dims());
+    EXPECT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kMaxIterations) << "cap " << cap;
     EXPECT_EQ(sol.iterations, cap);
     EXPECT_TRUE(sol.all_finite());
     EXPECT_GT(sol.residuals.complementarity, 0.0);
@@ -326,7 +327,7 @@ TEST(QpSolver, NonFiniteDataGiveNumericalFailureAndFiniteOutput) {
   for (double v : bad) {
     for (int where = 0; where < 6; ++where) {
       bench::CableRobotQp cr = tight_cable_robot_qp(10);
-      OcpQp& qp = cr.qp;
+      qp::OcpQp& qp = cr.qp;
       switch (where) {
         case 0:
           qp.stages[3].A(2, 4) = v;
@@ -347,9 +348,9 @@ TEST(QpSolver, NonFiniteDataGiveNumericalFailureAndFiniteOutput) {
           qp.stages[2].lbu(0) = std::numeric_limits<double>::quiet_NaN();
           break;
       }
-      OcpQpSolver solver(qp.dims());
-      OcpQpSolution sol(qp.dims());
-      EXPECT_EQ(solver.solve(qp, sol), QpStatus::kNumericalFailure) << where;
+      qp::OcpQpSolver solver(qp.dims());
+      qp::OcpQpSolution sol(qp.dims());
+      EXPECT_EQ(solver.solve(qp, sol), qp::QpStatus::kNumericalFailure) << where;
       EXPECT_TRUE(sol.all_finite()) << where;
     }
   }
@@ -362,54 +363,55 @@ TEST(QpSolver, NonConvexInputCostIsNumericalFailure) {
   o.nx = {3};
   o.nu = {2};
   o.bounds = false;
-  OcpQp qp = testing::make_random_qp(o, rng);
+  qp::OcpQp qp = testing::make_random_qp(o, rng);
   qp.stages[1].R = -10.0 * Eigen::MatrixXd::Identity(2, 2);
-  OcpQpSolver solver(qp.dims());
-  OcpQpSolution sol(qp.dims());
-  EXPECT_EQ(solver.solve(qp, sol), QpStatus::kNumericalFailure);
+  qp::OcpQpSolver solver(qp.dims());
+  qp::OcpQpSolution sol(qp.dims());
+  EXPECT_EQ(solver.solve(qp, sol), qp::QpStatus::kNumericalFailure);
   EXPECT_TRUE(sol.all_finite());
 }
 
 TEST(QpSolver, MismatchedSizesAreInvalidInput) {
   const bench::CableRobotQp cr = tight_cable_robot_qp(6);
-  OcpQpSolver solver(cr.qp.dims());
-  OcpQpSolution sol(cr.qp.dims());
-  OcpQp bad = cr.qp;
+  qp::OcpQpSolver solver(cr.qp.dims());
+  qp::OcpQpSolution sol(cr.qp.dims());
+  qp::OcpQp bad = cr.qp;
   bad.stages[2].B.resize(13, 7);
-  EXPECT_EQ(solver.solve(bad, sol), QpStatus::kInvalidInput);
+  EXPECT_EQ(solver.solve(bad, sol), qp::QpStatus::kInvalidInput);
   bad = cr.qp;
   bad.stages[3].idxbx(0) = 13;
-  EXPECT_EQ(solver.solve(bad, sol), QpStatus::kInvalidInput);
+  EXPECT_EQ(solver.solve(bad, sol), qp::QpStatus::kInvalidInput);
   bad = cr.qp;
   bad.stages[3].idxbu(1) = bad.stages[3].idxbu(0);
-  EXPECT_EQ(solver.solve(bad, sol), QpStatus::kInvalidInput);
-  OcpQpSolution wrong(bench::cable_robot_dims(7));
-  EXPECT_EQ(solver.solve(cr.qp, wrong), QpStatus::kInvalidInput);
-  EXPECT_EQ(solver.solve(cr.qp, sol), QpStatus::kSolved);  // unharmed
+  EXPECT_EQ(solver.solve(bad, sol), qp::QpStatus::kInvalidInput);
+  qp::OcpQpSolution wrong(bench::cable_robot_dims(7));
+  EXPECT_EQ(solver.solve(cr.qp, wrong), qp::QpStatus::kInvalidInput);
+  EXPECT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kSolved);  // unharmed
 }
 
 TEST(QpSolver, SetUpRejectsBadDimensionsAndSettings) {
-  OcpQpDims d = OcpQpDims::uniform(0, 2, 1, 0, 0, 0);
-  EXPECT_THROW(OcpQpSolver{d}, std::invalid_argument);
-  d = OcpQpDims::uniform(3, 2, 1, 3, 0, 0);  // nbx > nx
-  EXPECT_THROW(OcpQpSolver{d}, std::invalid_argument);
-  d = OcpQpDims::uniform(3, 2, 1, 0, 0, 0);
+  qp::OcpQpDims d = qp::OcpQpDims::uniform(0, 2, 1, 0, 0, 0);
+  EXPECT_THROW(qp::OcpQpSolver{d}, std::invalid_argument);
+  d = qp::OcpQpDims::uniform(3, 2, 1, 3, 0, 0);  // nbx > nx
+  EXPECT_THROW(qp::OcpQpSolver{d}, std::invalid_argument);
+  d = qp::OcpQpDims::uniform(3, 2, 1, 0, 0, 0);
   d.ns[1] = 1;  // soft bounds: layout reserved, not implemented
-  EXPECT_THROW(OcpQpSolver{d}, std::invalid_argument);
-  QpSettings s;
+  EXPECT_THROW(qp::OcpQpSolver{d}, std::invalid_argument);
+  qp::QpSettings s;
   s.step_fraction = 1.0;
-  EXPECT_THROW((OcpQpSolver{OcpQpDims::uniform(3, 2, 1, 0, 0, 0), s}), std::invalid_argument);
+  EXPECT_THROW((qp::OcpQpSolver{qp::OcpQpDims::uniform(3, 2, 1, 0, 0, 0), s}),
+               std::invalid_argument);
   s = {};
   s.tol_stationarity = 0.0;
-  EXPECT_THROW(OcpQpSolver::check_settings(s), std::invalid_argument);
+  EXPECT_THROW(qp::OcpQpSolver::check_settings(s), std::invalid_argument);
 }
 
 TEST(QpSolver, StatusNames) {
-  EXPECT_STREQ(to_string(QpStatus::kSolved), "solved");
-  EXPECT_STREQ(to_string(QpStatus::kMaxIterations), "max_iter");
-  EXPECT_STREQ(to_string(QpStatus::kInfeasible), "infeasible");
-  EXPECT_STREQ(to_string(QpStatus::kNumericalFailure), "numerical_failure");
-  EXPECT_STREQ(to_string(QpStatus::kInvalidInput), "invalid_input");
+  EXPECT_STREQ(to_string(qp::QpStatus::kSolved), "solved");
+  EXPECT_STREQ(to_string(qp::QpStatus::kMaxIterations), "max_iter");
+  EXPECT_STREQ(to_string(qp::QpStatus::kInfeasible), "infeasible");
+  EXPECT_STREQ(to_string(qp::QpStatus::kNumericalFailure), "numerical_failure");
+  EXPECT_STREQ(to_string(qp::QpStatus::kInvalidInput), "invalid_input");
 }
 
 TEST(QpSolver, SolveMakesNoHeapAllocation) {
@@ -423,39 +425,39 @@ TEST(QpSolver, SolveMakesNoHeapAllocation) {
   o.horizon = 8;
   o.nx = {5};
   o.nu = {3};
-  const OcpQp dynamic_qp = testing::make_random_qp(o, rng);
+  const qp::OcpQp dynamic_qp = testing::make_random_qp(o, rng);
   bench::CableRobotQp cr = tight_cable_robot_qp(20);
-  for (const OcpQp* qp : {static_cast<const OcpQp*>(&cr.qp), &dynamic_qp}) {
-    QpSettings capped;
+  for (const qp::OcpQp* qp : {static_cast<const qp::OcpQp*>(&cr.qp), &dynamic_qp}) {
+    qp::QpSettings capped;
     capped.max_iterations = 2;
-    for (const QpSettings& s : {QpSettings{}, capped}) {
-      OcpQpSolver solver(qp->dims(), s);
-      OcpQpSolution sol(qp->dims());
+    for (const qp::QpSettings& s : {qp::QpSettings{}, capped}) {
+      qp::OcpQpSolver solver(qp->dims(), s);
+      qp::OcpQpSolution sol(qp->dims());
       AllocationScope scope;
-      const QpStatus status = solver.solve(*qp, sol);
+      const qp::QpStatus status = solver.solve(*qp, sol);
       EXPECT_EQ(scope.count(), 0) << to_string(status);
-      EXPECT_TRUE(status == QpStatus::kSolved || status == QpStatus::kMaxIterations);
+      EXPECT_TRUE(status == qp::QpStatus::kSolved || status == qp::QpStatus::kMaxIterations);
     }
   }
   // Failure paths allocate nothing either: infeasible, non-finite, invalid.
-  OcpQpSolver solver(cr.qp.dims());
-  OcpQpSolution sol(cr.qp.dims());
+  qp::OcpQpSolver solver(cr.qp.dims());
+  qp::OcpQpSolution sol(cr.qp.dims());
   cr.qp.stages[3].lbu(0) = cr.qp.stages[3].ubu(0) + 1.0;
   {
     AllocationScope scope;
-    EXPECT_EQ(solver.solve(cr.qp, sol), QpStatus::kInfeasible);
+    EXPECT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kInfeasible);
     EXPECT_EQ(scope.count(), 0);
   }
   cr.qp.stages[3].Q(0, 0) = std::numeric_limits<double>::quiet_NaN();
   {
     AllocationScope scope;
-    EXPECT_EQ(solver.solve(cr.qp, sol), QpStatus::kNumericalFailure);
+    EXPECT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kNumericalFailure);
     EXPECT_EQ(scope.count(), 0);
   }
   cr.qp.stages[3].idxbu(0) = 99;
   {
     AllocationScope scope;
-    EXPECT_EQ(solver.solve(cr.qp, sol), QpStatus::kInvalidInput);
+    EXPECT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kInvalidInput);
     EXPECT_EQ(scope.count(), 0);
   }
 }
@@ -470,9 +472,9 @@ TEST(QpSolver, WorkGrowsLinearlyInHorizon) {
     bench::CableRobotQpOptions o;
     o.horizon = n;
     const bench::CableRobotQp cr = bench::make_cable_robot_qp(o);
-    OcpQpSolver solver(cr.qp.dims());
-    OcpQpSolution sol(cr.qp.dims());
-    ASSERT_EQ(solver.solve(cr.qp, sol), QpStatus::kSolved) << "N = " << n;
+    qp::OcpQpSolver solver(cr.qp.dims());
+    qp::OcpQpSolution sol(cr.qp.dims());
+    ASSERT_EQ(solver.solve(cr.qp, sol), qp::QpStatus::kSolved) << "N = " << n;
     const double per_stage = solver.flops_per_iteration() / n;
     flops_per_stage_min = std::min(flops_per_stage_min, per_stage);
     flops_per_stage_max = std::max(flops_per_stage_max, per_stage);

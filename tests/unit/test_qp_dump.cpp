@@ -23,8 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // The interface checks of tests/cablecue_test/contract.py (docs/interfaces.md).
-const std::string kChecker =
-    std::string(CABLECUE_SOURCE_DIR) + "/tests/cablecue_test/contract.py";
+const std::string kChecker = std::string(CABLECUE_SOURCE_DIR) + "/tests/cablecue_test/contract.py";
 
 fs::path scratch_dir(const std::string& name) {
   const fs::path dir =
@@ -38,12 +37,12 @@ int run(const std::string& command) {
   return std::system(command.c_str());
 }
 
-void expect_same(const OcpQp& a, const OcpQp& b) {
+void expect_same(const qp::OcpQp& a, const qp::OcpQp& b) {
   ASSERT_TRUE(a.dims() == b.dims());
   EXPECT_EQ(a.x0, b.x0);
   for (std::size_t k = 0; k < a.stages.size(); ++k) {
-    const OcpQpStage& s = a.stages[k];
-    const OcpQpStage& t = b.stages[k];
+    const qp::OcpQpStage& s = a.stages[k];
+    const qp::OcpQpStage& t = b.stages[k];
     EXPECT_EQ(s.A, t.A) << k;
     EXPECT_EQ(s.B, t.B) << k;
     EXPECT_EQ(s.b, t.b) << k;
@@ -71,24 +70,23 @@ TEST(QpDump, RoundTripIsExactAndPassesTheContract) {
   ro.horizon = 4;
   ro.nx = {3, 5, 2, 4, 3};
   ro.nu = {2, 1, 3, 2};
-  const OcpQp random_qp = testing::make_random_qp(ro, rng);
+  const qp::OcpQp random_qp = testing::make_random_qp(ro, rng);
   int i = 0;
-  for (const OcpQp* qp : {&cr.qp, &random_qp}) {
+  for (const qp::OcpQp* qp : {&cr.qp, &random_qp}) {
     const fs::path file = dir / ("qp_" + std::to_string(i++) + ".json");
     std::string error;
     ASSERT_TRUE(tools::write_qp_dump(file, *qp, error)) << error;
-    const std::optional<OcpQp> back = tools::read_qp_dump(file, error);
+    const std::optional<qp::OcpQp> back = tools::read_qp_dump(file, error);
     ASSERT_TRUE(back) << error;
     expect_same(*qp, *back);
     // The checks take each stage's sizes from its own matrices: the random QP's too.
-    EXPECT_EQ(run("/usr/bin/python3 " + kChecker + " qpdump " + file.string() + " > /dev/null"),
-              0)
+    EXPECT_EQ(run("/usr/bin/python3 " + kChecker + " qpdump " + file.string() + " > /dev/null"), 0)
         << file;
     // The same QP solves to the same numbers.
-    OcpQpSolver solver(qp->dims());
-    OcpQpSolution s1(qp->dims()), s2(qp->dims());
-    ASSERT_EQ(solver.solve(*qp, s1), QpStatus::kSolved);
-    ASSERT_EQ(solver.solve(*back, s2), QpStatus::kSolved);
+    qp::OcpQpSolver solver(qp->dims());
+    qp::OcpQpSolution s1(qp->dims()), s2(qp->dims());
+    ASSERT_EQ(solver.solve(*qp, s1), qp::QpStatus::kSolved);
+    ASSERT_EQ(solver.solve(*back, s2), qp::QpStatus::kSolved);
     EXPECT_EQ(s1.x.back(), s2.x.back());
     EXPECT_EQ(s1.iterations, s2.iterations);
   }
@@ -96,21 +94,21 @@ TEST(QpDump, RoundTripIsExactAndPassesTheContract) {
 }
 
 TEST(QpDump, InfiniteBoundsAreWrittenAsLargeFiniteValues) {
-  OcpQp qp(OcpQpDims::uniform(2, 2, 1, 1, 1, 1));
+  qp::OcpQp qp(qp::OcpQpDims::uniform(2, 2, 1, 1, 1, 1));
   qp.stages[1].lbx(0) = -std::numeric_limits<double>::infinity();
   qp.stages[1].ubx(0) = 3.0;
   const std::string text = tools::qp_dump_string(qp);
   EXPECT_EQ(text.find("null"), std::string::npos);
   std::string error;
-  const std::optional<OcpQp> back = tools::parse_qp_dump(text, "mem", error);
+  const std::optional<qp::OcpQp> back = tools::parse_qp_dump(text, "mem", error);
   ASSERT_TRUE(back) << error;
-  EXPECT_EQ(back->stages[1].lbx(0), -kInfiniteBound);
+  EXPECT_EQ(back->stages[1].lbx(0), -qp::kInfiniteBound);
   EXPECT_EQ(back->stages[1].ubx(0), 3.0);
 }
 
 // Error message for the dump text with `from` replaced by `to`.
 std::string error_for(const std::string& from, const std::string& to) {
-  OcpQp qp(OcpQpDims::uniform(2, 2, 1, 1, 1, 1));
+  qp::OcpQp qp(qp::OcpQpDims::uniform(2, 2, 1, 1, 1, 1));
   qp.stages[0].A << 1.5, 2.5, 3.5, 4.5;
   qp.stages[1].idxbx << 1;
   std::string text = tools::qp_dump_string(qp);
@@ -145,12 +143,12 @@ TEST(QpDump, MalformedFilesGiveFilePathExpectedAndGot) {
 }
 
 TEST(QpDump, IntegersAreAcceptedWhereRealsAreExpected) {
-  OcpQp qp(OcpQpDims::uniform(1, 1, 1, 0, 0, 0));
+  qp::OcpQp qp(qp::OcpQpDims::uniform(1, 1, 1, 0, 0, 0));
   std::string text = tools::qp_dump_string(qp);
   ASSERT_NE(text.find("\"x0\":[0.0]"), std::string::npos) << text;
   text.replace(text.find("\"x0\":[0.0]"), 10, "\"x0\":[7]");
   std::string error;
-  const std::optional<OcpQp> back = tools::parse_qp_dump(text, "int.json", error);
+  const std::optional<qp::OcpQp> back = tools::parse_qp_dump(text, "int.json", error);
   ASSERT_TRUE(back) << error;
   EXPECT_EQ(back->x0(0), 7.0);
 }

@@ -16,9 +16,10 @@
 namespace cablecue {
 namespace {
 
-QpStatus solve_without_malloc(OcpQpSolver& solver, const OcpQp& qp, OcpQpSolution& sol) {
+qp::QpStatus solve_without_malloc(qp::OcpQpSolver& solver, const qp::OcpQp& qp,
+                                  qp::OcpQpSolution& sol) {
   Eigen::internal::set_is_malloc_allowed(false);
-  const QpStatus status = solver.solve(qp, sol);
+  const qp::QpStatus status = solver.solve(qp, sol);
   Eigen::internal::set_is_malloc_allowed(true);
   return status;
 }
@@ -39,17 +40,17 @@ TEST(QpSolverNoMalloc, EigenAllocatesNothingInSolve) {
     o.horizon = static_cast<int>(size.nx.size() == 1 ? 12 : size.nx.size() - 1);
     o.nx = size.nx;
     o.nu = size.nu;
-    OcpQp qp = testing::make_random_qp(o, rng);
-    OcpQpSolver solver(qp.dims());
+    qp::OcpQp qp = testing::make_random_qp(o, rng);
+    qp::OcpQpSolver solver(qp.dims());
     EXPECT_EQ(solver.uses_fixed_size_kernels(), size.nx[0] == 13);
-    OcpQpSolution sol(qp.dims());
-    EXPECT_EQ(solve_without_malloc(solver, qp, sol), QpStatus::kSolved);
-    QpSettings capped;
+    qp::OcpQpSolution sol(qp.dims());
+    EXPECT_EQ(solve_without_malloc(solver, qp, sol), qp::QpStatus::kSolved);
+    qp::QpSettings capped;
     capped.max_iterations = 1;
     solver.set_settings(capped);
-    EXPECT_EQ(solve_without_malloc(solver, qp, sol), QpStatus::kMaxIterations);
+    EXPECT_EQ(solve_without_malloc(solver, qp, sol), qp::QpStatus::kMaxIterations);
     qp.stages[1].Q(0, 0) = std::numeric_limits<double>::quiet_NaN();
-    EXPECT_EQ(solve_without_malloc(solver, qp, sol), QpStatus::kNumericalFailure);
+    EXPECT_EQ(solve_without_malloc(solver, qp, sol), qp::QpStatus::kNumericalFailure);
     EXPECT_TRUE(sol.all_finite());
   }
 }

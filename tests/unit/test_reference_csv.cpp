@@ -27,7 +27,7 @@ std::string refusal(const std::string& text) {
 TEST(ReferenceCsv, RoundTripsWithCommentsAndSixDecimals) {
   ReferenceSignal s;
   s.t = {0.0, 0.02, 0.04};
-  s.y = ReferenceHorizon::Zero(kNy, 3);
+  s.y = control::ReferenceHorizon::Zero(kNy, 3);
   s.y(2, 0) = -9.81;
   s.y(0, 1) = 1.23456789;
   s.y(5, 2) = -1e-9;  // prints as zero, without a sign
@@ -79,9 +79,9 @@ TEST(ReferenceCsv, NamesAFileThatCannotBeOpened) {
 TEST(ReferenceCsv, ResamplesLinearlyOntoTheGrid) {
   ReferenceSignal s;
   s.t = {0.0, 0.1};
-  s.y = ReferenceHorizon::Zero(kNy, 2);
+  s.y = control::ReferenceHorizon::Zero(kNy, 2);
   s.y(0, 1) = 1.0;
-  const ReferenceHorizon g = resample(s, 0.0, 0.05, 4);
+  const control::ReferenceHorizon g = resample(s, 0.0, 0.05, 4);
   EXPECT_DOUBLE_EQ(g(0, 0), 0.0);
   EXPECT_DOUBLE_EQ(g(0, 1), 0.5);
   EXPECT_DOUBLE_EQ(g(0, 2), 1.0);

@@ -31,16 +31,18 @@ TEST_F(RecordedRun, MeetsTheAccuracyTargetsWithoutFalseAlarms) {
   ASSERT_GT(max_speed, 0.3);  // it really moves
   ASSERT_GT(kRadToDeg * max_rate, 10.0);
 
-  for (EstimatorFilter filter : {EstimatorFilter::kEkf, EstimatorFilter::kKinematic}) {
-    EstimatorSettings settings;
+  for (estimator::EstimatorFilter filter :
+       {estimator::EstimatorFilter::kEkf, estimator::EstimatorFilter::kKinematic}) {
+    estimator::EstimatorSettings settings;
     settings.filter = filter;
-    StateEstimator estimator = calibrated(settings);
+    estimator::StateEstimator estimator = calibrated(settings);
     ErrorStatistics delivered, kinematic;
     double worst_rms = 0, worst_normalized = 0, worst_mismatch = 0, worst_rate = 0;
     int max_iterations = 0;
     for (std::size_t k = 1; k < samples_->size(); ++k) {
-      const StateEstimate& e = estimator.update(measured(k));
-      ASSERT_EQ(e.status, EstimatorStatus::kOk) << "cycle " << k << " faults " << e.faults;
+      const estimator::StateEstimate& e = estimator.update(measured(k));
+      ASSERT_EQ(e.status, estimator::EstimatorStatus::kOk)
+          << "cycle " << k << " faults " << e.faults;
       ASSERT_TRUE(e.x.allFinite());
       delivered.add(e.x, (*samples_)[k].truth);
       kinematic.add(e.kinematic, (*samples_)[k].truth);
@@ -50,7 +52,7 @@ TEST_F(RecordedRun, MeetsTheAccuracyTargetsWithoutFalseAlarms) {
       worst_rate = std::max(worst_rate, e.rate_residual_rms);
       if (k > 1) max_iterations = std::max(max_iterations, e.iterations);
     }
-    const bool ekf = filter == EstimatorFilter::kEkf;
+    const bool ekf = filter == estimator::EstimatorFilter::kEkf;
     delivered.print(ekf ? "EKF estimate" : "kinematic estimate");
     if (ekf) kinematic.print("kinematic part (same run)");
     std::printf(
@@ -64,7 +66,7 @@ TEST_F(RecordedRun, MeetsTheAccuracyTargetsWithoutFalseAlarms) {
     EXPECT_LE(max_iterations, 4);
     EXPECT_EQ(estimator.estimate().filter_resets, 0u);
     // The thresholds leave a margin of at least 3 over the clean run.
-    const EstimatorSettings& s = estimator.settings();
+    const estimator::EstimatorSettings& s = estimator.settings();
     EXPECT_LT(3 * worst_rms, s.residual_rms_max);
     EXPECT_LT(3 * worst_normalized, s.normalized_residual_max);
     EXPECT_LT(3 * worst_mismatch, s.position_rate_mismatch_max);
@@ -73,13 +75,13 @@ TEST_F(RecordedRun, MeetsTheAccuracyTargetsWithoutFalseAlarms) {
 }
 
 TEST_F(RecordedRun, StretchCompensationIsWhatMakesTheKinematicsAccurate) {
-  EstimatorSettings raw;
+  estimator::EstimatorSettings raw;
   raw.compensate_cable_stretch = false;
-  raw.filter = EstimatorFilter::kKinematic;
+  raw.filter = estimator::EstimatorFilter::kKinematic;
   raw.residual_rms_max = raw.normalized_residual_max = 1.0;  // no alarms wanted here
-  StateEstimator uncompensated = calibrated(raw);
+  estimator::StateEstimator uncompensated = calibrated(raw);
   raw.compensate_cable_stretch = true;
-  StateEstimator compensated = calibrated(raw);
+  estimator::StateEstimator compensated = calibrated(raw);
   ErrorStatistics with, without;
   for (std::size_t k = 1; k < samples_->size(); ++k) {
     with.add(compensated.update(measured(k)).x, (*samples_)[k].truth);
@@ -95,20 +97,21 @@ TEST_F(RecordedRun, EncoderJumpIsFlaggedInTheSameCycleAndNamesTheCable) {
   int named_by_residual_alone = 0;
   for (std::size_t k = 40; k < samples_->size(); k += 40) {
     ++instants;
-    StateEstimator estimator = calibrated();
+    estimator::StateEstimator estimator = calibrated();
     for (std::size_t i = 1; i < k; ++i) estimator.update(measured(i));
     for (int cable = 0; cable < kCables; ++cable) {
       for (double jump_mm : {-3.0, 2.0, 3.0}) {
-        StateEstimator copy = estimator;
-        EstimatorMeasurements m = measured(k);
+        estimator::StateEstimator copy = estimator;
+        estimator::EstimatorMeasurements m = measured(k);
         m.winches.motor_angle(cable) += std::round(jump_mm * 1e-3 * run_->counts_per_metre()) *
                                         run_->plant.winch().angle_per_count();
-        const StateEstimate& e = copy.update(m);
-        EXPECT_EQ(e.status, EstimatorStatus::kFault);
-        EXPECT_TRUE(has_fault(e.faults, EstimatorFault::kLengthResidual))
+        const estimator::StateEstimate& e = copy.update(m);
+        EXPECT_EQ(e.status, estimator::EstimatorStatus::kFault);
+        EXPECT_TRUE(estimator::has_fault(e.faults, estimator::EstimatorFault::kLengthResidual))
             << "cycle " << k << " cable " << cable << " jump " << jump_mm << " mm";
         if (std::abs(jump_mm) >= 3.0) {
-          EXPECT_TRUE(has_fault(e.faults, EstimatorFault::kPositionRateMismatch));
+          EXPECT_TRUE(
+              estimator::has_fault(e.faults, estimator::EstimatorFault::kPositionRateMismatch));
         }
         EXPECT_EQ(e.suspect_cable, cable) << "cycle " << k << " jump " << jump_mm << " mm";
         int largest = 0;
@@ -135,12 +138,12 @@ TEST_F(RecordedRun, StuckLengthIsFlaggedInTheSameCycle) {
   const double min_step = 2e-3;
   int eligible = 0;
   int also_mismatch = 0;
-  StateEstimator estimator = calibrated();
+  estimator::StateEstimator estimator = calibrated();
   for (std::size_t k = 1; k + 1 < samples_->size(); ++k) {
     estimator.update(measured(k));
     if (k % 10 != 0) continue;
     for (int cable = 0; cable < kCables; ++cable) {
-      EstimatorMeasurements m = measured(k + 1);
+      estimator::EstimatorMeasurements m = measured(k + 1);
       const double step_m =
           run_->plant.winch().counts_from_angle(
               std::abs(m.winches.motor_angle(cable) - measured(k).winches.motor_angle(cable))) /
@@ -148,13 +151,14 @@ TEST_F(RecordedRun, StuckLengthIsFlaggedInTheSameCycle) {
       if (step_m < min_step) continue;
       ++eligible;
       m.winches.motor_angle(cable) = measured(k).winches.motor_angle(cable);
-      StateEstimator copy = estimator;
-      const StateEstimate& e = copy.update(m);
-      EXPECT_EQ(e.status, EstimatorStatus::kFault);
-      EXPECT_TRUE(has_fault(e.faults, EstimatorFault::kLengthResidual));
+      estimator::StateEstimator copy = estimator;
+      const estimator::StateEstimate& e = copy.update(m);
+      EXPECT_EQ(e.status, estimator::EstimatorStatus::kFault);
+      EXPECT_TRUE(estimator::has_fault(e.faults, estimator::EstimatorFault::kLengthResidual));
       EXPECT_EQ(e.suspect_cable, cable);
       EXPECT_EQ(e.isolated_cable, cable);
-      if (has_fault(e.faults, EstimatorFault::kPositionRateMismatch)) ++also_mismatch;
+      if (estimator::has_fault(e.faults, estimator::EstimatorFault::kPositionRateMismatch))
+        ++also_mismatch;
     }
   }
   std::printf(
@@ -168,21 +172,21 @@ TEST_F(RecordedRun, ImuFusionKeepsTheTargets) {
   // Synthetic IMU at the centre of mass from the true state and tensions (the plant has none).
   std::mt19937_64 rng{3};
   std::normal_distribution<double> gyro_noise(0.0, 2e-3), accel_noise(0.0, 0.05);
-  EstimatorSettings settings;
+  estimator::EstimatorSettings settings;
   settings.enable_imu = true;
-  StateEstimator estimator = calibrated(settings);
+  estimator::StateEstimator estimator = calibrated(settings);
   ErrorStatistics with_imu;
   for (std::size_t k = 1; k < samples_->size(); ++k) {
     const PlantSample& s = (*samples_)[k];
-    EstimatorMeasurements m = measured(k);
+    estimator::EstimatorMeasurements m = measured(k);
     m.imu.valid = true;
     const Output y = output(run_->model, s.truth, s.tensions);
     for (int i = 0; i < 3; ++i) {
       m.imu.specific_force(i) = y(i) + accel_noise(rng);
       m.imu.angular_velocity(i) = y(3 + i) + gyro_noise(rng);
     }
-    const StateEstimate& e = estimator.update(m);
-    ASSERT_EQ(e.status, EstimatorStatus::kOk) << "cycle " << k << " faults " << e.faults;
+    const estimator::StateEstimate& e = estimator.update(m);
+    ASSERT_EQ(e.status, estimator::EstimatorStatus::kOk) << "cycle " << k << " faults " << e.faults;
     with_imu.add(e.x, s.truth);
   }
   with_imu.print("EKF with IMU");
@@ -191,72 +195,73 @@ TEST_F(RecordedRun, ImuFusionKeepsTheTargets) {
 }
 
 TEST_F(RecordedRun, BadInputIsRejectedAndTheLastEstimateKept) {
-  StateEstimator estimator = calibrated();
+  estimator::StateEstimator estimator = calibrated();
   for (std::size_t k = 1; k < 60; ++k) estimator.update(measured(k));
   const State before = estimator.estimate().x;
-  EstimatorMeasurements m = measured(60);
+  estimator::EstimatorMeasurements m = measured(60);
   m.winches.cable_force(5) = std::numeric_limits<double>::quiet_NaN();
-  const StateEstimate& e = estimator.update(m);
-  EXPECT_EQ(e.status, EstimatorStatus::kInputRejected);
-  EXPECT_TRUE(has_fault(e.faults, EstimatorFault::kNonFiniteInput));
+  const estimator::StateEstimate& e = estimator.update(m);
+  EXPECT_EQ(e.status, estimator::EstimatorStatus::kInputRejected);
+  EXPECT_TRUE(estimator::has_fault(e.faults, estimator::EstimatorFault::kNonFiniteInput));
   EXPECT_EQ(e.suspect_cables, 1u << 5);
   EXPECT_EQ(e.x, before);
   EXPECT_EQ(e.rejected_inputs, 1u);
   // Too few cables for redundancy: the EKF fuses the five or six there are, without health
   // checks (kTooFewCables); the kinematic filter rejects five.
   {
-    EstimatorSettings kinematic_only;
-    kinematic_only.filter = EstimatorFilter::kKinematic;
-    StateEstimator kinematic = calibrated(kinematic_only);
+    estimator::EstimatorSettings kinematic_only;
+    kinematic_only.filter = estimator::EstimatorFilter::kKinematic;
+    estimator::StateEstimator kinematic = calibrated(kinematic_only);
     for (std::size_t k = 1; k < 60; ++k) kinematic.update(measured(k));
-    EstimatorMeasurements five = measured(60);
+    estimator::EstimatorMeasurements five = measured(60);
     five.winches.fresh = 0x1F;
-    EXPECT_EQ(kinematic.update(five).status, EstimatorStatus::kInputRejected);
+    EXPECT_EQ(kinematic.update(five).status, estimator::EstimatorStatus::kInputRejected);
   }
   m = measured(61);
   m.winches.fresh = 0x1F;
-  const StateEstimate& five = estimator.update(m);
-  EXPECT_EQ(five.status, EstimatorStatus::kFault);
-  EXPECT_EQ(five.faults, static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables));
+  const estimator::StateEstimate& five = estimator.update(m);
+  EXPECT_EQ(five.status, estimator::EstimatorStatus::kFault);
+  EXPECT_EQ(five.faults,
+            static_cast<estimator::EstimatorFaults>(estimator::EstimatorFault::kTooFewCables));
   EXPECT_EQ(five.used_cables, 0x1F);
   // Two periods after the last update, on five cables (2.8 mm measured).
   EXPECT_LT((five.x.head<3>() - (*samples_)[61].truth.head<3>()).norm(), 5e-3);
   m = measured(62);
   m.winches.fresh = 0x3F;
-  const StateEstimate& six = estimator.update(m);
-  EXPECT_EQ(six.status, EstimatorStatus::kFault);
-  EXPECT_TRUE(has_fault(six.faults, EstimatorFault::kTooFewCables));
+  const estimator::StateEstimate& six = estimator.update(m);
+  EXPECT_EQ(six.status, estimator::EstimatorStatus::kFault);
+  EXPECT_TRUE(estimator::has_fault(six.faults, estimator::EstimatorFault::kTooFewCables));
   EXPECT_LT((six.x.head<3>() - (*samples_)[62].truth.head<3>()).norm(), 1e-3);
   // Seven valid cables keep redundancy (the missing one's readings are ignored, even NaN);
   // then everything recovers.
   m = measured(63);
   m.winches.fresh = 0x7F;
   m.winches.motor_angle(7) = m.winches.motor_velocity(7) = m.winches.cable_force(7) = std::nan("");
-  const StateEstimate& seven = estimator.update(m);
-  EXPECT_EQ(seven.status, EstimatorStatus::kOk);
+  const estimator::StateEstimate& seven = estimator.update(m);
+  EXPECT_EQ(seven.status, estimator::EstimatorStatus::kOk);
   EXPECT_EQ(seven.used_cables, 0x7F);
   EXPECT_TRUE(seven.x.allFinite() && seven.cable_length.allFinite());
   EXPECT_LT((seven.x.head<3>() - (*samples_)[63].truth.head<3>()).norm(), 1e-3);
   for (std::size_t k = 64; k < 80; ++k)
-    ASSERT_EQ(estimator.update(measured(k)).status, EstimatorStatus::kOk);
+    ASSERT_EQ(estimator.update(measured(k)).status, estimator::EstimatorStatus::kOk);
   EXPECT_LT((estimator.estimate().x.head<3>() - (*samples_)[79].truth.head<3>()).norm(), 1e-3);
   // An implausible force reading is flagged, named, and replaced by the last good one.
   m = measured(80);
   m.winches.cable_force(2) = 0.0;
-  const StateEstimate& f = estimator.update(m);
-  EXPECT_TRUE(has_fault(f.faults, EstimatorFault::kForceOutOfRange));
+  const estimator::StateEstimate& f = estimator.update(m);
+  EXPECT_TRUE(estimator::has_fault(f.faults, estimator::EstimatorFault::kForceOutOfRange));
   EXPECT_EQ(f.out_of_range_forces, 1u << 2);
   EXPECT_LT((f.x.head<3>() - (*samples_)[80].truth.head<3>()).norm(), 1e-3);
 }
 
 TEST_F(RecordedRun, UpdateAllocatesNothing) {
-  StateEstimator estimator = calibrated();
-  std::vector<EstimatorMeasurements> inputs;
+  estimator::StateEstimator estimator = calibrated();
+  std::vector<estimator::EstimatorMeasurements> inputs;
   for (std::size_t k = 1; k < samples_->size(); ++k) inputs.push_back(measured(k));
   inputs[100].winches.motor_angle(3) += 5000.0 * run_->plant.winch().angle_per_count();  // fault
   inputs[150].winches.cable_force(1) = std::nan("");  // the rejection path
   testing::AllocationCounter counter;
-  for (const EstimatorMeasurements& m : inputs) estimator.update(m);
+  for (const estimator::EstimatorMeasurements& m : inputs) estimator.update(m);
   EXPECT_EQ(counter.count(), 0u);
   EXPECT_GT(estimator.estimate().updates, 300u);
 }
@@ -267,18 +272,19 @@ TEST_F(RecordedRun, UpdateAllocatesNothing) {
 
 TEST(StateEstimatorLive, PlantEncoderJumpAndStuckLengthAreNamedInTheSameCycle) {
   PlantRun run;
-  StateEstimator estimator{run.machine, EstimatorSettings{}};
-  ASSERT_EQ(run.calibrate(estimator), EstimatorStatus::kOk);
+  estimator::StateEstimator estimator{run.machine, estimator::EstimatorSettings{}};
+  ASSERT_EQ(run.calibrate(estimator), estimator::EstimatorStatus::kOk);
   for (int k = 0; k < 60; ++k) {
-    ASSERT_EQ(run.step(), PlantStatus::kOk);
+    ASSERT_EQ(run.step(), plant::PlantStatus::kOk);
     ASSERT_EQ(estimator.update(estimator_input(run.plant.measurements())).status,
-              EstimatorStatus::kOk);
+              estimator::EstimatorStatus::kOk);
   }
   // Encoder jump of 3 mm on cable 4 (0-based 3).
-  ASSERT_EQ(run.plant.jump_encoder(3, 3e-3 * run.counts_per_metre()), PlantStatus::kOk);
+  ASSERT_EQ(run.plant.jump_encoder(3, 3e-3 * run.counts_per_metre()), plant::PlantStatus::kOk);
   run.step();
-  const StateEstimate& jump = estimator.update(estimator_input(run.plant.measurements()));
-  EXPECT_TRUE(has_fault(jump.faults, EstimatorFault::kLengthResidual));
+  const estimator::StateEstimate& jump =
+      estimator.update(estimator_input(run.plant.measurements()));
+  EXPECT_TRUE(estimator::has_fault(jump.faults, estimator::EstimatorFault::kLengthResidual));
   EXPECT_EQ(jump.suspect_cable, 3);
   EXPECT_LT((jump.x.head<3>() - run.plant.platform_state().head<3>()).norm(), 1e-3);
   run.plant.clear_faults();
@@ -287,21 +293,22 @@ TEST(StateEstimatorLive, PlantEncoderJumpAndStuckLengthAreNamedInTheSameCycle) {
     run.step();
     estimator.update(estimator_input(run.plant.measurements()));
   }
-  ASSERT_EQ(estimator.estimate().status, EstimatorStatus::kOk);
+  ASSERT_EQ(estimator.estimate().status, estimator::EstimatorStatus::kOk);
   // Stuck length on the fastest cable, frozen at its current reading.
-  const Input speeds = length_rate_matrix(run.model, run.plant.platform_state()) *
+  const Input speeds = estimator::length_rate_matrix(run.model, run.plant.platform_state()) *
                        run.plant.platform_state().tail<6>();
   int fastest = 0;
   speeds.cwiseAbs().maxCoeff(&fastest);
   ASSERT_GT(std::abs(speeds(fastest)) * kT, 2e-3);
-  ASSERT_EQ(run.plant.set_stuck(DriveSensor::kPosition, fastest,
+  ASSERT_EQ(run.plant.set_stuck(plant::DriveSensor::kPosition, fastest,
                                 run.plant.measurements().motor_angle(fastest)),
-            PlantStatus::kOk);
+            plant::PlantStatus::kOk);
   run.step();
-  const StateEstimate& stuck = estimator.update(estimator_input(run.plant.measurements()));
-  EXPECT_EQ(stuck.status, EstimatorStatus::kFault);
-  EXPECT_TRUE(has_fault(stuck.faults, EstimatorFault::kLengthResidual));
-  EXPECT_TRUE(has_fault(stuck.faults, EstimatorFault::kPositionRateMismatch));
+  const estimator::StateEstimate& stuck =
+      estimator.update(estimator_input(run.plant.measurements()));
+  EXPECT_EQ(stuck.status, estimator::EstimatorStatus::kFault);
+  EXPECT_TRUE(estimator::has_fault(stuck.faults, estimator::EstimatorFault::kLengthResidual));
+  EXPECT_TRUE(estimator::has_fault(stuck.faults, estimator::EstimatorFault::kPositionRateMismatch));
   EXPECT_EQ(stuck.suspect_cable, fastest);
   EXPECT_EQ(stuck.isolated_cable, fastest);
   EXPECT_LT((stuck.x.head<3>() - run.plant.platform_state().head<3>()).norm(), 1e-3);

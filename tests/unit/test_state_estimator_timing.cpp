@@ -27,19 +27,19 @@ TEST_F(RecordedRun, ALateCycleWithTimestampsIsNoEncoderFault) {
     if (v > fastest) fastest = v, k_fast = k;
   }
   auto run = [&](bool with_times) {
-    StateEstimator estimator = calibrated();
+    estimator::StateEstimator estimator = calibrated();
     for (std::size_t k = 1; k <= k_fast; ++k) {
-      EstimatorMeasurements m = measured(k);
+      estimator::EstimatorMeasurements m = measured(k);
       if (with_times) m.winches.time = static_cast<double>(k) * kT;
       estimator.update(m);
     }
-    EstimatorMeasurements late = measured(k_fast + 2);  // sample k_fast + 1 never taken
+    estimator::EstimatorMeasurements late = measured(k_fast + 2);  // sample k_fast + 1 never taken
     if (with_times) late.winches.time = static_cast<double>(k_fast + 2) * kT;
     return estimator.update(late).faults;
   };
-  EXPECT_TRUE(has_fault(run(false), EstimatorFault::kPositionRateMismatch))
+  EXPECT_TRUE(estimator::has_fault(run(false), estimator::EstimatorFault::kPositionRateMismatch))
       << "the recorded motion is too slow to show the mismatch";
-  EXPECT_FALSE(has_fault(run(true), EstimatorFault::kPositionRateMismatch));
+  EXPECT_FALSE(estimator::has_fault(run(true), estimator::EstimatorFault::kPositionRateMismatch));
 }
 
 // Frame loss (issue 8, the loss rides): each drive's two TPDOs are lost independently. At 5 % a
@@ -56,24 +56,26 @@ struct LossFigures {
   std::uint64_t filter_resets = 0;
 };
 
-LossFigures ride_with_frame_loss(double loss, int runs, const std::function<StateEstimator()>& make,
-                                 const std::vector<PlantSample>& samples,
-                                 const std::function<EstimatorMeasurements(std::size_t)>& at) {
+LossFigures ride_with_frame_loss(
+    double loss, int runs, const std::function<estimator::StateEstimator()>& make,
+    const std::vector<PlantSample>& samples,
+    const std::function<estimator::EstimatorMeasurements(std::size_t)>& at) {
   std::mt19937 rng(8);
   std::bernoulli_distribution lost(loss);
   LossFigures f;
-  const auto warnings = static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
-                        static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
+  const auto warnings =
+      static_cast<estimator::EstimatorFaults>(estimator::EstimatorFault::kTooFewCables) |
+      static_cast<estimator::EstimatorFaults>(estimator::EstimatorFault::kPositionRateMismatch);
   for (int run = 0; run < runs; ++run) {
-    StateEstimator estimator = make();
+    estimator::StateEstimator estimator = make();
     for (std::size_t k = 1; k < samples.size(); ++k) {
-      EstimatorMeasurements m = at(k);
+      estimator::EstimatorMeasurements m = at(k);
       CableMask valid = 0;
       for (int i = 0; i < kCables; ++i)
         if (!lost(rng) && !lost(rng)) valid |= static_cast<CableMask>(1u << i);
       m.winches.fresh = valid;
-      const StateEstimate& e = estimator.update(m);
-      if (e.status == EstimatorStatus::kInputRejected) {
+      const estimator::StateEstimate& e = estimator.update(m);
+      if (e.status == estimator::EstimatorStatus::kInputRejected) {
         ++f.rejected;
         continue;
       }
@@ -83,7 +85,7 @@ LossFigures ride_with_frame_loss(double loss, int runs, const std::function<Stat
         std::printf("  run %d cycle %zu: valid cables %02x, faults %u\n", run, k, valid, e.faults);
       }
       f.errors.add(e.x, samples[k].truth);
-      const StateIncrement d = state_difference(samples[k].truth, e.x);
+      const estimator::StateIncrement d = estimator::state_difference(samples[k].truth, e.x);
       f.worst_position = std::max(f.worst_position, d.head<3>().norm());
       f.worst_velocity = std::max(f.worst_velocity, d.segment<3>(6).norm());
     }
@@ -110,7 +112,7 @@ TEST_F(RecordedRun, RidesThroughFrameLoss) {
               std::sqrt(df_rms / (kCables * static_cast<double>(samples_->size() - 1))), df_max);
   const auto make = [] { return calibrated(); };
   const auto at = [](std::size_t k) {
-    EstimatorMeasurements m = measured(k);
+    estimator::EstimatorMeasurements m = measured(k);
     m.winches.time = static_cast<double>(k) * kT;
     return m;
   };

@@ -440,15 +440,15 @@ TEST(FaultNames, AreStableAndDistinct) {
 struct MonitorRig {
   SafetySettings safety;
   MachineParameters machine = default_machine();
-  ControllerSettings controller;
+  control::ControllerSettings controller;
   drivers::DrivesHealth health;
-  StateEstimate estimate;
+  estimator::StateEstimate estimate;
   Input force = Input::Constant(5000.0);
   FaultMonitor monitor{safety, machine, controller};
 
   MonitorRig() {
     health.drives = health.enabled = health.answering = 8;
-    estimate.status = EstimatorStatus::kOk;
+    estimate.status = estimator::EstimatorStatus::kOk;
     estimate.x = neutral_state();
   }
   FaultMonitorInput input() {
@@ -520,8 +520,9 @@ TEST(FaultMonitor, CableForcesAreCheckedOnlyAfterTheDelayAndOnlyFreshOnes) {
 
 TEST(FaultMonitor, EstimatorWarningsAloneAreCountedNotRaised) {
   MonitorRig rig;
-  rig.estimate.status = EstimatorStatus::kFault;
-  rig.estimate.faults = static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables);
+  rig.estimate.status = estimator::EstimatorStatus::kFault;
+  rig.estimate.faults =
+      static_cast<estimator::EstimatorFaults>(estimator::EstimatorFault::kTooFewCables);
   EXPECT_EQ(rig.monitor.check(rig.input()).cause, FaultCause::kNone);
   EXPECT_EQ(rig.monitor.estimator_warnings(), 1u);
   EXPECT_TRUE(estimate_healthy(rig.estimate));

@@ -31,38 +31,38 @@ Output at_rest() {
   return y;
 }
 
-double dc_gain(const BiquadCoefficients& c) {
+double dc_gain(const control::BiquadCoefficients& c) {
   return (c.b0 + c.b1 + c.b2) / (1.0 + c.a1 + c.a2);
 }
-double nyquist_gain(const BiquadCoefficients& c) {
+double nyquist_gain(const control::BiquadCoefficients& c) {
   return (c.b0 - c.b1 + c.b2) / (1.0 - c.a1 + c.a2);
 }
 
 /// Closed loop of the washout and the CVODES plant over `steps` samples of one reference.
 struct Loop {
   MachineParameters machine = default_machine();
-  ControllerSettings settings;
-  WashoutModel model;
-  WashoutData data;
-  RigidBodyPlant plant;
-  WashoutCommand last;
+  control::ControllerSettings settings;
+  control::WashoutModel model;
+  control::WashoutData data;
+  plant::RigidBodyPlant plant;
+  control::WashoutCommand last;
 
-  explicit Loop(const WashoutParameters& p = {})
-      : model(machine, settings, p), plant(machine, PlantSettings{}) {
+  explicit Loop(const control::WashoutParameters& p = {})
+      : model(machine, settings, p), plant(machine, plant::PlantSettings{}) {
     const State x0 = neutral_state(settings.neutral_position);
-    EXPECT_EQ(plant.reset(x0), PlantStatus::kOk);
-    washout_reset(model, data, x0);
+    EXPECT_EQ(plant.reset(x0), plant::PlantStatus::kOk);
+    control::washout_reset(model, data, x0);
   }
   void run(const Output& y, int steps) {
     for (int k = 0; k < steps; ++k) {
-      last = washout_step(model, data, y, plant.state());
-      ASSERT_EQ(plant.step(last.forces, kT), PlantStatus::kOk);
+      last = control::washout_step(model, data, y, plant.state());
+      ASSERT_EQ(plant.step(last.forces, kT), plant::PlantStatus::kOk);
     }
   }
 };
 
 TEST(Washout, FiltersAreHighAndLowPassAfterDiscretisation) {
-  const WashoutModel m(default_machine(), ControllerSettings{});
+  const control::WashoutModel m(default_machine(), control::ControllerSettings{});
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(dc_gain(m.translation_hp2[i]), 0.0, 1e-12);
     EXPECT_NEAR(dc_gain(m.translation_hp1[i]), 0.0, 1e-12);
@@ -78,7 +78,7 @@ TEST(Washout, HoldsThePlatformAtRest) {
   Loop loop;
   loop.run(at_rest(), 100);
   const State x = loop.plant.state();
-  EXPECT_EQ(loop.last.status, WashoutStatus::kTracked);
+  EXPECT_EQ(loop.last.status, control::WashoutStatus::kTracked);
   EXPECT_LT((x.segment<3>(idx::kPosition) - loop.settings.neutral_position).norm(), 1e-3);
   EXPECT_LT(x.segment<3>(idx::kQuaternion + 1).norm(), 1e-4);
   EXPECT_LT(x.segment<3>(idx::kVelocity).norm(), 1e-3);
@@ -88,7 +88,7 @@ TEST(Washout, HoldsThePlatformAtRest) {
 }
 
 TEST(Washout, TiltCoordinationIsRateLimitedAndSustainsTheCue) {
-  WashoutParameters p;
+  control::WashoutParameters p;
   p.tilt_rate_max_deg_s = 4.0;
   p.tilt_max_deg = 20.0;
   Loop loop(p);
@@ -133,8 +133,9 @@ TEST(Washout, ForcesStayWithinTheBoundsForAnImpossibleCue) {
   y(1) = -400.0;
   y(3) = 20.0;
   y(4) = 20.0;
-  const WashoutCommand c = washout_step(loop.model, loop.data, y, loop.plant.state());
-  EXPECT_NE(c.status, WashoutStatus::kTracked);
+  const control::WashoutCommand c =
+      control::washout_step(loop.model, loop.data, y, loop.plant.state());
+  EXPECT_NE(c.status, control::WashoutStatus::kTracked);
   EXPECT_TRUE(c.forces.allFinite());
   EXPECT_GE(c.forces.minCoeff(), loop.model.force_min());
   EXPECT_LE(c.forces.maxCoeff(), loop.model.force_max());
@@ -145,36 +146,37 @@ TEST(Washout, NonFiniteReferenceIsTreatedAsRest) {
   Loop a, b;
   Output bad = at_rest();
   bad(1) = std::numeric_limits<double>::quiet_NaN();
-  const WashoutCommand ca = washout_step(a.model, a.data, bad, a.plant.state());
-  const WashoutCommand cb = washout_step(b.model, b.data, at_rest(), b.plant.state());
+  const control::WashoutCommand ca = control::washout_step(a.model, a.data, bad, a.plant.state());
+  const control::WashoutCommand cb =
+      control::washout_step(b.model, b.data, at_rest(), b.plant.state());
   EXPECT_TRUE(ca.forces.allFinite());
   EXPECT_EQ(ca.forces, cb.forces);
 }
 
 TEST(Washout, RejectsInvalidParametersAndSetsThemByName) {
   const MachineParameters m = default_machine();
-  const ControllerSettings s;
-  WashoutParameters p;
+  const control::ControllerSettings s;
+  control::WashoutParameters p;
   p.translation_frequency(1) = 0.0;
-  EXPECT_THROW(WashoutModel(m, s, p), std::invalid_argument);
+  EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
   p = {};
   p.tilt_max_deg = 95.0;
-  EXPECT_THROW(WashoutModel(m, s, p), std::invalid_argument);
+  EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
   p = {};
   p.rotation_frequency(2) = 100.0;  // above π/T
-  EXPECT_THROW(WashoutModel(m, s, p), std::invalid_argument);
+  EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
 
   p = {};
-  EXPECT_TRUE(set_washout_parameter(p, "tilt_gain", 0.25));
+  EXPECT_TRUE(control::set_washout_parameter(p, "tilt_gain", 0.25));
   EXPECT_EQ(p.tilt_gain, 0.25);
-  EXPECT_TRUE(set_washout_parameter(p, "translation_gain_y", 0.9));
+  EXPECT_TRUE(control::set_washout_parameter(p, "translation_gain_y", 0.9));
   EXPECT_EQ(p.translation_gain(1), 0.9);
-  EXPECT_TRUE(set_washout_parameter(p, "rotation_frequency", 1.5));
+  EXPECT_TRUE(control::set_washout_parameter(p, "rotation_frequency", 1.5));
   EXPECT_EQ(p.rotation_frequency, Vector3::Constant(1.5));
-  EXPECT_FALSE(set_washout_parameter(p, "tilt_gainx", 1.0));
-  EXPECT_FALSE(set_washout_parameter(p, "translation_gain_w", 1.0));
-  for (const auto& name : washout_parameter_names())
-    EXPECT_TRUE(set_washout_parameter(p, name, 1.0)) << name;
+  EXPECT_FALSE(control::set_washout_parameter(p, "tilt_gainx", 1.0));
+  EXPECT_FALSE(control::set_washout_parameter(p, "translation_gain_w", 1.0));
+  for (const auto& name : control::washout_parameter_names())
+    EXPECT_TRUE(control::set_washout_parameter(p, name, 1.0)) << name;
 }
 
 TEST(Washout, StepAllocatesNothing) {
@@ -186,11 +188,11 @@ TEST(Washout, StepAllocatesNothing) {
   testing::AllocationCounter counter;
   for (int k = 0; k < 50; ++k) {
     y(1) = 30.0 * std::sin(0.3 * k);  // also through the scaled and saturated paths
-    const WashoutCommand c = washout_step(loop.model, loop.data, y, x);
+    const control::WashoutCommand c = control::washout_step(loop.model, loop.data, y, x);
     x = loop.data.predicted_next;
     EXPECT_TRUE(c.forces.allFinite());
   }
-  washout_reset(loop.model, loop.data, neutral_state());
+  control::washout_reset(loop.model, loop.data, neutral_state());
   EXPECT_EQ(counter.count(), 0u);
 }
 

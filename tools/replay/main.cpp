@@ -32,10 +32,11 @@ int main(int argc, char** argv) {
   app.add_option("--horizon", options.horizon, "Horizon length N (default: from the config)")
       ->check(CLI::Range(2, 1000));
   std::string strategies;
-  for (const auto& s : predictor_names()) strategies += (strategies.empty() ? "" : "|") + s;
+  for (const auto& s : control::predictor_names())
+    strategies += (strategies.empty() ? "" : "|") + s;
   app.add_option("--strategy", options.strategy,
                  "Reference prediction: " + strategies + " (default: from the config)")
-      ->check(CLI::IsMember(predictor_names()));
+      ->check(CLI::IsMember(control::predictor_names()));
   app.add_option("--controller", options.controller,
                  "Controller: mpc (the RTI MPC) or washout (the classical washout baseline)")
       ->check(CLI::IsMember({"mpc", "washout"}));
@@ -53,9 +54,10 @@ int main(int argc, char** argv) {
                  "weighted with the configured W_y, so runs with other cost weights compare")
       ->delimiter(',');
   std::vector<std::string> washout_settings, predictor_settings;
-  app.add_option("--predictor-parameter", predictor_settings,
-                 "With --strategy decay|predict: NAME=VALUE overriding a parameter of the decay "
-                 "predictor (repeatable; see core/control/include/cablecue/control/reference_prediction.hpp)");
+  app.add_option(
+      "--predictor-parameter", predictor_settings,
+      "With --strategy decay|predict: NAME=VALUE overriding a parameter of the decay "
+      "predictor (repeatable; see core/control/include/cablecue/control/reference_prediction.hpp)");
   app.add_option("--washout-parameter", washout_settings,
                  "With --controller washout: NAME=VALUE overriding a washout parameter "
                  "(repeatable; see core/control/include/cablecue/control/washout.hpp)");
@@ -99,13 +101,13 @@ int main(int argc, char** argv) {
     }
     return true;
   };
-  if (!apply(washout_settings, "--washout-parameter", washout_parameter_names(),
+  if (!apply(washout_settings, "--washout-parameter", control::washout_parameter_names(),
              [&](std::string_view n, double v) {
-               return set_washout_parameter(options.washout, n, v);
+               return control::set_washout_parameter(options.washout, n, v);
              }) ||
-      !apply(predictor_settings, "--predictor-parameter", decay_predictor_parameter_names(),
-             [&](std::string_view n, double v) {
-               return set_decay_predictor_parameter(options.decay, n, v);
+      !apply(predictor_settings, "--predictor-parameter",
+             control::decay_predictor_parameter_names(), [&](std::string_view n, double v) {
+               return control::set_decay_predictor_parameter(options.decay, n, v);
              })) {
     return 1;
   }

@@ -8,14 +8,14 @@
 #include <vector>
 
 #include "cablecue/config/yaml_reader.hpp"
-#include "cablecue/plant/drives_plant.hpp"
-#include "cablecue/model/force_distribution.hpp"
-#include "cablecue/model/quaternion.hpp"
-#include "cablecue/plant/rigid_body_plant.hpp"
 #include "cablecue/control/rti_controller.hpp"
 #include "cablecue/control/tracking_error.hpp"
 #include "cablecue/control/washout.hpp"
+#include "cablecue/model/force_distribution.hpp"
+#include "cablecue/model/quaternion.hpp"
 #include "cablecue/model/winch.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
 #include "cablecue/platform/clock.hpp"
 #include "qp_dump.hpp"
 
@@ -25,7 +25,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-double thread_cpu_ms() { return 1e-6 * static_cast<double>(platform::thread_cpu_ns()); }
+double thread_cpu_ms() {
+  return 1e-6 * static_cast<double>(platform::thread_cpu_ns());
+}
 
 nlohmann::json stats(std::vector<double> v) {
   if (v.empty()) return {{"mean", 0.0}, {"p99", 0.0}, {"max", 0.0}};
@@ -36,7 +38,7 @@ nlohmann::json stats(std::vector<double> v) {
   return {{"mean", sum / static_cast<double>(v.size())}, {"p99", v[i99]}, {"max", v.back()}};
 }
 
-nlohmann::json rms_json(const TrackingErrors& t) {
+nlohmann::json rms_json(const control::TrackingErrors& t) {
   return {{"e_f", t.e_f}, {"e_omega", t.e_omega}, {"e_y", t.e_y}};
 }
 
@@ -47,8 +49,8 @@ struct RunRecord {
   int solved = 0, max_iter = 0, failed = 0;
   double force_min = 1e300, force_max = -1e300;
   int violations_force = 0, violations_workspace = 0, violations_velocity = 0;
-  TrackingErrorAccumulator tracking;  ///< y against the reference
-  TrackingErrorAccumulator still;     ///< a platform that never moves, against the reference
+  control::TrackingErrorAccumulator tracking;  ///< y against the reference
+  control::TrackingErrorAccumulator still;  ///< a platform that never moves, against the reference
 };
 
 }  // namespace
@@ -86,7 +88,7 @@ nlohmann::json iteration_timing(const std::vector<double>& feedback_ms,
 bool run_replay(const config::Configuration& configuration,
                 const formats::ReferenceSignal& reference, const ReplayOptions& options,
                 nlohmann::json& summary, std::string& error) {
-  ControllerSettings settings = configuration.controller;
+  control::ControllerSettings settings = configuration.controller;
   const bool use_washout = options.controller == "washout";
   if (options.horizon != 0) settings.horizon = options.horizon;
   if (!options.strategy.empty()) settings.prediction = options.strategy;
@@ -131,10 +133,11 @@ bool run_replay(const config::Configuration& configuration,
   }
   // The decay predictor (and `predict`, its alias) takes the options' tuning.
   const bool decay = settings.prediction == "decay" || settings.prediction == "predict";
-  auto new_predictor = [&]() -> std::unique_ptr<ReferencePredictor> {
+  auto new_predictor = [&]() -> std::unique_ptr<control::ReferencePredictor> {
     const Output rest = rest_output(configuration.machine.gravity);
-    if (decay) return std::make_unique<DecayPredictor>(settings.sample_time, rest, options.decay);
-    return make_predictor(settings.prediction, settings.sample_time, rest);
+    if (decay)
+      return std::make_unique<control::DecayPredictor>(settings.sample_time, rest, options.decay);
+    return control::make_predictor(settings.prediction, settings.sample_time, rest);
   };
   try {
     if (!new_predictor()) {
@@ -149,7 +152,7 @@ bool run_replay(const config::Configuration& configuration,
   const double T = settings.sample_time;
   const int n = use_washout ? 0 : settings.horizon;
   const int steps = grid_points(reference, T);
-  const ReferenceHorizon grid = resample(reference, reference.t.front(), T, steps + n + 1);
+  const control::ReferenceHorizon grid = resample(reference, reference.t.front(), T, steps + n + 1);
 
   const double omega_max = settings.angular_velocity_max_deg_s * kPi / 180.0;
   Vector3 attitude_max;
@@ -157,10 +160,10 @@ bool run_replay(const config::Configuration& configuration,
   const double f_lo = settings.cable_force_min_kN * 1000.0 - 1.0;
   const double f_hi = settings.cable_force_max_kN * 1000.0 + 1.0;
 
-  std::unique_ptr<WashoutModel> washout_model;
+  std::unique_ptr<control::WashoutModel> washout_model;
   if (use_washout) {
     try {
-      washout_model = std::make_unique<WashoutModel>(machine, settings, options.washout);
+      washout_model = std::make_unique<control::WashoutModel>(machine, settings, options.washout);
     } catch (const std::exception& e) {
       error = e.what();
       return false;
@@ -179,9 +182,9 @@ bool run_replay(const config::Configuration& configuration,
 
   for (int rep = 0; rep < std::max(1, options.repeat); ++rep) {
     const bool first = rep == 0;
-    std::unique_ptr<RtiController> mpc;
+    std::unique_ptr<control::RtiController> mpc;
     try {
-      mpc = std::make_unique<RtiController>(machine, settings);
+      mpc = std::make_unique<control::RtiController>(machine, settings);
     } catch (const std::exception& e) {
       error = e.what();
       return false;
@@ -191,21 +194,21 @@ bool run_replay(const config::Configuration& configuration,
     const State x_start = mpc->state_reference();
     const Input u_start = mpc->input_reference();
     const RobotModel& model = mpc->model();
-    WashoutData washout;
-    if (washout_model) washout_reset(*washout_model, washout, x_start);
-    std::unique_ptr<RigidBodyPlant> ideal;
-    std::unique_ptr<DrivesPlant> drives;
+    control::WashoutData washout;
+    if (washout_model) control::washout_reset(*washout_model, washout, x_start);
+    std::unique_ptr<plant::RigidBodyPlant> ideal;
+    std::unique_ptr<plant::DrivesPlant> drives;
     std::unique_ptr<WinchModel> winch;
     if (options.plant == "ideal") {
-      ideal = std::make_unique<RigidBodyPlant>(machine, configuration.plant);
-      if (ideal->reset(x_start) != PlantStatus::kOk) {
+      ideal = std::make_unique<plant::RigidBodyPlant>(machine, configuration.plant);
+      if (ideal->reset(x_start) != plant::PlantStatus::kOk) {
         error = "plant: reset failed";
         return false;
       }
     } else {
-      drives = std::make_unique<DrivesPlant>(machine, configuration.plant,
-                                             calibration_at_pose(model, x_start));
-      if (drives->reset(x_start, u_start) != PlantStatus::kOk) {
+      drives = std::make_unique<plant::DrivesPlant>(machine, configuration.plant,
+                                                    calibration_at_pose(model, x_start));
+      if (drives->reset(x_start, u_start) != plant::PlantStatus::kOk) {
         error = "plant: reset failed";
         return false;
       }
@@ -222,7 +225,7 @@ bool run_replay(const config::Configuration& configuration,
               "omega_x,omega_y,omega_z,r_x,r_y,r_z,q0,q1,q2,q3,v_x,v_y,v_z,w_x,w_y,w_z,"
               "u1,u2,u3,u4,u5,u6,u7,u8,qp_status,qp_iterations,preparation_ms,feedback_ms\n";
     }
-    ReferenceHorizon horizon(kNy, n + 1);
+    control::ReferenceHorizon horizon(kNy, n + 1);
     double prep = 0.0;
     if (!washout_model) {
       const double p0 = thread_cpu_ms();
@@ -234,19 +237,20 @@ bool run_replay(const config::Configuration& configuration,
       const double* now = grid.data() + static_cast<Eigen::Index>(kNy) * k;
 
       const double f0 = thread_cpu_ms();
-      FeedbackResult fb;
+      control::FeedbackResult fb;
       State x_next_expected;
       const char* status_text;
       if (washout_model) {
-        const WashoutCommand cmd = washout_step(*washout_model, washout, grid.col(k), x);
+        const control::WashoutCommand cmd =
+            control::washout_step(*washout_model, washout, grid.col(k), x);
         fb.u0 = cmd.forces;
-        fb.qp_status = QpStatus::kSolved;
+        fb.qp_status = qp::QpStatus::kSolved;
         x_next_expected = washout.predicted_next;
         status_text = to_string(cmd.status);
         if (first) ++washout_counts[static_cast<int>(cmd.status)];
       } else {
         const Eigen::Index hist = std::min<Eigen::Index>(k + 1, history_needed);
-        const ReferenceKnowledge known(now - kNy * (hist - 1), hist, now, n + 1);
+        const control::ReferenceKnowledge known(now - kNy * (hist - 1), hist, now, n + 1);
         predictor->predict(known, horizon);
         mpc->set_reference(horizon);
         fb = mpc->feedback(x);
@@ -262,7 +266,7 @@ bool run_replay(const config::Configuration& configuration,
 
       // Apply, through the chosen plant; u_applied is what acts on the platform now.
       Input u_applied = fb.u0;
-      PlantStatus ps;
+      plant::PlantStatus ps;
       if (ideal) {
         ps = ideal->step(fb.u0, T);
       } else {
@@ -270,7 +274,7 @@ bool run_replay(const config::Configuration& configuration,
         const Input torques = winch->torque_setpoints_along(model, fb.u0, x, x_next_expected, T);
         ps = drives->step(torques, T);
       }
-      if (ps != PlantStatus::kOk) {
+      if (ps != plant::PlantStatus::kOk) {
         error =
             "plant: integration failed at step " + std::to_string(k) + " (" + to_string(ps) + ")";
         return false;
@@ -287,10 +291,10 @@ bool run_replay(const config::Configuration& configuration,
         rec.iterations[static_cast<std::size_t>(k)] = fb.qp_iterations;
         if (!washout_model) {
           switch (fb.qp_status) {
-            case QpStatus::kSolved:
+            case qp::QpStatus::kSolved:
               ++rec.solved;
               break;
-            case QpStatus::kMaxIterations:
+            case qp::QpStatus::kMaxIterations:
               ++rec.max_iter;
               break;
             default:

@@ -30,13 +30,13 @@ struct ReplayOptions {
   /// solves K − 1 more times at each sample (RtiController::iterate), the converged NMPC the RTI
   /// approximates. Its feedback time and QP iterations are the sums over the K.
   int sqp_iterations = 1;
-  WashoutParameters washout;       ///< tuning of the washout baseline (washout only)
-  DecayPredictorParameters decay;  ///< tuning of the `decay` / `predict` strategies
-  std::string plant = "ideal";     ///< ideal | drives
-  int repeat = 1;                  ///< timing: minimum over this many runs, per step
-  std::filesystem::path log_csv;   ///< per-step log, empty: none
-  std::filesystem::path dump_dir;  ///< QP dumps, empty: none
-  int dump_every = 1;              ///< dump every k-th QP
+  control::WashoutParameters washout;       ///< tuning of the washout baseline (washout only)
+  control::DecayPredictorParameters decay;  ///< tuning of the `decay` / `predict` strategies
+  std::string plant = "ideal";              ///< ideal | drives
+  int repeat = 1;                           ///< timing: minimum over this many runs, per step
+  std::filesystem::path log_csv;            ///< per-step log, empty: none
+  std::filesystem::path dump_dir;           ///< QP dumps, empty: none
+  int dump_every = 1;                       ///< dump every k-th QP
   /// Called now and then with the fraction done (0 … 1); may be empty.
   std::function<void(double)> progress;
 };

@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
       if (!loop) break;
       t = std::fmod(t, duration > 0.0 ? duration : 1.0);
     }
-    const ReferenceHorizon h = formats::resample(signal, t_first + t, dt, horizon);
+    const control::ReferenceHorizon h = formats::resample(signal, t_first + t, dt, horizon);
     std::copy(h.data(), h.data() + h.size(), values.begin());
     const std::size_t size = daemon::encode_reference_datagram(
         ++sequence, t_first + t, horizon > 1 ? dt : 0.0, values, horizon, bytes);

@@ -37,12 +37,12 @@ const char* to_string(drivers::SafetyStop s) {
 }  // namespace
 
 DriveSimulator::DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings& can,
-                               const MachineParameters& machine, const PlantSettings& plant,
+                               const MachineParameters& machine, const plant::PlantSettings& plant,
                                const SimulatorOptions& options)
     : bus_(bus), impaired_(bus, options.seed), can_(can), options_(options) {
   const RobotModel model(machine);
   const WinchCalibration calibration = calibration_at_pose(model, neutral_state());
-  plant_ = std::make_unique<DrivesPlant>(machine, plant, calibration);
+  plant_ = std::make_unique<plant::DrivesPlant>(machine, plant, calibration);
   for (std::uint8_t id : can_.node_ids)
     drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, machine.winch));
   braked_.assign(drives_.size(), true);
@@ -129,7 +129,7 @@ void DriveSimulator::step_plant(std::int64_t t_ns) {
   ++plant_steps_;
   plant_step_ns_total_ += spent;
   plant_step_ns_max_ = std::max(plant_step_ns_max_, spent);
-  if (plant_status_ != PlantStatus::kOk) ++plant_failures_;
+  if (plant_status_ != plant::PlantStatus::kOk) ++plant_failures_;
   plant_ns_ = t_ns;
 }
 
@@ -279,16 +279,16 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   }
   double value = 0.0;
   if (!(in >> value)) return "error " + cmd + " needs a value";
-  PlantStatus s = PlantStatus::kInvalidArgument;
+  plant::PlantStatus s = plant::PlantStatus::kInvalidArgument;
   if (cmd == "force-stuck")
-    s = plant_->set_stuck(DriveSensor::kCableForce, cable, value);
+    s = plant_->set_stuck(plant::DriveSensor::kCableForce, cable, value);
   else if (cmd == "force-bias")
-    s = plant_->add_bias(DriveSensor::kCableForce, cable, value);
+    s = plant_->add_bias(plant::DriveSensor::kCableForce, cable, value);
   else if (cmd == "encoder-jump")
     s = plant_->jump_encoder(cable, value);
   else
     return "error unknown command " + cmd;
-  if (s != PlantStatus::kOk) return std::string("error ") + to_string(s);
+  if (s != plant::PlantStatus::kOk) return std::string("error ") + to_string(s);
   plant_->refresh_measurements();
   return "ok";
 }

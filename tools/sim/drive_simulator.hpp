@@ -13,12 +13,12 @@
 #include <string>
 #include <vector>
 
-#include "cablecue/plant/drives_plant.hpp"
-#include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
-#include "cablecue/model/winch_measurements.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 #include "cablecue/drivers/drive_emulator.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/model/winch_measurements.hpp"
+#include "cablecue/plant/drives_plant.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 #include "impaired_bus.hpp"
 
 namespace cablecue::sim {
@@ -35,7 +35,7 @@ struct SimulatorOptions {
 class DriveSimulator {
  public:
   DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings& can,
-                 const MachineParameters& machine, const PlantSettings& plant,
+                 const MachineParameters& machine, const plant::PlantSettings& plant,
                  const SimulatorOptions& options);
 
   /// Powers the drives on (boot-up) at `now_ns`.
@@ -60,8 +60,8 @@ class DriveSimulator {
   void write_statistics(std::ostream& out) const;
 
   ImpairedBus& impaired() { return impaired_; }
-  const DrivesPlant& plant() const { return *plant_; }
-  PlantStatus last_plant_status() const { return plant_status_; }
+  const plant::DrivesPlant& plant() const { return *plant_; }
+  plant::PlantStatus last_plant_status() const { return plant_status_; }
 
  private:
   void advance_plant(std::int64_t now_ns);
@@ -73,7 +73,7 @@ class DriveSimulator {
   ImpairedBus impaired_;
   drivers::CanSettings can_;
   SimulatorOptions options_;
-  std::unique_ptr<DrivesPlant> plant_;
+  std::unique_ptr<plant::DrivesPlant> plant_;
   std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives_;
   std::vector<bool> braked_;
   std::vector<std::int64_t> brake_opens_ns_;  ///< when an enabled drive's brake opens
@@ -84,7 +84,7 @@ class DriveSimulator {
   std::int64_t next_record_ns_ = 0;
   std::int64_t last_master_frame_ns_ = 0;
   std::int64_t next_release_ns_ = 0;
-  PlantStatus plant_status_ = PlantStatus::kOk;
+  plant::PlantStatus plant_status_ = plant::PlantStatus::kOk;
   std::uint64_t plant_failures_ = 0;
   std::uint64_t plant_steps_ = 0;
   std::int64_t plant_step_ns_total_ = 0;

@@ -23,11 +23,11 @@
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
-#include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 #include "cablecue/drivers/socketcan_bus.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 #include "drive_simulator.hpp"
 
 namespace {
@@ -279,5 +279,5 @@ int main(int argc, char** argv) {
     close(control_fd);
     if (control_path[0] != '@') unlink(control_path.c_str());
   }
-  return sim->last_plant_status() == cablecue::PlantStatus::kOk ? 0 : 3;
+  return sim->last_plant_status() == cablecue::plant::PlantStatus::kOk ? 0 : 3;
 }

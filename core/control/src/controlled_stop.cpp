@@ -5,7 +5,7 @@
 
 #include "cablecue/model/quaternion.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 namespace {
 
 bool positive(double v) {
@@ -126,4 +126,4 @@ ControlledStopCommand controlled_stop_forces(const RobotModel& model,
   return cmd;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::control

@@ -7,7 +7,7 @@
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 namespace {
 
@@ -274,7 +274,8 @@ std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double
 }
 
 std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name) {
-  return make_predictor(name, kDefaultPredictorSampleTime, rest_output(MachineParameters{}.gravity));
+  return make_predictor(name, kDefaultPredictorSampleTime,
+                        rest_output(MachineParameters{}.gravity));
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::control

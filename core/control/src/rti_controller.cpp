@@ -7,7 +7,7 @@
 #include "cablecue/model/force_distribution.hpp"
 #include "cablecue/model/rk4.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 namespace {
 
@@ -29,7 +29,7 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
       qp_([&] {
         require(settings.horizon >= 2 && settings.horizon <= 1000, "horizon must be in [2, 1000]");
         const int nbx = 3 + (settings.rotational_workspace ? 3 : 0) + 6;
-        OcpQpDims dims = OcpQpDims::uniform(settings.horizon, kNx, kNu, nbx, kNu, nbx);
+        qp::OcpQpDims dims = qp::OcpQpDims::uniform(settings.horizon, kNx, kNu, nbx, kNu, nbx);
         dims.nbx[0] = 0;  // x0 is fixed by the initial-value embedding
         return dims;
       }()),
@@ -62,8 +62,8 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
 
   // State bounds, k = 1 … N−1, and terminal bounds at N.
   const double omega_max = s.angular_velocity_max_deg_s * kPi / 180.0;
-  x_min_.setConstant(-kInfiniteBound);
-  x_max_.setConstant(kInfiniteBound);
+  x_min_.setConstant(-qp::kInfiniteBound);
+  x_max_.setConstant(qp::kInfiniteBound);
   x_min_.segment<3>(idx::kPosition) = s.position_min;
   x_max_.segment<3>(idx::kPosition) = s.position_max;
   for (int i = 0; i < 3; ++i) {
@@ -86,7 +86,7 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
     for (int i = 1; i < 4; ++i) bounded_states_.push_back(idx::kQuaternion + i);
   for (int i = 0; i < 6; ++i) bounded_states_.push_back(idx::kVelocity + i);
   for (int k = 1; k <= n_; ++k) {
-    OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     for (std::size_t j = 0; j < bounded_states_.size(); ++j)
       st.idxbx(static_cast<Eigen::Index>(j)) = bounded_states_[j];
   }
@@ -169,7 +169,7 @@ void RtiController::prepare() {
   for (int k = 0; k < n_; ++k) {
     const Input u_newton = kNewtonsPerKilonewton * u_[k];
     rk4_step(model_, x_[k], u_newton, t, x_next, a, b);
-    OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     st.A = a;
     st.B = kNewtonsPerKilonewton * b;
     st.b = x_next - x_[k + 1];
@@ -184,7 +184,7 @@ void RtiController::build_cost_hessian() {
   const double w = 2.0 / n_;  // ½ H of (1/N) Σ ‖·‖² is (2/N) JᵀWJ
   const auto wy = weights_.output.asDiagonal();
   for (int k = 0; k < n_; ++k) {
-    OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     const OutputStateMatrix wc = wy * dydx_[k];
     const OutputInputMatrix wd = wy * dydu_[k];
     StateMatrix q = dydx_[k].transpose() * wc;
@@ -195,7 +195,7 @@ void RtiController::build_cost_hessian() {
     r.diagonal() += weights_.input;
     st.R = w * r;
   }
-  OcpQpStage& last = qp_.stages[static_cast<std::size_t>(n_)];
+  qp::OcpQpStage& last = qp_.stages[static_cast<std::size_t>(n_)];
   last.Q.setZero();
   last.Q.diagonal() = 2.0 * weights_.terminal_state;
   hessian_stale_ = false;
@@ -204,7 +204,7 @@ void RtiController::build_cost_hessian() {
 void RtiController::build_cost_gradient() {
   const double w = 2.0 / n_;
   for (int k = 0; k < n_; ++k) {
-    OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     const Output e = weights_.output.cwiseProduct(y_[k] - reference_.col(k));
     st.q = w * (dydx_[k].transpose() * e + weights_.state.cwiseProduct(x_[k] - x_ref_));
     st.r = w * (dydu_[k].transpose() * e + weights_.input.cwiseProduct(u_[k] - u_ref_kN_));
@@ -215,7 +215,7 @@ void RtiController::build_cost_gradient() {
 
 void RtiController::build_bounds() {
   for (int k = 1; k <= n_; ++k) {
-    OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     const State& lo = k < n_ ? x_min_ : x_min_terminal_;
     const State& hi = k < n_ ? x_max_ : x_max_terminal_;
     for (std::size_t j = 0; j < bounded_states_.size(); ++j) {
@@ -225,7 +225,7 @@ void RtiController::build_bounds() {
     }
   }
   for (int k = 0; k < n_; ++k) {
-    OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     st.lbu = u_min_kN_ - u_[k];
     st.ubu = u_max_kN_ - u_[k];
   }
@@ -246,7 +246,7 @@ FeedbackResult RtiController::feedback(const State& x0) {
   FeedbackResult result;
   shift_pending_ = true;
   if (!x0.allFinite()) {
-    result.qp_status = QpStatus::kInvalidInput;
+    result.qp_status = qp::QpStatus::kInvalidInput;
     result.used_fallback = true;
     result.u0 = kNewtonsPerKilonewton * u_[0].cwiseMax(u_min_kN_).cwiseMin(u_max_kN_);
     return result;
@@ -256,9 +256,9 @@ FeedbackResult RtiController::feedback(const State& x0) {
   qp_.x0 = x0 - x_[0];
   result.qp_status = solver_.solve(qp_, solution_);
   result.qp_iterations = solution_.iterations;
-  const bool usable =
-      (result.qp_status == QpStatus::kSolved || result.qp_status == QpStatus::kMaxIterations) &&
-      solution_.all_finite();
+  const bool usable = (result.qp_status == qp::QpStatus::kSolved ||
+                       result.qp_status == qp::QpStatus::kMaxIterations) &&
+                      solution_.all_finite();
   if (usable) {
     x_[0] = x0;
     for (int k = 1; k <= n_; ++k) x_[k] += solution_.x[static_cast<std::size_t>(k)];
@@ -274,4 +274,4 @@ FeedbackResult RtiController::feedback(const State& x0) {
   return result;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::control

@@ -7,7 +7,7 @@
 #include "cablecue/model/force_distribution.hpp"
 #include "cablecue/model/quaternion.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 namespace {
 
@@ -304,4 +304,4 @@ WashoutCommand washout_step(const WashoutModel& model, WashoutData& d, const Out
   return cmd;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::control

@@ -3,11 +3,11 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/model/quaternion.hpp"
 #include "cablecue/model/rk4.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
 
-namespace cablecue {
+namespace cablecue::estimator {
 
 namespace {
 
@@ -223,4 +223,4 @@ double EstimatorEkf::update(const Input& lengths, const Input& rates, CableMask 
   return nis;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::estimator

@@ -2,10 +2,10 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 
-#include "cablecue/model/quaternion.hpp"
 #include "cablecue/estimator/state_estimator.hpp"
+#include "cablecue/model/quaternion.hpp"
 
-namespace cablecue {
+namespace cablecue::estimator {
 
 namespace {
 
@@ -203,4 +203,4 @@ Vector6 twist_from_length_rates(const CableJacobian& m, const Input& rates, Cabl
   return twist;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::estimator

@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace cablecue {
+namespace cablecue::estimator {
 
 namespace {
 
@@ -487,4 +487,4 @@ const StateEstimate& StateEstimator::update(const EstimatorMeasurements& m) noex
   return e;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::estimator

@@ -13,7 +13,7 @@
 #include "cablecue/model/force_distribution.hpp"
 #include "cablecue/model/quaternion.hpp"
 
-namespace cablecue {
+namespace cablecue::plant {
 
 namespace {
 
@@ -480,4 +480,4 @@ void DrivesPlant::clear_faults() {
   faults_ = {};
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::plant

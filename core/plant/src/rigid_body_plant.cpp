@@ -8,7 +8,7 @@
 #include <cmath>
 #include <stdexcept>
 
-namespace cablecue {
+namespace cablecue::plant {
 
 namespace {
 
@@ -136,4 +136,4 @@ IntegratorStatistics RigidBodyPlant::statistics() const {
   return solver_->totals;
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::plant

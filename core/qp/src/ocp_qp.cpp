@@ -2,7 +2,7 @@
 
 #include <stdexcept>
 
-namespace cablecue {
+namespace cablecue::qp {
 
 namespace {
 
@@ -161,4 +161,4 @@ std::string OcpQp::validate() const {
   return {};
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::qp

@@ -7,13 +7,13 @@
 #include "cablecue/model/types.hpp"
 #include "qp_solver_engine.hpp"
 
-namespace cablecue {
+namespace cablecue::qp {
 
-namespace qp_detail {
+namespace detail {
 // Defined in qp_solver_fixed.cpp and qp_solver_dynamic.cpp.
 std::unique_ptr<OcpQpSolver::Engine> make_fixed_engine(const OcpQpDims& d, const QpSettings& s);
 std::unique_ptr<OcpQpSolver::Engine> make_dynamic_engine(const OcpQpDims& d, const QpSettings& s);
-}  // namespace qp_detail
+}  // namespace detail
 
 const char* to_string(QpStatus status) {
   switch (status) {
@@ -90,8 +90,8 @@ OcpQpSolver::OcpQpSolver(const OcpQpDims& dims, const QpSettings& settings) {
   if (const std::string why = dims.validate(); !why.empty())
     throw std::invalid_argument("OcpQpSolver: " + why);
   check_settings(settings);
-  engine_ = is_cable_robot_size(dims) ? qp_detail::make_fixed_engine(dims, settings)
-                                      : qp_detail::make_dynamic_engine(dims, settings);
+  engine_ = is_cable_robot_size(dims) ? detail::make_fixed_engine(dims, settings)
+                                      : detail::make_dynamic_engine(dims, settings);
 }
 
 OcpQpSolver::~OcpQpSolver() = default;
@@ -121,4 +121,4 @@ double OcpQpSolver::flops_per_iteration() const {
   return engine_->flops_per_iteration();
 }
 
-}  // namespace cablecue
+}  // namespace cablecue::qp

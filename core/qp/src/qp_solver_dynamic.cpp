@@ -1,7 +1,7 @@
 // The engine for arbitrary stage sizes (runtime-sized kernels).
 #include "qp_solver_engine_impl.hpp"
 
-namespace cablecue::qp_detail {
+namespace cablecue::qp::detail {
 
 template class RiccatiIpm<Eigen::Dynamic, Eigen::Dynamic>;
 
@@ -9,4 +9,4 @@ std::unique_ptr<OcpQpSolver::Engine> make_dynamic_engine(const OcpQpDims& d, con
   return std::make_unique<RiccatiIpm<Eigen::Dynamic, Eigen::Dynamic>>(d, s);
 }
 
-}  // namespace cablecue::qp_detail
+}  // namespace cablecue::qp::detail

@@ -23,7 +23,7 @@
 #include "cablecue/qp/qp_solver.hpp"
 #include "qp_solver_kernels.hpp"
 
-namespace cablecue {
+namespace cablecue::qp {
 
 /// Abstract engine behind OcpQpSolver (one per kernel size).
 class OcpQpSolver::Engine {
@@ -40,7 +40,7 @@ class OcpQpSolver::Engine {
   QpSettings settings;
 };
 
-namespace qp_detail {
+namespace detail {
 
 /// Per-stage matrices and vectors of the engine.
 template <int NX, int NU>
@@ -141,5 +141,5 @@ class RiccatiIpm final : public OcpQpSolver::Engine {
   Eigen::VectorXd w_, dw_, res_, gt_, hdw_;  // flat over stages
 };
 
-}  // namespace qp_detail
-}  // namespace cablecue
+}  // namespace detail
+}  // namespace cablecue::qp

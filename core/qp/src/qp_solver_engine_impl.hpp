@@ -4,7 +4,7 @@
 #include "qp_solver_engine.hpp"
 #include "qp_solver_fixed_kernels.hpp"
 
-namespace cablecue::qp_detail {
+namespace cablecue::qp::detail {
 
 inline void BoundData::resize(Eigen::Index m) {
   pos.assign(static_cast<std::size_t>(m), 0);
@@ -546,4 +546,4 @@ double RiccatiIpm<NX, NU>::flops_per_iteration() const {
   return f;
 }
 
-}  // namespace cablecue::qp_detail
+}  // namespace cablecue::qp::detail

@@ -2,7 +2,7 @@
 #include "cablecue/model/types.hpp"
 #include "qp_solver_engine_impl.hpp"
 
-namespace cablecue::qp_detail {
+namespace cablecue::qp::detail {
 
 template class RiccatiIpm<kNx, kNu>;
 
@@ -10,4 +10,4 @@ std::unique_ptr<OcpQpSolver::Engine> make_fixed_engine(const OcpQpDims& d, const
   return std::make_unique<RiccatiIpm<kNx, kNu>>(d, s);
 }
 
-}  // namespace cablecue::qp_detail
+}  // namespace cablecue::qp::detail

@@ -10,7 +10,7 @@
 
 #include <Eigen/Core>
 
-namespace cablecue::qp_detail::fixed {
+namespace cablecue::qp::detail::fixed {
 
 /// f(std::integral_constant<int, I>) for I = 0 … N−1, unrolled at compile time.
 template <class F, int... I>
@@ -200,7 +200,7 @@ inline void scale_column_dispatch(double* w, int j, double s) {
 }
 
 /// Left-looking Cholesky of columns [begin, end) in place (lower), with the pivot rules of
-/// qp_detail::cholesky_lower; inv_diag[j] = 1 / L(j, j) (0 for a zeroed state column). Computed
+/// detail::cholesky_lower; inv_diag[j] = 1 / L(j, j) (0 for a zeroed state column). Computed
 /// as U = L·diag(√d) with the divisions only, then scaled by one vectorised square root.
 template <int LD>
 inline bool cholesky(double* w, double* inv_diag, int begin, int end, int definite_end,
@@ -267,4 +267,4 @@ inline void feedback_gains(const double* w, const double* inv_diag, double* k, d
     for (int c = 0; c < NU; ++c) k[c + i * NU] = kt[i + c * LDKT];
 }
 
-}  // namespace cablecue::qp_detail::fixed
+}  // namespace cablecue::qp::detail::fixed

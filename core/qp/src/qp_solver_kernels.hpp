@@ -7,7 +7,7 @@
 
 #include <Eigen/Core>
 
-namespace cablecue::qp_detail {
+namespace cablecue::qp::detail {
 
 /// Rows are padded to a multiple of this (one AVX-512 register of doubles).
 inline constexpr int kPad = 8;
@@ -91,4 +91,4 @@ inline void solve_lower_transpose(const MatW& w, Vec&& x, int n) {
   }
 }
 
-}  // namespace cablecue::qp_detail
+}  // namespace cablecue::qp::detail

@@ -17,8 +17,8 @@
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/control/controller_settings.hpp"
-#include "cablecue/model/machine.hpp"
 #include "cablecue/drivers/can_settings.hpp"
+#include "cablecue/model/machine.hpp"
 
 namespace cablecue::config {
 
@@ -58,6 +58,6 @@ void read_can_section(MapReader& reader, drivers::CanSettings& settings);
 /// load-cell range are not CAN settings (machine.winch.max_torque, estimator.force_min/max); the
 /// machine is accepted for the callers' uniformity.
 void validate_can(const drivers::CanSettings& settings, const MachineParameters* machine,
-                  const ControllerSettings* controller, Validator& validator);
+                  const control::ControllerSettings* controller, Validator& validator);
 
 }  // namespace cablecue::config

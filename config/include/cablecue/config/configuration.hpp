@@ -28,20 +28,20 @@
 
 #include "cablecue/config/diagnostics.hpp"
 #include "cablecue/control/controller_settings.hpp"
-#include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/drivers/can_settings.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
+#include "cablecue/model/machine.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 
 namespace cablecue::config {
 
 /// Everything the programs are configured with.
 struct Configuration {
   MachineParameters machine;
-  ControllerSettings controller;
-  PlantSettings plant;
-  EstimatorSettings estimator;
+  control::ControllerSettings controller;
+  plant::PlantSettings plant;
+  estimator::EstimatorSettings estimator;
   drivers::CanSettings can;
   cablecue::daemon::DaemonSettings daemon;  // (qualified: the member hides the namespace)
 

@@ -34,7 +34,7 @@ void read_daemon_section(MapReader& reader, daemon::DaemonSettings& settings);
 /// the playback file required by source = playback, a command socket nobody may use (warning),
 /// and the daemon I/O's own validate() functions, each finding reported at the key it names.
 /// The TPDO window is the CAN section's (can.tpdo_window_us).
-void validate_daemon(daemon::DaemonSettings& settings, const ControllerSettings* controller,
-                     Validator& validator);
+void validate_daemon(daemon::DaemonSettings& settings,
+                     const control::ControllerSettings* controller, Validator& validator);
 
 }  // namespace cablecue::config

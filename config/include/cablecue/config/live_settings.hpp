@@ -19,10 +19,10 @@ namespace cablecue::config {
 
 /// The live-reloadable subset of ControllerSettings.
 struct LiveSettings {
-  CostWeights weights;                 ///< W_y, W_x, W_xN, W_u
-  Vector3 neutral_position;            ///< x̂ position, m
-  InputReferenceMode input_reference;  ///< how û is chosen
-  double uniform_input_reference_kN;   ///< û (or the value û is nearest to)
+  control::CostWeights weights;                 ///< W_y, W_x, W_xN, W_u
+  Vector3 neutral_position;                     ///< x̂ position, m
+  control::InputReferenceMode input_reference;  ///< how û is chosen
+  double uniform_input_reference_kN;            ///< û (or the value û is nearest to)
 };
 
 /// Key paths that may differ between the running configuration and a reloaded one.
@@ -31,8 +31,8 @@ std::span<const std::string_view> live_keys();
 /// Whether `path` (e.g. "controller.input_weight") may change live.
 bool is_live_key(std::string_view path);
 
-LiveSettings live_settings(const ControllerSettings& settings);
-void apply_live_settings(const LiveSettings& live, ControllerSettings& settings);
+LiveSettings live_settings(const control::ControllerSettings& settings);
+void apply_live_settings(const LiveSettings& live, control::ControllerSettings& settings);
 
 /// One error per non-live key whose value differs between `running` and `reloaded` (or that
 /// only one of them has), located in `reloaded`.

@@ -10,6 +10,6 @@
 namespace cablecue::config {
 
 /// Reads the `plant` map into `settings`.
-void read_plant_section(MapReader& reader, PlantSettings& settings);
+void read_plant_section(MapReader& reader, plant::PlantSettings& settings);
 
 }  // namespace cablecue::config

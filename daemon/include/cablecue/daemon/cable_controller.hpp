@@ -11,11 +11,11 @@
 #include "cablecue/control/controlled_stop.hpp"
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/control/rti_controller.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/control/washout.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/realtime.hpp"
 #include "cablecue/daemon/reference_input.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 
 namespace cablecue::daemon {
 
@@ -38,10 +38,11 @@ class CableController {
 /// through the real fallback).
 class MpcControl final : public CableController {
  public:
-  MpcControl(RtiController& mpc, ReferencePredictor& predictor, const ReferenceShaper& shaper);
+  MpcControl(control::RtiController& mpc, control::ReferencePredictor& predictor,
+             const ReferenceShaper& shaper);
   CableCommand step(const State& x, const Output& reference) noexcept override;
 
-  const FeedbackResult& feedback() const { return feedback_; }
+  const control::FeedbackResult& feedback() const { return feedback_; }
   bool feedback_valid() const { return feedback_valid_; }
   /// After the MPC (re)starts: no feedback yet, no failures.
   void restart() noexcept;
@@ -58,11 +59,11 @@ class MpcControl final : public CableController {
   std::int64_t wall_ns() const { return wall_ns_; }
 
  private:
-  RtiController& mpc_;
-  ReferencePredictor& predictor_;
+  control::RtiController& mpc_;
+  control::ReferencePredictor& predictor_;
   const ReferenceShaper& shaper_;
-  ReferenceHorizon horizon_;
-  FeedbackResult feedback_{};
+  control::ReferenceHorizon horizon_;
+  control::FeedbackResult feedback_{};
   bool feedback_valid_ = false;
   int consecutive_failures_ = 0;
   std::uint32_t injected_failures_ = 0;
@@ -76,9 +77,10 @@ class MpcControl final : public CableController {
 /// down in closed loop while the estimate stays trusted, open loop from then on.
 class StopControl final : public CableController {
  public:
-  StopControl(const RtiController& mpc, const ControlledStopSettings& settings);
+  StopControl(const control::RtiController& mpc, const control::ControlledStopSettings& settings);
   /// Every cycle, before the supervisor: whether this cycle's estimate is trusted.
-  void observe(const StateEstimate& estimate, bool calibrated, std::uint64_t cycle) noexcept;
+  void observe(const estimator::StateEstimate& estimate, bool calibrated,
+               std::uint64_t cycle) noexcept;
   bool trusted() const { return trusted_; }
   /// Plans from the last trusted estimate, starting from `forces` (N) when given.
   void start(const Input* forces) noexcept;
@@ -88,17 +90,17 @@ class StopControl final : public CableController {
   const Input& forces() const { return forces_; }
 
  private:
-  bool trusted_for_stop(const StateEstimate& e) const noexcept;
+  bool trusted_for_stop(const estimator::StateEstimate& e) const noexcept;
 
-  const RtiController& mpc_;
-  ControlledStopSettings settings_;
+  const control::RtiController& mpc_;
+  control::ControlledStopSettings settings_;
   std::uint64_t cycle_ = 0;
   bool trusted_ = false;
   State trusted_state_ = State::Zero();
   std::uint64_t trusted_cycle_ = 0;
   State previous_update_ = State::Zero();
   std::uint64_t previous_update_cycle_ = 0;
-  ControlledStopPlan plan_{};
+  control::ControlledStopPlan plan_{};
   std::uint64_t plan_cycle_ = 0;
   bool open_loop_ = false;
   Input forces_ = Input::Zero();
@@ -107,13 +109,13 @@ class StopControl final : public CableController {
 /// The classical washout (core/washout.hpp) behind the same interface.
 class WashoutControl final : public CableController {
  public:
-  explicit WashoutControl(const WashoutModel& model) : model_(model) {}
-  void reset(const State& x0) noexcept { washout_reset(model_, data_, x0); }
+  explicit WashoutControl(const control::WashoutModel& model) : model_(model) {}
+  void reset(const State& x0) noexcept { control::washout_reset(model_, data_, x0); }
   CableCommand step(const State& x, const Output& reference) noexcept override;
 
  private:
-  const WashoutModel& model_;
-  WashoutData data_;
+  const control::WashoutModel& model_;
+  control::WashoutData data_;
 };
 
 }  // namespace cablecue::daemon

@@ -72,7 +72,7 @@ struct CommandRequest {
   /// set-weights only: the diagonals named (the others stay as they are). Fixed size, so a
   /// request can be handed to the cycle thread by value through a lock-free queue
   /// (`SpscRing<CommandRequest>` of telemetry.hpp) without allocating.
-  CostWeightsUpdate weights;
+  control::CostWeightsUpdate weights;
   FaultInjection injection;  ///< inject only
 };
 

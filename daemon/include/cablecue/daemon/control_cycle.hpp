@@ -24,10 +24,9 @@
 
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/control/rti_controller.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
+#include "cablecue/control/tracking_error.hpp"
 #include "cablecue/daemon/cable_controller.hpp"
 #include "cablecue/daemon/cycle_record.hpp"
-#include "cablecue/control/tracking_error.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/fault_monitor.hpp"
 #include "cablecue/daemon/realtime.hpp"
@@ -35,6 +34,7 @@
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/daemon/telemetry.hpp"
 #include "cablecue/drivers/winch_drives.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 
 namespace cablecue::daemon {
 
@@ -51,9 +51,9 @@ struct CycleRequest {
   Kind kind = Kind::kOperator;
   std::uint64_t id = 0;  ///< echoed in the acknowledgement
   OperatorCommand command = OperatorCommand::kNone;
-  CostWeightsUpdate weights{};
+  control::CostWeightsUpdate weights{};
   Vector3 neutral_position = Vector3::Zero();
-  InputReferenceMode input_reference = InputReferenceMode::kStaticEquilibrium;
+  control::InputReferenceMode input_reference = control::InputReferenceMode::kStaticEquilibrium;
   double uniform_input_reference_kN = 5.0;
   std::uint32_t count = 0;
   std::uint32_t repeat = 1;
@@ -114,7 +114,6 @@ struct DriveStatus {
   double torque_setpoint_Nm = 0.0;
 };
 
-
 /// A consistent snapshot of the cycle for the status command (trivially copyable).
 struct CycleStatus {
   std::uint64_t cycle = 0;
@@ -132,20 +131,20 @@ struct CycleStatus {
   std::uint64_t reference_sequence = 0;
   // Estimate.
   bool calibrated = false;
-  EstimatorStatus estimator_status = EstimatorStatus::kNotCalibrated;
-  EstimatorFaults estimator_faults = 0;
+  estimator::EstimatorStatus estimator_status = estimator::EstimatorStatus::kNotCalibrated;
+  estimator::EstimatorFaults estimator_faults = 0;
   double estimator_residual = 0.0;
   std::uint64_t estimator_warnings = 0;  ///< cycles with only too-few-cables / rate mismatch
   State estimated_state = State::Zero();
   // Controller.
-  QpStatus qp_status = QpStatus::kSolved;
+  qp::QpStatus qp_status = qp::QpStatus::kSolved;
   int qp_iterations = 0;
   std::uint64_t qp_fallbacks = 0;
   std::uint64_t qp_solved = 0;
   std::uint64_t qp_max_iterations = 0;
-  CostWeights weights{};
+  control::CostWeights weights{};
   Vector3 neutral_position = Vector3::Zero();
-  TrackingErrors tracking;
+  control::TrackingErrors tracking;
   // Drives and bus.
   std::array<DriveStatus, 16> drives{};
   int drive_count = 0;
@@ -163,9 +162,9 @@ struct CycleStatus {
 /// The parts a cycle works with; all owned by the daemon and alive for the cycle's life.
 struct CycleParts {
   drivers::WinchDrives& drives;
-  StateEstimator& estimator;
-  RtiController& controller;
-  ReferencePredictor& predictor;
+  estimator::StateEstimator& estimator;
+  control::RtiController& controller;
+  control::ReferencePredictor& predictor;
   ReferenceShaper& shaper;
   ReferenceInput* udp = nullptr;                // the UDP source, or
   const ReferencePlayback* playback = nullptr;  // the played-back file
@@ -214,7 +213,7 @@ class ControlCycle {
   const CycleStatistics& statistics() const { return stats_; }
   /// RMS tracking errors (paper eq. 10) over the cycles spent tracking a fresh reference at full
   /// gain: y(x̂, measured forces) against the source's reference.
-  TrackingErrors tracking() const;
+  control::TrackingErrors tracking() const;
   void set_realtime(bool realtime) { realtime_ = realtime; }
 
  private:
@@ -232,13 +231,15 @@ class ControlCycle {
   // The cycle (control_cycle.cpp).
   void start_up() noexcept;
   void estimate(const drivers::DrivesReading& reading) noexcept;
-  SupervisorInput observe(const drivers::DrivesReading& reading, const StateEstimate& e) noexcept;
+  SupervisorInput observe(const drivers::DrivesReading& reading,
+                          const estimator::StateEstimate& e) noexcept;
   void supervise(const SupervisorInput& in) noexcept;
   void on_mode_change(ControlMode from, ControlMode to) noexcept;
   ReferenceView reference_view() noexcept;
-  void control_and_write(const StateEstimate& estimate, std::int64_t data_ready_ns) noexcept;
+  void control_and_write(const estimator::StateEstimate& estimate,
+                         std::int64_t data_ready_ns) noexcept;
   void accumulate_tracking() noexcept;
-  void record(const StateEstimate& estimate) noexcept;
+  void record(const estimator::StateEstimate& estimate) noexcept;
   void publish_status() noexcept;
 
   CycleParts parts_;
@@ -264,7 +265,7 @@ class ControlCycle {
   std::int64_t wakeup_ns_ = 0;
   bool was_start_up_ = false;
   drivers::StartUpResult start_up_result_{};
-  EstimatorMeasurements measurements_;
+  estimator::EstimatorMeasurements measurements_;
   OperatorCommand pending_command_ = OperatorCommand::kNone;
   std::uint64_t pending_command_id_ = 0;
   bool shutdown_requested_ = false;
@@ -277,9 +278,9 @@ class ControlCycle {
   std::uint32_t injected_stall_cycles_ = 0;
   std::int64_t playback_step_ = 0;
   bool playback_ended_ = false;
-  CostWeights cueing_weights_;
+  control::CostWeights cueing_weights_;
   Vector3 cueing_neutral_ = Vector3::Zero();
-  TrackingErrorAccumulator tracking_;
+  control::TrackingErrorAccumulator tracking_;
   bool realtime_ = false;
   Input force_measured_ = Input::Zero();  // N, each cable's latest fresh reading
   CycleRecord record_;                    // this cycle's, filled once
@@ -288,6 +289,6 @@ class ControlCycle {
 
 /// The weights a positioning move (park) uses: the cueing weights with the pose and velocity
 /// weights raised, so the platform gets to the park pose within seconds, not a washout time.
-CostWeights positioning_weights(const CostWeights& cueing);
+control::CostWeights positioning_weights(const control::CostWeights& cueing);
 
 }  // namespace cablecue::daemon

@@ -6,10 +6,10 @@
 #include <cstdint>
 
 #include "cablecue/control/rti_controller.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/reference_input.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/daemon/telemetry.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 
 namespace cablecue::daemon {
 
@@ -28,13 +28,13 @@ struct CycleRecord {
   double gain = 0.0;
   Output reference = Output::Zero();  ///< the shaped ŷ_0
   // Estimate and outputs.
-  const StateEstimate* estimate = nullptr;
+  const estimator::StateEstimate* estimate = nullptr;
   Output output = Output::Zero();  ///< y(x̂, measured forces)
   // Controller and drives.
   Input force_commanded = Input::Zero();  ///< N
   Input force_measured = Input::Zero();   ///< N, the latest fresh reading
   Input torque = Input::Zero();           ///< N·m, the set-points sent
-  QpStatus qp_status = QpStatus::kSolved;
+  qp::QpStatus qp_status = qp::QpStatus::kSolved;
   int qp_iterations = 0;
   bool qp_fallback = false;
 };

@@ -108,9 +108,9 @@ class Daemon final : public CommandHandler {
   std::unique_ptr<drivers::CanBus> bus_;
   std::unique_ptr<drivers::CanopenMaster> master_;
   std::unique_ptr<drivers::WinchDrives> drives_;
-  std::unique_ptr<StateEstimator> estimator_;
-  std::unique_ptr<RtiController> controller_;
-  std::unique_ptr<ReferencePredictor> predictor_;
+  std::unique_ptr<estimator::StateEstimator> estimator_;
+  std::unique_ptr<control::RtiController> controller_;
+  std::unique_ptr<control::ReferencePredictor> predictor_;
   std::unique_ptr<ReferenceShaper> shaper_;
   std::unique_ptr<ReferenceInput> udp_;
   std::unique_ptr<ReferencePlayback> playback_;

@@ -8,12 +8,12 @@
 #include <filesystem>
 
 #include "cablecue/control/controlled_stop.hpp"
-#include "cablecue/model/types.hpp"
 #include "cablecue/daemon/command_server.hpp"   // CommandServerSettings
 #include "cablecue/daemon/realtime.hpp"         // RealtimeSettings
 #include "cablecue/daemon/reference_input.hpp"  // ReferenceInputSettings, ReferenceBounds
 #include "cablecue/daemon/supervisor.hpp"       // SupervisorSettings
 #include "cablecue/daemon/telemetry.hpp"        // TelemetrySettings
+#include "cablecue/model/types.hpp"
 
 namespace cablecue::daemon {
 
@@ -31,7 +31,7 @@ struct SafetySettings {
   int force_check_delay_cycles = 5;
   /// The controlled stop's ramp (key `safety.controlled_stop`; `enabled` is
   /// SupervisorSettings::controlled_stop).
-  ControlledStopSettings controlled_stop;
+  control::ControlledStopSettings controlled_stop;
   Vector3 park_position{0.0, 0.0, 1.2};  ///< m, where `park` brings the platform
   /// m: parked when at rest this near the park pose. The MPC has no integral action: on the
   /// drives plant it settles 13 mm from the park pose with the positioning weights (HIL).

@@ -7,10 +7,10 @@
 #include <cstdint>
 
 #include "cablecue/control/rti_controller.hpp"
-#include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/drivers/winch_drives.hpp"
+#include "cablecue/estimator/state_estimator.hpp"
 
 namespace cablecue::daemon {
 
@@ -20,11 +20,11 @@ namespace cablecue::daemon {
 /// is the winch–cable mode the trapezoidal rule cannot follow during hard manoeuvres: it names a
 /// cable when the length residual fires, alone it is a warning.
 inline constexpr auto kEstimatorWarningsOnly =
-    static_cast<EstimatorFaults>(EstimatorFault::kTooFewCables) |
-    static_cast<EstimatorFaults>(EstimatorFault::kPositionRateMismatch);
+    static_cast<estimator::EstimatorFaults>(estimator::EstimatorFault::kTooFewCables) |
+    static_cast<estimator::EstimatorFaults>(estimator::EstimatorFault::kPositionRateMismatch);
 
 /// Updated from usable readings, no health check failed but the warnings.
-bool estimate_healthy(const StateEstimate& estimate);
+bool estimate_healthy(const estimator::StateEstimate& estimate);
 
 /// What one cycle observed, for the monitor.
 struct FaultMonitorInput {
@@ -35,9 +35,9 @@ struct FaultMonitorInput {
   bool torque_applied = false;  ///< the drives hold the platform with torque this cycle
   std::uint64_t consecutive_overruns = 0;
   int consecutive_qp_failures = 0;
-  QpStatus qp_status = QpStatus::kSolved;
+  qp::QpStatus qp_status = qp::QpStatus::kSolved;
   bool calibrated = false;
-  const StateEstimate* estimate = nullptr;
+  const estimator::StateEstimate* estimate = nullptr;
   const Input* measured_force = nullptr;  ///< N, the latest fresh reading of each cable
   CableMask fresh = 0;                    ///< cables read this cycle
 };
@@ -45,7 +45,7 @@ struct FaultMonitorInput {
 class FaultMonitor {
  public:
   FaultMonitor(const SafetySettings& safety, const MachineParameters& machine,
-               const ControllerSettings& controller);
+               const control::ControllerSettings& controller);
 
   /// The first fault of this cycle (cause kNone: none).
   Fault check(const FaultMonitorInput& in) noexcept;
@@ -54,8 +54,8 @@ class FaultMonitor {
 
  private:
   SafetySettings safety_;
-  double force_low_, force_high_;         // N, the machine's cable force limits with the margin
-  const ControllerSettings& controller_;  // the workspace box
+  double force_low_, force_high_;  // N, the machine's cable force limits with the margin
+  const control::ControllerSettings& controller_;  // the workspace box
   int torque_cycles_ = 0;  // consecutive cycles with torque applied (the force check's delay)
   std::uint64_t estimator_warnings_ = 0;
 };

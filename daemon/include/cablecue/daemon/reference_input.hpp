@@ -12,8 +12,8 @@
 ///   true future, so the `oracle` predictor can be used.
 /// - `ReferenceShaper` (cycle thread, pure computation): turns a `ReferenceView` into the
 ///   reference the controller tracks, fading in when running starts and out to neutral
-///   (the machine's rest output: f = g, ω = 0) on stop or stale input, with a raised cosine. Its output is
-///   always finite.
+///   (the machine's rest output: f = g, ω = 0) on stop or stale input, with a raised cosine. Its
+///   output is always finite.
 ///
 /// Threads: `ReferenceInput::start/stop` and `ReferencePlayback::load` at set-up;
 /// `ReferenceInput::latest`, `ReferencePlayback::at` and `ReferenceShaper::update` on the cycle
@@ -31,11 +31,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cablecue/model/machine.hpp"
 #include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/daemon/reference_datagram.hpp"
+#include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
-#include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {
 
@@ -231,7 +231,7 @@ class ReferencePlayback {
   ReferenceView at(std::int64_t step) const noexcept;
 
  private:
-  ReferenceHorizon samples_;  // 6 × (length + wrap columns)
+  control::ReferenceHorizon samples_;  // 6 × (length + wrap columns)
   std::int64_t length_ = 0;
   double sample_time_ = 0.05;
   bool loop_ = false;
@@ -274,11 +274,11 @@ class ReferenceShaper {
   void reset() noexcept;
 
   /// ŷ_0 … ŷ_N (6 × horizon_columns).
-  const ReferenceHorizon& horizon() const { return horizon_; }
+  const control::ReferenceHorizon& horizon() const { return horizon_; }
   /// ŷ_0, the reference of the current control instant.
   Output current() const { return horizon_.col(0); }
   /// History (oldest first, the last column = ŷ_0) and the future (= horizon()).
-  ReferenceKnowledge knowledge() const;
+  control::ReferenceKnowledge knowledge() const;
 
   double gain() const { return gain_; }
   ShaperPhase phase() const { return phase_; }
@@ -294,9 +294,9 @@ class ReferenceShaper {
   int level_ = 0;       // 0 (neutral) … fade_steps_ (tracking)
   double gain_ = 0.0;
   ShaperPhase phase_ = ShaperPhase::kNeutral;
-  ReferenceHorizon held_;     // last fresh reference, horizon_columns
-  ReferenceHorizon horizon_;  // output
-  ReferenceHorizon history_;  // history_columns, neutral before the first update
+  control::ReferenceHorizon held_;     // last fresh reference, horizon_columns
+  control::ReferenceHorizon horizon_;  // output
+  control::ReferenceHorizon history_;  // history_columns, neutral before the first update
   std::uint64_t non_finite_replaced_ = 0;
 };
 

@@ -29,7 +29,7 @@ inline constexpr double kMaxAngularVelocity = 20.0;
 struct ReferenceSignal {
   std::string source;                 ///< where it was read from (file name), for messages
   std::vector<double> t;              ///< s, strictly increasing
-  ReferenceHorizon y;                 ///< 6 × t.size()
+  control::ReferenceHorizon y;        ///< 6 × t.size()
   std::vector<std::string> comments;  ///< the comment lines' text, without "# "
 };
 
@@ -47,7 +47,7 @@ bool read_reference_csv(const std::filesystem::path& path, ReferenceSignal& sign
 void write_reference_csv(std::ostream& out, const ReferenceSignal& signal);
 
 /// Samples at t0 + k·dt, k = 0 … count−1, by linear interpolation (held at the ends).
-ReferenceHorizon resample(const ReferenceSignal& signal, double t0, double dt, int count);
+control::ReferenceHorizon resample(const ReferenceSignal& signal, double t0, double dt, int count);
 
 /// Number of grid points k·dt within [t_first, t_last] of the signal.
 int grid_points(const ReferenceSignal& signal, double dt);

@@ -19,7 +19,7 @@
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 struct ControlledStopSettings {
   double deceleration = 2.5;          ///< a, m/s², of the translation
@@ -65,4 +65,4 @@ ControlledStopCommand controlled_stop_forces(const RobotModel& model,
                                              const State* measured, const Input& u_ref,
                                              double u_min, double u_max);
 
-}  // namespace cablecue
+}  // namespace cablecue::control

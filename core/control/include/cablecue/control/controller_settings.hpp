@@ -6,10 +6,10 @@
 #include <string>
 
 #include "cablecue/control/cost_weights.hpp"
-#include "cablecue/qp/qp_settings.hpp"
 #include "cablecue/model/types.hpp"
+#include "cablecue/qp/qp_settings.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 /// Which û the cost tracks (DESIGN §4).
 enum class InputReferenceMode {
@@ -49,7 +49,7 @@ struct ControllerSettings {
 
   std::string prediction = "constant";  ///< reference prediction strategy
 
-  QpSettings qp;
+  qp::QpSettings qp;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::control

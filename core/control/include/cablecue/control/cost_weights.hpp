@@ -9,7 +9,7 @@
 
 #include "cablecue/model/types.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 /// Diagonal cost weights; the defaults are the paper's Table 2. Forces are in kN in the OCP, so
 /// W_u weighs kN².
@@ -78,4 +78,4 @@ struct CostWeightsUpdate {
   }
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::control

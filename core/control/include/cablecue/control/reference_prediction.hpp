@@ -12,7 +12,7 @@
 
 #include "cablecue/model/types.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 using ReferenceHorizon = Eigen::Matrix<double, kNy, Eigen::Dynamic>;
 
@@ -177,4 +177,4 @@ std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name, double
 /// (`MachineParameters{}`), for tests and studies that use the paper's machine.
 std::unique_ptr<ReferencePredictor> make_predictor(std::string_view name);
 
-}  // namespace cablecue
+}  // namespace cablecue::control

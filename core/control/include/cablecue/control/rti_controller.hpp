@@ -18,17 +18,17 @@
 
 #include "cablecue/control/controller_settings.hpp"
 #include "cablecue/control/cost_weights.hpp"
+#include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/model/machine.hpp"
+#include "cablecue/model/robot_model.hpp"
 #include "cablecue/qp/ocp_qp.hpp"
 #include "cablecue/qp/qp_solver.hpp"
-#include "cablecue/control/reference_prediction.hpp"
-#include "cablecue/model/robot_model.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 /// What feedback() did.
 struct FeedbackResult {
-  QpStatus qp_status = QpStatus::kInvalidInput;
+  qp::QpStatus qp_status = qp::QpStatus::kInvalidInput;
   int qp_iterations = 0;
   /// True when the QP result was not used and u0 is the shifted previous solution.
   bool used_fallback = false;
@@ -84,9 +84,9 @@ class RtiController {
   Input predicted_input(int k) const { return 1000.0 * u_[static_cast<std::size_t>(k)]; }
 
   /// The QP as the last feedback() solved it (for dumps), and its solution.
-  const OcpQp& qp() const { return qp_; }
-  const OcpQpSolution& qp_solution() const { return solution_; }
-  OcpQpSolver& qp_solver() { return solver_; }
+  const qp::OcpQp& qp() const { return qp_; }
+  const qp::OcpQpSolution& qp_solution() const { return solution_; }
+  qp::OcpQpSolver& qp_solver() { return solver_; }
 
  private:
   /// The feedback's update adds to the quaternions; back onto the unit sphere before linearising.
@@ -119,9 +119,9 @@ class RtiController {
   std::vector<OutputInputMatrix> dydu_;
   ReferenceHorizon reference_;
 
-  OcpQp qp_;
-  OcpQpSolver solver_;
-  OcpQpSolution solution_;
+  qp::OcpQp qp_;
+  qp::OcpQpSolver solver_;
+  qp::OcpQpSolution solution_;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::control

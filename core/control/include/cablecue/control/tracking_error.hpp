@@ -11,7 +11,7 @@
 
 #include "cablecue/model/types.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 /// eq. (10) over `samples` samples (all zero when there were none).
 struct TrackingErrors {
@@ -52,4 +52,4 @@ class TrackingErrorAccumulator {
   std::uint64_t samples_ = 0;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::control

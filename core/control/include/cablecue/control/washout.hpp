@@ -40,7 +40,7 @@
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
 
-namespace cablecue {
+namespace cablecue::control {
 
 /// Tuning of the washout filters and the tracking law. Frequencies in rad/s, angles in degrees
 /// where the name says so. Per-axis vectors are (x, y, z) of the platform frame for the
@@ -163,4 +163,4 @@ void washout_reset(const WashoutModel& model, WashoutData& data, const State& x0
 WashoutCommand washout_step(const WashoutModel& model, WashoutData& data, const Output& reference,
                             const State& x);
 
-}  // namespace cablecue
+}  // namespace cablecue::control

@@ -41,14 +41,14 @@
 #include <cstdint>
 #include <limits>
 
+#include "cablecue/model/imu_measurement.hpp"
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
 #include "cablecue/model/winch.hpp"
-#include "cablecue/model/imu_measurement.hpp"
 #include "cablecue/model/winch_measurements.hpp"
 
-namespace cablecue {
+namespace cablecue::estimator {
 
 // ---------------------------------------------------------------------------------------------
 // Settings, inputs and outputs
@@ -411,4 +411,4 @@ class StateEstimator {
   StateEstimate estimate_;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::estimator

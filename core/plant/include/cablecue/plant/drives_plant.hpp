@@ -21,14 +21,14 @@
 #include <random>
 
 #include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
-#include "cablecue/plant/rigid_body_plant.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
 #include "cablecue/model/winch.hpp"
 #include "cablecue/model/winch_measurements.hpp"
+#include "cablecue/plant/plant_settings.hpp"
+#include "cablecue/plant/rigid_body_plant.hpp"
 
-namespace cablecue {
+namespace cablecue::plant {
 
 inline constexpr int kDrivesNx = kNx + 2 * kCables;  ///< 29 states
 using DrivesState = Eigen::Matrix<double, kDrivesNx, 1>;
@@ -153,4 +153,4 @@ class DrivesPlant {
   std::unique_ptr<Solver> solver_;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::plant

@@ -4,7 +4,7 @@
 
 #include <cstdint>
 
-namespace cablecue {
+namespace cablecue::plant {
 
 struct PlantSettings {
   // Rigid-body plant (paper model), CVODES Adams.
@@ -20,4 +20,4 @@ struct PlantSettings {
   std::uint64_t seed = 1;         ///< noise and bias generator seed
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::plant

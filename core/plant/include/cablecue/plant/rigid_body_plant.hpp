@@ -9,11 +9,11 @@
 #include <memory>
 
 #include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
+#include "cablecue/plant/plant_settings.hpp"
 
-namespace cablecue {
+namespace cablecue::plant {
 
 /// Result of a plant operation.
 enum class PlantStatus {
@@ -70,4 +70,4 @@ class RigidBodyPlant {
   std::unique_ptr<Solver> solver_;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::plant

@@ -18,7 +18,7 @@
 
 #include <Eigen/Core>
 
-namespace cablecue {
+namespace cablecue::qp {
 
 /// A bound value at or beyond this magnitude means "no bound" on that side.
 inline constexpr double kInfiniteBound = 1e20;
@@ -89,4 +89,4 @@ class OcpQp {
   OcpQpDims dims_;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::qp

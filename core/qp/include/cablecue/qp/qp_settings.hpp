@@ -2,7 +2,7 @@
 /// @file
 /// Settings of the interior-point OCP-QP solver (config key `controller.qp`).
 
-namespace cablecue {
+namespace cablecue::qp {
 
 struct QpSettings {
   int max_iterations = 50;            ///< iteration cap (paper: 50), ≥ 0
@@ -24,4 +24,4 @@ struct QpSettings {
   double tol_infeasibility_gap = 1e-6;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::qp

@@ -20,7 +20,7 @@
 #include "cablecue/qp/ocp_qp.hpp"
 #include "cablecue/qp/qp_settings.hpp"
 
-namespace cablecue {
+namespace cablecue::qp {
 
 /// Outcome of one solve.
 enum class QpStatus {
@@ -98,4 +98,4 @@ class OcpQpSolver {
   std::unique_ptr<Engine> engine_;
 };
 
-}  // namespace cablecue
+}  // namespace cablecue::qp
