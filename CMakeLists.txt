@@ -25,6 +25,7 @@ add_subdirectory(platform)
 add_subdirectory(formats)
 add_subdirectory(config)
 add_subdirectory(drivers)
+add_subdirectory(emulation)
 add_subdirectory(daemon)
 add_subdirectory(tools)
 

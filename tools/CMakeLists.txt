@@ -26,7 +26,7 @@ target_link_libraries(cablecue-maneuver PRIVATE cablecue_maneuver cablecue_optio
 # The emulated drives as a library too: the control-cycle test runs them in a thread of its own.
 add_library(cablecue_sim STATIC sim/drive_simulator.cpp sim/impaired_bus.cpp)
 target_include_directories(cablecue_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/sim)
-target_link_libraries(cablecue_sim PUBLIC cablecue_drivers cablecue_plant cablecue_options)
+target_link_libraries(cablecue_sim PUBLIC cablecue_emulation cablecue_plant cablecue_options)
 add_executable(cablecue-sim sim/main.cpp)
 target_link_libraries(cablecue-sim PRIVATE cablecue_sim cablecue_config CLI11::CLI11 cablecue_options)
 # (can tools block)

@@ -21,8 +21,8 @@
 #include "../support/allocation_counter.hpp"
 #include "cablecue/model/winch.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
-#include "cablecue/drivers/drive_emulator.hpp"
-#include "cablecue/drivers/fake_can_bus.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
 #include "fuzz_input.hpp"
 #include "fuzz_targets.hpp"
 #include "linux_can_frame.hpp"
@@ -32,6 +32,11 @@ namespace cablecue::fuzz {
 namespace {
 
 using namespace cablecue::drivers;
+
+using emulation::DriveEvent;
+using emulation::EmulatedDrive;
+using emulation::FakeCanBus;
+using emulation::FakeCanNetwork;
 
 constexpr std::int64_t kMs = 1'000'000;
 constexpr std::int64_t kCycleNs = 50 * kMs;

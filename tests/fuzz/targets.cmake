@@ -10,7 +10,7 @@ add_library(cablecue_fuzz_targets STATIC
   ${cablecue_fuzz_dir}/../support/allocation_counter.cpp)
 target_include_directories(cablecue_fuzz_targets PUBLIC ${cablecue_fuzz_dir}
   PRIVATE ${PROJECT_SOURCE_DIR}/drivers/src)  # linux_can_frame.hpp
-target_link_libraries(cablecue_fuzz_targets PUBLIC cablecue_drivers cablecue_daemon_io
+target_link_libraries(cablecue_fuzz_targets PUBLIC cablecue_drivers cablecue_emulation cablecue_daemon_io
   cablecue_config cablecue_options)
 
 cablecue_add_test(test_fuzz_regressions unit SOURCES ${cablecue_fuzz_dir}/../unit/test_fuzz_regressions.cpp

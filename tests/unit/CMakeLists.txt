@@ -22,11 +22,12 @@ cablecue_add_test(test_config_docs unit SOURCES test_config_docs.cpp LIBS cablec
 cablecue_add_test(test_can_codec unit SOURCES test_can_codec.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_can_cia402 unit SOURCES test_can_cia402.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_can_master unit
-  SOURCES test_can_master.cpp ../support/allocation_counter.cpp LIBS cablecue_drivers)
+  SOURCES test_can_master.cpp ../support/allocation_counter.cpp LIBS cablecue_emulation)
 cablecue_add_test(test_drive_emulator unit SOURCES test_drive_emulator.cpp
-  LIBS cablecue_drivers cablecue_plant)
+  LIBS cablecue_emulation cablecue_plant)
 cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS cablecue_drivers)
-cablecue_add_test(test_winch_drives unit SOURCES test_winch_drives.cpp LIBS cablecue_winch_drives)
+cablecue_add_test(test_winch_drives unit SOURCES test_winch_drives.cpp
+  LIBS cablecue_winch_drives cablecue_emulation)
 # (can tests)
 cablecue_add_test(test_rti_controller unit
   SOURCES test_rti_controller.cpp ../support/allocation_counter.cpp

@@ -12,11 +12,17 @@
 #include "../support/allocation_counter.hpp"
 #include "cablecue/model/winch.hpp"
 #include "cablecue/drivers/canopen_master.hpp"
-#include "cablecue/drivers/drive_emulator.hpp"
-#include "cablecue/drivers/fake_can_bus.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
 
 namespace cablecue::drivers {
 namespace {
+
+using emulation::DriveEvent;
+using emulation::EmulatedDrive;
+using emulation::FakeCanBus;
+using emulation::FakeCanNetwork;
+using emulation::SafetyStop;
 
 constexpr std::int64_t kMs = 1'000'000;
 constexpr std::int64_t kCycle = 50 * kMs;

@@ -9,13 +9,17 @@
 #include <vector>
 
 #include "cablecue/drivers/canopen.hpp"
-#include "cablecue/drivers/drive_emulator.hpp"
-#include "cablecue/drivers/fake_can_bus.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
 #include "cablecue/model/winch.hpp"
 #include "cablecue/plant/drives_plant.hpp"
 
 namespace cablecue::drivers {
 namespace {
+
+using emulation::EmulatedDrive;
+using emulation::FakeCanBus;
+using emulation::FakeCanNetwork;
 
 /// What each drive put on the wire for `m`: the decoded TPDO1 and TPDO2 per cable.
 std::vector<canopen::PdoValues> wire_values(const WinchMeasurements& m,

@@ -7,12 +7,17 @@
 #include <numbers>
 #include <vector>
 
-#include "cablecue/drivers/drive_emulator.hpp"
-#include "cablecue/drivers/fake_can_bus.hpp"
 #include "cablecue/drivers/winch_drives.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
 
 namespace cablecue::drivers {
 namespace {
+
+using emulation::DriveEvent;
+using emulation::EmulatedDrive;
+using emulation::FakeCanBus;
+using emulation::FakeCanNetwork;
 
 constexpr std::int64_t kMs = 1'000'000;
 constexpr std::int64_t kCycle = 50 * kMs;
@@ -29,7 +34,8 @@ struct Rig {
     drive.rated_torque = drive_rated_Nm;
     for (std::size_t i = 0; i < settings.node_ids.size(); ++i) {
       FakeCanBus& bus = net.add_endpoint();
-      emulated.push_back(std::make_unique<EmulatedDrive>(bus, settings, settings.node_ids[i], drive));
+      emulated.push_back(
+          std::make_unique<EmulatedDrive>(bus, settings, settings.node_ids[i], drive));
       EmulatedDrive* d = emulated.back().get();
       const int cable = static_cast<int>(i);
       bus.set_handler([this, d, cable](const CanFrame& f) {

@@ -15,21 +15,21 @@
 namespace cablecue::sim {
 
 using drivers::CanFrame;
-using drivers::DriveEvent;
-using drivers::EmulatedDrive;
+using emulation::DriveEvent;
+using emulation::EmulatedDrive;
 
 namespace {
 constexpr double kNsToS = 1e-9;
 
-const char* to_string(drivers::SafetyStop s) {
+const char* to_string(emulation::SafetyStop s) {
   switch (s) {
-    case drivers::SafetyStop::kNone:
+    case emulation::SafetyStop::kNone:
       return "none";
-    case drivers::SafetyStop::kMasterHeartbeat:
+    case emulation::SafetyStop::kMasterHeartbeat:
       return "master-heartbeat";
-    case drivers::SafetyStop::kRpdoTimeout:
+    case emulation::SafetyStop::kRpdoTimeout:
       return "rpdo-timeout";
-    case drivers::SafetyStop::kNmt:
+    case emulation::SafetyStop::kNmt:
       return "nmt";
   }
   return "?";
@@ -319,7 +319,7 @@ void DriveSimulator::write_statistics(std::ostream& out) const {
     out << p << "emcys_sent=" << st.emcys_sent << '\n';
     out << p << "safety_stop=" << to_string(d->safety_stop()) << '\n';
     out << p << "safety_stop_s="
-        << (d->safety_stop() == drivers::SafetyStop::kNone
+        << (d->safety_stop() == emulation::SafetyStop::kNone
                 ? -1.0
                 : static_cast<double>(d->safety_stop_time_ns() - start_ns_) * kNsToS)
         << '\n';

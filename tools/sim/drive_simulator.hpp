@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "cablecue/drivers/can_settings.hpp"
-#include "cablecue/drivers/drive_emulator.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/winch_measurements.hpp"
 #include "cablecue/plant/drives_plant.hpp"
@@ -74,7 +74,7 @@ class DriveSimulator {
   drivers::CanSettings can_;
   SimulatorOptions options_;
   std::unique_ptr<plant::DrivesPlant> plant_;
-  std::vector<std::unique_ptr<drivers::EmulatedDrive>> drives_;
+  std::vector<std::unique_ptr<emulation::EmulatedDrive>> drives_;
   std::vector<bool> braked_;
   std::vector<std::int64_t> brake_opens_ns_;  ///< when an enabled drive's brake opens
   Input lock_angle_in_ = Input::Zero();       ///< wind-in motor angle held by each brake

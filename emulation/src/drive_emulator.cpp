@@ -1,16 +1,22 @@
-#include "cablecue/drivers/drive_emulator.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
 
 #include <cmath>
 
 #include "cablecue/model/winch.hpp"
 
-namespace cablecue::drivers {
+namespace cablecue::emulation {
 
+namespace canopen = drivers::canopen;
+namespace cia402 = drivers::cia402;
 using canopen::NmtCommand;
 using canopen::NmtState;
 using canopen::SdoCommand;
 using canopen::SdoMessage;
 using cia402::State;
+using drivers::CanBus;
+using drivers::CanFrame;
+using drivers::CanSettings;
+using drivers::PdoSignal;
 
 namespace {
 constexpr std::int64_t kMs = 1'000'000;
@@ -356,4 +362,4 @@ void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   send(canopen::make_sdo(settings_.sdo_response_cob_id_base + node_id_, resp));
 }
 
-}  // namespace cablecue::drivers
+}  // namespace cablecue::emulation

@@ -1,8 +1,14 @@
-#include "cablecue/drivers/fake_can_bus.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
 
 #include <algorithm>
 
-namespace cablecue::drivers {
+namespace cablecue::emulation {
+
+using drivers::account_send;
+using drivers::BusState;
+using drivers::BusStatistics;
+using drivers::CanFrame;
+using drivers::SendResult;
 
 FakeCanBus::FakeCanBus(FakeCanNetwork& network, int index, std::size_t queue_capacity)
     : network_(network), index_(index), ring_(queue_capacity) {}
@@ -164,4 +170,4 @@ void FakeCanNetwork::advance_to(std::int64_t t) {
   } while (now_ns_ < t);
 }
 
-}  // namespace cablecue::drivers
+}  // namespace cablecue::emulation

@@ -12,26 +12,26 @@
 
 #include "cablecue/drivers/can_bus.hpp"
 
-namespace cablecue::drivers {
+namespace cablecue::emulation {
 
 class FakeCanNetwork;
 
 /// One endpoint of a FakeCanNetwork. Frames it sends reach every other endpoint.
-class FakeCanBus final : public CanBus {
+class FakeCanBus final : public drivers::CanBus {
  public:
   /// Called for every frame delivered to this endpoint instead of queueing it (for emulated
   /// nodes answering in the same thread).
-  using Handler = std::function<void(const CanFrame&)>;
+  using Handler = std::function<void(const drivers::CanFrame&)>;
 
   FakeCanBus(FakeCanNetwork& network, int index, std::size_t queue_capacity);
 
-  SendResult send(const CanFrame& frame) override;
+  drivers::SendResult send(const drivers::CanFrame& frame) override;
   /// Advances the simulated clock (up to the deadline) until a frame arrives.
-  std::size_t receive(std::int64_t deadline_ns, std::span<CanFrame> out) override;
+  std::size_t receive(std::int64_t deadline_ns, std::span<drivers::CanFrame> out) override;
   /// Removes this endpoint's frames still in flight (delayed) from the network.
   void flush_pending() override;
-  BusState state() const override { return state_; }
-  const BusStatistics& statistics() const override { return stats_; }
+  drivers::BusState state() const override { return state_; }
+  const drivers::BusStatistics& statistics() const override { return stats_; }
   std::int64_t now_ns() const override;
 
   void set_handler(Handler handler) { handler_ = std::move(handler); }
@@ -44,18 +44,18 @@ class FakeCanBus final : public CanBus {
 
  private:
   friend class FakeCanNetwork;
-  void deliver(const CanFrame& frame);
+  void deliver(const drivers::CanFrame& frame);
 
   FakeCanNetwork& network_;
   int index_;
   Handler handler_;
-  std::vector<CanFrame> ring_;
+  std::vector<drivers::CanFrame> ring_;
   std::size_t head_ = 0;
   std::size_t count_ = 0;
   std::uint32_t fail_sends_ = 0;
   std::uint64_t overflows_ = 0;
-  BusState state_ = BusState::kActive;
-  BusStatistics stats_;
+  drivers::BusState state_ = drivers::BusState::kActive;
+  drivers::BusStatistics stats_;
 };
 
 /// The shared medium and clock of fake endpoints.
@@ -96,10 +96,10 @@ class FakeCanNetwork {
   struct InFlight {
     std::int64_t due_ns;
     int source;
-    CanFrame frame;
+    drivers::CanFrame frame;
   };
-  void submit(int source, const CanFrame& frame);
-  void flush_from(int source, BusStatistics& stats);
+  void submit(int source, const drivers::CanFrame& frame);
+  void flush_from(int source, drivers::BusStatistics& stats);
   bool deliver_due(std::int64_t t);
   double uniform();
 
@@ -118,4 +118,4 @@ class FakeCanNetwork {
   bool in_advance_ = false;
 };
 
-}  // namespace cablecue::drivers
+}  // namespace cablecue::emulation

@@ -18,7 +18,7 @@
 #include "cablecue/drivers/canopen.hpp"
 #include "cablecue/drivers/cia402.hpp"
 
-namespace cablecue::drivers {
+namespace cablecue::emulation {
 
 /// What a received frame meant for the caller.
 enum class DriveEvent : std::uint8_t {
@@ -50,13 +50,13 @@ class EmulatedDrive {
 
   /// A drive of the winch `winch`: its encoder resolution gives the counts, its rated torque
   /// the ‰ and object 0x6076 (mN m, rounded).
-  EmulatedDrive(CanBus& bus, const CanSettings& settings, std::uint8_t node_id,
+  EmulatedDrive(drivers::CanBus& bus, const drivers::CanSettings& settings, std::uint8_t node_id,
                 const WinchParameters& winch);
 
   /// Power-on: initialises, sends boot-up, enters pre-operational.
   void power_on(std::int64_t now_ns);
   /// Handles any frame seen on the bus (frames for other nodes are ignored).
-  DriveEvent handle(const CanFrame& frame, std::int64_t now_ns);
+  DriveEvent handle(const drivers::CanFrame& frame, std::int64_t now_ns);
   /// Sends TPDO1 and TPDO2 (only when operational) with cable `cable`'s readings of `m`
   /// converted to PDO units: position and velocity round(θ / Δ) counts (Δ =
   /// motor_angle_per_count), torque actual round(τ / τ_rated · 1000) ‰, force in N (the PDO
@@ -67,15 +67,15 @@ class EmulatedDrive {
 
   // --- outputs ---
   std::uint8_t node_id() const { return node_id_; }
-  cia402::State state() const { return state_; }
-  canopen::NmtState nmt() const { return nmt_; }
-  std::uint16_t statusword() const { return cia402::encode_statusword(state_); }
+  drivers::cia402::State state() const { return state_; }
+  drivers::canopen::NmtState nmt() const { return nmt_; }
+  std::uint16_t statusword() const { return drivers::cia402::encode_statusword(state_); }
   /// Torque the drive applies, ‰ of rated: the target torque in operation enabled, else 0.
   double torque_permille() const;
   /// The same in N m (torque_permille() · rated torque / 1000).
   double motor_torque() const;
   /// Brake closed: in every state except operation enabled.
-  bool brake_engaged() const { return state_ != cia402::State::kOperationEnabled; }
+  bool brake_engaged() const { return state_ != drivers::cia402::State::kOperationEnabled; }
   SafetyStop safety_stop() const { return safety_stop_; }
   std::int64_t safety_stop_time_ns() const { return safety_stop_ns_; }
   std::int8_t mode_of_operation() const { return mode_; }
@@ -95,24 +95,24 @@ class EmulatedDrive {
 
  private:
   void reset_application();
-  void send(const CanFrame& frame);
+  void send(const drivers::CanFrame& frame);
   void send_emcy(std::uint16_t code, std::uint8_t error_register);
   void safety_quick_stop(SafetyStop why, std::uint16_t emcy_code, std::int64_t now_ns);
-  void serve_sdo(const canopen::SdoMessage& request);
+  void serve_sdo(const drivers::canopen::SdoMessage& request);
   bool read_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value, std::uint8_t& size,
                    std::uint32_t& abort) const;
   bool write_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
                     std::uint32_t& abort);
 
-  CanBus& bus_;
-  const CanSettings& settings_;
+  drivers::CanBus& bus_;
+  const drivers::CanSettings& settings_;
   std::uint8_t node_id_;
   double angle_per_count_;  ///< rad
   double rated_torque_;     ///< N m
   std::uint32_t rated_torque_mNm_;
 
-  canopen::NmtState nmt_ = canopen::NmtState::kBootUp;
-  cia402::State state_ = cia402::State::kNotReadyToSwitchOn;
+  drivers::canopen::NmtState nmt_ = drivers::canopen::NmtState::kBootUp;
+  drivers::cia402::State state_ = drivers::cia402::State::kNotReadyToSwitchOn;
   std::uint16_t last_controlword_ = 0;
   double target_torque_permille_ = 0.0;
   std::int8_t mode_ = 0;
@@ -139,4 +139,4 @@ class EmulatedDrive {
   DriveStatistics stats_;
 };
 
-}  // namespace cablecue::drivers
+}  // namespace cablecue::emulation
