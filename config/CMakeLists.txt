@@ -1,4 +1,5 @@
 # cablecue_config: YAML configuration loader and validation (yaml-cpp).
+add_subdirectory(settings)
 add_library(cablecue_config STATIC
   src/diagnostics.cpp
   src/yaml_reader.cpp
@@ -14,12 +15,11 @@ add_library(cablecue_config STATIC
   src/live_settings.cpp
   src/config_path.cpp
 )
-# cablecue_daemon_io: the settings structs of DaemonSettings and their validate() functions (the
-# daemon's libraries do not depend on config, so there is no cycle). Its include directory also
-# provides the header-only parts of DaemonSettings (realtime.hpp, supervisor.hpp).
+# cablecue_settings (settings/): the structs of DaemonSettings and their validate() functions; the
+# loader fills them and includes nothing of the daemon.
 target_include_directories(cablecue_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_config PUBLIC cablecue_model cablecue_control cablecue_plant cablecue_estimator cablecue_drivers
-                      cablecue_daemon_io yaml-cpp cablecue_options)
+                      cablecue_settings yaml-cpp cablecue_options)
 # Only the configuration's path lookup needs the source tree (config_path.hpp); nothing else of
 # the product is compiled with it, so a binary does not depend on where it was built.
 set_source_files_properties(src/config_path.cpp PROPERTIES

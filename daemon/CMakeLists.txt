@@ -9,6 +9,7 @@ add_library(cablecue_daemon_io STATIC
 )
 target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon_io PUBLIC cablecue_model cablecue_platform cablecue_formats
+  cablecue_settings
   nlohmann_json::nlohmann_json Threads::Threads cablecue_options)
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp
@@ -16,7 +17,8 @@ add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/contr
   src/fault_monitor.cpp src/cable_controller.cpp)
 target_include_directories(cablecue_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon PUBLIC cablecue_model cablecue_control cablecue_estimator
-  cablecue_platform cablecue_drivers cablecue_winch_drives cablecue_daemon_io Threads::Threads
+  cablecue_platform cablecue_drivers cablecue_winch_drives cablecue_daemon_io cablecue_settings
+  Threads::Threads
   cablecue_options)
 # --- cablecued: the daemon (Daemon object, threads, signals, systemd) ---
 add_library(cablecue_daemon_app STATIC src/daemon.cpp)

@@ -342,20 +342,20 @@ std::string describe_value(const std::string&, const FileNamePrefix&) {
 // --- Sub-sections -------------------------------------------------------------------------------
 
 constexpr std::array kReferenceSourceNames{
-    EnumName<daemon::ReferenceSourceKind>{daemon::ReferenceSourceKind::kUdp, "udp"},
-    EnumName<daemon::ReferenceSourceKind>{daemon::ReferenceSourceKind::kPlayback, "playback"},
+    EnumName<ReferenceSourceKind>{ReferenceSourceKind::kUdp, "udp"},
+    EnumName<ReferenceSourceKind>{ReferenceSourceKind::kPlayback, "playback"},
 };
 constexpr std::array kTelemetryFormatNames{
-    EnumName<daemon::TelemetryFormat>{daemon::TelemetryFormat::kCsv, "csv"},
-    EnumName<daemon::TelemetryFormat>{daemon::TelemetryFormat::kBinary, "binary"},
+    EnumName<TelemetryFormat>{TelemetryFormat::kCsv, "csv"},
+    EnumName<TelemetryFormat>{TelemetryFormat::kBinary, "binary"},
 };
 
 constexpr IntRange kPortRange{0, 65535};
 constexpr std::size_t kMaxAllowedSenders = 64;
 constexpr std::size_t kMaxAllowedIds = 256;
 
-void read_reference(MapReader& r, daemon::ReferenceSettings& s) {
-  daemon::ReferenceInputSettings& in = s.input;
+void read_reference(MapReader& r, ReferenceSettings& s) {
+  ReferenceInputSettings& in = s.input;
   r.optional("source", s.source, kReferenceSourceNames);
   r.optional("address", in.address, Ipv4Address{});
   r.optional("port", in.port, kPortRange);
@@ -374,7 +374,7 @@ void read_reference(MapReader& r, daemon::ReferenceSettings& s) {
   r.optional("playback_loop", s.playback_loop);
 }
 
-void read_telemetry(MapReader& r, daemon::TelemetrySettings& s) {
+void read_telemetry(MapReader& r, TelemetrySettings& s) {
   r.optional("log_enabled", s.log_enabled);
   r.optional("directory", s.directory, DirectoryPath{});
   r.optional("file_prefix", s.file_prefix, FileNamePrefix{});
@@ -390,7 +390,7 @@ void read_telemetry(MapReader& r, daemon::TelemetrySettings& s) {
   r.optional("stream_every", s.stream_every, IntRange::at_least(1));
 }
 
-void read_command(MapReader& r, daemon::CommandServerSettings& s) {
+void read_command(MapReader& r, CommandServerSettings& s) {
   r.optional("socket_path", s.socket_path, SocketPath{});
   r.optional("socket_mode", s.socket_mode, SocketMode{});
   r.optional("socket_group", s.socket_group, OptionalGroup{});
@@ -433,7 +433,7 @@ void check_inside_box(const Vector3& position, const std::string& key,
 
 }  // namespace
 
-void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
+void read_daemon_section(MapReader& r, DaemonSettings& s) {
   {
     MapReader rt = r.map("realtime", Presence::kOptional);
     rt.optional("priority", s.realtime.priority, IntRange{1, 99});  // SCHED_FIFO
@@ -451,7 +451,7 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
   }
   {
     MapReader sf = r.map("safety", Presence::kOptional);
-    daemon::SafetySettings& safety = s.safety;
+    SafetySettings& safety = s.safety;
     sf.optional("qp_failure_cycles", safety.qp_failure_cycles, IntRange::at_least(1));
     sf.optional("overrun_cycles", safety.overrun_cycles, IntRange::at_least(1));
     sf.optional("rest_velocity", safety.rest_velocity, RealRange::positive());
@@ -486,22 +486,22 @@ void read_daemon_section(MapReader& r, daemon::DaemonSettings& s) {
   }
 }
 
-void validate_daemon(daemon::DaemonSettings& s, const control::ControllerSettings* controller,
+void validate_daemon(DaemonSettings& s, const control::ControllerSettings* controller,
                      Validator& v) {
   const std::size_t errors_before = v.diagnostics().error_count();
   const control::ControlledStopSettings& stop = s.safety.controlled_stop;
   v.at_least("daemon.safety.controlled_stop.deceleration_max", stop.deceleration_max,
              stop.deceleration, "daemon.safety.controlled_stop.deceleration");
-  daemon::ReferenceSettings& reference = s.reference;
-  const daemon::ReferenceBounds& bounds = reference.input.bounds;
+  ReferenceSettings& reference = s.reference;
+  const ReferenceBounds& bounds = reference.input.bounds;
   v.at_most("daemon.reference.sample_spacing_min", bounds.sample_spacing_min,
             bounds.sample_spacing_max, "daemon.reference.sample_spacing_max");
-  if (reference.source == daemon::ReferenceSourceKind::kPlayback &&
+  if (reference.source == ReferenceSourceKind::kPlayback &&
       reference.playback_file.empty()) {
     v.expected("daemon.reference.playback_file",
                "a reference CSV file (daemon.reference.source is playback)", "\"\"");
   }
-  const daemon::PeerCredentialPolicy& policy = s.command.policy;
+  const PeerCredentialPolicy& policy = s.command.policy;
   if (!policy.allow_root && policy.allowed_uids.empty() && policy.allowed_gids.empty()) {
     v.warning("daemon.command.allow_root",
               "false with no allowed_users and no allowed_groups: nobody may use the command "
@@ -513,10 +513,10 @@ void validate_daemon(daemon::DaemonSettings& s, const control::ControllerSetting
     check_inside_box(s.safety.park_position, "daemon.safety.park_position", *controller, v);
     check_inside_box(s.calibration_position, "daemon.calibration_position", *controller, v);
     if (!reference.playback_file.empty() && bounds.is_valid()) {
-      daemon::ReferencePlayback playback;
+      // The daemon's playback reads the file with the same function (ReferencePlayback::load).
+      formats::ReferenceSignal signal;
       std::string error;
-      if (!playback.load(reference.playback_file, controller->sample_time, bounds,
-                         reference.playback_loop, controller->horizon + 1, error)) {
+      if (!read_reference_file(reference.playback_file, bounds, signal, error)) {
         v.error("daemon.reference.playback_file", "not a usable reference file: " + error);
       }
     }
@@ -527,9 +527,9 @@ void validate_daemon(daemon::DaemonSettings& s, const control::ControllerSetting
   if (v.diagnostics().error_count() != errors_before) {
     return;
   }
-  report_io_finding(v, "daemon.reference", daemon::validate(reference.input));
-  report_io_finding(v, "daemon.telemetry", daemon::validate(s.telemetry));
-  report_io_finding(v, "daemon.command", daemon::validate(s.command));
+  report_io_finding(v, "daemon.reference", validate(reference.input));
+  report_io_finding(v, "daemon.telemetry", validate(s.telemetry));
+  report_io_finding(v, "daemon.command", validate(s.command));
 }
 
 }  // namespace cablecue::config

@@ -59,13 +59,6 @@ const char* to_string(DatagramStatus status) {
   return "unknown";
 }
 
-bool ReferenceBounds::is_valid() const {
-  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
-  return positive(specific_force_max) && positive(angular_velocity_max) &&
-         positive(sample_spacing_min) && positive(sample_spacing_max) &&
-         sample_spacing_min <= sample_spacing_max;
-}
-
 DatagramStatus parse_reference_datagram(std::span<const std::byte> bytes,
                                         const ReferenceBounds& bounds, ReferenceDatagram& out) {
   if (bytes.size() < kDatagramHeaderBytes) return DatagramStatus::kTooShort;

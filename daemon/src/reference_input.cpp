@@ -22,60 +22,11 @@ namespace cablecue::daemon {
 
 namespace {
 
-bool parse_network(const std::string& text, std::uint32_t& address, std::uint32_t& mask) {
-  const auto slash = text.find('/');
-  const std::string host = text.substr(0, slash);
-  int prefix = 32;
-  if (slash != std::string::npos) {
-    const std::string p = text.substr(slash + 1);
-    if (p.empty() || p.size() > 2 ||
-        !std::all_of(p.begin(), p.end(), [](char c) { return c >= '0' && c <= '9'; }))
-      return false;
-    prefix = std::stoi(p);
-    if (prefix > 32) return false;
-  }
-  in_addr a{};
-  if (inet_pton(AF_INET, host.c_str(), &a) != 1) return false;
-  mask = prefix == 0 ? 0u : ~std::uint32_t{0} << (32 - prefix);
-  address = ntohl(a.s_addr) & mask;
-  return true;
-}
-
-std::string positive_error(const char* key, double value) {
-  if (std::isfinite(value) && value > 0.0) return {};
-  return std::string(key) + ": expected a finite number > 0, got " + std::to_string(value);
-}
-
 void bump(std::atomic<std::uint64_t>& counter) {
   counter.fetch_add(1, std::memory_order_relaxed);
 }
 
 }  // namespace
-
-std::string validate(const ReferenceInputSettings& s) {
-  in_addr a{};
-  if (inet_pton(AF_INET, s.address.c_str(), &a) != 1)
-    return "address: expected an IPv4 address, got '" + s.address + "'";
-  for (const auto& sender : s.allowed_senders) {
-    std::uint32_t address = 0, mask = 0;
-    if (!parse_network(sender, address, mask))
-      return "allowed_senders: expected IPv4 addresses (optionally /prefix), got '" + sender + "'";
-  }
-  for (const auto& e : {positive_error("rate_limit_hz", s.rate_limit_hz),
-                        positive_error("sample_time", s.sample_time),
-                        positive_error("stale_timeout", s.stale_timeout)})
-    if (!e.empty()) return e;
-  if (!(std::isfinite(s.rate_burst) && s.rate_burst >= 1.0))
-    return "rate_burst: expected a finite number >= 1, got " + std::to_string(s.rate_burst);
-  if (!(std::isfinite(s.sequence_forget_after) && s.sequence_forget_after >= 0.0))
-    return "sequence_forget_after: expected a finite number >= 0, got " +
-           std::to_string(s.sequence_forget_after);
-  if (s.receive_buffer_bytes < 0)
-    return "receive_buffer_bytes: expected >= 0, got " + std::to_string(s.receive_buffer_bytes);
-  if (!s.bounds.is_valid())
-    return "bounds: expected finite positive bounds with sample_spacing_min <= sample_spacing_max";
-  return {};
-}
 
 std::uint64_t ReferenceInputCounters::rejected_total() const {
   std::uint64_t total = 0;
@@ -113,7 +64,7 @@ bool ReferenceInput::start(std::string& error) {
   allowed_.clear();
   for (const auto& sender : settings_.allowed_senders) {
     AllowedNetwork n{};
-    parse_network(sender, n.address, n.mask);
+    config::parse_ipv4_network(sender, n.address, n.mask);
     allowed_.push_back(n);
   }
   auto fail = [&](const std::string& what) {
@@ -308,18 +259,7 @@ bool ReferencePlayback::load(const std::filesystem::path& path, double sample_ti
     return false;
   }
   formats::ReferenceSignal signal;
-  if (!formats::read_reference_csv(path, signal, error)) return false;
-  for (Eigen::Index k = 0; k < signal.y.cols(); ++k) {
-    for (int i = 0; i < kSampleValues; ++i) {
-      const double bound = i < 3 ? bounds.specific_force_max : bounds.angular_velocity_max;
-      if (std::abs(signal.y(i, k)) > bound) {
-        error = path.string() + ": sample at t = " + std::to_string(signal.t[k]) +
-                ": expected |value| <= " + std::to_string(bound) + ", got " +
-                std::to_string(signal.y(i, k));
-        return false;
-      }
-    }
-  }
+  if (!config::read_reference_file(path, bounds, signal, error)) return false;
   const int length = formats::grid_points(signal, sample_time);
   const control::ReferenceHorizon pass =
       formats::resample(signal, signal.t.front(), sample_time, length);
@@ -346,20 +286,6 @@ ReferenceView ReferencePlayback::at(std::int64_t step) const noexcept {
   view.sequence = static_cast<std::uint64_t>(step);
   view.sender_t0 = static_cast<double>(step) * sample_time_;
   return view;
-}
-
-std::string validate(const ReferenceShaperSettings& s) {
-  if (!(std::isfinite(s.sample_time) && s.sample_time > 0.0))
-    return "sample_time: expected a finite number > 0, got " + std::to_string(s.sample_time);
-  if (!(std::isfinite(s.fade_time) && s.fade_time >= 0.0))
-    return "fade_time: expected a finite number >= 0, got " + std::to_string(s.fade_time);
-  if (s.horizon_columns < 1 || s.horizon_columns > kMaxReferenceColumns)
-    return "horizon_columns: expected 1 ... " + std::to_string(kMaxReferenceColumns) + ", got " +
-           std::to_string(s.horizon_columns);
-  if (s.history_columns < 1)
-    return "history_columns: expected >= 1, got " + std::to_string(s.history_columns);
-  if (!s.neutral.allFinite()) return "neutral: expected finite values";
-  return {};
 }
 
 const char* to_string(ShaperPhase phase) {

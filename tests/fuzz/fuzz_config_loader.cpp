@@ -60,9 +60,9 @@ void check_loaded(const config::Configuration& c, const fs::path& entry) {
   FUZZ_CHECK(c.files.front() == entry.lexically_normal().string());
   // The loader never accepts what the components refuse.
   FUZZ_CHECK(drivers::validate(c.can).empty());
-  FUZZ_CHECK(daemon::validate(c.daemon.reference.input).empty());
-  FUZZ_CHECK(daemon::validate(c.daemon.telemetry).empty());
-  FUZZ_CHECK(daemon::validate(c.daemon.command).empty());
+  FUZZ_CHECK(config::validate(c.daemon.reference.input).empty());
+  FUZZ_CHECK(config::validate(c.daemon.telemetry).empty());
+  FUZZ_CHECK(config::validate(c.daemon.command).empty());
   FUZZ_CHECK(c.daemon.reference.input.bounds.is_valid());
   for (const auto& w : c.warnings) FUZZ_CHECK(!w.message.empty());
 }

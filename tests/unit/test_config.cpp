@@ -252,7 +252,7 @@ TEST_F(ConfigTest, ControlledStopKeysAreReadAndChecked) {
       "    controlled_stop:\n      enabled: false\n      deceleration: 2\n"
       "      deceleration_max: 4\n      angular_deceleration: 1.5\n");
   ASSERT_TRUE(ok.ok()) << ok.error_text();
-  const daemon::DaemonSettings& d = ok.value().daemon;
+  const config::DaemonSettings& d = ok.value().daemon;
   EXPECT_FALSE(d.supervisor.controlled_stop);
   EXPECT_EQ(d.supervisor.controlled_stop_timeout_cycles, 40);
   EXPECT_EQ(d.safety.controlled_stop.deceleration, 2.0);
@@ -513,15 +513,15 @@ void expect_can_equal(const drivers::CanSettings& a, const drivers::CanSettings&
   EXPECT_EQ(a.torque_limit_permille, b.torque_limit_permille);
 }
 
-void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSettings& b) {
+void expect_daemon_equal(const config::DaemonSettings& a, const config::DaemonSettings& b) {
   EXPECT_EQ(std::tie(a.realtime.priority, a.realtime.cpu, a.realtime.allow_non_realtime,
                      a.realtime.lock_memory, a.realtime.stack_prefault_kib),
             std::tie(b.realtime.priority, b.realtime.cpu, b.realtime.allow_non_realtime,
                      b.realtime.lock_memory, b.realtime.stack_prefault_kib));
   EXPECT_EQ(a.supervisor.enable_timeout_cycles, b.supervisor.enable_timeout_cycles);
   EXPECT_EQ(a.supervisor.stop_timeout_cycles, b.supervisor.stop_timeout_cycles);
-  const daemon::SafetySettings& s = a.safety;
-  const daemon::SafetySettings& t = b.safety;
+  const config::SafetySettings& s = a.safety;
+  const config::SafetySettings& t = b.safety;
   EXPECT_EQ(
       std::tie(s.qp_failure_cycles, s.overrun_cycles, s.rest_velocity, s.rest_angular_velocity,
                s.workspace_margin, s.force_margin, s.park_tolerance),
@@ -537,8 +537,8 @@ void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSe
   EXPECT_TRUE(a.calibration_position == b.calibration_position);
   EXPECT_EQ(a.enable_at_start, b.enable_at_start);
 
-  const daemon::ReferenceSettings& r = a.reference;
-  const daemon::ReferenceSettings& q = b.reference;
+  const config::ReferenceSettings& r = a.reference;
+  const config::ReferenceSettings& q = b.reference;
   EXPECT_EQ(r.source, q.source);
   EXPECT_EQ(std::tie(r.input.address, r.input.port, r.input.allowed_senders, r.input.rate_limit_hz,
                      r.input.rate_burst, r.input.sample_time, r.input.stale_timeout,
@@ -553,8 +553,8 @@ void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSe
   EXPECT_EQ(std::tie(r.fade_time, r.playback_file, r.playback_loop),
             std::tie(q.fade_time, q.playback_file, q.playback_loop));
 
-  const daemon::TelemetrySettings& m = a.telemetry;
-  const daemon::TelemetrySettings& n = b.telemetry;
+  const config::TelemetrySettings& m = a.telemetry;
+  const config::TelemetrySettings& n = b.telemetry;
   EXPECT_EQ(std::tie(m.ring_capacity, m.log_enabled, m.directory, m.file_prefix, m.format,
                      m.max_file_bytes, m.max_files, m.flush_interval_s, m.poll_interval_s),
             std::tie(n.ring_capacity, n.log_enabled, n.directory, n.file_prefix, n.format,
@@ -562,8 +562,8 @@ void expect_daemon_equal(const daemon::DaemonSettings& a, const daemon::DaemonSe
   EXPECT_EQ(std::tie(m.stream_enabled, m.stream_address, m.stream_port, m.stream_every),
             std::tie(n.stream_enabled, n.stream_address, n.stream_port, n.stream_every));
 
-  const daemon::CommandServerSettings& c = a.command;
-  const daemon::CommandServerSettings& d = b.command;
+  const config::CommandServerSettings& c = a.command;
+  const config::CommandServerSettings& d = b.command;
   EXPECT_EQ(std::tie(c.socket_path, c.socket_mode, c.socket_group, c.max_request_bytes,
                      c.max_clients, c.client_idle_timeout_s),
             std::tie(d.socket_path, d.socket_mode, d.socket_group, d.max_request_bytes,
@@ -583,9 +583,9 @@ TEST(ShippedConfig, ValidatesAndEqualsBuiltInDefaults) {
   expect_plant_equal(cfg.plant, plant::PlantSettings{});
   expect_estimator_equal(cfg.estimator, estimator::EstimatorSettings{});
   expect_can_equal(cfg.can, drivers::CanSettings{});
-  expect_daemon_equal(cfg.daemon, daemon::DaemonSettings{});
+  expect_daemon_equal(cfg.daemon, config::DaemonSettings{});
   // The start-up pose defaults to the model's neutral state.
-  EXPECT_TRUE(daemon::DaemonSettings{}.calibration_position ==
+  EXPECT_TRUE(config::DaemonSettings{}.calibration_position ==
               neutral_state().segment<3>(idx::kPosition));
   for (std::string_view section : {"estimator", "can", "daemon"}) {
     EXPECT_NE(cfg.keys.location(section).line, 0) << section << " is not in the shipped files";

@@ -309,7 +309,7 @@ TEST_F(SectionTest, DaemonUsersAndGroupsResolveToIds) {
                            "daemon:\n  command:\n    allowed_users: [root, 1000]\n"
                            "    allowed_groups: [root, 27]\n    socket_group: root\n");
   ASSERT_TRUE(r.ok()) << r.error_text();
-  const daemon::PeerCredentialPolicy& policy = r.value().daemon.command.policy;
+  const config::PeerCredentialPolicy& policy = r.value().daemon.command.policy;
   EXPECT_EQ(policy.allowed_uids, (std::vector<uid_t>{0, 1000}));
   EXPECT_EQ(policy.allowed_gids, (std::vector<gid_t>{0, 27}));
   EXPECT_EQ(r.value().daemon.command.socket_group, "root");
@@ -380,7 +380,7 @@ TEST_F(SectionTest, DaemonPlaybackFile) {
                             "daemon:\n  reference:\n    source: playback\n"
                             "    playback_file: maneuvers/ref.csv\n    playback_loop: true\n");
   ASSERT_TRUE(ok.ok()) << ok.error_text();
-  EXPECT_EQ(ok.value().daemon.reference.source, daemon::ReferenceSourceKind::kPlayback);
+  EXPECT_EQ(ok.value().daemon.reference.source, config::ReferenceSourceKind::kPlayback);
   EXPECT_EQ(ok.value().daemon.reference.playback_file, fs::absolute(dir_ / "maneuvers/ref.csv"));
   EXPECT_TRUE(ok.value().daemon.reference.playback_loop);
   // Its samples must respect the reference bounds.

@@ -26,9 +26,9 @@
 #include <utility>
 #include <vector>
 
+#include "cablecue/config/daemon_settings.hpp"
 #include "cablecue/config/diagnostics.hpp"
 #include "cablecue/control/controller_settings.hpp"
-#include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/drivers/can_settings.hpp"
 #include "cablecue/estimator/state_estimator.hpp"
 #include "cablecue/model/machine.hpp"
@@ -43,7 +43,7 @@ struct Configuration {
   plant::PlantSettings plant;
   estimator::EstimatorSettings estimator;
   drivers::CanSettings can;
-  cablecue::daemon::DaemonSettings daemon;  // (qualified: the member hides the namespace)
+  DaemonSettings daemon;
 
   std::vector<std::string> files;    ///< entry file first, then included files in reading order
   KeyIndex keys;                     ///< every key read: location, default or not, value

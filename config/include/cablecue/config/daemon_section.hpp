@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Section `daemon` → daemon::DaemonSettings (daemon/daemon_settings.hpp): the cycle thread
+/// Section `daemon` → config::DaemonSettings (config/daemon_settings.hpp): the cycle thread
 /// (`realtime`), the supervisor's timeouts (`supervisor`), the safety thresholds (`safety`), the
 /// start-up pose (`calibration_position`), the reference input (`reference`), telemetry
 /// (`telemetry`) and the operator command socket (`command`). Every key is optional and defaults
@@ -14,10 +14,10 @@
 
 #include <cstddef>
 
+#include "cablecue/config/daemon_settings.hpp"
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/control/controller_settings.hpp"
-#include "cablecue/daemon/daemon_settings.hpp"
 
 namespace cablecue::config {
 
@@ -25,16 +25,16 @@ namespace cablecue::config {
 inline constexpr std::size_t kUnixSocketPathMax = 107;
 
 /// Reads the `daemon` map into `settings`.
-void read_daemon_section(MapReader& reader, daemon::DaemonSettings& settings);
+void read_daemon_section(MapReader& reader, DaemonSettings& settings);
 
 /// Completes and checks the daemon settings after reading. With the controller (when its
 /// section read cleanly): sets `reference.input.sample_time` to controller.sample_time, checks
 /// the park and calibration positions against the position box and the playback file's content
 /// (readable as a reference CSV within the reference bounds). Always: the sample spacing bounds,
 /// the playback file required by source = playback, a command socket nobody may use (warning),
-/// and the daemon I/O's own validate() functions, each finding reported at the key it names.
+/// and the settings' own validate() functions, each finding reported at the key it names.
 /// The TPDO window is the CAN section's (can.tpdo_window_us).
-void validate_daemon(daemon::DaemonSettings& settings,
+void validate_daemon(DaemonSettings& settings,
                      const control::ControllerSettings* controller, Validator& validator);
 
 }  // namespace cablecue::config

@@ -12,7 +12,6 @@
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/control/rti_controller.hpp"
 #include "cablecue/control/washout.hpp"
-#include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/realtime.hpp"
 #include "cablecue/daemon/reference_input.hpp"
 #include "cablecue/estimator/state_estimator.hpp"

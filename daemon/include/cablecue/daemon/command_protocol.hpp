@@ -26,15 +26,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cablecue/config/command_settings.hpp"
 #include "cablecue/control/cost_weights.hpp"
 #include "cablecue/model/types.hpp"
 
 namespace cablecue::daemon {
 
-/// Default path of the command socket (config: `daemon.command.socket_path`).
-inline constexpr const char* kDefaultCommandSocket = "/run/cablecue/cablecued.sock";
-/// Requests longer than this (bytes, without the newline) are refused by default.
-inline constexpr std::size_t kDefaultMaxRequestBytes = 8192;
+/// Default path of the command socket and request size limit (config: `daemon.command`).
+using config::kDefaultCommandSocket;
+using config::kDefaultMaxRequestBytes;
 
 enum class CommandKind : std::uint8_t {
   kStatus,

@@ -20,48 +20,23 @@
 #include <thread>
 #include <vector>
 
+#include "cablecue/config/command_settings.hpp"
 #include "cablecue/daemon/command_protocol.hpp"
 
 namespace cablecue::daemon {
 
-/// Credentials of a connected peer, as the kernel reports them.
-struct PeerCredentials {
-  pid_t pid = 0;
-  uid_t uid = 0;
-  gid_t gid = 0;
-  std::vector<gid_t> groups;  ///< supplementary groups (SO_PEERGROUPS)
-};
-
-/// Who may use the command socket: root (unless disabled), a listed user, or a member (primary
-/// or supplementary) of a listed group.
-struct PeerCredentialPolicy {
-  bool allow_root = true;           ///< uid 0 always allowed
-  std::vector<uid_t> allowed_uids;  ///< users allowed
-  std::vector<gid_t> allowed_gids;  ///< groups allowed
-
-  bool allows(const PeerCredentials& peer) const;
-};
+/// Credentials of a connected peer and who may use the socket (config: `daemon.command`).
+using config::PeerCredentialPolicy;
+using config::PeerCredentials;
 
 /// Reads the peer's credentials of a connected socket; false when they cannot be read.
 using CredentialReader = std::function<bool(int fd, PeerCredentials& out)>;
 /// The kernel's view: SO_PEERCRED and SO_PEERGROUPS.
 bool read_peer_credentials(int fd, PeerCredentials& out);
 
-/// Settings of the command server (config: `daemon.command`).
-struct CommandServerSettings {
-  std::filesystem::path socket_path = kDefaultCommandSocket;
-  std::uint32_t socket_mode = 0660;  ///< never world-accessible (validated)
-  std::string socket_group;          ///< group name or number of the socket; empty: unchanged
-  PeerCredentialPolicy policy;
-  std::size_t max_request_bytes = kDefaultMaxRequestBytes;
-  int max_clients = 8;                  ///< further connections are refused with an error
-  double client_idle_timeout_s = 60.0;  ///< idle clients are disconnected
-  /// `inject` requests (QP failures, stalls: test benches only) are refused unless true.
-  bool allow_fault_injection = false;
-};
-
-/// Empty when valid, else what is wrong.
-std::string validate(const CommandServerSettings& settings);
+/// Settings of the command server (config: `daemon.command`) and their validate().
+using config::CommandServerSettings;
+using config::validate;
 
 /// The daemon's side: called on the server thread, one request at a time.
 class CommandHandler {

@@ -22,12 +22,12 @@
 #include <cstdint>
 #include <memory>
 
+#include "cablecue/config/daemon_settings.hpp"
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/control/rti_controller.hpp"
 #include "cablecue/control/tracking_error.hpp"
 #include "cablecue/daemon/cable_controller.hpp"
 #include "cablecue/daemon/cycle_record.hpp"
-#include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/fault_monitor.hpp"
 #include "cablecue/daemon/realtime.hpp"
 #include "cablecue/daemon/reference_input.hpp"
@@ -37,6 +37,8 @@
 #include "cablecue/estimator/state_estimator.hpp"
 
 namespace cablecue::daemon {
+
+using config::DaemonSettings;
 
 /// A request to the cycle thread; applied at the start of the next cycle.
 struct CycleRequest {

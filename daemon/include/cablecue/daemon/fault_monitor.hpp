@@ -6,13 +6,15 @@
 
 #include <cstdint>
 
+#include "cablecue/config/daemon_settings.hpp"
 #include "cablecue/control/rti_controller.hpp"
-#include "cablecue/daemon/daemon_settings.hpp"
 #include "cablecue/daemon/supervisor.hpp"
 #include "cablecue/drivers/winch_drives.hpp"
 #include "cablecue/estimator/state_estimator.hpp"
 
 namespace cablecue::daemon {
+
+using config::SafetySettings;
 
 /// Estimator faults that are warnings only. Fewer than 7 cables this cycle (TPDOs missing)
 /// leaves no redundancy to judge the estimate by; missing TPDOs are the drives' fault to raise.

@@ -8,15 +8,11 @@
 #include <cstdint>
 #include <string>
 
+#include "cablecue/config/realtime_settings.hpp"
+
 namespace cablecue::daemon {
 
-struct RealtimeSettings {
-  int priority = 80;                ///< SCHED_FIFO priority, 1 … 99
-  int cpu = -1;                     ///< CPU to pin the cycle thread to, −1: none
-  bool allow_non_realtime = false;  ///< run degraded (SCHED_OTHER) when FIFO is refused
-  bool lock_memory = true;          ///< mlockall(MCL_CURRENT | MCL_FUTURE)
-  int stack_prefault_kib = 512;     ///< stack touched before the loop starts
-};
+using config::RealtimeSettings;
 
 /// Result of preparing the calling thread.
 struct RealtimeSetup {

@@ -23,6 +23,8 @@
 #include <span>
 #include <vector>
 
+#include "cablecue/config/reference_settings.hpp"
+
 namespace cablecue::daemon {
 
 inline constexpr std::uint32_t kDatagramMagic = 0x43434652;
@@ -52,16 +54,8 @@ inline constexpr int kDatagramStatusCount = 10;
 /// Short stable name of a status ("accepted", "too_short", ...), used in counters and logs.
 const char* to_string(DatagramStatus status);
 
-/// Bounds a datagram's values must respect (config: `daemon.reference.bounds`).
-struct ReferenceBounds {
-  double specific_force_max = 50.0;    ///< |f_i| ≤ this, m/s²
-  double angular_velocity_max = 10.0;  ///< |ω_i| ≤ this, rad/s
-  double sample_spacing_min = 1e-3;    ///< dt ≥ this when n > 1, s
-  double sample_spacing_max = 1.0;     ///< dt ≤ this when n > 1, s
-
-  /// True when every bound is finite and positive and min ≤ max.
-  bool is_valid() const;
-};
+/// Bounds a datagram's values must respect (config: `daemon.reference`).
+using config::ReferenceBounds;
 
 /// A parsed datagram: fixed capacity (1000 samples), so parsing never allocates.
 struct ReferenceDatagram {

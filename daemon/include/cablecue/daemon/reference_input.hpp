@@ -31,6 +31,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cablecue/config/reference_settings.hpp"
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 #include "cablecue/model/machine.hpp"
@@ -39,9 +40,10 @@
 
 namespace cablecue::daemon {
 
-inline constexpr std::uint16_t kDefaultReferencePort = 47800;
-/// Capacity of a published reference on the controller grid (N + 1 for N = 1000).
-inline constexpr int kMaxReferenceColumns = 1001;
+using config::kDefaultReferencePort;
+using config::kMaxReferenceColumns;
+using config::ReferenceSettings;
+using config::ReferenceSourceKind;
 
 /// Single-writer single-reader triple buffer: the writer fills `write_buffer()` and calls
 /// `publish()`; the reader calls `update()` and reads `read_buffer()`, which stays untouched
@@ -98,23 +100,9 @@ struct ReferenceFrame {
 };
 
 /// Settings of the UDP reference input (config: `daemon.reference`).
-struct ReferenceInputSettings {
-  std::string address = "127.0.0.1";           ///< IPv4 address to bind
-  std::uint16_t port = kDefaultReferencePort;  ///< 0: any free port (tests)
-  /// Senders allowed: IPv4 addresses, optionally with a prefix ("10.0.0.0/24"). Empty: none.
-  std::vector<std::string> allowed_senders{"127.0.0.1"};
-  double rate_limit_hz = 200.0;        ///< datagrams/s accepted on average (token bucket)
-  double rate_burst = 20.0;            ///< datagrams accepted at once above the average
-  double sample_time = 0.05;           ///< controller grid T, s
-  double stale_timeout = 0.2;          ///< reference older than this is stale, s
-  double sequence_forget_after = 1.0;  ///< a sender silent this long may restart its sequence, s
-  int receive_buffer_bytes = 1 << 20;  ///< SO_RCVBUF
-  ReferenceBounds bounds;
-};
-
-/// Empty when valid, else what is wrong ("rate_limit_hz: expected a finite number > 0, got
-/// 0.000000").
-std::string validate(const ReferenceInputSettings& settings);
+using config::ReferenceInputSettings;
+/// validate(ReferenceInputSettings), validate(ReferenceShaperSettings).
+using config::validate;
 
 /// Counts of what the reference input did (a consistent-enough snapshot of relaxed atomics).
 struct ReferenceInputCounters {
@@ -239,17 +227,7 @@ class ReferencePlayback {
 };
 
 /// Settings of the reference shaper (config: `daemon.reference`).
-struct ReferenceShaperSettings {
-  double sample_time = 0.05;  ///< T, s
-  double fade_time = 2.0;     ///< duration of a full fade in or out, s (0: switch at once)
-  int horizon_columns = 41;   ///< columns produced: N + 1
-  int history_columns = 1;    ///< past samples kept, the current one included (predictors)
-  /// The rest output the shaper fades to (the daemon passes the machine's `rest_output`).
-  Vector6 neutral = rest_output(MachineParameters{}.gravity);
-};
-
-/// Empty when valid, else what is wrong.
-std::string validate(const ReferenceShaperSettings& settings);
+using config::ReferenceShaperSettings;
 
 enum class ShaperPhase : std::uint8_t { kNeutral, kFadingIn, kTracking, kFadingOut };
 const char* to_string(ShaperPhase phase);

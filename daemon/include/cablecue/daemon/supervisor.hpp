@@ -26,6 +26,7 @@
 #include <array>
 #include <cstdint>
 
+#include "cablecue/config/supervisor_settings.hpp"
 #include "cablecue/drivers/drive_command.hpp"
 
 namespace cablecue::daemon {
@@ -110,20 +111,7 @@ enum class ControlMode : std::uint8_t {
   kControlledStop,  ///< no MPC: the controlled stop ramps the motion down
 };
 
-struct SupervisorSettings {
-  int enable_timeout_cycles = 100;  ///< 5 s at 50 ms
-  int stop_timeout_cycles = 200;    ///< 10 s to come to rest
-  /// false: no controlled stop, its faults quick-stop at once (key
-  /// `daemon.safety.controlled_stop.enabled`).
-  bool controlled_stop = true;
-  /// A controlled stop not done within this long ends in a quick stop (3 s at 50 ms).
-  int controlled_stop_timeout_cycles = 60;
-  /// Cycles from a pdo_missing fault until the silent drive's own RPDO watchdog brakes it; the
-  /// quick stop of the others waits as long (0: at once). Not a configuration key: the daemon
-  /// derives it from can.drive_rpdo_timeout_ms and can.missing_pdo_fault_count
-  /// (silent_drive_brake_delay()).
-  int silent_drive_brake_delay_cycles = 0;
-};
+using config::SupervisorSettings;
 
 /// The cycles between a pdo_missing fault (raised after `missing_pdo_fault_count` cycles without
 /// a drive's TPDOs) and that drive's RPDO watchdog (`drive_rpdo_timeout_ms` after the last RPDO

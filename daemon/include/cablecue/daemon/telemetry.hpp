@@ -24,6 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cablecue/config/telemetry_settings.hpp"
 #include "cablecue/model/types.hpp"
 
 namespace cablecue::daemon {
@@ -171,27 +172,10 @@ nlohmann::json telemetry_json(const TelemetryRecord& record);
 bool read_telemetry_binary(const std::filesystem::path& path, std::vector<TelemetryRecord>& out,
                            std::string& error);
 
-enum class TelemetryFormat : std::uint8_t { kCsv, kBinary };
-
-/// Settings of the telemetry writer (config: `daemon.telemetry`).
-struct TelemetrySettings {
-  std::size_t ring_capacity = 4096;  ///< records (≈ 3.4 min at 20 Hz)
-  bool log_enabled = true;
-  std::filesystem::path directory = "/var/log/cablecue";
-  std::string file_prefix = "telemetry";
-  TelemetryFormat format = TelemetryFormat::kCsv;
-  std::uint64_t max_file_bytes = 64ull << 20;  ///< rotate when a file would exceed this
-  int max_files = 10;                          ///< files of this run kept (oldest deleted), 0: all
-  double flush_interval_s = 1.0;               ///< write buffered rows at least this often
-  double poll_interval_s = 0.01;               ///< writer's sleep when the ring is empty
-  bool stream_enabled = false;                 ///< UDP JSON stream
-  std::string stream_address = "127.0.0.1";
-  std::uint16_t stream_port = 9870;
-  int stream_every = 1;  ///< stream every k-th record
-};
-
-/// Empty when valid, else what is wrong.
-std::string validate(const TelemetrySettings& settings);
+/// Settings of the telemetry writer (config: `daemon.telemetry`) and their validate().
+using config::TelemetryFormat;
+using config::TelemetrySettings;
+using config::validate;
 
 /// What the writer did (snapshot of relaxed atomics).
 struct TelemetryCounters {

@@ -3,19 +3,20 @@
 /// Settings of the daemon (config key `daemon`): the cycle thread, the safety thresholds the
 /// supervisor acts on, where the platform rests at start-up, the reference input, telemetry
 /// and the operator command socket. Keys and ranges: docs/configuration.md, section `daemon`.
+///
+/// These are plain structs of the config layer (library cablecue_settings): the loader fills
+/// them without including anything of the daemon, and the daemon's components take their own
+/// part (RealtimeSettings, SupervisorSettings, ...) from here.
 
-#include <cstdint>
-#include <filesystem>
-
+#include "cablecue/config/command_settings.hpp"
+#include "cablecue/config/realtime_settings.hpp"
+#include "cablecue/config/reference_settings.hpp"
+#include "cablecue/config/supervisor_settings.hpp"
+#include "cablecue/config/telemetry_settings.hpp"
 #include "cablecue/control/controlled_stop.hpp"
-#include "cablecue/daemon/command_server.hpp"   // CommandServerSettings
-#include "cablecue/daemon/realtime.hpp"         // RealtimeSettings
-#include "cablecue/daemon/reference_input.hpp"  // ReferenceInputSettings, ReferenceBounds
-#include "cablecue/daemon/supervisor.hpp"       // SupervisorSettings
-#include "cablecue/daemon/telemetry.hpp"        // TelemetrySettings
 #include "cablecue/model/types.hpp"
 
-namespace cablecue::daemon {
+namespace cablecue::config {
 
 /// Thresholds of the fault detection in the cycle (each names the fault it raises).
 struct SafetySettings {
@@ -38,36 +39,6 @@ struct SafetySettings {
   double park_tolerance = 0.03;
 };
 
-/// Where the reference the controller tracks comes from.
-enum class ReferenceSourceKind : std::uint8_t {
-  kUdp,       ///< datagrams of DESIGN §12 (ReferenceInput)
-  kPlayback,  ///< a reference CSV file played by the daemon (ReferencePlayback)
-};
-
-/// "udp", "playback" (the names of the config key `daemon.reference.source`).
-inline const char* to_string(ReferenceSourceKind kind) {
-  switch (kind) {
-    case ReferenceSourceKind::kUdp:
-      return "udp";
-    case ReferenceSourceKind::kPlayback:
-      return "playback";
-  }
-  return "?";
-}
-
-/// Config key `daemon.reference`: the source and its settings, and the fades.
-struct ReferenceSettings {
-  ReferenceSourceKind source = ReferenceSourceKind::kUdp;
-  /// The UDP input; `input.sample_time` is not a key: the loader sets it to
-  /// controller.sample_time.
-  ReferenceInputSettings input;
-  double fade_time = 2.0;  ///< s, ReferenceShaperSettings::fade_time
-  /// Reference CSV file; required when source = playback. The loader resolves a relative name
-  /// against the directory of the file that sets it and checks that it is readable.
-  std::filesystem::path playback_file;
-  bool playback_loop = false;  ///< start again at the end instead of holding the last sample
-};
-
 struct DaemonSettings {
   RealtimeSettings realtime;
   SupervisorSettings supervisor;
@@ -85,4 +56,4 @@ struct DaemonSettings {
   CommandServerSettings command;  ///< key `daemon.command`
 };
 
-}  // namespace cablecue::daemon
+}  // namespace cablecue::config
