@@ -34,3 +34,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/targets.cmake)
 if(CABLECUE_BUILD_FUZZ)
   add_subdirectory(fuzz)
 endif()
+# The layers of docs/architecture.md: the check passes on the tree and fails on planted includes.
+add_test(NAME test_check_layers
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/layers/test_check_layers.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_check_layers PROPERTIES LABELS unit TIMEOUT 120)
