@@ -1,4 +1,4 @@
-// One state-estimator update (DESIGN §5; target well under 100 µs), replaying drives-plant
+// One state-estimator update (docs/controller.md; target well under 100 µs), replaying drives-plant
 // readings of a moving platform (tests/support/estimator_harness) recorded once before timing.
 #include <benchmark/benchmark.h>
 

@@ -1,7 +1,7 @@
-# cablecue configuration: entry point (DESIGN §12). Programs read this file unless given
+# cablecue configuration: entry point (docs/interfaces.md). Programs read this file unless given
 # --config FILE. Each included file (resolved relative to this one) provides its own sections:
 #   machine     the robot: platform, cable geometry, winches, cables, physical limits
-#   controller  the MPC motion-cueing controller (paper Table 2, DESIGN §4) and its QP solver
+#   controller  the MPC motion-cueing controller (paper Table 2, docs/controller.md) and its QP solver
 #   plant       the verification plants (CVODES)
 #   estimator   the state estimator (forward kinematics, EKF, health checks)
 #   can         the CAN link and the CANopen network: ids, PDO layouts, timing

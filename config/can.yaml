@@ -1,4 +1,4 @@
-# CAN link and CANopen network (DESIGN §6: CiA 301 / CiA 402 over classical CAN, 1 Mbit/s).
+# CAN link and CANopen network (docs/can-protocol.md: CiA 301 / CiA 402 over classical CAN, 1 Mbit/s).
 # Every key is optional (the values below are the built-in defaults).
 can:
   backend: socketcan                      # socketcan | unix_link (the emulator's hub)
@@ -40,7 +40,7 @@ can:
       - {signal: controlword, type: u16, index: 0x6040, subindex: 0, scale: 1.0}
       - {signal: target_torque, type: i16, index: 0x6071, subindex: 0, scale: 1.0}
 
-  # Optional IMU on the platform (DESIGN §5): specific force and angular velocity, platform frame.
+  # Optional IMU on the platform (docs/controller.md): specific force and angular velocity, platform frame.
   imu:
     enabled: false
     accel:

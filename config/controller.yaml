@@ -1,4 +1,4 @@
-# The MPC motion-cueing controller: paper eq. (7)-(9) with Table 2, plus DESIGN §4.
+# The MPC motion-cueing controller: paper eq. (7)-(9) with Table 2, plus docs/controller.md.
 # Every key is optional (the values below are the built-in defaults). Forces in the OCP are in kN.
 controller:
   sample_time: 0.05  # T, s
@@ -23,7 +23,7 @@ controller:
   cable_force_min_kN: 1.0
   cable_force_max_kN: 9.0
 
-  # Rotational workspace (DESIGN §4): |q_i| <= sin(attitude_max_deg_i / 2) at k = 1 … N.
+  # Rotational workspace (docs/controller.md): |q_i| <= sin(attitude_max_deg_i / 2) at k = 1 … N.
   rotational_workspace: true
   attitude_max_deg: [40.0, 40.0, 5.0]  # roll, pitch, yaw
 

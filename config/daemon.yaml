@@ -1,4 +1,4 @@
-# The daemon cablecued (DESIGN §7): its cycle thread, the supervisor, the safety thresholds, the
+# The daemon cablecued (docs/architecture.md): its cycle thread, the supervisor, the safety thresholds, the
 # reference input, telemetry and the operator command socket. Every key is optional (the values
 # below are the built-in defaults). No key of this section may change on a reload (SIGHUP):
 # restart the daemon to apply a change. Reference: docs/configuration.md.
@@ -36,7 +36,7 @@ daemon:
   # Enable the drives as soon as they are configured: the service is READY once the platform is
   # held at the neutral pose. false: READY once configured (disabled); `cablecuectl enable`.
   enable_at_start: true
-  reference:                       # what the controller tracks (DESIGN §12)
+  reference:                       # what the controller tracks (docs/interfaces.md)
     source: udp                    # udp: datagrams from a vehicle simulation; playback: a file
     address: 127.0.0.1             # IPv4 address the UDP input binds
     port: 47800                    # UDP port, 0 … 65535 (0: any free port)
@@ -54,7 +54,7 @@ daemon:
     playback_file: ""              # reference CSV (required with source: playback), relative
                                    # to this file's directory
     playback_loop: false           # start the file again at its end (else hold the last sample)
-  telemetry:                       # one record per cycle (DESIGN §7)
+  telemetry:                       # one record per cycle (docs/architecture.md)
     log_enabled: true              # write log files
     directory: /var/log/cablecue   # where (created 0750 if missing)
     file_prefix: telemetry         # file names: PREFIX-STAMP-N.csv / .bin (no '/')

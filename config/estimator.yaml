@@ -1,4 +1,4 @@
-# State estimation (DESIGN §5): forward kinematics from the winch encoders, twist from the length
+# State estimation (docs/controller.md): forward kinematics from the winch encoders, twist from the length
 # rates, optional EKF with the load cells and the IMU, and the health checks the safety layer
 # watches. Every key is optional (the values below are the built-in defaults).
 estimator:

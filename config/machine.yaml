@@ -1,4 +1,4 @@
-# The MPI Cable Robot Simulator (DESIGN §2; paper Tables 1 and 2). Every key is required.
+# The MPI Cable Robot Simulator (docs/machine.md; paper Tables 1 and 2). Every key is required.
 machine:
   mass: 190.0                  # kg, platform with payload
   inertia:                     # kg m², about the centre of mass, platform frame

@@ -1,4 +1,4 @@
-# Verification plants (DESIGN §8). Every key is optional (the values below are the defaults).
+# Verification plants (docs/machine.md). Every key is optional (the values below are the defaults).
 plant:
   # Rigid-body plant (paper model), CVODES Adams.
   relative_tolerance: 1.0e-10

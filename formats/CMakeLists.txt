@@ -1,5 +1,5 @@
 # cablecue_formats: the project's data files, read and written in one place (the reference CSV
-# of DESIGN §12). Above core (it uses core's types), below daemon and tools, which both read
+# of docs/interfaces.md). Above core (it uses core's types), below daemon and tools, which both read
 # reference files: the daemon's playback must not depend on tools/.
 add_library(cablecue_formats STATIC src/reference_csv.cpp)
 target_include_directories(cablecue_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

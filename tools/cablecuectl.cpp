@@ -1,4 +1,5 @@
-// cablecuectl: the operator's command-line client of cablecued's command socket (DESIGN §7).
+// cablecuectl: the operator's command-line client of cablecued's command socket
+// (docs/architecture.md).
 //   cablecuectl [--socket PATH] [--json] status|enable|start|stop|park|fault-reset|reload|
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
 //               [--terminal-state-weight ...13] [--input-weight ...8] |

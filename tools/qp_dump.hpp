@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// QP dumps (DESIGN §12): one JSON file per OCP-QP, as the feedback phase solves it.
+/// QP dumps (docs/interfaces.md): one JSON file per OCP-QP, as the feedback phase solves it.
 ///
 ///   { "N": int, "x0": [..], "stages": [ { "A", "B", "b", "Q", "S", "R", "q", "r",
 ///                                         "idxbx", "lbx", "ubx", "idxbu", "lbu", "ubu" } ] }

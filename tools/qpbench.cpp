@@ -1,6 +1,6 @@
-// cablecue-qpbench [--json] [--repeat K] DIR…  (DESIGN §12): solves every dumped QP (*.json) in
-// the directories with the project's solver, K times each, and reports per QP and in total:
-// iterations, solve time (median over the repeats, thread CPU time) and time per iteration.
+// cablecue-qpbench [--json] [--repeat K] DIR…  (docs/interfaces.md): solves every dumped QP
+// (*.json) in the directories with the project's solver, K times each, and reports per QP and in
+// total: iterations, solve time (median over the repeats, thread CPU time) and time per iteration.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -42,7 +42,7 @@ struct QpResult {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Times the OCP-QP solver on QP dumps (DESIGN §12)", "cablecue-qpbench"};
+  CLI::App app{"Times the OCP-QP solver on QP dumps (docs/interfaces.md)", "cablecue-qpbench"};
   bool as_json = false;
   int repeat = 20;
   std::vector<std::string> dirs;

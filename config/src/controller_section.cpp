@@ -59,7 +59,7 @@ std::string vector_text(const Vector3& v) {
   return '[' + format_real(v.x()) + ", " + format_real(v.y()) + ", " + format_real(v.z()) + ']';
 }
 
-/// The platform held at rest at the neutral pose within the force bounds (DESIGN §4).
+/// The platform held at rest at the neutral pose within the force bounds (docs/controller.md).
 void validate_static_equilibrium(const control::ControllerSettings& s,
                                  const MachineParameters& machine, Validator& v) {
   const RobotModel model(machine);

@@ -59,16 +59,8 @@ void ControlCycle::publish_status() noexcept {
   s.tracking = tracking();
   s.drive_count = drives_;
   for (int i = 0; i < drives_; ++i) {
-    const drivers::DriveDiagnostics n = parts_.drives.diagnostics(i);
     DriveStatus& d = s.drives[static_cast<std::size_t>(i)];
-    d.node_id = n.node_id;
-    d.nmt = n.nmt;
-    d.power = n.power;
-    d.heartbeat_lost = n.heartbeat_lost;
-    d.pdo_timeout = n.pdo_timeout;
-    d.emcy_active = n.emcy_active;
-    d.emcy_code = n.emcy_code;
-    d.missing_tpdo1 = n.missing_tpdo1;
+    static_cast<drivers::DriveDiagnostics&>(d) = parts_.drives.diagnostics(i);
     d.cable_force_N = r.force_measured(i);
     d.torque_setpoint_Nm = r.torque(i);
   }

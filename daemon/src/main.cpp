@@ -1,5 +1,5 @@
-// cablecued: the real-time motion-cueing daemon (DESIGN §7). The main thread owns the signals
-// (SIGTERM/SIGINT → safe stop, then exit; SIGHUP → reload) through a signalfd; every other
+// cablecued: the real-time motion-cueing daemon (docs/architecture.md). The main thread owns the
+// signals (SIGTERM/SIGINT → safe stop, then exit; SIGHUP → reload) through a signalfd; every other
 // thread has them blocked.
 #include <poll.h>
 #include <signal.h>

@@ -14,6 +14,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include "cablecue/platform/clock.hpp"
 #include "linux_can_frame.hpp"
 
 namespace cablecue::drivers {
@@ -36,18 +37,8 @@ const char* to_string(OpenStatus status) {
 
 namespace {
 
-std::int64_t realtime_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-timespec to_timespec(std::int64_t ns) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);
-  return ts;
-}
+using platform::realtime_ns;
+using platform::to_timespec;
 
 }  // namespace
 

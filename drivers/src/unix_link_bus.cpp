@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include "cablecue/platform/clock.hpp"
 #include "linux_can_frame.hpp"
 
 namespace cablecue::drivers {
@@ -24,12 +25,8 @@ bool make_address(const std::string& path, sockaddr_un& addr) {
 }
 
 timespec remaining(std::int64_t deadline_ns) {
-  std::int64_t wait = deadline_ns - monotonic_ns();
-  if (wait < 0) wait = 0;
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(wait / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(wait % 1'000'000'000);
-  return ts;
+  const std::int64_t wait = deadline_ns - monotonic_ns();
+  return platform::to_timespec(wait > 0 ? wait : 0);
 }
 
 SendResult send_record(int fd, const can_frame& cf) {

@@ -1,6 +1,6 @@
-// Fuzz target: the UDP reference datagram parser (DESIGN §12), the per-sender sequence check and
-// the resampling of what is accepted. The input is one datagram or several concatenated (each
-// as long as its header's n says, the last one whatever is left), from senders chosen by the
+// Fuzz target: the UDP reference datagram parser (docs/interfaces.md), the per-sender sequence
+// check and the resampling of what is accepted. The input is one datagram or several concatenated
+// (each as long as its header's n says, the last one whatever is left), from senders chosen by the
 // top byte of their sequence numbers and arriving 20 ms apart. Every datagram is either rejected
 // with a status or parsed into finite, bounded samples that encode back to the same bytes.
 #include <cmath>

@@ -24,7 +24,7 @@ ALLOWED = {
     "formats": {"model", "control"},
     "drivers": {"model", "platform"},
     "config": {"model", "qp", "plant", "estimator", "control", "formats", "drivers"},
-    "emulation": {"model", "drivers", "platform"},
+    "emulation": {"model", "drivers"},
     "daemon": {"model", "qp", "estimator", "control", "formats", "drivers", "config", "platform"},
 }
 # Folder (relative to the root) → layer, longest prefix first.

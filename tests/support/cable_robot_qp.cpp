@@ -106,7 +106,7 @@ CableRobotQp make_cable_robot_qp(const CableRobotQpOptions& o) {
   sn.Q = 2.0 * StateMatrix(wxn);
   sn.q = 2.0 * (wxn * (out.x_bar[static_cast<std::size_t>(n)] - x_hat));
 
-  // State bounds (delta form): Table 2 and the rotational workspace of DESIGN §4.
+  // State bounds (delta form): Table 2 and the rotational workspace of docs/controller.md.
   State lo = State::Constant(-qp::kInfiniteBound), hi = State::Constant(qp::kInfiniteBound);
   lo.segment<3>(idx::kPosition) = cs.position_min;
   hi.segment<3>(idx::kPosition) = cs.position_max;

@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// GoogleTest side of the estimator harness: error statistics against the true state with the
-/// DESIGN §5 accuracy targets, and the `RecordedRun` fixture (one closed-loop run of the drives
-/// plant, recorded once per test program and shared by every test of the suite).
+/// docs/controller.md accuracy targets, and the `RecordedRun` fixture (one closed-loop run of the
+/// drives plant, recorded once per test program and shared by every test of the suite).
 
 #include <gtest/gtest.h>
 
@@ -44,7 +44,7 @@ struct ErrorStatistics {
         name, 1e3 * rms(position), kRadToDeg * rms(attitude), 1e3 * rms(velocity),
         kRadToDeg * rms(angular_velocity), n);
   }
-  void expect_targets() const {  // DESIGN §5
+  void expect_targets() const {  // docs/controller.md
     EXPECT_LE(rms(position), 1e-3);
     EXPECT_LE(kRadToDeg * rms(attitude), 0.05);
     EXPECT_LE(rms(velocity), 5e-3);

@@ -1,5 +1,5 @@
-// CiA 402 power state machine: statusword table (DESIGN §6), master controlword choice, drive
-// reaction, and the two driving each other to operation enabled and back.
+// CiA 402 power state machine: statusword table (docs/can-protocol.md), master controlword choice,
+// drive reaction, and the two driving each other to operation enabled and back.
 #include <gtest/gtest.h>
 
 #include "cablecue/drivers/cia402.hpp"

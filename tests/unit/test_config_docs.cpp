@@ -204,7 +204,7 @@ std::string documented_form(const std::string& path) {
 }
 
 /// A plain value of the default column as a list of scalar texts (one for a scalar), or nullopt
-/// when the cell is prose ("0.001 each", "DESIGN §6", "[1, …, 8]").
+/// when the cell is prose ("0.001 each", "docs/can-protocol.md", "[1, …, 8]").
 std::optional<std::vector<std::string>> plain_value(const std::string& cell) {
   std::string text = replace_all(without_backticks(cell), "−", "-");
   if (text == "\"\"") {

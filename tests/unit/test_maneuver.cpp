@@ -147,7 +147,8 @@ TEST(CarTrack, PureYawTurnAtConstantSpeedGivesLateralForceSpeedTimesYawRate) {
   const ReferenceSignal s = band_limited(track.motion());
   for (double t = 4.0; t <= 8.0; t += 0.5) {
     const Vector6 y = at(s, t, 100.0);
-    // DESIGN §3 sign: f = Rᵀ(g − a); the centripetal a_y = v ψ̇ (to the left) gives f_y = −v ψ̇.
+    // docs/conventions.md sign: f = Rᵀ(g − a); the centripetal a_y = v ψ̇ (to the left) gives f_y =
+    // −v ψ̇.
     EXPECT_NEAR(y(1), -speed * yaw_rate, 1e-6) << t;
     EXPECT_NEAR(y(0), 0.0, 1e-6);
     EXPECT_NEAR(y(2), -kG, 1e-6);

@@ -56,7 +56,7 @@ TEST_F(ModelTest, AtRestUprightSpecificForceIsMinusG) {
 }
 
 TEST_F(ModelTest, NeutralForceDistributionIsInsideDesignRange) {
-  // DESIGN §2: the distribution nearest to 5 kN lies in [2.8, 6.3] kN (one decimal).
+  // docs/machine.md: the distribution nearest to 5 kN lies in [2.8, 6.3] kN (one decimal).
   const State x = neutral_state();
   const ForceDistribution fd =
       distribute_forces(structure_matrix(model, x), static_wrench(model, x),

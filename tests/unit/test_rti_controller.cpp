@@ -81,8 +81,8 @@ TEST(RtiController, NewNeutralPositionIsReachedAndBadOnesRejected) {
 }
 
 TEST(RtiController, PaperUniformInputReferenceDrifts) {
-  // The paper's û = 5 kN is not a static equilibrium (DESIGN §4): the cost optimum is off the
-  // neutral pose. This documents by how much the platform drifts in 60 s.
+  // The paper's û = 5 kN is not a static equilibrium (docs/controller.md): the cost optimum is off
+  // the neutral pose. This documents by how much the platform drifts in 60 s.
   const MachineParameters machine = default_machine();
   control::ControllerSettings s = short_horizon();
   s.input_reference = control::InputReferenceMode::kUniform;

@@ -122,7 +122,7 @@ TEST_F(RecordedRun, RidesThroughFrameLoss) {
   EXPECT_EQ(five.filter_resets, 0u);
   EXPECT_LT(five.worst_position, 5e-3);
   EXPECT_LT(five.worst_velocity, 0.1);
-  // DESIGN §5's RMS targets, but the angular velocity's 0.2 deg/s.
+  // docs/controller.md's RMS targets, but the angular velocity's 0.2 deg/s.
   EXPECT_LE(five.errors.rms(five.errors.position), 1e-3);
   EXPECT_LE(kRadToDeg * five.errors.rms(five.errors.attitude), 0.05);
   EXPECT_LE(five.errors.rms(five.errors.velocity), 5e-3);

@@ -1,4 +1,5 @@
-// cablecue-maneuver: writes typical car and helicopter maneuvers as reference CSV (DESIGN §12).
+// cablecue-maneuver: writes typical car and helicopter maneuvers as reference CSV
+// (docs/interfaces.md).
 #include <iostream>
 
 #include "maneuver/maneuver_cli.hpp"

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Generator of typical car and helicopter maneuvers as reference signals (DESIGN §12 CSV):
+/// Generator of typical car and helicopter maneuvers as reference signals (docs/interfaces.md CSV):
 /// the specific force f = Rᵀ (g − a) and the angular velocity ω an IMU in the vehicle records,
 /// body frame ≈ platform frame (x forward, y left, z up; at rest f = (0, 0, −9.81)). Vehicle
 /// kinematics are generated first (speed, yaw rate, roll, pitch, vertical motion, …) and the

@@ -51,7 +51,7 @@ int run_maneuver_cli(int argc, const char* const* argv, std::ostream& out, std::
   CLI::App app{
       "Generates typical car and helicopter maneuvers as reference signals (specific force and\n"
       "angular velocity in the vehicle's body frame, band-limited to 10 Hz) in the reference\n"
-      "CSV format of DESIGN section 12.",
+      "CSV format of docs/interfaces.md.",
       kProgram};
   std::string type;
   std::string scenario;

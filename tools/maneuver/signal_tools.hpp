@@ -16,7 +16,7 @@ namespace cablecue::maneuver {
 /// at 10 Hz and attenuates by at least 80 dB from 12 Hz on.
 inline constexpr double kBandwidthHz = 10.0;
 inline constexpr double kStopbandHz = 12.0;
-inline constexpr double kStandardGravity = 9.81;  ///< |g| of DESIGN §3, m/s²
+inline constexpr double kStandardGravity = 9.81;  ///< |g| of docs/conventions.md, m/s²
 
 /// Raised-cosine step: 0 for x ≤ 0, 1 for x ≥ 1, (1 − cos πx)/2 in between (C¹, area ½ on [0, 1]).
 double smooth_step(double x);

@@ -1,11 +1,11 @@
 #pragma once
 /// @file
 /// Vehicle kinematics → inertial signal. The motion is described in the heading frame H (the world
-/// frame of DESIGN §3 turned by the yaw angle ψ about z: x forward and horizontal, y left, z up)
-/// and the body attitude by z-y'-x'' Euler angles, R = R_z(ψ) R_y(θ) R_x(φ). What an IMU on the
-/// vehicle records is the specific force f = Rᵀ (g − a), g = (0, 0, −9.81), and the body angular
-/// velocity ω (DESIGN §3; at rest f = (0, 0, −9.81)). Since g is vertical, ψ itself drops out of
-/// both.
+/// frame of docs/conventions.md turned by the yaw angle ψ about z: x forward and horizontal, y
+/// left, z up) and the body attitude by z-y'-x'' Euler angles, R = R_z(ψ) R_y(θ) R_x(φ). What an
+/// IMU on the vehicle records is the specific force f = Rᵀ (g − a), g = (0, 0, −9.81), and the body
+/// angular velocity ω (docs/conventions.md; at rest f = (0, 0, −9.81)). Since g is vertical, ψ
+/// itself drops out of both.
 
 #include <Eigen/Core>
 #include <cstddef>

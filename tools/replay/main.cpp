@@ -1,5 +1,5 @@
 // cablecue-replay: the controller in closed loop with the CVODES plant over a reference file,
-// faster than real time; writes the JSON summary of DESIGN §12.
+// faster than real time; writes the JSON summary of docs/interfaces.md.
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>

@@ -1,8 +1,9 @@
 #pragma once
 /// @file
-/// Offline closed-loop replay (DESIGN §12): the controller against a CVODES plant over a whole
-/// reference file, with the paper's evaluation (RMS of eq. 10 at the sampling instants, thread
-/// CPU time of the RTI phases, minimum over repetitions) and the plant-side violation counts.
+/// Offline closed-loop replay (docs/interfaces.md): the controller against a CVODES plant over a
+/// whole reference file, with the paper's evaluation (RMS of eq. 10 at the sampling instants,
+/// thread CPU time of the RTI phases, minimum over repetitions) and the plant-side violation
+/// counts.
 
 #include <filesystem>
 #include <functional>
@@ -41,9 +42,9 @@ struct ReplayOptions {
   std::function<void(double)> progress;
 };
 
-/// Runs the replay; returns the JSON summary of DESIGN §12 (plus extra keys), or sets `error`.
-/// Extra keys: `repeat`, `sqp_iterations` (0 for the washout), `output_weight` (the W_y of the
-/// MPC's cost; absent for the washout), `e_y_weight` (the W_y that weights e_y: always the
+/// Runs the replay; returns the JSON summary of docs/interfaces.md (plus extra keys), or sets
+/// `error`. Extra keys: `repeat`, `sqp_iterations` (0 for the washout), `output_weight` (the W_y of
+/// the MPC's cost; absent for the washout), `e_y_weight` (the W_y that weights e_y: always the
 /// configured one), `still_platform_rms` (a platform that does not move), `qp_iteration_ms`
 /// (feedback time per QP iteration: `overhead` and `mean` of a least-squares fit feedback =
 /// overhead + mean · iterations over the steps, `max` of (feedback − overhead) / iterations),

@@ -1,5 +1,5 @@
-// cablecue-send: streams a reference CSV (DESIGN §12) to cablecued's UDP reference input in real
-// time, as a vehicle simulation would: one sample per datagram, or with --horizon N the next N
+// cablecue-send: streams a reference CSV (docs/interfaces.md) to cablecued's UDP reference input in
+// real time, as a vehicle simulation would: one sample per datagram, or with --horizon N the next N
 // samples spaced --dt apart (the predicted horizon), at --rate-hz.
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -28,13 +28,6 @@ namespace {
 std::atomic<bool> g_stop{false};
 void on_signal(int) {
   g_stop.store(true);
-}
-
-timespec to_timespec(std::int64_t ns) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);
-  return ts;
 }
 
 }  // namespace
@@ -111,7 +104,7 @@ int main(int argc, char** argv) {
     if (sendto(fd, bytes.data(), size, 0, reinterpret_cast<const sockaddr*>(&to), sizeof(to)) !=
         static_cast<ssize_t>(size))
       ++errors;
-    const timespec next = to_timespec(start_ns + (k + 1) * period_ns);
+    const timespec next = platform::to_timespec(start_ns + (k + 1) * period_ns);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr) == EINTR &&
            !g_stop.load()) {
     }

@@ -3,7 +3,7 @@
 namespace cablecue {
 
 MachineParameters::MachineParameters() {
-  // Geometry of the MPI robot (DESIGN §2, tmpc commit 8c052b2).
+  // Geometry of the MPI robot (docs/machine.md, tmpc commit 8c052b2).
   outlets << -5.247, -5.246, 5.263, 5.267, 5.140, 5.148, -5.638, -5.636,  //
       7.865, 7.853, 7.581, 7.568, -6.415, -6.430, -6.503, -6.517,         //
       6.262, -1.035, 6.309, -0.486, 6.338, -0.458, 6.326, -0.969;

@@ -1,10 +1,10 @@
 #pragma once
 /// @file
 /// Section `can` → drivers::CanSettings (drivers/can_settings.hpp): the CAN link and the CANopen
-/// network, DESIGN §6. Every key is optional and defaults to the struct's value. Keys are the
-/// field names; a PDO is a map {cob_id_base, per_node, fields: [...]} and each mapped object a
-/// map {signal, index, subindex, type, scale} whose `type` (u8, i8, u16, i16, u32, i32) stands for
-/// the field's size_bytes and is_signed.
+/// network, docs/can-protocol.md. Every key is optional and defaults to the struct's value. Keys
+/// are the field names; a PDO is a map {cob_id_base, per_node, fields: [...]} and each mapped
+/// object a map {signal, index, subindex, type, scale} whose `type` (u8, i8, u16, i16, u32, i32)
+/// stands for the field's size_bytes and is_signed.
 ///
 /// Checked at load: value ranges, every PDO payload fits one classical CAN frame (8 bytes, the
 /// error names the PDO and its byte count), then drivers::validate() (ids unique, COB-IDs within

@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// Which configuration file a program reads (DESIGN §12: every program takes `--config FILE`).
+/// Which configuration file a program reads (docs/interfaces.md: every program takes `--config
+/// FILE`).
 ///
 /// Rule, in order:
 /// 1. `--config FILE` when given.

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The configuration entry point (DESIGN §12): `load_configuration("config/cablecue.yaml")`
+/// The configuration entry point (docs/interfaces.md): `load_configuration("config/cablecue.yaml")`
 /// reads the entry file and its includes (document.hpp), every known section with the strict
 /// reader (yaml_reader.hpp), and validates across fields and sections. Nothing is thrown: the
 /// result holds either the Configuration or every error found, each naming

@@ -2,7 +2,7 @@
 /// @file
 /// Section `controller` → ControllerSettings (core/controller_settings.hpp), with `qp:` →
 /// QpSettings. Every key is optional and defaults to the struct's value (paper Table 2,
-/// DESIGN §4). Weights are lists of the diagonal entries. `prediction` is one of
+/// docs/controller.md). Weights are lists of the diagonal entries. `prediction` is one of
 /// cablecue::control::kPredictorNames (core/reference_prediction.hpp).
 
 #include <array>

@@ -1,9 +1,9 @@
 #pragma once
 /// @file
-/// Live reload (SIGHUP, DESIGN §7): the settings that may change while the controller runs —
-/// weights and references (paper §3.2). A reload parses and validates the whole configuration
-/// with the same loader as start-up, then requires every other key to be unchanged: a file that
-/// changes e.g. `controller.horizon` is rejected whole, each change reported at its key
+/// Live reload (SIGHUP, docs/architecture.md): the settings that may change while the controller
+/// runs — weights and references (paper §3.2). A reload parses and validates the whole
+/// configuration with the same loader as start-up, then requires every other key to be unchanged: a
+/// file that changes e.g. `controller.horizon` is rejected whole, each change reported at its key
 /// ("cannot change while running (restart to apply): running 40, file 60").
 ///
 /// Parse off the real-time thread; hand the LiveSettings to the cycle at a cycle boundary.

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The operator command protocol (DESIGN §7, cablecuectl ↔ cablecued over a Unix stream
+/// The operator command protocol (docs/architecture.md, cablecuectl ↔ cablecued over a Unix stream
 /// socket): one JSON object per line each way.
 ///
 /// Requests: `{"command":"status"}`, `enable`, `start`, `stop`, `park`, `fault-reset`, `reload`,

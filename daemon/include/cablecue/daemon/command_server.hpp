@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The operator command socket (DESIGN §7): a Unix stream socket (mode 0660, group
+/// The operator command socket (docs/architecture.md): a Unix stream socket (mode 0660, group
 /// configurable) served on its own thread. Each connecting peer's credentials (SO_PEERCRED) are
 /// checked by a `PeerCredentialPolicy` (root always allowed, else an allow-list of uids and
 /// gids) before anything is read; a refused peer gets one error reply and is disconnected.

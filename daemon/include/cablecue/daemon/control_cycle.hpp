@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// One control cycle of cablecued (DESIGN §7), as a read → update → write step that the cycle
-/// thread calls once per period, over small named parts:
+/// One control cycle of cablecued (docs/architecture.md), as a read → update → write step that the
+/// cycle thread calls once per period, over small named parts:
 ///
 ///   requests (operator commands, weights, live settings) at the cycle boundary
 ///   → read: the winch drives (drivers::WinchDrives: SYNC, TPDOs within the window, SI units,
@@ -102,16 +102,8 @@ struct LatencySummary {
 };
 LatencySummary summarize(const LatencyHistogram& histogram);
 
-/// Per drive, for status.
-struct DriveStatus {
-  std::uint8_t node_id = 0;
-  std::uint8_t nmt = 0;    ///< canopen::NmtState
-  std::uint8_t power = 0;  ///< cia402::State
-  bool heartbeat_lost = false;
-  bool pdo_timeout = false;
-  bool emcy_active = false;
-  std::uint16_t emcy_code = 0;
-  std::uint64_t missing_tpdo1 = 0;
+/// Per drive, for status: the boundary's diagnostics and what the cycle measured and sent.
+struct DriveStatus : drivers::DriveDiagnostics {
   double cable_force_N = 0.0;
   double torque_setpoint_Nm = 0.0;
 };

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// cablecued as an object (DESIGN §7): builds every part from a validated Configuration, runs
-/// the cycle on its SCHED_FIFO thread and the non-real-time threads around it, and is the
+/// cablecued as an object (docs/architecture.md): builds every part from a validated Configuration,
+/// runs the cycle on its SCHED_FIFO thread and the non-real-time threads around it, and is the
 /// operator's CommandHandler.
 ///
 /// Threads:

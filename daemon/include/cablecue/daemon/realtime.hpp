@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// Real-time plumbing of the cycle thread (DESIGN §7): SCHED_FIFO on the calling thread only,
-/// verified; memory locked; stack pre-faulted; absolute sleeps on CLOCK_MONOTONIC; and
+/// Real-time plumbing of the cycle thread (docs/architecture.md): SCHED_FIFO on the calling thread
+/// only, verified; memory locked; stack pre-faulted; absolute sleeps on CLOCK_MONOTONIC; and
 /// statistics kept in constant memory (histograms with fixed bins, no allocation per sample).
 
 #include <array>

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// The reference datagram of DESIGN §12 (UDP, little-endian): a 32-byte header followed by n
-/// samples of (f_x, f_y, f_z, ω_x, ω_y, ω_z) as f64.
+/// The reference datagram of docs/interfaces.md (UDP, little-endian): a 32-byte header followed by
+/// n samples of (f_x, f_y, f_z, ω_x, ω_y, ω_z) as f64.
 ///
 /// | offset | type | field                                          |
 /// |--------|------|------------------------------------------------|

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// Reference input of the daemon (DESIGN §7, §12): where the cycle thread gets the (f, ω)
-/// reference it tracks.
+/// Reference input of the daemon (docs/architecture.md and docs/interfaces.md): where the cycle
+/// thread gets the (f, ω) reference it tracks.
 ///
 /// - `ReferenceInput`: a UDP socket (loopback by default) read on its own thread; datagrams from
 ///   senders on the allow-list, within the rate limit, that pass `parse_reference_datagram` and
@@ -195,8 +195,8 @@ class ReferenceInput {
 int resample_onto_grid(const ReferenceDatagram& datagram, double sample_time, double* out,
                        int max_columns) noexcept;
 
-/// A reference CSV file played back by the daemon (DESIGN §12 reference file), resampled onto
-/// the grid T at load. Step k is the control instant k·T after playback started.
+/// A reference CSV file played back by the daemon (docs/interfaces.md reference file), resampled
+/// onto the grid T at load. Step k is the control instant k·T after playback started.
 class ReferencePlayback {
  public:
   /// Reads `path` (a reference CSV), checks it against `bounds`, resamples onto T.

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// The daemon's state machine and safety supervisor (DESIGN §7): pure logic, stepped once per
-/// cycle with what the cycle observed; no I/O, no allocation, no exceptions.
+/// The daemon's state machine and safety supervisor (docs/architecture.md): pure logic, stepped
+/// once per cycle with what the cycle observed; no I/O, no allocation, no exceptions.
 ///
 ///   connecting → disabled → enabling → holding ⇄ running, running → stopping → holding,
 ///   holding → parking → disabled, and from any state: fault-stop → fault (or fault directly).

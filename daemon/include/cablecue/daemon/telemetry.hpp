@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// Telemetry (DESIGN §7): the cycle thread pushes one fixed-size `TelemetryRecord` per cycle
-/// into a lock-free single-producer single-consumer ring (never blocks, overflow counted); a
+/// Telemetry (docs/architecture.md): the cycle thread pushes one fixed-size `TelemetryRecord` per
+/// cycle into a lock-free single-producer single-consumer ring (never blocks, overflow counted); a
 /// writer thread stores the records in CSV or binary log files, rotated by size and count, mode
 /// 0640, and optionally streams them as JSON over UDP (one object per datagram, flat keys, the
 /// form PlotJuggler's "UDP server / JSON" source reads; `time_s` is the timestamp field).

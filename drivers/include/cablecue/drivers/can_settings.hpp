@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// Settings of the CAN link and the CANopen network (config key `can`), defaults from DESIGN §6.
+/// Settings of the CAN link and the CANopen network (config key `can`), defaults from
+/// docs/can-protocol.md.
 
 #include <array>
 #include <cstdint>
@@ -58,7 +59,7 @@ struct PdoLayout {
   }
 };
 
-/// Optional IMU on the platform sending two PDOs (DESIGN §5).
+/// Optional IMU on the platform sending two PDOs (docs/controller.md).
 struct ImuSettings {
   bool enabled = false;
   PdoLayout accel;            ///< default 0x18A: 3 × i16, 0.001 m/s² per count

@@ -1,7 +1,8 @@
 #pragma once
 /// @file
-/// CANopen CiA 301 messages used by cablecue (DESIGN §6): NMT, SYNC, heartbeat, expedited SDO,
-/// EMCY, and PDOs encoded from a configured mapping. Pure functions on frames; no allocation.
+/// CANopen CiA 301 messages used by cablecue (docs/can-protocol.md): NMT, SYNC, heartbeat,
+/// expedited SDO, EMCY, and PDOs encoded from a configured mapping. Pure functions on frames; no
+/// allocation.
 
 #include <array>
 #include <cstdint>

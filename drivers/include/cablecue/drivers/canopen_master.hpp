@@ -1,8 +1,9 @@
 #pragma once
 /// @file
-/// CANopen master of the winch drives (DESIGN §6–7): start-up over NMT and SDO, then per cycle
-/// SYNC → collect TPDOs in a bounded window → RPDO torque setpoints, with heartbeat supervision,
-/// EMCY decoding and the CiA 402 power state machine per drive.
+/// CANopen master of the winch drives (docs/can-protocol.md and docs/architecture.md): start-up
+/// over NMT and SDO, then per cycle SYNC → collect TPDOs in a bounded window → RPDO torque
+/// setpoints, with heartbeat supervision, EMCY decoding and the CiA 402 power state machine per
+/// drive.
 ///
 /// Set-up calls (`start_up`, `sdo_*`) block and are for the non-real-time start-up. The per-cycle
 /// calls (`begin_cycle`, `collect`, `send_setpoints`, `request_*`) never allocate, throw or log.
@@ -27,7 +28,7 @@ struct DriveFeedback {
   double velocity_counts_s = 0.0;
   double torque_actual_permille = 0.0;
   double cable_force_N = 0.0;  ///< as read (its plausibility is the estimator's to judge)
-  bool tpdo1_fresh = false;     ///< received in this cycle's window
+  bool tpdo1_fresh = false;    ///< received in this cycle's window
   bool tpdo2_fresh = false;
   std::int64_t tpdo1_time_ns = 0;  ///< reception time (bus clock)
   std::int64_t tpdo2_time_ns = 0;

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// CiA 402 power state machine (DESIGN §6): statusword decoding, the master's choice of the next
-/// controlword (one transition per cycle) and the drive's reaction to a controlword.
+/// CiA 402 power state machine (docs/can-protocol.md): statusword decoding, the master's choice of
+/// the next controlword (one transition per cycle) and the drive's reaction to a controlword.
 
 #include <cstdint>
 
@@ -39,7 +39,7 @@ inline constexpr std::uint16_t kRemote = 0x0200;
 inline constexpr std::uint16_t kTargetReached = 0x0400;
 }  // namespace statusword
 
-/// State from a statusword (mask/value table of DESIGN §6).
+/// State from a statusword (mask/value table of docs/can-protocol.md).
 State decode_statusword(std::uint16_t statusword);
 /// The drive's statusword pattern for `state` (with the remote bit, voltage-enabled where
 /// powered).

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Reference signal files (DESIGN §12): `#` comment lines, the header
+/// Reference signal files (docs/interfaces.md): `#` comment lines, the header
 /// `t,f_x,f_y,f_z,omega_x,omega_y,omega_z`, then one row per sample: t in s, strictly increasing
 /// with any spacing, the specific force f in m/s² and the angular velocity ω in rad/s, platform
 /// frame. The one reader and writer of the format, for the replay, the sender, the daemon's

@@ -28,14 +28,14 @@ struct SafetySettings {
   double force_margin =
       200.0;  ///< N beyond the machine's cable force limits → cable_force_out_of_bounds
   /// Cycles after the drives reach operation enabled before the force bounds are checked: the
-  /// brakes open and the preload takes over from the forces they held (HIL: 3 cycles).
+  /// brakes open and the preload takes over from the forces they held, which takes a few cycles.
   int force_check_delay_cycles = 5;
   /// The controlled stop's ramp (key `safety.controlled_stop`; `enabled` is
   /// SupervisorSettings::controlled_stop).
   control::ControlledStopSettings controlled_stop;
   Vector3 park_position{0.0, 0.0, 1.2};  ///< m, where `park` brings the platform
-  /// m: parked when at rest this near the park pose. The MPC has no integral action: on the
-  /// drives plant it settles 13 mm from the park pose with the positioning weights (HIL).
+  /// m: parked when at rest this near the park pose. The MPC has no integral action, so it
+  /// settles a little off the pose it is sent to (docs/configuration.md gives the offset).
   double park_tolerance = 0.03;
 };
 
@@ -48,8 +48,8 @@ struct DaemonSettings {
   /// position box. Default: the position of cablecue::neutral_state()'s default argument.
   Vector3 calibration_position{0.0, 0.0, 2.5};
   /// Key `daemon.enable_at_start`: enable the drives as soon as they are configured, so the
-  /// service reports READY once the platform is held at the neutral pose (DESIGN §7). False:
-  /// READY once the drives are configured (disabled); the operator enables them.
+  /// service reports READY once the platform is held at the neutral pose (docs/architecture.md).
+  /// False: READY once the drives are configured (disabled); the operator enables them.
   bool enable_at_start = true;
   ReferenceSettings reference;    ///< key `daemon.reference`
   TelemetrySettings telemetry;    ///< key `daemon.telemetry`

@@ -72,7 +72,7 @@ std::string validate(const ReferenceShaperSettings& settings);
 
 /// Where the reference the controller tracks comes from.
 enum class ReferenceSourceKind : std::uint8_t {
-  kUdp,       ///< datagrams of DESIGN §12 (the daemon's ReferenceInput)
+  kUdp,       ///< datagrams of docs/interfaces.md (the daemon's ReferenceInput)
   kPlayback,  ///< a reference CSV file played by the daemon (ReferencePlayback)
 };
 

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Settings of the MPC motion-cueing controller (config key `controller`), paper Table 2 plus
-/// the two changes of DESIGN §4. Forces in the OCP are in kN (names say so).
+/// the two changes of docs/controller.md. Forces in the OCP are in kN (names say so).
 
 #include <string>
 
@@ -11,7 +11,7 @@
 
 namespace cablecue::control {
 
-/// Which û the cost tracks (DESIGN §4).
+/// Which û the cost tracks (docs/controller.md).
 enum class InputReferenceMode {
   kStaticEquilibrium,  ///< static force distribution at the neutral pose nearest to the uniform
                        ///< value
@@ -38,7 +38,7 @@ struct ControllerSettings {
   double cable_force_min_kN = 1.0;
   double cable_force_max_kN = 9.0;
 
-  /// Rotational workspace bounds on the quaternion vector part (DESIGN §4), k = 1 … N.
+  /// Rotational workspace bounds on the quaternion vector part (docs/controller.md), k = 1 … N.
   bool rotational_workspace = true;
   Vector3 attitude_max_deg{40.0, 40.0, 5.0};  ///< roll, pitch, yaw; bound |q_i| ≤ sin(θ_i/2)
 

@@ -7,9 +7,10 @@
 ///    the new state nor the newest reference;
 ///  - `feedback(x0)`: initial-value embedding, the reference-dependent gradient, the QP solve,
 ///    and the update of the trajectory; returns u_0.
-/// The OCP is the paper's eq. (7)–(9) with Table 2 defaults and the two changes of DESIGN §4
-/// (rotational-workspace bounds on the quaternion's vector part, û at the static equilibrium),
-/// both switchable in `ControllerSettings`. Forces are in kN inside the QP and in N outside.
+/// The OCP is the paper's eq. (7)–(9) with Table 2 defaults and the two changes of
+/// docs/controller.md (rotational-workspace bounds on the quaternion's vector part, û at the static
+/// equilibrium), both switchable in `ControllerSettings`. Forces are in kN inside the QP and in N
+/// outside.
 ///
 /// All memory is sized in the constructor; prepare(), feedback(), set_reference() and
 /// set_weights() allocate nothing and throw nothing.

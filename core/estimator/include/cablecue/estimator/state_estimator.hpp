@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// State estimation (DESIGN §5): the platform state [r, q, v, ω] from the eight winch encoders
-/// (positions and velocities), the eight pulley load cells and, optionally, an IMU.
+/// State estimation (docs/controller.md): the platform state [r, q, v, ω] from the eight winch
+/// encoders (positions and velocities), the eight pulley load cells and, optionally, an IMU.
 ///
 /// Each cycle `StateEstimator::update()`
 ///  1. converts the motor angles and velocities to cable lengths and length rates with the
@@ -120,8 +120,8 @@ struct EstimatorSettings {
 /// nullptr when every setting is in range, otherwise the name of the first offending key.
 const char* find_invalid_setting(const EstimatorSettings& settings);
 
-/// What the estimator reads in one cycle: the winches (DESIGN §6 TPDO contents, in SI units)
-/// and the optional IMU. Cables whose bit is clear in `winches.fresh` are not used (their
+/// What the estimator reads in one cycle: the winches (docs/can-protocol.md TPDO contents, in SI
+/// units) and the optional IMU. Cables whose bit is clear in `winches.fresh` are not used (their
 /// frames were lost). `winches.time` is when the readings were taken (the SYNC time); NaN: the
 /// estimator assumes sample_time per cycle. With it, a late cycle does not look like an
 /// encoder fault.

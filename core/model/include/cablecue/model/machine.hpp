@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Parameters of the machine: platform, cable geometry, winches, cables and limits.
-/// Defaults are the MPI Cable Robot Simulator (DESIGN §2, paper Tables 1 and 2).
+/// Defaults are the MPI Cable Robot Simulator (docs/machine.md, paper Tables 1 and 2).
 
 #include "cablecue/model/types.hpp"
 
@@ -52,7 +52,7 @@ struct MachineParameters {
   MachineParameters();
 };
 
-/// The default machine (MPI Cable Robot Simulator, geometry of DESIGN §2).
+/// The default machine (MPI Cable Robot Simulator, geometry of docs/machine.md).
 MachineParameters default_machine();
 
 }  // namespace cablecue

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// The paper's rigid-body cable-robot model, eq. (2) and (5)–(6), with analytic derivatives.
-/// Inputs are cable tensions in N; states and outputs in SI (DESIGN §3).
+/// Inputs are cable tensions in N; states and outputs in SI (docs/conventions.md).
 /// All functions work on fixed-size types and never allocate.
 
 #include "cablecue/model/machine.hpp"
@@ -53,7 +53,9 @@ void output_jacobian(const RobotModel& model, const State& x, const Input& u, Ou
 /// nothing moves. Every rest reference (predictor, controller, reference shaper, replay's
 /// still-platform baseline) is this one value, so a configured gravity reaches all of them.
 Output rest_output(const Vector3& gravity);
-inline Output rest_output(const RobotModel& model) { return rest_output(model.gravity); }
+inline Output rest_output(const RobotModel& model) {
+  return rest_output(model.gravity);
+}
 
 /// The neutral pose: position (0, 0, 2.5) m by default, upright, at rest.
 State neutral_state(const Vector3& position = Vector3{0.0, 0.0, 2.5});

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Dimensions and fixed-size linear-algebra types of the cable-robot problem (DESIGN §3).
+/// Dimensions and fixed-size linear-algebra types of the cable-robot problem (docs/conventions.md).
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>

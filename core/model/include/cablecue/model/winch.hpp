@@ -1,8 +1,9 @@
 #pragma once
 /// @file
-/// The winch model shared by the daemon, the drive emulator and the replay plant (DESIGN §5–§7):
-/// encoder counts ↔ motor angle ↔ cable length, and cable force ↔ motor torque with inertia and
-/// friction feed-forward, limits and the CiA 402 ‰-of-rated-torque scaling.
+/// The winch model shared by the daemon, the drive emulator and the replay plant
+/// (docs/machine.md, docs/architecture.md): encoder counts ↔ motor angle ↔ cable length, and cable
+/// force ↔ motor torque with inertia and friction feed-forward, limits and the CiA 402
+/// ‰-of-rated-torque scaling.
 ///
 /// Sign conventions
 /// - θ is the MOTOR angle as the drive's encoder counts it (rad, counts = θ · cpr / 2π).
@@ -37,7 +38,7 @@ inline double motor_angle_per_count(const WinchParameters& parameters) {
   return 2.0 * std::numbers::pi / parameters.encoder_counts_per_rev;
 }
 
-/// Per-cable calibration of the length measurement, found at a known pose (DESIGN §5).
+/// Per-cable calibration of the length measurement, found at a known pose (docs/controller.md).
 struct WinchCalibration {
   Input length_offset = Input::Zero();  ///< l_i0: cable length at the calibration angle, m
   Input angle_offset = Input::Zero();   ///< θ_i0: motor angle at the calibration pose, rad

@@ -1,12 +1,12 @@
 #pragma once
 /// @file
-/// Higher-fidelity verification plant (DESIGN §8): the platform rigid body (13 states) driven by
-/// eight winches (motor angle and rate each: 16 states) through elastic, damped cables, integrated
-/// by CVODES BDF with a dense Newton solver (the cable–winch modes make it stiff). Input: motor
-/// torques (N m, positive pulls the cable in, see winch.hpp), limited and optionally quantized.
-/// Output: what the drives and load cells would report (DESIGN §5–§6) as WinchMeasurements in SI
-/// units, with encoder quantization (whole counts), torque quantization (whole ‰ of rated
-/// torque), force-sensor noise and bias, and fault hooks for the drive emulator.
+/// Higher-fidelity verification plant (docs/machine.md): the platform rigid body (13 states) driven
+/// by eight winches (motor angle and rate each: 16 states) through elastic, damped cables,
+/// integrated by CVODES BDF with a dense Newton solver (the cable–winch modes make it stiff).
+/// Input: motor torques (N m, positive pulls the cable in, see winch.hpp), limited and optionally
+/// quantized. Output: what the drives and load cells would report (docs/can-protocol.md) as
+/// WinchMeasurements in SI units, with encoder quantization (whole counts), torque quantization
+/// (whole ‰ of rated torque), force-sensor noise and bias, and fault hooks for the drive emulator.
 ///
 /// Model, cable i (L_i = ‖l_i‖ the geometric length, λ_i the unstretched length):
 ///   λ_i(θ_i)  = λ_i* + s_i r (θ_i − θ_i*) / G     (θ_i*, λ_i* set at reset)

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Settings of the verification plants (config key `plant`, DESIGN §8).
+/// Settings of the verification plants (config key `plant`, docs/machine.md).
 
 #include <cstdint>
 

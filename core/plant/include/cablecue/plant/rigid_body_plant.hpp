@@ -2,9 +2,9 @@
 /// @file
 /// High-accuracy verification plant: the paper's rigid-body model, eq. (2), integrated by SUNDIALS
 /// CVODES (Adams–Moulton, fixed-point iteration) with piecewise-constant cable tensions over each
-/// step (DESIGN §8). The CVODES memory is created once and re-initialised at every step, because
-/// the input jumps there. The quaternion is left as integrated (no normalisation); its norm is
-/// reported so that callers can check the integration.
+/// step (docs/machine.md). The CVODES memory is created once and re-initialised at every step,
+/// because the input jumps there. The quaternion is left as integrated (no normalisation); its norm
+/// is reported so that callers can check the integration.
 
 #include <memory>
 

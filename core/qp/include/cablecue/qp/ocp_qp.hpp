@@ -1,13 +1,14 @@
 #pragma once
 /// @file
-/// The structured optimal-control QP (OCP-QP) solved in the feedback phase (DESIGN §4, §12):
+/// The structured optimal-control QP (OCP-QP) solved in the feedback phase (docs/controller.md and
+/// docs/interfaces.md):
 ///
 ///   min  Σ_{k=0}^{N} ½[x_k;u_k]ᵀ[Q_k S_kᵀ; S_k R_k][x_k;u_k] + q_kᵀx_k + r_kᵀu_k
 ///   s.t. x_0 = x0 (fixed: initial-value embedding),
 ///        x_{k+1} = A_k x_k + B_k u_k + b_k,            k = 0 … N−1,
 ///        lbx_k ≤ x_k[idxbx_k] ≤ ubx_k,  lbu_k ≤ u_k[idxbu_k] ≤ ubu_k.
 ///
-/// Stage N has no input (nu_N = 0). The same conventions as the QP dump of DESIGN §12.
+/// Stage N has no input (nu_N = 0). The same conventions as the QP dump of docs/interfaces.md.
 /// Dimensions are fixed at set-up (`OcpQpDims`); the data (`OcpQp`) are preallocated from them
 /// and overwritten in place each sample. Bounds with |value| ≥ `kInfiniteBound` are absent.
 /// Soft state bounds (slacks with L1/L2 penalties, HPIPM's idxs/Zl/zl) have their layout

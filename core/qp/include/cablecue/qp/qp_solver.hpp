@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// Primal-dual interior-point solver for the OCP-QP of `ocp_qp.hpp` (DESIGN §4; the role HPMPC
-/// plays in the paper): Mehrotra predictor–corrector, Newton systems by a square-root Riccati
+/// Primal-dual interior-point solver for the OCP-QP of `ocp_qp.hpp` (docs/controller.md; the role
+/// HPMPC plays in the paper): Mehrotra predictor–corrector, Newton systems by a square-root Riccati
 /// recursion (linear in N), x0 eliminated, box bounds on chosen states and inputs.
 ///
 /// Model/data split as in HPIPM: the solver is built once for the dimensions (all memory is
