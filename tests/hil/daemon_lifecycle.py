@@ -220,8 +220,17 @@ def main():
         py = subprocess.Popen([sys.executable, send_reference.__file__, a.maneuver,
                                "--port", str(a.port), "--duration", "1.5"],
                               stderr=subprocess.PIPE, text=True)
-        time.sleep(1.0)
+        # Wait on the daemon's answer, not on time: under UML the interpreter alone can take
+        # longer than a second to start, so poll while the sender runs.
         s = d.status()
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
+            s = d.status()
+            if s.get("state") == "running" and not s["reference"]["stale"]:
+                break
+            if py.poll() is not None:
+                break
+            time.sleep(0.05)
         check(s.get("state") == "running" and not s["reference"]["stale"],
               "tools/send_reference.py: running on its reference (phase %s, stale %s)"
               % (s["reference"].get("phase"), s["reference"].get("stale")))
