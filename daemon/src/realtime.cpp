@@ -25,13 +25,6 @@ __attribute__((noinline)) void touch_stack(int kib) {
 
 }  // namespace
 
-std::int64_t monotonic_ns() {
-  return platform::monotonic_ns();
-}
-std::int64_t thread_cpu_ns() {
-  return platform::thread_cpu_ns();
-}
-
 void sleep_until_ns(std::int64_t t_ns) {
   const timespec ts = platform::to_timespec(t_ns);
   while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {

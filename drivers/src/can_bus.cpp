@@ -59,8 +59,6 @@ BusErrorInfo decode_error_frame(std::uint32_t error_class,
   return info;
 }
 
-std::int64_t monotonic_ns() { return platform::monotonic_ns(); }
-
 void account_send(BusStatistics& stats, BusState& state, SendResult result,
                   std::uint32_t down_after) {
   switch (result) {

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "cablecue/config/realtime_settings.hpp"
+#include "cablecue/platform/clock.hpp"
 
 namespace cablecue::daemon {
 
@@ -26,10 +27,9 @@ struct RealtimeSetup {
 /// Not real-time itself (call before the loop).
 RealtimeSetup prepare_realtime_thread(const RealtimeSettings& settings);
 
-/// Monotonic time, ns.
-std::int64_t monotonic_ns();
-/// CPU time of the calling thread, ns.
-std::int64_t thread_cpu_ns();
+/// Monotonic time and the calling thread's CPU time, ns: the program's one clock helper.
+using platform::monotonic_ns;
+using platform::thread_cpu_ns;
 /// Sleeps until the absolute CLOCK_MONOTONIC time `t_ns` (restarts on EINTR).
 void sleep_until_ns(std::int64_t t_ns);
 

@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <span>
 
+#include "cablecue/platform/clock.hpp"
+
 namespace cablecue::drivers {
 
 /// One classical CAN frame (at most 8 data bytes).
@@ -90,8 +92,8 @@ struct BusErrorInfo {
 /// Decodes a raw SocketCAN error frame: `error_class` is can_id & CAN_ERR_MASK, `data` its payload.
 BusErrorInfo decode_error_frame(std::uint32_t error_class, const std::array<std::uint8_t, 8>& data);
 
-/// CLOCK_MONOTONIC in nanoseconds.
-std::int64_t monotonic_ns();
+/// CLOCK_MONOTONIC in nanoseconds: the program's one clock helper.
+using platform::monotonic_ns;
 
 /// Abstract CAN endpoint.
 class CanBus {
