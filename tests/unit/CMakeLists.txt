@@ -59,8 +59,11 @@ cablecue_add_test(test_reference_csv unit SOURCES test_reference_csv.cpp LIBS ca
 cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_realtime unit SOURCES test_realtime.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_allocation_counter unit
+  SOURCES test_allocation_counter.cpp ../support/allocation_counter.cpp LIBS Eigen3::Eigen)
 cablecue_add_test(test_control_cycle unit
-  SOURCES test_control_cycle.cpp ../support/allocation_counter.cpp LIBS cablecue_daemon cablecue_sim)
+  SOURCES test_control_cycle.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_daemon cablecue_sim cablecue_config)
 add_test(NAME test_cablecued_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cablecued_cli.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(test_cablecued_cli PROPERTIES LABELS unit TIMEOUT 120)
