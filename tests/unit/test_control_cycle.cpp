@@ -1,24 +1,23 @@
-// The daemon's control cycle against the emulated drives (cablecue-sim's DriveSimulator on a
-// unix link, in a thread of its own), in real time at 50 ms: the life cycle connecting →
-// disabled → enabling → holding → running (played-back maneuver) → stopping → holding →
-// disabled, acknowledgements of requests, and no heap allocation on the cycle's thread once
-// holding is reached.
+// The daemon's control cycle against the emulated drives (cablecue-sim's DriveSimulator with
+// its CVODES plant) on a fake CAN network with a simulated clock: the cycle's 50 ms periods, the
+// TPDO window and the drives' watchdogs all run on that clock, so the tests are deterministic and
+// pass alike on a slow or loaded machine and under sanitizers (real time is the HIL suite's). The
+// rig uses the shipped configuration (config/cablecue.yaml: predictor, TPDO window, safety
+// settings), with a played-back maneuver as the reference. Covered: the life cycle connecting →
+// disabled → enabling → holding → running → stopping → holding → disabled, acknowledgements of
+// requests, overruns, faults and their reactions, and no heap allocation on the cycle's thread in
+// any state once holding is reached.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
 
-#include <atomic>
-#include <condition_variable>
 #include <filesystem>
-#include <mutex>
-#include <optional>
-#include <thread>
 
 #include "../support/allocation_counter.hpp"
+#include "cablecue/config/configuration.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
-#include "cablecue/drivers/unix_link_bus.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
 #include "cablecue/model/machine.hpp"
-#include "cablecue/plant/plant_settings.hpp"
 #include "drive_simulator.hpp"
 
 namespace cablecue::daemon {
@@ -26,71 +25,28 @@ namespace {
 
 constexpr std::int64_t kPeriodNs = 50'000'000;
 
-/// The emulated drives on the hub side of a unix link, served by their own thread.
-class SimulatorThread {
- public:
-  SimulatorThread(const std::string& path, const drivers::CanSettings& can,
-                  const MachineParameters& machine) {
-    EXPECT_EQ(hub_.open(path), drivers::OpenStatus::kOk);
-    sim_ = std::make_unique<sim::DriveSimulator>(hub_, can, machine, plant::PlantSettings{},
-                                                 sim::SimulatorOptions{});
-    sim_->start(hub_.now_ns());
-    thread_ = std::thread([this] {
-      std::array<drivers::CanFrame, 64> frames;
-      while (!stop_.load()) {
-        const std::int64_t deadline = std::min(sim_->next_wakeup(), hub_.now_ns() + 5'000'000);
-        const std::size_t n = hub_.receive(deadline, frames);
-        const std::int64_t now = hub_.now_ns();
-        for (std::size_t i = 0; i < n; ++i) sim_->handle(frames[i], now);
-        sim_->tick(now);
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (command_ && !reply_) {
-          reply_ = sim_->command(*command_, now);
-          replied_.notify_all();
-        }
-      }
-    });
-  }
-  /// One of cablecue-sim's control commands, executed in the simulator's thread; its reply.
-  std::string command(const std::string& line) {
-    std::unique_lock<std::mutex> lock(mutex_);
-    command_ = line;
-    reply_.reset();
-    replied_.wait(lock, [this] { return reply_.has_value(); });
-    std::string r = *reply_;
-    command_.reset();
-    return r;
-  }
-  ~SimulatorThread() {
-    stop_ = true;
-    thread_.join();
-  }
-  const plant::DrivesPlant& plant() const { return sim_->plant(); }
-
- private:
-  drivers::UnixLinkHub hub_;
-  std::unique_ptr<sim::DriveSimulator> sim_;
-  std::atomic<bool> stop_{false};
-  std::mutex mutex_;
-  std::condition_variable replied_;
-  std::optional<std::string> command_, reply_;
-  std::thread thread_;
-};
+config::Configuration shipped_configuration() {
+  const auto result = config::load_configuration(std::filesystem::path(CABLECUE_SOURCE_DIR) /
+                                                 "config/cablecue.yaml");
+  EXPECT_TRUE(result.ok()) << result.error_text();
+  return result.value();
+}
 
 struct CycleRig {
-  MachineParameters machine = default_machine();
-  drivers::CanSettings can;
-  control::ControllerSettings controller;
-  estimator::EstimatorSettings estimator_settings;
-  DaemonSettings settings;
-  std::string link = "@cablecue-test-cycle-" + std::to_string(getpid());
-  std::unique_ptr<SimulatorThread> sim;
-  drivers::UnixLinkBus bus;
+  config::Configuration cfg = shipped_configuration();
+  MachineParameters& machine = cfg.machine;
+  drivers::CanSettings& can = cfg.can;
+  control::ControllerSettings& controller = cfg.controller;
+  DaemonSettings& settings = cfg.daemon;
+  emulation::FakeCanNetwork network{4096};
+  emulation::FakeCanBus& bus = network.add_endpoint();
+  emulation::FakeCanBus& drives_bus = network.add_endpoint();
+  std::unique_ptr<sim::DriveSimulator> sim;
   std::unique_ptr<drivers::CanopenMaster> master;
   std::unique_ptr<drivers::WinchDrives> drives;
   std::unique_ptr<estimator::StateEstimator> estimator;
   std::unique_ptr<control::RtiController> mpc;
-  std::unique_ptr<control::ReferencePredictor> predictor = control::make_predictor("oracle");
+  std::unique_ptr<control::ReferencePredictor> predictor;
   std::unique_ptr<ReferenceShaper> shaper;
   ReferencePlayback playback;
   std::unique_ptr<TelemetryWriter> telemetry;
@@ -98,29 +54,40 @@ struct CycleRig {
   std::int64_t release = 0;
 
   CycleRig() {
-    can.tpdo_window_us = 20000;  // the test machine may be busy: the emulator is not real time
-#ifdef CABLECUE_SANITIZED
-    // Sanitizers make the cycle several times slower than its 50 ms period on a shared machine:
-    // overruns are then the instrumentation's, not the code's; they must not stop the test.
-    settings.safety.overrun_cycles = 1000000;
-#endif
-    sim = std::make_unique<SimulatorThread>(link, can, machine);
-    EXPECT_EQ(bus.open(link), drivers::OpenStatus::kOk);
+    // The emulated drives stand for other processes: what they allocate is not the cycle's.
+    sim = std::make_unique<sim::DriveSimulator>(drives_bus, can, machine, cfg.plant,
+                                                sim::SimulatorOptions{});
+    drives_bus.set_handler([this](const drivers::CanFrame& f) {
+      testing::AllocationPause pause;
+      sim->handle(f, network.now_ns());
+    });
+    network.add_ticker([this](std::int64_t now) {
+      testing::AllocationPause pause;
+      sim->tick(now);
+    });
+    sim->start(network.now_ns());
     master = std::make_unique<drivers::CanopenMaster>(
         bus, drivers::with_torque_limit(can, machine.winch));
     drives = std::make_unique<drivers::WinchDrives>(bus, *master, machine.winch);
-    estimator = std::make_unique<estimator::StateEstimator>(machine, estimator_settings);
+    estimator = std::make_unique<estimator::StateEstimator>(machine, cfg.estimator);
     mpc = std::make_unique<control::RtiController>(machine, controller);
+    predictor = control::make_predictor(controller.prediction, controller.sample_time,
+                                        rest_output(machine.gravity));
+    EXPECT_TRUE(predictor) << controller.prediction;
+    // As the daemon builds it (daemon.cpp).
     ReferenceShaperSettings shaping;
-    shaping.fade_time = 0.5;
-    shaping.horizon_columns = controller.horizon + 1;
+    shaping.sample_time = controller.sample_time;
+    shaping.fade_time = settings.reference.fade_time;
+    shaping.horizon_columns = mpc->horizon() + 1;
+    shaping.history_columns = std::max(1, predictor->history_length());
+    shaping.neutral = rest_output(machine.gravity);
     shaper = std::make_unique<ReferenceShaper>(shaping);
     std::string error;
     EXPECT_TRUE(playback.load(
         std::filesystem::path(CABLECUE_SOURCE_DIR) / "data/maneuvers/car_double-lane-change.csv",
-        controller.sample_time, ReferenceBounds{}, false, controller.horizon + 1, error))
+        controller.sample_time, settings.reference.input.bounds, false, mpc->horizon() + 1, error))
         << error;
-    TelemetrySettings ts;
+    TelemetrySettings ts = settings.telemetry;
     ts.directory = std::filesystem::temp_directory_path() /
                    ("cablecue-test-cycle-" + std::to_string(getpid()));
     telemetry = std::make_unique<TelemetryWriter>(ts);
@@ -128,18 +95,20 @@ struct CycleRig {
     CycleParts parts{*drives, *estimator, *mpc,      *predictor,
                      *shaper, nullptr,    &playback, telemetry.get()};
     cycle = std::make_unique<ControlCycle>(parts, machine, settings);
-    release = monotonic_ns() + kPeriodNs;
+    release = network.now_ns() + kPeriodNs;
   }
   ~CycleRig() {
     telemetry->stop();
     std::filesystem::remove_all(telemetry->settings().directory);
   }
 
-  /// One period in real time, as the daemon's cycle thread runs it.
-  bool step() {
-    sleep_until_ns(release);
-    const bool more = cycle->run(release, monotonic_ns());
-    release = cycle->next_release(release, monotonic_ns(), kPeriodNs);
+  /// One period on the simulated clock, as the daemon's cycle thread runs it; `work_ns` is how
+  /// long the cycle's work takes on that clock (0: none; more than a period: an overrun).
+  bool step(std::int64_t work_ns = 0) {
+    if (network.now_ns() < release) network.advance_to(release);
+    const bool more = cycle->run(release, network.now_ns());
+    if (work_ns > 0) network.advance_to(network.now_ns() + work_ns);
+    release = cycle->next_release(release, network.now_ns(), kPeriodNs);
     return more;
   }
   /// Steps until `state` (true) or `max_cycles` pass (false).
@@ -157,6 +126,12 @@ struct CycleRig {
     r.id = id;
     ASSERT_TRUE(cycle->post(r));
   }
+  /// Cycles in `seconds`.
+  int cycles(double seconds) const {
+    return static_cast<int>(std::lround(seconds / controller.sample_time));
+  }
+  /// One of cablecue-sim's control commands, at the simulated time; its reply.
+  std::string command(const std::string& line) { return sim->command(line, network.now_ns()); }
 };
 
 TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
@@ -183,7 +158,8 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
     ASSERT_TRUE(rig.cycle->post(weights));
     rig.step();
     rig.post(OperatorCommand::kStop, 4);
-    for (int i = 0; i < 30; ++i) rig.step();
+    // The reference fades out over daemon.reference.fade_time, then the platform comes to rest.
+    EXPECT_TRUE(rig.run_until(DaemonState::kHolding, rig.cycles(rig.settings.reference.fade_time + 3.0)));
     allocations = counter.count();
   }
   EXPECT_EQ(allocations, 0u) << "heap allocations on the cycle's thread after holding";
@@ -233,6 +209,119 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
     EXPECT_NE(rig.master->feedback(i).state, drivers::cia402::State::kOperationEnabled);
 }
 
+// Every state the cycle passes through after start-up, with the shipped configuration: enabling,
+// holding, a live-settings reload, running, set-weights, the MPC stop, park, the controlled stop
+// of a controller fault, fault-reset, the quick stop of a silent drive, disable and shutdown. The
+// counter sees malloc, calloc, realloc and the aligned variants as well as operator new
+// (tests/support/allocation_counter.hpp); the emulated drives run paused from it.
+TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100)) << "drives not configured";
+  for (int i = 0; i < 5; ++i) rig.step();
+  std::vector<DaemonState> states;
+  std::vector<std::pair<std::uint64_t, bool>> acks;
+  std::array<std::size_t, 12> allocations{};
+  std::size_t phase = 0;
+  const auto drain = [&] {
+    testing::AllocationPause pause;  // the logger's side
+    CycleEvent ev;
+    while (rig.cycle->next_event(ev)) {
+      if (ev.kind == CycleEvent::Kind::kTransition) states.push_back(ev.to);
+      if (ev.kind == CycleEvent::Kind::kAcknowledge) acks.emplace_back(ev.id, ev.accepted);
+    }
+  };
+  const auto phase_until = [&](DaemonState state, int max_cycles) {
+    testing::AllocationCounter counter;
+    const bool reached = rig.run_until(state, max_cycles);
+    allocations.at(phase++) = counter.count();
+    drain();
+    return reached;
+  };
+  const auto phase_steps = [&](int n) {
+    testing::AllocationCounter counter;
+    for (int i = 0; i < n; ++i) rig.step();
+    allocations.at(phase++) = counter.count();
+    drain();
+  };
+  const int fade = rig.cycles(rig.settings.reference.fade_time);
+  drain();
+  states.clear();
+
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(phase_until(DaemonState::kHolding, 100));  // 0: enabling
+  CycleRequest reload;
+  reload.kind = CycleRequest::Kind::kLiveSettings;
+  reload.id = 2;
+  reload.weights = control::CostWeightsUpdate::all(rig.mpc->weights());
+  reload.neutral_position = rig.mpc->state_reference().head<3>();
+  ASSERT_TRUE(rig.cycle->post(reload));
+  phase_steps(5);  // 1: holding, reload
+  rig.post(OperatorCommand::kStart, 3);
+  phase_steps(fade + 40);  // 2: running
+  CycleRequest weights;
+  weights.kind = CycleRequest::Kind::kWeights;
+  weights.id = 4;
+  Vector6 output = rig.mpc->weights().output;
+  output(0) *= 2.0;
+  weights.weights.set_output(output);
+  ASSERT_TRUE(rig.cycle->post(weights));
+  phase_steps(5);  // 3: set-weights while running
+  rig.post(OperatorCommand::kStop, 5);
+  ASSERT_TRUE(phase_until(DaemonState::kHolding, fade + 100));  // 4: MPC stop
+  rig.post(OperatorCommand::kPark, 6);
+  ASSERT_TRUE(phase_until(DaemonState::kDisabled, 600));  // 5: park
+  rig.post(OperatorCommand::kEnable, 7);
+  ASSERT_TRUE(phase_until(DaemonState::kHolding, 100));  // 6: enabling again, from park
+  rig.post(OperatorCommand::kStart, 8);
+  phase_steps(fade + 40);  // 7: running
+  CycleRequest inject;
+  inject.kind = CycleRequest::Kind::kInjectQpFailures;
+  inject.id = 9;
+  inject.count = 1000;
+  ASSERT_TRUE(rig.cycle->post(inject));
+  ASSERT_TRUE(phase_until(DaemonState::kFault, 100));  // 8: controlled stop
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kQpFailure);
+  rig.post(OperatorCommand::kFaultReset, 10);
+  phase_steps(5);  // 9: fault-reset
+  rig.post(OperatorCommand::kEnable, 11);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  rig.post(OperatorCommand::kStart, 12);
+  for (int i = 0; i < fade + 40; ++i) rig.step();
+  drain();
+  {
+    testing::AllocationPause pause;
+    ASSERT_EQ(rig.command("silent 3").rfind("ok", 0), 0u);
+  }
+  ASSERT_TRUE(phase_until(DaemonState::kFault, 20));  // 10: quick stop
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kPdoMissing);
+  EXPECT_EQ(rig.cycle->supervisor().reaction(), FaultReaction::kQuickStop);
+  CycleRequest shutdown;
+  shutdown.kind = CycleRequest::Kind::kShutdown;
+  shutdown.id = 13;
+  ASSERT_TRUE(rig.cycle->post(shutdown));
+  {
+    testing::AllocationCounter counter;  // 11: shutdown from a fault
+    bool ended = false;
+    for (int i = 0; i < 600 && !ended; ++i) ended = !rig.step();
+    allocations.at(phase++) = counter.count();
+    EXPECT_TRUE(ended);
+  }
+  drain();
+  EXPECT_EQ(allocations, (std::array<std::size_t, 12>{}))
+      << "heap allocations on the cycle's thread, per phase: enabling, reload, running, "
+         "set-weights, MPC stop, park, enabling, running, controlled stop, fault-reset, quick "
+         "stop, shutdown";
+  EXPECT_EQ(states, (std::vector<DaemonState>{
+                        DaemonState::kEnabling, DaemonState::kHolding, DaemonState::kRunning,
+                        DaemonState::kStopping, DaemonState::kHolding, DaemonState::kParking,
+                        DaemonState::kDisabled, DaemonState::kEnabling, DaemonState::kHolding,
+                        DaemonState::kRunning, DaemonState::kFaultStop, DaemonState::kFault,
+                        DaemonState::kDisabled, DaemonState::kEnabling, DaemonState::kHolding,
+                        DaemonState::kRunning, DaemonState::kFault}));
+  for (const auto& [id, accepted] : acks) EXPECT_TRUE(accepted) << "request " << id;
+  EXPECT_EQ(acks.size(), 13u);
+}
+
 TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
   CycleRig rig;
   ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
@@ -240,20 +329,18 @@ TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
   // One stalled cycle (120 ms of work in a 50 ms period): an overrun, the periods it covered
   // skipped, counted; one is no fault (daemon.safety.overrun_cycles in a row are).
-  CycleRequest stall;
-  stall.kind = CycleRequest::Kind::kInjectStall;
-  stall.count = 120'000;
-  ASSERT_TRUE(rig.cycle->post(stall));
-  for (int i = 0; i < 3; ++i) rig.step();
-#ifdef CABLECUE_SANITIZED
-  EXPECT_GE(rig.cycle->statistics().overruns, 1u);
-  EXPECT_GE(rig.cycle->statistics().missed_releases, 2u);
-#else
+  rig.step();
+  rig.step(120'000'000);
+  for (int i = 0; i < 2; ++i) rig.step();
   EXPECT_EQ(rig.cycle->statistics().overruns, 1u);
   EXPECT_EQ(rig.cycle->statistics().missed_releases, 2u);
   EXPECT_EQ(rig.cycle->statistics().consecutive_overruns, 0u);
-#endif
-  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kHolding);
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kHolding)
+      << to_string(rig.cycle->supervisor().active_fault().cause) << " node "
+      << rig.cycle->supervisor().active_fault().source << " code 0x" << std::hex
+      << rig.cycle->supervisor().active_fault().code << std::dec << "; stall statistics: "
+      << rig.cycle->statistics().overruns << " overruns, "
+      << rig.cycle->statistics().missed_releases << " missed releases";
   CycleRequest inject;
   inject.kind = CycleRequest::Kind::kInjectQpFailures;
   inject.count = 10;
@@ -274,7 +361,8 @@ TEST(ControlCycle, AControllerFaultMidManeuverStopsUnderControlWithoutAllocation
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
   for (int i = 0; i < 10; ++i) rig.step();
   rig.post(OperatorCommand::kStart, 2);
-  for (int i = 0; i < 60; ++i) rig.step();  // 3 s into the double lane change
+  // 2 s into the double lane change after the fade-in: the platform moves (0.3 m/s).
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 2.0); ++i) rig.step();
   ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
   const double speed_at_fault = rig.cycle->status().estimated_state.segment<3>(6).norm();
 
@@ -311,12 +399,7 @@ TEST(ControlCycle, AControllerFaultMidManeuverStopsUnderControlWithoutAllocation
   // Braked at rest, not at the maneuver's speed; the measured forces stayed within bounds
   // (10 % for the load cells' noise and the winch-cable mode).
   EXPECT_GT(speed_at_fault, 0.1);
-#ifdef CABLECUE_SANITIZED
-  // Sanitized cycles overrun their period: the ramp is sampled more coarsely than planned.
-  EXPECT_LT(speed_at_brake, 0.5 * speed_at_fault) << "at the fault " << speed_at_fault << " m/s";
-#else
   EXPECT_LT(speed_at_brake, 0.05) << "at the fault " << speed_at_fault << " m/s";
-#endif
   EXPECT_GT(force_lo, 0.9 * f_min);
   EXPECT_LT(force_hi, 1.1 * f_max);
   for (int i = 0; i < 10; ++i) rig.step();
@@ -336,18 +419,18 @@ TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
   for (int i = 0; i < 10; ++i) rig.step();
   rig.post(OperatorCommand::kStart, 2);
-  for (int i = 0; i < 60; ++i) rig.step();
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 2.0); ++i) rig.step();
   ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
 
   // The cycle each node left operation enabled in, as the emulated drives report it.
   std::array<int, kCables> braked{};
   braked.fill(-1);
   int fault_cycle = -1;
-  ASSERT_EQ(rig.sim->command("silent 3").rfind("ok", 0), 0u);
+  ASSERT_EQ(rig.command("silent 3").rfind("ok", 0), 0u);
   for (int c = 0; c < 20; ++c) {
     rig.step();
     if (fault_cycle < 0 && rig.cycle->supervisor().state() == DaemonState::kFault) fault_cycle = c;
-    const std::string status = rig.sim->command("status");
+    const std::string status = rig.command("status");
     for (int n = 1; n <= kCables; ++n) {
       const std::string key = " node" + std::to_string(n) + "=";
       const std::size_t at = status.find(key);
@@ -366,13 +449,7 @@ TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
   // 250 ms watchdog − 3 cycles to pdo_missing: the others wait 2 cycles. The silent drive last
   // heard the RPDO of the cycle of its last TPDO, or the one before (the unplug fell between
   // them): its watchdog fires 1 … 2 cycles after the fault, the others brake with it or after.
-#ifdef CABLECUE_SANITIZED
-  // Sanitized cycles overrun their 50 ms and skip releases, while the drive's watchdog runs on
-  // the clock: the wait in cycles lasts longer, never shorter.
-  constexpr int kMaxLag = kCables;
-#else
   constexpr int kMaxLag = 2;
-#endif
   for (int i = 0; i < kCables; ++i) {
     if (i == 2) continue;
     const int lag = braked[static_cast<std::size_t>(i)] - braked[2];
