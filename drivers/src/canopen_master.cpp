@@ -1,6 +1,7 @@
 #include "cablecue/drivers/canopen_master.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace cablecue::drivers {
 
@@ -154,7 +155,10 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
         ++stats_.malformed_frames;
         return;
       }
-      if (state == NmtState::kBootUp) node.boot_up_seen = true;
+      if (state == NmtState::kBootUp) {
+        node.boot_up_seen = true;
+        if (started_) node.rebooted = true;
+      }
       node.nmt = state == NmtState::kBootUp ? NmtState::kPreOperational : state;
       node.last_heartbeat_ns = f.timestamp_ns;
       node.heartbeat_lost = false;
@@ -268,15 +272,32 @@ CollectResult CanopenMaster::collect(std::int64_t deadline_ns) {
       result.missing_tpdo2 |= 1u << i;
       ++node.missing_tpdo2;
     }
-    node.consecutive_missing = fb.tpdo1_fresh ? 0 : node.consecutive_missing + 1;
+    const bool both = fb.tpdo1_fresh && fb.tpdo2_fresh;
+    node.consecutive_missing = both ? 0 : node.consecutive_missing + 1;
     if (node.consecutive_missing >= settings_.missing_pdo_fault_count) node.pdo_timeout = true;
-    if (fb.tpdo1_fresh && fb.tpdo2_fresh) node.pdo_timeout = false;
+    if (both) node.pdo_timeout = false;
+    if (fb.tpdo1_fresh) check_state(node, fb.state);
   }
   result.received = received_;
   result.complete = received_ == result.expected;
   result.sync_time_ns = sync_time_ns_;
   result.last_tpdo_time_ns = last_tpdo_time_ns_;
   return result;
+}
+
+void CanopenMaster::check_state(NodeStatus& node, cia402::State state) {
+  if (node.readings_since_target < std::numeric_limits<std::uint32_t>::max())
+    ++node.readings_since_target;
+  const bool enabled = state == cia402::State::kOperationEnabled;
+  if (node.target == cia402::Target::kEnabled) {
+    if (enabled) {
+      node.enable_reached = true;
+    } else if (node.enable_reached) {
+      node.unexpected_state = true;  // it left operation enabled on its own
+    }
+  } else if (enabled && node.readings_since_target >= 2) {
+    node.unexpected_state = true;  // the disable or quick stop was not followed
+  }
 }
 
 void CanopenMaster::send_setpoints(std::span<const double> torque_permille) {
@@ -291,16 +312,26 @@ void CanopenMaster::send_setpoints(std::span<const double> torque_permille) {
     // heading up; a stop is commanded whatever the state (quick stop: transition 11 from
     // operation enabled, else to switch on disabled; disable voltage from any state), so a drive
     // whose TPDOs are lost is not left enabled at zero torque with its brake open.
+    // A drive that left operation enabled on its own is not stepped back up behind the
+    // operator's back: it is held with its power stage off until a new target is requested.
     std::uint16_t cw = node.last_controlword;
-    if (fb.tpdo1_fresh)
+    const bool resetting = fb.state == cia402::State::kFault && node.fault_reset_requested;
+    if (node.target == cia402::Target::kEnabled && node.enable_reached &&
+        fb.state != cia402::State::kOperationEnabled && !resetting)
+      cw = cia402::controlword::kDisableVoltage;
+    else if (fb.tpdo1_fresh)
       cw = cia402::next_controlword(fb.state, node.target, node.fault_reset_requested,
                                     node.last_controlword);
     else if (node.target == cia402::Target::kQuickStop)
       cw = cia402::controlword::kQuickStop;
     else if (node.target == cia402::Target::kDisabled)
       cw = cia402::controlword::kDisableVoltage;
+    // The RPDO that enables operation (from switched on) already carries the torque, so that
+    // the winch is held while the drive's brake opens.
     double torque = 0.0;
-    if (fb.state == cia402::State::kOperationEnabled && node.target == cia402::Target::kEnabled &&
+    const bool operating = fb.state == cia402::State::kOperationEnabled ||
+                           fb.state == cia402::State::kSwitchedOn;
+    if (operating && node.target == cia402::Target::kEnabled &&
         cw == cia402::controlword::kEnableOperation) {
       torque = sizes_ok ? torque_permille[i] : 0.0;
       if (!std::isfinite(torque)) {
@@ -323,13 +354,26 @@ void CanopenMaster::send_setpoints(std::span<const double> torque_permille) {
 }
 
 void CanopenMaster::request_enable() {
-  for (auto& n : nodes_) n.target = cia402::Target::kEnabled;
+  set_target(cia402::Target::kEnabled);
 }
 void CanopenMaster::request_disable() {
-  for (auto& n : nodes_) n.target = cia402::Target::kDisabled;
+  set_target(cia402::Target::kDisabled);
 }
 void CanopenMaster::request_quick_stop() {
-  for (auto& n : nodes_) n.target = cia402::Target::kQuickStop;
+  set_target(cia402::Target::kQuickStop);
+}
+void CanopenMaster::set_target(cia402::Target target) {
+  for (auto& n : nodes_) {
+    n.target = target;
+    n.enable_reached = false;
+    n.unexpected_state = false;
+    n.readings_since_target = 0;
+  }
+}
+bool CanopenMaster::any_rebooted() const {
+  for (const auto& n : nodes_)
+    if (n.rebooted) return true;
+  return false;
 }
 void CanopenMaster::request_fault_reset() {
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
@@ -350,7 +394,7 @@ std::uint32_t CanopenMaster::fault_mask() const {
     const NodeStatus& n = nodes_[i];
     const bool fault = feedback_[i].state == cia402::State::kFault ||
                        feedback_[i].state == cia402::State::kFaultReactionActive || n.emcy_active ||
-                       n.heartbeat_lost || n.pdo_timeout;
+                       n.heartbeat_lost || n.pdo_timeout || n.rebooted || n.unexpected_state;
     if (fault) mask |= 1u << i;
   }
   return mask;
@@ -441,6 +485,7 @@ bool CanopenMaster::wait_for(std::int64_t deadline_ns, bool (CanopenMaster::*don
 
 StartUpResult CanopenMaster::start_up() {
   StartUpResult result;
+  started_ = false;
   while (drain(bus_.now_ns(), false) == rx_.size()) {
   }  // whatever was said before the reset is stale
   const std::int64_t boot_timeout = static_cast<std::int64_t>(settings_.boot_timeout_ms) * kMs;
@@ -503,6 +548,7 @@ StartUpResult CanopenMaster::start_up() {
     }
   }
   next_heartbeat_ns_ = 0;
+  started_ = true;
   return result;
 }
 

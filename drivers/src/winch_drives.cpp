@@ -31,6 +31,12 @@ const char* to_string(DrivesFaultCause cause) {
       return "drive_fault";
     case DrivesFaultCause::kPdoMissing:
       return "pdo_missing";
+    case DrivesFaultCause::kRebooted:
+      return "rebooted";
+    case DrivesFaultCause::kUnexpectedState:
+      return "unexpected_state";
+    case DrivesFaultCause::kSetpointInvalid:
+      return "setpoint_invalid";
   }
   return "?";
 }
@@ -110,7 +116,8 @@ void WinchDrives::fill_health() noexcept {
   } else if (h.bus == BusState::kDown) {
     h.fault.cause = DrivesFaultCause::kBusDown;
   }
-  const std::uint32_t faulty = master_.fault_mask();
+  std::uint32_t faulty = master_.fault_mask();
+  if (invalid_setpoint_drive_ >= 0) faulty |= 1u << invalid_setpoint_drive_;
   for (int i = 0; i < kCables; ++i) {
     const auto j = static_cast<std::size_t>(i);
     const NodeStatus& n = master_.node(j);
@@ -126,15 +133,21 @@ void WinchDrives::fill_health() noexcept {
     DrivesFault& f = h.fault;
     f.drive = i;
     f.node_id = n.node_id;
-    if (n.heartbeat_lost) {
+    if (n.rebooted) {
+      f.cause = DrivesFaultCause::kRebooted;
+    } else if (n.heartbeat_lost) {
       f.cause = DrivesFaultCause::kHeartbeatLost;
     } else if (n.emcy_active) {
       f.cause = DrivesFaultCause::kEmergency;
       f.emcy_code = n.last_emcy.error_code;
     } else if (s == cia402::State::kFault || s == cia402::State::kFaultReactionActive) {
       f.cause = DrivesFaultCause::kDriveFault;
-    } else {
+    } else if (n.unexpected_state) {
+      f.cause = DrivesFaultCause::kUnexpectedState;
+    } else if (n.pdo_timeout) {
       f.cause = DrivesFaultCause::kPdoMissing;
+    } else {
+      f.cause = DrivesFaultCause::kSetpointInvalid;
     }
   }
 }
@@ -142,6 +155,7 @@ void WinchDrives::fill_health() noexcept {
 void WinchDrives::write(const Input& torque_Nm, DriveCommand command) noexcept {
   if (command != command_) {
     command_ = command;
+    invalid_setpoint_drive_ = -1;
     switch (command) {
       case DriveCommand::kEnable:
         master_.request_enable();
@@ -156,9 +170,14 @@ void WinchDrives::write(const Input& torque_Nm, DriveCommand command) noexcept {
         break;
     }
   }
+  const double limit = winch_.parameters().max_torque;
   for (int i = 0; i < kCables; ++i) {
-    torque_permille_[static_cast<std::size_t>(i)] =
-        winch_.limit_torque(torque_Nm(i)) / rated_torque(i) * 1000.0;
+    const double t = torque_Nm(i);
+    if (!std::isfinite(t) || std::abs(t) > limit) {
+      if (invalid_setpoint_drive_ < 0) invalid_setpoint_drive_ = i;
+      continue;  // the last torque sent to drive i is held
+    }
+    torque_permille_[static_cast<std::size_t>(i)] = t / rated_torque(i) * 1000.0;
   }
   master_.send_setpoints(std::span<const double>(torque_permille_.data(), torque_permille_.size()));
 }

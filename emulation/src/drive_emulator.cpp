@@ -159,6 +159,7 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
     }
     ++stats_.rpdos;
     last_rpdo_ns_ = now_ns;
+    if (rpdos_ignored_) return DriveEvent::kNone;
     const auto cw = static_cast<std::uint16_t>(canopen::value(v, PdoSignal::kControlword));
     const State before = state_;
     state_ = cia402::apply_controlword(state_, cw, last_controlword_);
@@ -172,6 +173,8 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
       send_emcy(canopen::emcy_code::kNoError, 0);
     }
     target_torque_permille_ = canopen::value(v, PdoSignal::kTargetTorque);
+    if (before != State::kOperationEnabled && state_ == State::kOperationEnabled)
+      torque_at_enable_permille_ = target_torque_permille_;
     return DriveEvent::kSetpoint;
   }
   return DriveEvent::kNone;
@@ -194,9 +197,11 @@ void EmulatedDrive::send_tpdos(const WinchMeasurements& w, int cable) {
   CanFrame f;
   canopen::encode_pdo(settings_.tpdo1, node_id_, v, f);
   send(f);
+  ++stats_.tpdos_sent;
+  if (tpdo2_muted_) return;
   canopen::encode_pdo(settings_.tpdo2, node_id_, v, f);
   send(f);
-  stats_.tpdos_sent += 2;
+  ++stats_.tpdos_sent;
 }
 
 void EmulatedDrive::update(std::int64_t now_ns) {

@@ -254,6 +254,11 @@ TEST(CanopenMaster, EmcyReportedWithCodeAndFaultResetRecovers) {
   EXPECT_EQ(rig.master.fault_mask(), 1u << 4);
   rig.master.request_fault_reset();
   for (int k = 0; k < 8; ++k) rig.cycle(rig.zeros);
+  // Reset, but not stepped back up under the old enable: that takes a new one.
+  EXPECT_NE(rig.drives[4]->state(), cia402::State::kOperationEnabled);
+  EXPECT_NE(rig.drives[4]->state(), cia402::State::kFault);
+  rig.master.request_enable();
+  for (int k = 0; k < 8; ++k) rig.cycle(rig.zeros);
   EXPECT_EQ(rig.drives[4]->state(), cia402::State::kOperationEnabled);
   EXPECT_EQ(n.last_emcy.error_code, 0x0000);  // error reset EMCY
   EXPECT_FALSE(n.emcy_active);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <vector>
@@ -108,18 +109,123 @@ TEST(WinchDrives, ReadsMotorSideSiUnits) {
   EXPECT_EQ(r.health.silent, 0);
 }
 
-TEST(WinchDrives, ScalesTorqueByTheReportedRatedTorqueAndLimitsIt) {
+TEST(WinchDrives, ScalesTorqueByTheReportedRatedTorque) {
   Rig rig;
   rig.start_and_enable();
   EXPECT_DOUBLE_EQ(rig.drives.rated_torque(0), 120.0);
   Input torque = Input::Constant(60.0);  // 500 ‰ of 120 N·m
-  torque(1) = -1000.0;                   // beyond max_torque: −150 N·m = −1250 ‰
-  torque(2) = std::nan("");
+  torque(1) = -150.0;                    // the limit itself: −1250 ‰
   for (int k = 0; k < 2; ++k) rig.cycle(torque, DriveCommand::kEnable);
   EXPECT_DOUBLE_EQ(rig.emulated[0]->torque_permille(), 500.0);
   EXPECT_DOUBLE_EQ(rig.emulated[1]->torque_permille(), -1250.0);
-  EXPECT_DOUBLE_EQ(rig.emulated[2]->torque_permille(), 0.0);  // rejected, not sent
-  EXPECT_GE(rig.drives.statistics().setpoints_rejected, 1u);
+  EXPECT_EQ(rig.drives.read(rig.net.now_ns() + kMs).health.fault.cause, DrivesFaultCause::kNone);
+}
+
+// A set-point that is not finite or beyond the torque limit never reaches the drive: it keeps the
+// last torque it was sent for that cycle, and the next reading names the fault and the drive.
+TEST(WinchDrives, ANonFiniteOrOutOfRangeTorqueIsAFaultAndTheLastTorqueIsHeld) {
+  for (const double bad : {std::nan(""), std::numeric_limits<double>::infinity(), -150.5}) {
+    Rig rig;
+    rig.start_and_enable();
+    Input torque = Input::Constant(60.0);
+    for (int k = 0; k < 2; ++k) rig.cycle(torque, DriveCommand::kEnable);
+    torque(2) = bad;
+    torque(0) = 30.0;
+    rig.cycle(torque, DriveCommand::kEnable);
+    rig.net.advance_to(rig.net.now_ns() + kMs);
+    EXPECT_DOUBLE_EQ(rig.emulated[2]->torque_permille(), 500.0) << bad;  // held, not 0 or clipped
+    EXPECT_DOUBLE_EQ(rig.emulated[0]->torque_permille(), 250.0) << bad;  // the others go on
+    const DrivesReading& r = rig.cycle(Input::Constant(60.0), DriveCommand::kEnable);
+    EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kSetpointInvalid) << bad;
+    EXPECT_EQ(r.health.fault.drive, 2) << bad;
+    EXPECT_EQ(r.health.fault.node_id, rig.settings.node_ids[2]) << bad;
+  }
+}
+
+// A drive that leaves operation enabled on its own (STO, a local stop input) without EMCY or
+// fault state is a fault, and the master does not step it back up behind the operator's back.
+TEST(WinchDrives, ADriveThatLeavesOperationEnabledOnItsOwnIsAFaultAndIsNotSteppedBack) {
+  Rig rig;
+  rig.start_and_enable();
+  rig.emulated[5]->local_stop();
+  bool faulted = false;
+  for (int k = 0; k < 10; ++k) {
+    const DrivesReading& r = rig.cycle(Input::Constant(60.0), DriveCommand::kEnable);
+    if (r.health.fault.cause != DrivesFaultCause::kNone && !faulted) {
+      faulted = true;
+      EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kUnexpectedState);
+      EXPECT_EQ(r.health.fault.drive, 5);
+      EXPECT_EQ(k, 0) << "named in the first reading after it";
+    }
+    EXPECT_NE(rig.emulated[5]->state(), cia402::State::kOperationEnabled) << "cycle " << k;
+  }
+  EXPECT_TRUE(faulted);
+  // A new enable (after the operator's fault-reset and enable) steps it up again.
+  for (int k = 0; k < 3; ++k) rig.cycle(Input::Zero(), DriveCommand::kDisable);
+  for (int k = 0; k < 8; ++k) rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  EXPECT_EQ(rig.emulated[5]->state(), cia402::State::kOperationEnabled);
+  EXPECT_EQ(rig.cycle(Input::Zero(), DriveCommand::kEnable).health.fault.cause,
+            DrivesFaultCause::kNone);
+}
+
+// A drive still in operation enabled after a disable was commanded is not where it was told.
+TEST(WinchDrives, ADriveThatStaysEnabledAfterADisableIsAFault) {
+  Rig rig;
+  rig.start_and_enable();
+  rig.emulated[1]->set_rpdos_ignored(true);  // hears nothing of the master's set-points
+  DrivesFaultCause cause = DrivesFaultCause::kNone;
+  for (int k = 0; k < 5 && cause == DrivesFaultCause::kNone; ++k)
+    cause = rig.cycle(Input::Zero(), DriveCommand::kDisable).health.fault.cause;
+  EXPECT_EQ(cause, DrivesFaultCause::kUnexpectedState);
+}
+
+// A boot-up message from a configured drive: it rebooted and lost its configuration. A fault,
+// and the drives need a start-up again before they may be enabled.
+TEST(WinchDrives, ABootUpFromAConfiguredDriveIsAFaultUntilStartedAgain) {
+  Rig rig;
+  rig.start_and_enable();
+  EXPECT_FALSE(rig.drives.needs_start_up());
+  rig.emulated[6]->power_on(rig.net.now_ns());
+  rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kRebooted);
+  EXPECT_EQ(r.health.fault.drive, 6);
+  EXPECT_TRUE(rig.drives.needs_start_up());
+  for (int k = 0; k < 3; ++k) rig.cycle(Input::Zero(), DriveCommand::kDisable);
+  ASSERT_EQ(rig.drives.start_up().status, StartUpStatus::kOk);
+  EXPECT_FALSE(rig.drives.needs_start_up());
+  EXPECT_EQ(rig.cycle(Input::Zero(), DriveCommand::kDisable).health.fault.cause,
+            DrivesFaultCause::kNone);
+}
+
+// TPDO2 carries velocity and the load cell: without it the cable is out of the estimate and the
+// force check, so it is supervised like TPDO1.
+TEST(WinchDrives, AMissingTpdo2IsSupervisedLikeTpdo1) {
+  Rig rig;
+  rig.start_and_enable();
+  rig.emulated[3]->set_tpdo2_muted(true);
+  DrivesFaultCause cause = DrivesFaultCause::kNone;
+  int cycles = 0;
+  for (; cycles < 10 && cause == DrivesFaultCause::kNone; ++cycles)
+    cause = rig.cycle(Input::Zero(), DriveCommand::kEnable).health.fault.cause;
+  EXPECT_EQ(cause, DrivesFaultCause::kPdoMissing);
+  EXPECT_EQ(cycles, static_cast<int>(rig.settings.missing_pdo_fault_count));
+  EXPECT_EQ(rig.drives.read(rig.net.now_ns() + kMs).health.fault.drive, 3);
+}
+
+// The RPDO that moves a drive into operation enabled already carries its torque: the winch is
+// held while its brake opens instead of sagging at zero torque.
+TEST(WinchDrives, TheRpdoThatEnablesADriveCarriesItsTorque) {
+  Rig rig;
+  ASSERT_EQ(rig.drives.start_up().status, StartUpStatus::kOk);
+  for (int k = 0; k < 8; ++k) rig.cycle(Input::Constant(60.0), DriveCommand::kEnable);
+  for (int i = 0; i < kCables; ++i) {
+    ASSERT_EQ(rig.emulated[static_cast<std::size_t>(i)]->state(),
+              cia402::State::kOperationEnabled);
+    EXPECT_DOUBLE_EQ(rig.emulated[static_cast<std::size_t>(i)]->torque_at_enable_permille(),
+                     500.0)
+        << i;
+  }
 }
 
 TEST(WinchDrives, FallsBackToTheConfiguredRatedTorque) {

@@ -46,7 +46,18 @@ struct NodeStatus {
   canopen::EmcyMessage last_emcy;
   std::int64_t last_emcy_ns = 0;
   std::uint32_t emcy_count = 0;
-  bool pdo_timeout = false;  ///< missing_pdo_fault_count consecutive cycles without TPDO1
+  /// missing_pdo_fault_count consecutive cycles without both TPDOs (TPDO1: statusword, position,
+  /// torque; TPDO2: velocity, load cell)
+  bool pdo_timeout = false;
+  /// A boot-up message after start-up: the drive rebooted and lost its configuration; cleared
+  /// only by the next start_up().
+  bool rebooted = false;
+  /// Not in the commanded state: left operation enabled after reaching it under this enable,
+  /// or still in operation enabled two readings after a disable or quick stop was commanded.
+  /// Cleared when a new target is requested.
+  bool unexpected_state = false;
+  bool enable_reached = false;          ///< reached operation enabled under the current target
+  std::uint32_t readings_since_target = 0;  ///< fresh statuswords since the target was set
   std::uint32_t consecutive_missing = 0;
   std::uint64_t missing_tpdo1 = 0;
   std::uint64_t missing_tpdo2 = 0;
@@ -160,8 +171,11 @@ class CanopenMaster {
   const MasterStatistics& statistics() const { return stats_; }
   const CanSettings& settings() const { return settings_; }
   bool all_in(cia402::State state) const;
-  /// Bit i: drive i has a fault (statusword fault, active EMCY, heartbeat lost, PDO timeout).
+  /// Bit i: drive i has a fault (statusword fault, active EMCY, heartbeat lost, PDO timeout,
+  /// rebooted, unexpected state).
   std::uint32_t fault_mask() const;
+  /// Some drive sent a boot-up message since start-up (it must be configured again).
+  bool any_rebooted() const;
 
  private:
   enum class Kind : std::uint8_t {
@@ -180,6 +194,8 @@ class CanopenMaster {
   };
   void dispatch(const CanFrame& frame, bool in_window);
   void check_heartbeats(std::int64_t now);
+  void check_state(NodeStatus& node, cia402::State state);
+  void set_target(cia402::Target target);
   std::size_t drain(std::int64_t deadline_ns, bool in_window);
   SdoStatus sdo_transfer(std::uint8_t node, const canopen::SdoMessage& request,
                          canopen::SdoMessage& response, std::uint32_t* abort_code);
@@ -200,6 +216,7 @@ class CanopenMaster {
   std::int64_t sync_time_ns_ = 0;
   std::int64_t last_tpdo_time_ns_ = 0;
   std::int64_t next_heartbeat_ns_ = 0;
+  bool started_ = false;  ///< start_up() succeeded: a boot-up from now on is a reboot
   std::uint32_t received_ = 0;
   // The one SDO transfer in progress.
   int sdo_node_index_ = -1;

@@ -31,6 +31,9 @@ enum class DrivesFaultCause : std::uint8_t {
   kEmergency,      ///< a drive's last EMCY carried an error code
   kDriveFault,     ///< a drive's statusword shows fault or fault reaction active
   kPdoMissing,     ///< a drive's TPDOs were missing for missing_pdo_fault_count cycles
+  kRebooted,       ///< a boot-up message from a configured drive: it lost its configuration
+  kUnexpectedState,  ///< a drive not in the commanded state (left operation enabled on its own)
+  kSetpointInvalid,  ///< a torque set-point not finite or beyond the torque limit (not sent)
 };
 const char* to_string(DrivesFaultCause cause);
 
@@ -91,6 +94,8 @@ class WinchDrives {
   /// Blocking start-up of every drive (see CanopenMaster::start_up); `configured()` after kOk.
   StartUpResult start_up();
   bool configured() const { return configured_; }
+  /// Not configured yet, or a drive rebooted since: start_up() must run before an enable.
+  bool needs_start_up() const { return !configured_ || master_.any_rebooted(); }
 
   /// Once configured: heartbeat and SYNC, the TPDOs until every one arrived or `deadline_ns`
   /// (bus clock) passed, then the measurements and the health. Before: no bus traffic, nothing
@@ -100,8 +105,10 @@ class WinchDrives {
   std::int64_t now_ns() const { return bus_.now_ns(); }
 
   /// Applies `command` when it changed (a disable or quick stop also drops the frames still
-  /// queued for transmission), then sends each drive its torque: limited to ±max_torque, in ‰
-  /// of the drive's rated torque; 0 unless the drive is in operation enabled and enabled.
+  /// queued for transmission), then sends each drive its torque in ‰ of the drive's rated
+  /// torque; 0 unless the drive is enabled (or being enabled: the enabling RPDO carries it). A
+  /// torque that is not finite or beyond ±max_torque is not sent: that drive keeps the torque it
+  /// was last sent, and the next reading names kSetpointInvalid (until the next command change).
   void write(const Input& torque_Nm, DriveCommand command) noexcept;
   /// Disable at the next `write` without dropping what is queued (the daemon's last act before
   /// it ends); later writes with kDisable change nothing.
@@ -131,6 +138,7 @@ class WinchDrives {
   DriveCommand command_ = DriveCommand::kDisable;
   DrivesReading reading_;
   std::array<double, kCables> torque_permille_{};
+  int invalid_setpoint_drive_ = -1;  ///< first drive given an invalid set-point, −1: none
 };
 
 }  // namespace cablecue::drivers

@@ -80,6 +80,9 @@ class EmulatedDrive {
   std::int64_t safety_stop_time_ns() const { return safety_stop_ns_; }
   std::int8_t mode_of_operation() const { return mode_; }
   const DriveStatistics& statistics() const { return stats_; }
+  /// The target torque of the RPDO that last moved the drive into operation enabled, ‰ (what
+  /// holds the winch while its brake opens).
+  double torque_at_enable_permille() const { return torque_at_enable_permille_; }
 
   // --- fault injection ---
   /// A silent drive neither sends nor hears anything (unplugged).
@@ -88,7 +91,16 @@ class EmulatedDrive {
   /// A drive with muted TPDOs still sends its heartbeat and EMCYs and hears everything, but
   /// sends no TPDO1/TPDO2 (a PDO mapping or transmission fault).
   void set_tpdos_muted(bool muted) { tpdos_muted_ = muted; }
-  /// A drive with a muted heartbeat producer works on but sends no heartbeat.
+  /// A drive with TPDO2 muted (velocity, load cell) sends TPDO1 on (one PDO's mapping or
+  /// transmission lost).
+  void set_tpdo2_muted(bool muted) { tpdo2_muted_ = muted; }
+  /// A drive under local control: it hears the RPDOs (its watchdog is fed) but obeys neither
+  /// their controlword nor their torque.
+  void set_rpdos_ignored(bool ignored) { rpdos_ignored_ = ignored; }
+  /// A local stop (STO, a stop input at the cabinet): the power stage goes off, to switch on
+  /// disabled, with neither an EMCY nor the fault state.
+  void local_stop() { state_ = drivers::cia402::State::kSwitchOnDisabled; }
+  /// A muted heartbeat producer works on but sends no heartbeat.
   void set_heartbeat_muted(bool muted) { heartbeat_muted_ = muted; }
   /// Drive fault: fault reaction → fault, EMCY with `error_code`.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns);
@@ -135,6 +147,9 @@ class EmulatedDrive {
   PdoReadings last_measurement_;
   bool silent_ = false;
   bool tpdos_muted_ = false;
+  bool tpdo2_muted_ = false;
+  bool rpdos_ignored_ = false;
+  double torque_at_enable_permille_ = 0.0;
   bool heartbeat_muted_ = false;
   DriveStatistics stats_;
 };
