@@ -454,6 +454,8 @@ void read_daemon_section(MapReader& r, DaemonSettings& s) {
     SafetySettings& safety = s.safety;
     sf.optional("qp_failure_cycles", safety.qp_failure_cycles, IntRange::at_least(1));
     sf.optional("overrun_cycles", safety.overrun_cycles, IntRange::at_least(1));
+    sf.optional("qp_iteration_cap_cycles", safety.qp_iteration_cap_cycles, IntRange::at_least(1));
+    sf.optional("reduced_cables_cycles", safety.reduced_cables_cycles, IntRange::at_least(1));
     sf.optional("rest_velocity", safety.rest_velocity, RealRange::positive());
     sf.optional("rest_angular_velocity", safety.rest_angular_velocity, RealRange::positive());
     sf.optional("workspace_margin", safety.workspace_margin, RealRange::non_negative());

@@ -26,6 +26,7 @@ MpcControl::MpcControl(control::RtiController& mpc, control::ReferencePredictor&
 
 void MpcControl::restart() noexcept {
   consecutive_failures_ = 0;
+  consecutive_iteration_caps_ = 0;
   feedback_valid_ = false;
 }
 
@@ -51,6 +52,8 @@ CableCommand MpcControl::step(const State& x, const Output& /*reference: the sha
   }
   if (feedback_.qp_status == qp::QpStatus::kSolved) ++solved_;
   if (feedback_.qp_status == qp::QpStatus::kMaxIterations) ++max_iterations_;
+  consecutive_iteration_caps_ =
+      feedback_.qp_status == qp::QpStatus::kMaxIterations ? consecutive_iteration_caps_ + 1 : 0;
   return CableCommand{feedback_.u0, x, mpc_.predicted_state(1)};
 }
 

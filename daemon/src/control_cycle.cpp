@@ -90,7 +90,7 @@ SupervisorInput ControlCycle::observe(const drivers::DrivesReading& reading,
   const bool calibrated = parts_.estimator.calibrated();
   const Fault shutdown_fault = internal_commands();
   SupervisorInput in;
-  in.drives_configured = configured;
+  in.drives_configured = !parts_.drives.needs_start_up();  // a rebooted drive: start up again
   in.drives_enabled = h.enabled == h.drives;
   in.drives_disabled = h.disabled == h.drives;
   in.platform_at_rest =
@@ -109,6 +109,7 @@ SupervisorInput ControlCycle::observe(const drivers::DrivesReading& reading,
       output_.drives == DriveCommand::kEnable && supervisor_.state() != DaemonState::kEnabling;
   f.consecutive_overruns = stats_.consecutive_overruns;
   f.consecutive_qp_failures = mpc_.consecutive_failures();
+  f.consecutive_qp_iteration_caps = mpc_.consecutive_iteration_caps();
   f.qp_status = mpc_.feedback().qp_status;
   f.calibrated = calibrated;
   f.estimate = &e;
@@ -284,7 +285,7 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
 
   // Read: drives up, SYNC, TPDOs; the estimate.
   drivers::WinchDrives& drives = parts_.drives;
-  if (supervisor_.state() == DaemonState::kConnecting && !drives.configured() &&
+  if (supervisor_.state() == DaemonState::kConnecting && drives.needs_start_up() &&
       start_up_result_.status == drivers::StartUpStatus::kOk) {
     start_up();
   }

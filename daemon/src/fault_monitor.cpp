@@ -20,6 +20,12 @@ FaultCause cause_of(drivers::DrivesFaultCause c) {
       return FaultCause::kDriveFault;
     case DrivesFaultCause::kPdoMissing:
       return FaultCause::kPdoMissing;
+    case DrivesFaultCause::kRebooted:
+      return FaultCause::kDriveRebooted;
+    case DrivesFaultCause::kUnexpectedState:
+      return FaultCause::kDriveStateUnexpected;
+    case DrivesFaultCause::kSetpointInvalid:
+      return FaultCause::kSetpointInvalid;
   }
   return FaultCause::kNone;
 }
@@ -62,6 +68,22 @@ Fault FaultMonitor::check(const FaultMonitorInput& in) noexcept {
                  static_cast<std::uint32_t>(in.consecutive_overruns));
   if (in.consecutive_qp_failures >= safety_.qp_failure_cycles)
     return fault(FaultCause::kQpFailure, -1, static_cast<std::uint32_t>(in.qp_status));
+  if (in.consecutive_qp_iteration_caps >= safety_.qp_iteration_cap_cycles)
+    return fault(FaultCause::kQpIterationCap, -1,
+                 static_cast<std::uint32_t>(in.consecutive_qp_iteration_caps));
+  // Cable redundancy while the drives hold the platform: the estimate and the force check need
+  // the readings of at least 6 cables, and of 7 but for a short while.
+  int valid = 0, first_missing = -1;
+  for (int i = 0; i < kCables; ++i) {
+    if ((in.fresh >> i) & 1u) {
+      ++valid;
+    } else if (first_missing < 0) {
+      first_missing = i;
+    }
+  }
+  reduced_cycles_ = in.torque_applied && valid < kCables - 1 ? reduced_cycles_ + 1 : 0;
+  if (in.torque_applied && (valid < kCables - 2 || reduced_cycles_ >= safety_.reduced_cables_cycles))
+    return fault(FaultCause::kCableRedundancyLost, first_missing, static_cast<std::uint32_t>(valid));
   if (!in.calibrated) return Fault{};
 
   const estimator::StateEstimate& estimate = *in.estimate;

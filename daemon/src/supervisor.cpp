@@ -39,6 +39,16 @@ const char* to_string(FaultCause cause) {
       return "stop_timeout";
     case FaultCause::kWorkspace:
       return "workspace";
+    case FaultCause::kDriveRebooted:
+      return "drive_rebooted";
+    case FaultCause::kDriveStateUnexpected:
+      return "drive_state_unexpected";
+    case FaultCause::kSetpointInvalid:
+      return "setpoint_invalid";
+    case FaultCause::kCableRedundancyLost:
+      return "cable_redundancy_lost";
+    case FaultCause::kQpIterationCap:
+      return "qp_iteration_cap";
   }
   return "unknown";
 }

@@ -504,6 +504,64 @@ TEST(FaultMonitor, OverrunsAndQpFailuresCountFromTheirThresholds) {
   EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kQpFailure);
 }
 
+// Cable redundancy: the estimate and the force check need at least 6 cables read fresh, and 7
+// but for daemon.safety.reduced_cables_cycles cycles; not while the drives hold no torque.
+TEST(FaultMonitor, TooFewFreshCablesWhileHoldingAreAFault) {
+  MonitorRig rig;
+  FaultMonitorInput in = rig.input();
+  in.fresh = static_cast<CableMask>(kAllCables & ~(1u << 5));  // 7 of 8: redundant, allowed
+  for (int k = 0; k < 10; ++k) EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone) << k;
+  for (int k = 1; k < rig.safety.reduced_cables_cycles; ++k) {  // 6 of 8, a different pair
+    in.fresh = static_cast<CableMask>(kAllCables & ~(0b11u << (2 + k % 2)));
+    EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone) << k;
+  }
+  in.fresh = static_cast<CableMask>(kAllCables & ~(0b11u << 2));
+  const Fault f = rig.monitor.check(in);
+  EXPECT_EQ(f.cause, FaultCause::kCableRedundancyLost);
+  EXPECT_EQ(f.source, 2);
+  EXPECT_EQ(f.code, 6u);
+
+  MonitorRig two;
+  FaultMonitorInput at_once = two.input();
+  at_once.fresh = static_cast<CableMask>(kAllCables & ~0b1001u);  // two missing: 6 left, allowed
+  EXPECT_EQ(two.monitor.check(at_once).cause, FaultCause::kNone);
+  at_once.fresh = static_cast<CableMask>(kAllCables & ~0b1011u);  // three: at once
+  EXPECT_EQ(two.monitor.check(at_once).cause, FaultCause::kCableRedundancyLost);
+  EXPECT_EQ(two.monitor.check(at_once).source, 0);
+
+  MonitorRig idle;
+  FaultMonitorInput off = idle.input();
+  off.torque_applied = false;
+  off.fresh = 0;
+  for (int k = 0; k < 10; ++k) EXPECT_EQ(idle.monitor.check(off).cause, FaultCause::kNone);
+}
+
+// A QP that ends at its iteration cap is applied, but not cycle after cycle.
+TEST(FaultMonitor, ChronicIterationCapsAreAFault) {
+  MonitorRig rig;
+  FaultMonitorInput in = rig.input();
+  in.consecutive_qp_iteration_caps = rig.safety.qp_iteration_cap_cycles - 1;
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone);
+  in.consecutive_qp_iteration_caps = rig.safety.qp_iteration_cap_cycles;
+  EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kQpIterationCap);
+}
+
+// The drives' new causes reach the supervisor by their own names, with the node.
+TEST(FaultMonitor, RebootUnexpectedStateAndInvalidSetpointAreNamed) {
+  const std::pair<drivers::DrivesFaultCause, FaultCause> pairs[] = {
+      {drivers::DrivesFaultCause::kRebooted, FaultCause::kDriveRebooted},
+      {drivers::DrivesFaultCause::kUnexpectedState, FaultCause::kDriveStateUnexpected},
+      {drivers::DrivesFaultCause::kSetpointInvalid, FaultCause::kSetpointInvalid}};
+  for (const auto& [drives, daemon] : pairs) {
+    MonitorRig rig;
+    rig.health.fault = {drives, 3, 4, 0};
+    const Fault f = rig.monitor.check(rig.input());
+    EXPECT_EQ(f.cause, daemon) << to_string(drives);
+    EXPECT_EQ(f.source, 4);
+    EXPECT_EQ(reaction_for(daemon), FaultReaction::kQuickStop) << to_string(daemon);
+  }
+}
+
 TEST(FaultMonitor, CableForcesAreCheckedOnlyAfterTheDelayAndOnlyFreshOnes) {
   MonitorRig rig;
   rig.force(3) = rig.machine.cable_force_max + rig.safety.force_margin + 1.0;

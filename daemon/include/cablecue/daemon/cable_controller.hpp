@@ -48,8 +48,10 @@ class MpcControl final : public CableController {
   void inject_failures(std::uint32_t count) noexcept { injected_failures_ = count; }
   /// The MPC is not running this cycle: an injection ends.
   void idle() noexcept { injected_failures_ = 0; }
-  void clear_failures() noexcept { consecutive_failures_ = 0; }
+  void clear_failures() noexcept { consecutive_failures_ = consecutive_iteration_caps_ = 0; }
   int consecutive_failures() const { return consecutive_failures_; }
+  /// QPs in a row that ended at the iteration cap (their solution was applied).
+  int consecutive_iteration_caps() const { return consecutive_iteration_caps_; }
   std::uint64_t fallbacks() const { return fallbacks_; }
   std::uint64_t solved() const { return solved_; }
   std::uint64_t max_iterations() const { return max_iterations_; }
@@ -65,6 +67,7 @@ class MpcControl final : public CableController {
   control::FeedbackResult feedback_{};
   bool feedback_valid_ = false;
   int consecutive_failures_ = 0;
+  int consecutive_iteration_caps_ = 0;
   std::uint32_t injected_failures_ = 0;
   std::uint64_t fallbacks_ = 0, solved_ = 0, max_iterations_ = 0;
   std::int64_t cpu_ns_ = 0, wall_ns_ = 0;

@@ -37,6 +37,7 @@ struct FaultMonitorInput {
   bool torque_applied = false;  ///< the drives hold the platform with torque this cycle
   std::uint64_t consecutive_overruns = 0;
   int consecutive_qp_failures = 0;
+  int consecutive_qp_iteration_caps = 0;  ///< QPs in a row that ended at the iteration cap
   qp::QpStatus qp_status = qp::QpStatus::kSolved;
   bool calibrated = false;
   const estimator::StateEstimate* estimate = nullptr;
@@ -58,6 +59,7 @@ class FaultMonitor {
   SafetySettings safety_;
   double force_low_, force_high_;  // N, the machine's cable force limits with the margin
   const control::ControllerSettings& controller_;  // the workspace box
+  int reduced_cycles_ = 0;  // consecutive cycles, torque applied, with fewer than 7 fresh cables
   int torque_cycles_ = 0;  // consecutive cycles with torque applied (the force check's delay)
   std::uint64_t estimator_warnings_ = 0;
 };

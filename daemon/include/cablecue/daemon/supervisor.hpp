@@ -60,6 +60,12 @@ enum class FaultCause : std::uint8_t {
   kEnableTimeout,          ///< drives did not reach operation enabled in time
   kStopTimeout,            ///< the platform did not come to rest in time
   kWorkspace,              ///< estimated pose outside the safe workspace
+  kDriveRebooted,          ///< boot-up from a configured drive: configuration lost (node)
+  kDriveStateUnexpected,   ///< a drive not in the commanded state, e.g. left operation enabled
+                           ///< without EMCY or fault (STO, a local stop input) (node)
+  kSetpointInvalid,        ///< a torque set-point not finite or beyond the limit, not sent (node)
+  kCableRedundancyLost,    ///< too few cables with fresh readings (cable: the first missing)
+  kQpIterationCap,         ///< the QP ended at its iteration cap for too many cycles in a row
 };
 
 /// "start_up_failed", "drive_heartbeat_lost", ... (stable names used in logs and status).
