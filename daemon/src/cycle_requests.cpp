@@ -15,6 +15,9 @@ const char* to_string(CycleEvent::Detail detail) {
       return "neutral position outside the position box or without a static force distribution";
     case CycleEvent::Detail::kBusy:
       return "another operator command is being executed";
+    case CycleEvent::Detail::kNotWhileCueing:
+      return "weights and live settings change only in holding or running (the stop and the "
+             "start-up keep theirs)";
   }
   return "unknown";
 }
@@ -38,6 +41,13 @@ void ControlCycle::acknowledge(std::uint64_t id, bool accepted,
   emit(e);
 }
 
+bool ControlCycle::cueing_settings_may_change() const noexcept {
+  // A fault stop, a stop, park or shutdown use their own weights and neutral: a request must not
+  // replace them mid-stop (nor leave them to take over when the cueing resumes).
+  const DaemonState s = supervisor_.state();
+  return (s == DaemonState::kHolding || s == DaemonState::kRunning) && !shutdown_requested_;
+}
+
 void ControlCycle::apply_request(const CycleRequest& r) noexcept {
   control::RtiController& mpc = parts_.controller;
   switch (r.kind) {
@@ -50,6 +60,10 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       }
       break;
     case CycleRequest::Kind::kWeights: {
+      if (!cueing_settings_may_change()) {
+        acknowledge(r.id, false, CycleEvent::Detail::kNotWhileCueing);
+        break;
+      }
       control::CostWeights w = cueing_weights_;
       r.weights.apply_to(w);
       if (!w.is_valid()) {
@@ -62,6 +76,10 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       break;
     }
     case CycleRequest::Kind::kLiveSettings: {
+      if (!cueing_settings_may_change()) {
+        acknowledge(r.id, false, CycleEvent::Detail::kNotWhileCueing);
+        break;
+      }
       control::CostWeights w = cueing_weights_;
       r.weights.apply_to(w);
       if (!w.is_valid()) {

@@ -322,6 +322,68 @@ TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
   EXPECT_EQ(acks.size(), 13u);
 }
 
+// Weights and live settings change only in holding and running: in disabled, in a fault stop
+// and in a fault they are refused with the reason, and the stop keeps its own weights and neutral.
+TEST(ControlCycle, WeightsAndReloadAreRefusedOutsideHoldingAndRunning) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  std::vector<std::pair<std::uint64_t, CycleEvent::Detail>> refused;
+  const auto drain = [&] {
+    CycleEvent ev;
+    while (rig.cycle->next_event(ev))
+      if (ev.kind == CycleEvent::Kind::kAcknowledge && !ev.accepted)
+        refused.emplace_back(ev.id, ev.detail);
+  };
+  const auto post_weights = [&](std::uint64_t id) {
+    CycleRequest w;
+    w.kind = CycleRequest::Kind::kWeights;
+    w.id = id;
+    Vector6 output = rig.mpc->weights().output;
+    output(0) *= 3.0;
+    w.weights.set_output(output);
+    ASSERT_TRUE(rig.cycle->post(w));
+  };
+  const auto post_reload = [&](std::uint64_t id) {
+    CycleRequest r;
+    r.kind = CycleRequest::Kind::kLiveSettings;
+    r.id = id;
+    r.weights = control::CostWeightsUpdate::all(rig.mpc->weights());
+    r.neutral_position = rig.mpc->state_reference().head<3>() + Vector3(0.0, 0.0, 0.1);
+    ASSERT_TRUE(rig.cycle->post(r));
+  };
+  post_weights(1);
+  rig.step();
+  drain();
+  rig.post(OperatorCommand::kEnable, 2);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  rig.post(OperatorCommand::kStart, 3);
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 2.0); ++i) rig.step();
+  drain();
+  CycleRequest inject;
+  inject.kind = CycleRequest::Kind::kInjectQpFailures;
+  inject.count = 1000;
+  ASSERT_TRUE(rig.cycle->post(inject));
+  ASSERT_TRUE(rig.run_until(DaemonState::kFaultStop, 20));
+  const control::CostWeights stop_weights = rig.mpc->weights();
+  const Vector3 stop_neutral = rig.mpc->state_reference().head<3>();
+  post_weights(4);
+  post_reload(5);
+  rig.step();
+  drain();
+  EXPECT_EQ(rig.mpc->weights().output, stop_weights.output);
+  EXPECT_EQ(rig.mpc->state_reference().head<3>(), stop_neutral);
+  ASSERT_TRUE(rig.run_until(DaemonState::kFault, 100));
+  post_reload(6);
+  rig.step();
+  drain();
+  EXPECT_EQ(rig.mpc->state_reference().head<3>(), stop_neutral);
+  using D = CycleEvent::Detail;
+  EXPECT_EQ(refused, (std::vector<std::pair<std::uint64_t, D>>{{1, D::kNotWhileCueing},
+                                                              {4, D::kNotWhileCueing},
+                                                              {5, D::kNotWhileCueing},
+                                                              {6, D::kNotWhileCueing}}));
+}
+
 TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
   CycleRig rig;
   ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));

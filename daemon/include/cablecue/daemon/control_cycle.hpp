@@ -77,6 +77,7 @@ struct CycleEvent {
     kInvalidWeights,  ///< weights not finite / negative / zero input weight
     kInvalidNeutral,  ///< neutral position outside the box or without static forces
     kBusy,            ///< another operator command is waiting for this cycle
+    kNotWhileCueing,  ///< weights and live settings change only in holding or running
   };
   Kind kind = Kind::kTransition;
   std::uint64_t cycle = 0;
@@ -214,6 +215,7 @@ class ControlCycle {
   // Requests and acknowledgements (cycle_requests.cpp).
   void apply_requests() noexcept;
   void apply_request(const CycleRequest& r) noexcept;
+  bool cueing_settings_may_change() const noexcept;
   void acknowledge(std::uint64_t id, bool accepted, CycleEvent::Detail detail) noexcept;
   void emit(const CycleEvent& event) noexcept { (void)events_.push(event); }
   void emit(CycleEvent::Kind kind) noexcept;
