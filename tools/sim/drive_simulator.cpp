@@ -65,6 +65,14 @@ void DriveSimulator::start(std::int64_t now_ns) {
   for (auto& d : drives_) d->power_on(now_ns);
 }
 
+plant::PlantStatus DriveSimulator::start(std::int64_t now_ns, const State& x0,
+                                         const Input& tensions) {
+  const plant::PlantStatus s = plant_->reset(x0, tensions, plant_->time());
+  if (s != plant::PlantStatus::kOk) return s;
+  start(now_ns);
+  return s;
+}
+
 namespace {
 constexpr double kMovingMotorRate = 0.1;       ///< rad/s at a motor: 1 mm/s of cable
 constexpr double kMovingPlatformSpeed = 1e-3;  ///< m/s

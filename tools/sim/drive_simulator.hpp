@@ -38,8 +38,12 @@ class DriveSimulator {
                  const MachineParameters& machine, const plant::PlantSettings& plant,
                  const SimulatorOptions& options);
 
-  /// Powers the drives on (boot-up) at `now_ns`.
+  /// Powers the drives on (boot-up) at `now_ns`, the platform resting at the neutral pose.
   void start(std::int64_t now_ns);
+  /// The same with the platform at x0 (moving or not) carrying `tensions` (N, > 0) on its cables
+  /// (DrivesPlant::reset); the brakes hold the drums. kInvalidArgument (nothing started) when the
+  /// plant rejects the start.
+  plant::PlantStatus start(std::int64_t now_ns, const State& x0, const Input& tensions);
   /// Handles a frame received from the bus.
   void handle(const drivers::CanFrame& frame, std::int64_t now_ns);
   /// Advances the plant when a step is due, runs the drives' timers, records, releases delayed
