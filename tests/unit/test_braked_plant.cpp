@@ -20,10 +20,9 @@ namespace cablecue {
 namespace {
 
 /// Mechanical energy of the drives plant, J: platform (translation, rotation, height in gravity),
-/// drums (motor-side equivalent inertia), cables (EA / 2λ · stretch², taut only) and the brake
-/// springs ½ k (θ − θ_lock)² about `lock` (motor angles, rad), stiffness `k` (N m/rad).
-double mechanical_energy(const plant::DrivesPlant& p, const MachineParameters& machine,
-                         const Input& lock, double k) {
+/// drums (motor-side equivalent inertia), cables (EA / 2λ · stretch², taut only) and the
+/// engaged brakes' springs ½ k_b (θ − θ_lock)².
+double mechanical_energy(const plant::DrivesPlant& p, const MachineParameters& machine) {
   const State x = p.platform_state();
   const Vector3 v = x.segment<3>(idx::kVelocity);
   const Vector3 w = x.segment<3>(idx::kAngularVelocity);
@@ -37,7 +36,12 @@ double mechanical_energy(const plant::DrivesPlant& p, const MachineParameters& m
     if (stretch > 0.0)
       e += 0.5 * machine.cable.axial_stiffness / unstretched(i) * stretch * stretch;
   }
-  e += 0.5 * k * (p.motor_angles() - lock).squaredNorm();
+  const double k = p.options().brake_stiffness;
+  for (int i = 0; i < kCables; ++i) {
+    if (!p.brake(i).engaged) continue;
+    const double wind_up = p.motor_angles()(i) - p.brake(i).lock_angle;
+    e += 0.5 * k * wind_up * wind_up;
+  }
   return e;
 }
 
@@ -68,10 +72,9 @@ SwingFigures braked_swing(double step_s) {
   EXPECT_EQ(fd.status, ForceDistributionStatus::kFeasible);
   EXPECT_EQ(sim.start(0, x0, fd.forces), plant::PlantStatus::kOk);
   const plant::DrivesPlant& p = sim.plant();
-  const Input lock = p.motor_angles();  // the brakes hold the drums where they start
-  const double k = options.brake_stiffness;
+  for (int i = 0; i < kCables; ++i) EXPECT_TRUE(p.brake(i).engaged) << i;
   SwingFigures f;
-  const double e0 = mechanical_energy(p, machine, lock, k);
+  const double e0 = mechanical_energy(p, machine);
   f.start_J = 0.5 * machine.mass * x0.segment<3>(idx::kVelocity).squaredNorm() +
               0.5 * x0.segment<3>(idx::kAngularVelocity)
                         .dot(machine.inertia * x0.segment<3>(idx::kAngularVelocity)) +
@@ -82,7 +85,7 @@ SwingFigures braked_swing(double step_s) {
     net.advance_to(t);
     sim.tick(t);
     EXPECT_EQ(sim.last_plant_status(), plant::PlantStatus::kOk) << "t " << t;
-    const double e = mechanical_energy(p, machine, lock, k);
+    const double e = mechanical_energy(p, machine);
     f.max_rise_J = std::max(f.max_rise_J, e - previous);
     previous = e;
   }
@@ -96,13 +99,13 @@ SwingFigures braked_swing(double step_s) {
 }
 
 // With the simulator's default step (2 ms) and with 20 ms (an emulator running late, e.g. under
-// User-Mode Linux): the energy never grows by more than the integration's error (1 mJ against
+// User-Mode Linux): the energy never grows by more than the integration's error (1 µJ against
 // several J of swing), and the swing dies out.
 TEST(BrakedPlant, ASwingingPlatformOnItsBrakesOnlyLosesEnergy) {
   for (const double step_s : {sim::SimulatorOptions{}.step_s, 0.02}) {
     SCOPED_TRACE(step_s);
     const SwingFigures f = braked_swing(step_s);
-    EXPECT_LT(f.max_rise_J, 1e-3);
+    EXPECT_LT(f.max_rise_J, 1e-6);
     EXPECT_LT(f.end_J, -0.5 * f.start_J);
     EXPECT_LT(f.end_speed, 0.02);
   }

@@ -421,24 +421,111 @@ TEST_F(DrivesPlantTest, AnalyticJacobianMatchesFiniteDifferences) {
   }
   z(plant::drives_idx::kMotorRate + 3) = 0.004;  // ε = 0.01 rad/s
   const Input torque = plant.winch().torque_setpoints(hold) + Input::Constant(3.0);
-  plant::DrivesState zdot;
-  plant::DrivesJacobian jac;
-  plant.derivative_jacobian(z, torque, zdot, jac);
-  EXPECT_LT((zdot - plant.derivative(z, torque)).cwiseAbs().maxCoeff(), 1e-9);
-  plant::DrivesJacobian fd;
-  for (int j = 0; j < plant::kDrivesNx; ++j) {
-    const double h = 1e-6 * std::max(1.0, std::abs(z(j)));
-    plant::DrivesState zp = z;
-    plant::DrivesState zm = z;
-    zp(j) += h;
-    zm(j) -= h;
-    fd.col(j) = (plant.derivative(zp, torque) - plant.derivative(zm, torque)) / (2.0 * h);
+  // Released brakes, then three engaged (their spring and damper in the right-hand side).
+  plant::DrivesJacobian released;
+  for (const bool braked : {false, true}) {
+    SCOPED_TRACE(braked ? "brakes 1, 4, 6 engaged" : "brakes released");
+    if (braked) {
+      for (const int i : {0, 3, 5}) ASSERT_EQ(plant.engage_brake(i, 20.0), plant::PlantStatus::kOk);
+    }
+    plant::DrivesState zdot;
+    plant::DrivesJacobian jac;
+    plant.derivative_jacobian(z, torque, zdot, jac);
+    EXPECT_LT((zdot - plant.derivative(z, torque)).cwiseAbs().maxCoeff(), 1e-9);
+    plant::DrivesJacobian fd;
+    for (int j = 0; j < plant::kDrivesNx; ++j) {
+      const double h = 1e-6 * std::max(1.0, std::abs(z(j)));
+      plant::DrivesState zp = z;
+      plant::DrivesState zm = z;
+      zp(j) += h;
+      zm(j) -= h;
+      fd.col(j) = (plant.derivative(zp, torque) - plant.derivative(zm, torque)) / (2.0 * h);
+    }
+    // Entry-wise, relative to the size of each row.
+    for (int r = 0; r < plant::kDrivesNx; ++r) {
+      const double scale = std::max(1.0, fd.row(r).cwiseAbs().maxCoeff());
+      EXPECT_LT((jac.row(r) - fd.row(r)).cwiseAbs().maxCoeff() / scale, 1e-6) << "row " << r;
+    }
+    // Engaging brake 4 adds −k_b / J and −c_b / J to its motor's row, nothing elsewhere.
+    if (!braked) {
+      released = jac;
+      continue;
+    }
+    const int angle3 = plant::drives_idx::kMotorAngle + 3;
+    const int rate3 = plant::drives_idx::kMotorRate + 3;
+    const double j_eq = plant.winch().equivalent_inertia();
+    const plant::DrivesPlantOptions& o = plant.options();
+    EXPECT_NEAR(jac(rate3, angle3) - released(rate3, angle3), -o.brake_stiffness / j_eq, 1e-6);
+    EXPECT_NEAR(jac(rate3, rate3) - released(rate3, rate3), -o.brake_damping / j_eq, 1e-9);
+    EXPECT_EQ(jac.row(rate3 - 2), released.row(rate3 - 2));  // cable 2: released
   }
-  // Entry-wise, relative to the size of each row.
-  for (int r = 0; r < plant::kDrivesNx; ++r) {
-    const double scale = std::max(1.0, fd.row(r).cwiseAbs().maxCoeff());
-    EXPECT_LT((jac.row(r) - fd.row(r)).cwiseAbs().maxCoeff() / scale, 1e-6) << "row " << r;
+}
+
+// An engaged brake is a spring-damper from the motor shaft to the frame, in the right-hand side.
+// Closing as its drive lets go (no torque held), it winds up by r T / (G k_b) under the cable and
+// the platform settles a little lower; closing with the cable's torque held, it keeps the
+// platform where it is. A released brake adds nothing.
+TEST_F(DrivesPlantTest, AnEngagedBrakeHoldsTheDrumOnItsSpring) {
+  const WinchParameters& w = machine.winch;
+  const double rho = w.drum_radius / w.gear_ratio;
+  const Input zero = Input::Zero();
+  // Holding the cables' torques from the start: a static equilibrium without any motor torque.
+  plant::DrivesPlant held{machine, noise_free(), calibration};
+  ASSERT_EQ(held.reset(pose, hold), plant::PlantStatus::kOk);
+  const Input angles = held.motor_angles();
+  for (int i = 0; i < kCables; ++i) {
+    ASSERT_EQ(held.engage_brake(i, rho * hold(i)), plant::PlantStatus::kOk);
+    EXPECT_TRUE(held.brake(i).engaged);
   }
+  EXPECT_LT((held.brake_torques() - rho * hold).cwiseAbs().maxCoeff(), 1e-9);
+  for (int k = 0; k < 20; ++k) ASSERT_EQ(held.step(zero, kT), plant::PlantStatus::kOk);
+  EXPECT_LT((held.platform_state() - pose).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_LT((held.motor_angles() - angles).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_LT((held.cable_tensions() - hold).cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_EQ(held.applied_torques(), zero);  // what the drives apply, not the brakes
+
+  // Closing with nothing held: each brake winds up until it carries its cable's torque.
+  plant::DrivesPlant closing{machine, noise_free(), calibration};
+  ASSERT_EQ(closing.reset(pose, hold), plant::PlantStatus::kOk);
+  for (int i = 0; i < kCables; ++i) ASSERT_EQ(closing.engage_brake(i), plant::PlantStatus::kOk);
+  EXPECT_LT(closing.brake_torques().cwiseAbs().maxCoeff(), 1e-9);
+  for (int k = 0; k < 60; ++k) ASSERT_EQ(closing.step(zero, kT), plant::PlantStatus::kOk);
+  const double k_b = closing.options().brake_stiffness;
+  const Input tension = closing.cable_tensions();
+  double wind_up_error = 0.0;
+  for (int i = 0; i < kCables; ++i) {
+    // β = s k_b (θ − θ_lock) = r T / G at rest
+    const double wind_up = closing.motor_angles()(i) - closing.brake(i).lock_angle;
+    wind_up_error = std::max(
+        wind_up_error, std::abs(calibration.winding_sign(i) * wind_up - rho * tension(i) / k_b));
+  }
+  const double sag = pose(2) - closing.platform_state()(2);
+  std::printf(
+      "[ figures  ] brakes closing under 5 kN with no torque held: the platform settles "
+      "%.3f mm lower (k_b %.0f N m/rad), |v| %.2e m/s after 3 s\n",
+      1e3 * sag, k_b, closing.platform_state().segment<3>(idx::kVelocity).norm());
+  EXPECT_LT(wind_up_error, 1e-6);
+  EXPECT_GT(sag, 1e-5);
+  EXPECT_LT(sag, 2e-3);
+  EXPECT_LT(closing.platform_state().segment<3>(idx::kVelocity).norm(), 1e-4);
+  EXPECT_LT((closing.brake_torques() - rho * tension).cwiseAbs().maxCoeff(), 1e-3);
+
+  // Released, the drum is free again: with no motor torque the cables pull it out.
+  for (int i = 0; i < kCables; ++i) ASSERT_EQ(closing.release_brake(i), plant::PlantStatus::kOk);
+  EXPECT_EQ(closing.brake_torques(), zero);
+  const double z_released = closing.platform_state()(2);
+  ASSERT_EQ(closing.step(zero, 0.1), plant::PlantStatus::kOk);
+  EXPECT_LT(closing.platform_state()(2), z_released - 0.01);
+
+  // Bad arguments change nothing.
+  EXPECT_EQ(closing.engage_brake(-1), plant::PlantStatus::kInvalidArgument);
+  EXPECT_EQ(closing.engage_brake(kCables), plant::PlantStatus::kInvalidArgument);
+  EXPECT_EQ(closing.engage_brake(0, std::nan("")), plant::PlantStatus::kInvalidArgument);
+  EXPECT_EQ(closing.release_brake(kCables), plant::PlantStatus::kInvalidArgument);
+  for (int i = 0; i < kCables; ++i) EXPECT_FALSE(closing.brake(i).engaged);
+  // A reset releases every brake.
+  ASSERT_EQ(held.reset(pose, hold), plant::PlantStatus::kOk);
+  for (int i = 0; i < kCables; ++i) EXPECT_FALSE(held.brake(i).engaged);
 }
 
 TEST_F(DrivesPlantTest, FeedforwardReproducesCommandedForcesAtSteadyState) {
@@ -618,6 +705,12 @@ TEST_F(DrivesPlantTest, RejectsInvalidSetUp) {
   EXPECT_THROW((plant::DrivesPlant{machine, plant::PlantSettings{}, calibration,
                                    plant::DrivesPlantOptions{0.0}}),
                std::invalid_argument);
+  for (const plant::DrivesPlantOptions bad_brake :
+       {plant::DrivesPlantOptions{.brake_stiffness = 0.0},
+        plant::DrivesPlantOptions{.brake_damping = -1.0},
+        plant::DrivesPlantOptions{.brake_stiffness = std::nan("")}})
+    EXPECT_THROW((plant::DrivesPlant{machine, plant::PlantSettings{}, calibration, bad_brake}),
+                 std::invalid_argument);
   plant::DrivesPlant plant{machine, plant::PlantSettings{}, calibration};
   Input slack = hold;
   slack(3) = 0.0;
@@ -639,6 +732,9 @@ TEST_F(DrivesPlantTest, StepsAndResetsDoNotAllocate) {
   for (int k = 0; k < 10; ++k) {
     const Input delta = Input::Constant(20.0 * k);
     ok = ok && rigid.step(hold + delta, kT) == plant::PlantStatus::kOk;
+    // Brakes closing and opening (their torques are in the right-hand side).
+    ok = ok && (k % 2 == 0 ? drives.engage_brake(k % kCables, 1.0)
+                           : drives.release_brake((k - 1) % kCables)) == plant::PlantStatus::kOk;
     ok = ok && drives.step(torque + 0.01 * delta, kT) == plant::PlantStatus::kOk;
   }
   const long allocations = g_allocations.load() - before;

@@ -42,10 +42,9 @@ DriveSimulator::DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings&
     : bus_(bus), impaired_(bus, options.seed), can_(can), options_(options) {
   const RobotModel model(machine);
   const WinchCalibration calibration = calibration_at_pose(model, neutral_state());
-  plant_ = std::make_unique<plant::DrivesPlant>(machine, plant, calibration);
+  plant_ = std::make_unique<plant::DrivesPlant>(machine, plant, calibration, options.drives_plant);
   for (std::uint8_t id : can_.node_ids)
     drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, machine.winch));
-  braked_.assign(drives_.size(), true);
   brake_opens_ns_.assign(drives_.size(), std::numeric_limits<std::int64_t>::max());
 }
 
@@ -60,8 +59,12 @@ void DriveSimulator::start(std::int64_t now_ns) {
   next_step_ns_ = now_ns;
   next_record_ns_ = now_ns;
   next_release_ns_ = std::numeric_limits<std::int64_t>::max();
-  const Input s = plant_->calibration().winding_sign;
-  lock_angle_in_ = -s.cwiseProduct(plant_->motor_angles());
+  // The brakes have held the cables since before power-on: they carry their torques already.
+  const Input held = plant_->cable_tensions() * plant_->winch().parameters().drum_radius /
+                     plant_->winch().parameters().gear_ratio;
+  for (int i = 0; i < kCables; ++i) plant_->engage_brake(i, held(i));
+  std::fill(brake_opens_ns_.begin(), brake_opens_ns_.end(),
+            std::numeric_limits<std::int64_t>::max());
   for (auto& d : drives_) d->power_on(now_ns);
 }
 
@@ -73,50 +76,14 @@ plant::PlantStatus DriveSimulator::start(std::int64_t now_ns, const State& x0,
   return s;
 }
 
-namespace {
-constexpr double kMovingMotorRate = 0.1;       ///< rad/s at a motor: 1 mm/s of cable
-constexpr double kMovingPlatformSpeed = 1e-3;  ///< m/s
-constexpr double kMovingPlatformRate = 1e-3;   ///< rad/s
-}  // namespace
-
 void DriveSimulator::advance_plant(std::int64_t now_ns) {
   if (static_cast<double>(now_ns - plant_ns_) * kNsToS < 2e-5) return;
-  // A closed brake is a stiff spring on the drum: holding its torque over a long interval (an
-  // emulator running late, e.g. under UML) turns a braking platform unstable. While a brake holds
-  // a moving platform, steps of step_s (at most kMaxSubsteps, then wider: 300 ms late is 12 ms
-  // steps, still stable), each with the torques of its start; otherwise one step, as the plant's
-  // adaptive integrator chooses its own.
-  // Moving: a drum, or the platform on its cables while every drum is locked (it swings on the
-  // elastic cables, and the brakes' held torques over a long step would pump that swing up).
-  const State xp = plant_->platform_state();
-  const bool moving = plant_->motor_rates().cwiseAbs().maxCoeff() > kMovingMotorRate ||
-                      xp.segment<3>(idx::kVelocity).norm() > kMovingPlatformSpeed ||
-                      xp.segment<3>(idx::kAngularVelocity).norm() > kMovingPlatformRate;
-  bool braking_motion = false;
-  for (std::size_t i = 0; i < drives_.size(); ++i)
-    braking_motion = braking_motion || ((braked_[i] || drives_[i]->brake_engaged()) && moving);
-  if (!braking_motion) {
-    step_plant(now_ns);
-    return;
-  }
-  constexpr std::int64_t kMaxSubsteps = 25;
-  const std::int64_t max_step_ns = std::max(static_cast<std::int64_t>(options_.step_s * 1e9),
-                                            (now_ns - plant_ns_) / kMaxSubsteps);
-  while (static_cast<double>(now_ns - plant_ns_) * kNsToS >= 2e-5)
-    step_plant(std::min(now_ns, plant_ns_ + max_step_ns));
-}
-
-void DriveSimulator::step_plant(std::int64_t t_ns) {
-  const double dt = static_cast<double>(t_ns - plant_ns_) * kNsToS;
-  const Input s = plant_->calibration().winding_sign;
-  const Input angle_in = -s.cwiseProduct(plant_->motor_angles());
-  const Input rate_in = -s.cwiseProduct(plant_->motor_rates());
-  const Input tension = plant_->cable_tensions();
-  const WinchModel& winch = plant_->winch();
-  const double r_over_g = winch.parameters().drum_radius / winch.parameters().gear_ratio;
+  // The drives' torques are the input, constant until the next event: one plant step, however
+  // long (the brakes are in the plant's right-hand side, its integrator controls their error).
+  const double dt = static_cast<double>(now_ns - plant_ns_) * kNsToS;
   Input torque;
   for (std::size_t i = 0; i < drives_.size(); ++i) {
-    const auto c = static_cast<Eigen::Index>(i);
+    const auto c = static_cast<int>(i);
     const bool commanded = drives_[i]->brake_engaged();
     if (commanded) {
       brake_opens_ns_[i] = std::numeric_limits<std::int64_t>::max();
@@ -124,12 +91,10 @@ void DriveSimulator::step_plant(std::int64_t t_ns) {
       brake_opens_ns_[i] = plant_ns_ + static_cast<std::int64_t>(options_.brake_release_s * 1e9);
     }
     const bool brake = commanded || plant_ns_ < brake_opens_ns_[i];
-    if (brake && !braked_[i]) lock_angle_in_[c] = angle_in[c];  // brake closes here
-    braked_[i] = brake;
-    torque[c] = brake ? r_over_g * tension[c] +
-                            options_.brake_stiffness * (lock_angle_in_[c] - angle_in[c]) -
-                            options_.brake_damping * rate_in[c]
-                      : drives_[i]->motor_torque();
+    // A brake closes as its drive lets go: it takes the cable's torque by winding up.
+    if (brake && !plant_->brake(c).engaged) plant_->engage_brake(c);
+    if (!brake && plant_->brake(c).engaged) plant_->release_brake(c);
+    torque[c] = drives_[i]->motor_torque();
   }
   const std::int64_t t0 = bus_.now_ns();
   plant_status_ = plant_->step(torque, dt);
@@ -138,7 +103,7 @@ void DriveSimulator::step_plant(std::int64_t t_ns) {
   plant_step_ns_total_ += spent;
   plant_step_ns_max_ = std::max(plant_step_ns_max_, spent);
   if (plant_status_ != plant::PlantStatus::kOk) ++plant_failures_;
-  plant_ns_ = t_ns;
+  plant_ns_ = now_ns;
 }
 
 void DriveSimulator::handle(const CanFrame& f, std::int64_t now_ns) {

@@ -3,7 +3,8 @@
 /// Eight emulated CiA 402 winch drives with load cells around the high-fidelity CVODES plant,
 /// in real time on a CAN bus (`cablecue-sim`). Drives hold their winch with a brake whenever they
 /// are not in operation enabled (after quick stop too); the brake opens `brake_release_s` after
-/// operation enabled (as real drives delay it), then the plant gets the received torque.
+/// operation enabled (as real drives delay it). The brakes are part of the plant's model
+/// (DrivesPlant::engage_brake); the plant gets each drive's torque (zero unless operation enabled).
 /// TPDOs answer a SYNC at once with the measurements of the latest plant step (at most `step_s`
 /// old), so the answer time does not include a plant step. Fault injection by text commands (see
 /// `command`).
@@ -24,12 +25,11 @@
 namespace cablecue::sim {
 
 struct SimulatorOptions {
-  double step_s = 0.002;           ///< plant step between events, s
-  double record_period_s = 0.01;   ///< CSV row period, s
-  double brake_stiffness = 100.0;  ///< N m/rad at the motor shaft (engaged brake)
-  double brake_damping = 4.0;      ///< N m s/rad
-  double brake_release_s = 0.12;   ///< the brake opens this long after operation enabled
-  std::uint64_t seed = 1;          ///< loss generator
+  double step_s = 0.002;                   ///< plant step between events, s
+  double record_period_s = 0.01;           ///< CSV row period, s
+  double brake_release_s = 0.12;           ///< the brake opens this long after operation enabled
+  std::uint64_t seed = 1;                  ///< loss generator
+  plant::DrivesPlantOptions drives_plant;  ///< model details, the brakes' among them
 };
 
 class DriveSimulator {
@@ -38,11 +38,12 @@ class DriveSimulator {
                  const MachineParameters& machine, const plant::PlantSettings& plant,
                  const SimulatorOptions& options);
 
-  /// Powers the drives on (boot-up) at `now_ns`, the platform resting at the neutral pose.
+  /// Powers the drives on (boot-up) at `now_ns`, the platform resting at the neutral pose on the
+  /// brakes, which carry the cables' torques from the start (a static equilibrium).
   void start(std::int64_t now_ns);
   /// The same with the platform at x0 (moving or not) carrying `tensions` (N, > 0) on its cables
-  /// (DrivesPlant::reset); the brakes hold the drums. kInvalidArgument (nothing started) when the
-  /// plant rejects the start.
+  /// (DrivesPlant::reset); the brakes hold the drums with the torques of those tensions.
+  /// kInvalidArgument (nothing started) when the plant rejects the start.
   plant::PlantStatus start(std::int64_t now_ns, const State& x0, const Input& tensions);
   /// Handles a frame received from the bus.
   void handle(const drivers::CanFrame& frame, std::int64_t now_ns);
@@ -68,8 +69,7 @@ class DriveSimulator {
   plant::PlantStatus last_plant_status() const { return plant_status_; }
 
  private:
-  void advance_plant(std::int64_t now_ns);
-  void step_plant(std::int64_t t_ns);  ///< one plant step from plant_ns_ to t_ns
+  void advance_plant(std::int64_t now_ns);  ///< one plant step from plant_ns_ to now_ns
   void record_row();
   int cable_of_node(int node) const;
 
@@ -79,9 +79,7 @@ class DriveSimulator {
   SimulatorOptions options_;
   std::unique_ptr<plant::DrivesPlant> plant_;
   std::vector<std::unique_ptr<emulation::EmulatedDrive>> drives_;
-  std::vector<bool> braked_;
   std::vector<std::int64_t> brake_opens_ns_;  ///< when an enabled drive's brake opens
-  Input lock_angle_in_ = Input::Zero();       ///< wind-in motor angle held by each brake
   std::int64_t start_ns_ = 0;
   std::int64_t plant_ns_ = 0;
   std::int64_t next_step_ns_ = 0;

@@ -31,7 +31,9 @@ struct DriveTrain {
   double inverse_velocity_scale = 0.0;  // 1 / ε
   double axial_stiffness = 0.0;         // EA
   double damping_ratio = 0.0;
-  double mass_share = 0.0;  // m / 8
+  double mass_share = 0.0;       // m / 8
+  double brake_stiffness = 0.0;  // k_b
+  double brake_damping = 0.0;    // c_b
   Input sign = Input::Ones();
 };
 
@@ -90,6 +92,8 @@ struct DrivesPlant::Solver {
   Input angle_at_reset = Input::Zero();        // θ*
   Input unstretched_at_reset = Input::Ones();  // λ*
   Input torque = Input::Zero();                // applied, N m
+  Input braked = Input::Zero();                // 1 where the brake is engaged, else 0
+  Input lock_relative = Input::Zero();         // θ_lock − θ*
   IntegratorStatistics totals;
 
   Solver() = default;
@@ -131,13 +135,21 @@ struct DrivesPlant::Solver {
     derivative_out = train.viscous + train.coulomb * train.inverse_velocity_scale * (1.0 - th * th);
   }
 
+  /// Brake torque β (motor-torque sense): s (k_b (θ − θ_lock) + c_b θ̇) while engaged, else 0.
+  double brake_torque(const DrivesState& w, int i) const {
+    const double spring = w(drives_idx::kMotorAngle + i) - lock_relative(i);
+    return braked(i) * train.sign(i) *
+           (train.brake_stiffness * spring + train.brake_damping * w(drives_idx::kMotorRate + i));
+  }
+
   void winch_rows(const DrivesState& w, const Input& tau, const Input& t, DrivesState& wdot) const {
     for (int i = 0; i < kCables; ++i) {
       const double rate = w(drives_idx::kMotorRate + i);
       double fr = 0.0;
       double dfr = 0.0;
       friction(-train.sign(i) * rate, fr, dfr);
-      const double acc_in = (tau(i) - train.motor_to_cable * t(i) - fr) / train.inertia;
+      const double acc_in =
+          (tau(i) + brake_torque(w, i) - train.motor_to_cable * t(i) - fr) / train.inertia;
       wdot(drives_idx::kMotorAngle + i) = rate;
       wdot(drives_idx::kMotorRate + i) = -train.sign(i) * acc_in;
     }
@@ -193,12 +205,13 @@ struct DrivesPlant::Solver {
     for (int i = 0; i < kCables; ++i) {
       const int ri = drives_idx::kMotorRate + i;
       jac(drives_idx::kMotorAngle + i, ri) = 1.0;
-      // θ̈ = −s (τ − ρ T − fr(−s θ̇)) / J
+      // θ̈ = −s (τ + β − ρ T − fr(−s θ̇)) / J,  β = s (k_b (θ − θ_lock) + c_b θ̇) when engaged
       jac.row(ri) = (train.sign(i) * train.motor_to_cable / train.inertia) * dt.row(i);
       double fr = 0.0;
       double dfr = 0.0;
       friction(-train.sign(i) * w(ri), fr, dfr);
-      jac(ri, ri) -= dfr / train.inertia;
+      jac(ri, ri) -= (dfr + braked(i) * train.brake_damping) / train.inertia;
+      jac(ri, drives_idx::kMotorAngle + i) -= braked(i) * train.brake_stiffness / train.inertia;
     }
   }
 
@@ -262,6 +275,10 @@ DrivesPlant::DrivesPlant(const MachineParameters& machine, const PlantSettings& 
   if (!is_valid(calibration)) throw std::invalid_argument("DrivesPlant: invalid calibration");
   if (!(std::isfinite(options.friction_velocity_scale) && options.friction_velocity_scale > 0.0))
     throw std::invalid_argument("DrivesPlant: friction velocity scale must be positive");
+  if (!(std::isfinite(options.brake_stiffness) && options.brake_stiffness > 0.0 &&
+        std::isfinite(options.brake_damping) && options.brake_damping >= 0.0))
+    throw std::invalid_argument(
+        "DrivesPlant: brake stiffness must be positive and brake damping non-negative");
   if (!(machine.cable.axial_stiffness > 0.0 && machine.cable.damping_ratio >= 0.0))
     throw std::invalid_argument("DrivesPlant: invalid cable parameters");
   if (!(settings.force_noise_std >= 0.0 && settings.force_bias_max >= 0.0))
@@ -278,6 +295,8 @@ DrivesPlant::DrivesPlant(const MachineParameters& machine, const PlantSettings& 
   s.train.axial_stiffness = machine.cable.axial_stiffness;
   s.train.damping_ratio = machine.cable.damping_ratio;
   s.train.mass_share = machine.mass / kCables;
+  s.train.brake_stiffness = options.brake_stiffness;
+  s.train.brake_damping = options.brake_damping;
   s.train.sign = calibration.winding_sign;
   if (!(s.train.inertia > 0.0)) throw std::invalid_argument("DrivesPlant: winch inertia is zero");
 
@@ -355,8 +374,43 @@ PlantStatus DrivesPlant::reset(const State& x0, const Input& tension, double t0)
   t_ = t0;
   applied_torque_ = tension * s.train.motor_to_cable;
   s.torque = applied_torque_;
+  brakes_ = {};
+  s.braked.setZero();
+  s.lock_relative.setZero();
   refresh_measurements();
   return PlantStatus::kOk;
+}
+
+PlantStatus DrivesPlant::engage_brake(int cable, double held_torque) {
+  if (cable < 0 || cable >= kCables || !std::isfinite(held_torque))
+    return PlantStatus::kInvalidArgument;
+  Solver& s = *solver_;
+  // β = s k_b (θ − θ_lock) = held at the present angle (no rate term: the lock is a position).
+  const double lock_relative = z_(drives_idx::kMotorAngle + cable) - s.angle_at_reset(cable) -
+                               s.train.sign(cable) * held_torque / s.train.brake_stiffness;
+  WinchBrake& b = brakes_[static_cast<std::size_t>(cable)];
+  b.engaged = true;
+  b.lock_angle = lock_relative + s.angle_at_reset(cable);
+  s.braked(cable) = 1.0;
+  s.lock_relative(cable) = lock_relative;
+  return PlantStatus::kOk;
+}
+
+PlantStatus DrivesPlant::release_brake(int cable) {
+  if (cable < 0 || cable >= kCables) return PlantStatus::kInvalidArgument;
+  brakes_[static_cast<std::size_t>(cable)] = WinchBrake{};
+  solver_->braked(cable) = 0.0;
+  solver_->lock_relative(cable) = 0.0;
+  return PlantStatus::kOk;
+}
+
+Input DrivesPlant::brake_torques() const {
+  const Solver& s = *solver_;
+  DrivesState w = z_;
+  w.segment<kCables>(drives_idx::kMotorAngle) -= s.angle_at_reset;
+  Input beta;
+  for (int i = 0; i < kCables; ++i) beta(i) = s.brake_torque(w, i);
+  return beta;
 }
 
 PlantStatus DrivesPlant::step(const Input& motor_torques, double dt) {

@@ -12,9 +12,15 @@
 ///   λ_i(θ_i)  = λ_i* + s_i r (θ_i − θ_i*) / G     (θ_i*, λ_i* set at reset)
 ///   k_i       = EA / λ_i,  c_i = 2 ζ √(k_i m / 8)  (ζ = damping ratio, m/8 the platform mass
 ///   share) T_i       = max(0, k_i (L_i − λ_i) + c_i (L̇_i − λ̇_i))          (a cable never pushes)
-///   J_eq θ̈_in = τ_i − r T_i / G − b θ̇_in − c_C tanh(θ̇_in / ε)       (θ̇_in = −s_i θ̇_i)
+///   J_eq θ̈_in = τ_i + β_i − r T_i / G − b θ̇_in − c_C tanh(θ̇_in / ε)  (θ_in = −s_i θ_i)
+///   β_i       = k_b (θ_lock,in − θ_in) − c_b θ̇_in while brake i is engaged, else 0
 /// and the platform follows paper eq. (2) with the tensions T as input. The Coulomb friction is
 /// smoothed by tanh with the velocity scale ε (DrivesPlantOptions) so the ODE stays smooth.
+/// The motor torques τ are the input, held over a step (the drives' set-points are piecewise
+/// constant); the brake torques β are functions of the state inside the right-hand side, so
+/// CVODES controls their error like every other term: an engaged brake is a spring-damper from
+/// the motor shaft to the frame (brake, gearbox and shaft compliance lumped), conservative but
+/// for its damping, and a braked platform only loses energy, whatever the step.
 
 #include <array>
 #include <memory>
@@ -44,6 +50,18 @@ inline constexpr int kMotorRate = kNx + kCables;
 /// Model details of the drives plant that the configuration does not carry (yet).
 struct DrivesPlantOptions {
   double friction_velocity_scale = 0.01;  ///< ε, rad/s (motor side) of the tanh Coulomb friction
+  /// k_b, N m/rad at the motor shaft, > 0: torsional stiffness of an engaged brake (what holds
+  /// the drum: brake, gearbox and shaft). An engaged brake winds up by r T / (G k_b) under the
+  /// cable's torque.
+  double brake_stiffness = 1000.0;
+  double brake_damping = 4.0;  ///< c_b, N m s/rad at the motor shaft, ≥ 0
+};
+
+/// One winch's holding brake as the plant models it.
+struct WinchBrake {
+  bool engaged = false;
+  /// Motor angle θ (rad, the plant's convention) at which the engaged brake's spring is relaxed.
+  double lock_angle = 0.0;
 };
 
 /// One sensor channel per cable (a field of WinchMeasurements).
@@ -71,7 +89,8 @@ class DrivesPlant {
   /// angles from the calibration for the geometric lengths at x0, unstretched lengths chosen so
   /// that the stretch gives the tensions, motor rates matching the cable length rates (no stretch
   /// rate). A static equilibrium when x0 is at rest and W(x0) tensions = static wrench. The
-  /// applied torques are set to the holding torques r T / G. Measurements are refreshed.
+  /// applied torques are set to the holding torques r T / G, every brake is released.
+  /// Measurements are refreshed.
   PlantStatus reset(const State& x0, const Input& tensions, double t0 = 0.0);
 
   /// Integrates over [t, t + dt] with the motor torques held constant (N m, limited to
@@ -79,6 +98,20 @@ class DrivesPlant {
   /// the measurements. kInvalidArgument for non-finite input or dt ≤ 0; on a CVODES failure the
   /// state is left as before the call.
   PlantStatus step(const Input& motor_torques, double dt);
+
+  /// Engages winch `cable`'s brake at the drum's present angle, its spring already carrying
+  /// `held_torque` (N m, in the sense of the motor torques: positive pulls the cable in). 0 for a
+  /// brake closing as its drive lets go (the brake winds up as it takes the load); r T / G for a
+  /// brake that has held the cable all along (a start at rest on the brakes). From the next step
+  /// on the right-hand side carries its torque, on top of the motor torque (a drive enabled
+  /// while its brake is still closed drives against it). Engaging an engaged brake moves its
+  /// lock angle. kInvalidArgument for a bad cable index or a non-finite torque.
+  PlantStatus engage_brake(int cable, double held_torque = 0.0);
+  /// Releases winch `cable`'s brake (kInvalidArgument for a bad index).
+  PlantStatus release_brake(int cable);
+  const WinchBrake& brake(int cable) const { return brakes_[static_cast<std::size_t>(cable)]; }
+  /// Brake torques β at the current state (N m, motor-torque sense; 0 where released).
+  Input brake_torques() const;
 
   /// The measurements taken at the end of the last step (or reset), time = time(), all fresh.
   /// With quantize_encoders the angle and velocity are whole counts (round(θ / Δ) · Δ, Δ =
@@ -100,6 +133,7 @@ class DrivesPlant {
   const RobotModel& model() const { return model_; }
   const WinchModel& winch() const { return winch_; }
   const WinchCalibration& calibration() const { return calibration_; }
+  const DrivesPlantOptions& options() const { return options_; }
   /// The per-sensor load-cell bias drawn at construction, N.
   const Input& load_cell_bias() const { return load_cell_bias_; }
   int last_solver_flag() const { return last_flag_; }
@@ -121,7 +155,7 @@ class DrivesPlant {
 
   // --- The model's right-hand side, for verification -----------------------------------------
   /// ż at the state z with the motor torques τ (N m, used as given), with the unstretched
-  /// lengths of the last reset.
+  /// lengths of the last reset and the brakes as they are now.
   DrivesState derivative(const DrivesState& z, const Input& torques) const;
   /// ż and its analytic Jacobian ∂ż/∂z (what CVODES's Newton iteration uses).
   void derivative_jacobian(const DrivesState& z, const Input& torques, DrivesState& zdot,
@@ -149,6 +183,7 @@ class DrivesPlant {
   Input load_cell_bias_ = Input::Zero();
   WinchMeasurements measurements_;
   std::array<SensorFaults, kSensors> faults_{};
+  std::array<WinchBrake, kCables> brakes_{};
   std::mt19937_64 rng_;
   std::unique_ptr<Solver> solver_;
 };
