@@ -20,7 +20,7 @@
 /// constant); the brake torques β are functions of the state inside the right-hand side, so
 /// CVODES controls their error like every other term: an engaged brake is a spring-damper from
 /// the motor shaft to the frame (brake, gearbox and shaft compliance lumped), conservative but
-/// for its damping, and a braked platform only loses energy, whatever the step.
+/// for its damping: the brakes add no energy to the plant, whatever the step.
 
 #include <array>
 #include <memory>
@@ -109,6 +109,7 @@ class DrivesPlant {
   PlantStatus engage_brake(int cable, double held_torque = 0.0);
   /// Releases winch `cable`'s brake (kInvalidArgument for a bad index).
   PlantStatus release_brake(int cable);
+  /// Winch `cable`'s brake (cable in [0, kCables)).
   const WinchBrake& brake(int cable) const { return brakes_[static_cast<std::size_t>(cable)]; }
   /// Brake torques β at the current state (N m, motor-torque sense; 0 where released).
   Input brake_torques() const;
