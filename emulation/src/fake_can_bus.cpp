@@ -1,5 +1,7 @@
 #include "cablecue/emulation/fake_can_bus.hpp"
 
+#include <linux/can/error.h>
+
 #include <algorithm>
 
 namespace cablecue::emulation {
@@ -21,35 +23,44 @@ SendResult FakeCanBus::send(const CanFrame& frame) {
   SendResult result = SendResult::kSent;
   if (frame.len > 8 || frame.id > ((frame.flags & CanFrame::kExtended) ? 0x1FFFFFFFu : 0x7FFu)) {
     result = SendResult::kInvalidFrame;
-  } else if (state_ == BusState::kBusOff) {
-    result = SendResult::kBusDown;
   } else if (fail_sends_ > 0) {
     --fail_sends_;
     result = SendResult::kQueueFull;
   }
-  if (state_ == BusState::kBusOff) {
-    if (result == SendResult::kBusDown) ++stats_.tx_failed;
-    return result;  // stays bus-off until restarted
-  }
   account_send(stats_, state_, result, 20);
-  if (result == SendResult::kSent) network_.submit(index_, frame);
+  if (result != SendResult::kSent) return result;
+  if (!controller_bus_off_) {
+    network_.submit(index_, frame);
+  } else if (held_count_ < held_.size()) {
+    held_[held_count_++] = frame;  // accepted by the kernel, waiting for a carrier
+  } else {
+    ++discarded_;  // accepted and dropped while the carrier is down
+  }
   return result;
 }
 
 void FakeCanBus::deliver(const CanFrame& frame) {
-  if (state_ == BusState::kBusOff) return;
+  if (controller_bus_off_) return;
   if (handler_) {
     ++stats_.rx_frames;
     handler_(frame);
     return;
   }
+  enqueue(Received{frame, false});
+}
+
+void FakeCanBus::enqueue(const Received& item) {
   if (count_ == ring_.size()) {
     ++overflows_;
     ++stats_.rx_dropped;
     return;
   }
-  ring_[(head_ + count_) % ring_.size()] = frame;
+  ring_[(head_ + count_) % ring_.size()] = item;
   ++count_;
+}
+
+void FakeCanBus::apply_error(const CanFrame& report) {
+  drivers::account_error(stats_, state_, drivers::decode_error_frame(report.id, report.data));
 }
 
 std::size_t FakeCanBus::receive(std::int64_t deadline_ns, std::span<CanFrame> out) {
@@ -60,10 +71,15 @@ std::size_t FakeCanBus::receive(std::int64_t deadline_ns, std::span<CanFrame> ou
   }
   std::size_t n = 0;
   while (count_ > 0 && n < out.size()) {
-    out[n++] = ring_[head_];
+    const Received& item = ring_[head_];
+    if (item.error) {
+      apply_error(item.frame);  // like the kernel's error frames: state, not data
+    } else {
+      out[n++] = item.frame;
+      ++stats_.rx_frames;
+    }
     head_ = (head_ + 1) % ring_.size();
     --count_;
-    ++stats_.rx_frames;
   }
   return n;
 }
@@ -72,14 +88,32 @@ void FakeCanBus::flush_pending() {
   network_.flush_from(index_, stats_);
 }
 
-void FakeCanBus::set_bus_off(bool bus_off) {
-  if (bus_off && state_ != BusState::kBusOff) {
-    ++stats_.bus_off;
-    state_ = BusState::kBusOff;
-  } else if (!bus_off && state_ == BusState::kBusOff) {
-    ++stats_.restarted;
-    state_ = BusState::kActive;
+void FakeCanBus::report_error(std::uint32_t error_class, const std::array<std::uint8_t, 8>& data) {
+  Received item;
+  item.error = true;
+  item.frame.id = error_class;
+  item.frame.len = 8;
+  item.frame.data = data;
+  item.frame.timestamp_ns = network_.now_ns();
+  if (handler_) {
+    apply_error(item.frame);
+    return;
   }
+  enqueue(item);
+}
+
+void FakeCanBus::go_bus_off() {
+  if (controller_bus_off_) return;
+  controller_bus_off_ = true;
+  report_error(CAN_ERR_BUSOFF);
+}
+
+void FakeCanBus::restart() {
+  if (!controller_bus_off_) return;
+  controller_bus_off_ = false;
+  discarded_ += held_count_;
+  held_count_ = 0;
+  report_error(CAN_ERR_RESTARTED);
 }
 
 FakeCanNetwork::FakeCanNetwork(std::size_t capacity) : capacity_(capacity) {

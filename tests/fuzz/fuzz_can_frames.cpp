@@ -323,10 +323,10 @@ class Rig {
   void bus_fault(std::uint8_t which) {
     switch (which % 5) {
       case 0:
-        master_bus_.set_bus_off(true);
+        master_bus_.go_bus_off();
         break;
       case 1:
-        master_bus_.set_bus_off(false);
+        master_bus_.restart();
         break;
       case 2:
         master_bus_.fail_next_sends(which >> 2);

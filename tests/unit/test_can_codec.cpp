@@ -222,6 +222,64 @@ TEST(CanBusErrors, DecodesErrorFramesAndTracksState) {
   EXPECT_EQ(stats.rx_error_frames, 3u);
 }
 
+// The kernel accepts frames during bus-off (queued while the carrier is down), so a send that
+// succeeded says nothing about the controller: bus-off ends with the restart report only.
+TEST(CanBusErrors, ASuccessfulSendDoesNotEndBusOff) {
+  BusStatistics stats;
+  BusState state = BusState::kActive;
+  account_error(stats, state, decode_error_frame(CAN_ERR_BUSOFF, {}));
+  ASSERT_EQ(state, BusState::kBusOff);
+  for (int i = 0; i < 30; ++i) account_send(stats, state, SendResult::kSent, 5);
+  EXPECT_EQ(state, BusState::kBusOff);
+  EXPECT_EQ(stats.tx_frames, 30u);
+  for (int i = 0; i < 10; ++i) account_send(stats, state, SendResult::kQueueFull, 5);
+  EXPECT_EQ(state, BusState::kBusOff);  // not turned into "down" either
+  EXPECT_EQ(stats.restarted, 0u);
+  account_error(stats, state, decode_error_frame(CAN_ERR_RESTARTED, {}));
+  EXPECT_EQ(state, BusState::kActive);
+  EXPECT_EQ(stats.restarted, 1u);
+}
+
+// While bus-off, reports of the error level (passive, warning, back to active) do not end it.
+TEST(CanBusErrors, OnlyTheRestartReportEndsBusOff) {
+  BusStatistics stats;
+  BusState state = BusState::kBusOff;
+  std::array<std::uint8_t, 8> data{};
+  for (std::uint8_t level : {std::uint8_t{CAN_ERR_CRTL_TX_PASSIVE},
+                             std::uint8_t{CAN_ERR_CRTL_RX_WARNING},
+                             std::uint8_t{CAN_ERR_CRTL_ACTIVE}}) {
+    data[1] = level;
+    account_error(stats, state, decode_error_frame(CAN_ERR_CRTL, data));
+    EXPECT_EQ(state, BusState::kBusOff) << int{level};
+  }
+  account_error(stats, state, decode_error_frame(CAN_ERR_PROT | CAN_ERR_ACK, {}));
+  EXPECT_EQ(state, BusState::kBusOff);
+  EXPECT_EQ(stats.restarted, 0u);
+  account_error(stats, state, decode_error_frame(CAN_ERR_RESTARTED, {}));
+  EXPECT_EQ(state, BusState::kActive);
+}
+
+// Out of bus-off the state is the level the controller reports, down as well as up.
+TEST(CanBusErrors, TheStateFollowsTheReportedErrorLevel) {
+  BusStatistics stats;
+  BusState state = BusState::kActive;
+  std::array<std::uint8_t, 8> data{};
+  data[1] = CAN_ERR_CRTL_TX_WARNING;
+  account_error(stats, state, decode_error_frame(CAN_ERR_CRTL, data));
+  EXPECT_EQ(state, BusState::kErrorWarning);
+  data[1] = CAN_ERR_CRTL_RX_PASSIVE;
+  account_error(stats, state, decode_error_frame(CAN_ERR_CRTL, data));
+  EXPECT_EQ(state, BusState::kErrorPassive);
+  data[1] = CAN_ERR_CRTL_RX_WARNING;  // the counter fell below 128 again
+  account_error(stats, state, decode_error_frame(CAN_ERR_CRTL, data));
+  EXPECT_EQ(state, BusState::kErrorWarning);
+  data[1] = CAN_ERR_CRTL_ACTIVE;
+  account_error(stats, state, decode_error_frame(CAN_ERR_CRTL, data));
+  EXPECT_EQ(state, BusState::kActive);
+  EXPECT_EQ(stats.error_warning, 2u);
+  EXPECT_EQ(stats.error_passive, 1u);
+}
+
 TEST(CanBusErrors, PersistentSendFailuresMeanDown) {
   BusStatistics stats;
   BusState state = BusState::kActive;

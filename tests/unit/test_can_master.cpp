@@ -3,6 +3,7 @@
 // late TPDOs, sensor range checks, and no allocation in the per-cycle calls.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <limits>
 #include <memory>
@@ -313,20 +314,49 @@ TEST(CanopenMaster, FrameLossMissingCountsMatchInjectedLoss) {
   EXPECT_LT(total_missing, 390u);
 }
 
-TEST(CanopenMaster, BusOffDetectedAndRecovered) {
+TEST(CanopenMaster, BusOffHoldsThroughAcceptedSendsUntilTheRestartReport) {
   MasterRig rig;
   rig.start_and_enable();
-  rig.master_bus.set_bus_off(true);
-  const CollectResult r = rig.cycle(rig.zeros);
-  EXPECT_EQ(r.received, 0u);
-  EXPECT_EQ(rig.master_bus.state(), BusState::kBusOff);
-  EXPECT_EQ(rig.master.statistics().sync_send_failures, 1u);
-  EXPECT_EQ(rig.master.statistics().rpdo_send_failures, 8u);
-  rig.master_bus.set_bus_off(false);
-  EXPECT_EQ(rig.master_bus.statistics().restarted, 1u);
+  // What the injector hears of the master (SYNC, RPDO1) from now on.
+  const auto master_frames_heard = [&rig] {
+    std::array<CanFrame, 64> heard;
+    std::size_t count = 0;
+    for (std::size_t n; (n = rig.injector.receive(rig.net.now_ns(), heard)) > 0;)
+      for (std::size_t i = 0; i < n; ++i)
+        count += heard[i].id == rig.settings.sync_cob_id ||
+                 (heard[i].id & 0x780u) == rig.settings.rpdo1.cob_id_base;
+    return count;
+  };
+  (void)master_frames_heard();
+  const std::uint64_t accepted_before = rig.master_bus.statistics().tx_frames;
+  rig.master_bus.go_bus_off();
+  for (int k = 0; k < 3; ++k) {
+    const CollectResult r = rig.cycle(rig.zeros);
+    EXPECT_EQ(r.received, 0u) << "cycle " << k;
+    EXPECT_EQ(rig.master_bus.state(), BusState::kBusOff) << "cycle " << k;
+  }
+  // The kernel accepted every SYNC and RPDO (nothing failed), none reached the drives.
+  EXPECT_EQ(rig.master.statistics().sync_send_failures, 0u);
+  EXPECT_EQ(rig.master.statistics().rpdo_send_failures, 0u);
+  EXPECT_EQ(master_frames_heard(), 0u);
+  const std::uint64_t accepted = rig.master_bus.statistics().tx_frames - accepted_before;
+  EXPECT_GE(accepted, 3u * 9u);  // 3 × (SYNC + 8 RPDOs), and the master's heartbeats
+  ASSERT_EQ(rig.master_bus.held_frames().size(), FakeCanBus::kTxQueueLength);
+  const auto held = rig.master_bus.held_frames();
+  EXPECT_TRUE(std::any_of(held.begin(), held.end(), [&](const CanFrame& f) {
+    return f.id == rig.settings.sync_cob_id;
+  }));
+  EXPECT_EQ(rig.master_bus.statistics().bus_off, 1u);
+  EXPECT_EQ(rig.master_bus.statistics().restarted, 0u);
+
+  rig.master_bus.restart();
+  EXPECT_EQ(rig.master_bus.state(), BusState::kBusOff);  // until the report is received
   const CollectResult after = rig.cycle(rig.zeros);
   EXPECT_TRUE(after.complete);
   EXPECT_EQ(rig.master_bus.state(), BusState::kActive);
+  EXPECT_EQ(rig.master_bus.statistics().restarted, 1u);
+  EXPECT_TRUE(rig.master_bus.held_frames().empty());
+  EXPECT_EQ(rig.master_bus.discarded_frames(), accepted);  // none went out after the restart
 }
 
 TEST(CanopenMaster, FullTransmitQueueCountedNeverBlocks) {

@@ -147,10 +147,34 @@ TEST(WinchDrives, NamesTheFirstFaultWithItsCauseAndNode) {
 TEST(WinchDrives, BusOffComesBeforeAnyDrive) {
   Rig rig;
   rig.start_and_enable();
-  rig.master_bus.set_bus_off(true);
+  rig.master_bus.go_bus_off();
   const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
   EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kBusOff);
   EXPECT_EQ(r.health.fault.drive, -1);
+}
+
+// The kernel accepts SYNC and RPDOs during bus-off (they wait in the interface's queue): a send
+// that succeeded must not end the bus-off the health reports; only the restart report does.
+TEST(WinchDrives, BusOffIsReportedThroughQueuedSendsUntilTheRestartReport) {
+  Rig rig;
+  rig.start_and_enable();
+  rig.master_bus.go_bus_off();
+  for (int k = 0; k < 5; ++k) {
+    const DrivesReading& r = rig.cycle(Input::Constant(30.0), DriveCommand::kEnable);
+    EXPECT_EQ(r.health.bus, BusState::kBusOff) << "cycle " << k;
+    EXPECT_EQ(r.health.fault.cause, DrivesFaultCause::kBusOff) << "cycle " << k;
+  }
+  EXPECT_EQ(rig.master.statistics().sync_send_failures, 0u);  // SYNCs and RPDOs were queued
+  EXPECT_EQ(rig.master.statistics().rpdo_send_failures, 0u);
+  EXPECT_FALSE(rig.master_bus.held_frames().empty());
+  for (const auto& d : rig.emulated) EXPECT_DOUBLE_EQ(d->torque_permille(), 0.0);  // none arrived
+
+  rig.master_bus.restart();
+  const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
+  EXPECT_EQ(r.health.bus, BusState::kActive);
+  EXPECT_NE(r.health.fault.cause, DrivesFaultCause::kBusOff);
+  EXPECT_EQ(rig.master_bus.statistics().bus_off, 1u);
+  EXPECT_EQ(rig.master_bus.statistics().restarted, 1u);
 }
 
 TEST(WinchDrives, DisableBringsEveryDriveToPowerOff) {

@@ -2,12 +2,27 @@
 /// @file
 /// In-process fake CAN network for unit tests: any number of endpoints, a simulated clock
 /// (discrete events, so tests are deterministic and take no wall time), and injectable frame
-/// loss, delay, full transmit queues and bus-off.
+/// loss, delay, full transmit queues and controller error states up to bus-off.
+///
+/// Bus-off is modelled as Linux shows it to a raw CAN socket, so that the code under test meets
+/// the same sequence as on a real interface:
+/// - the controller's state changes reach the endpoint as error reports (the kernel's error
+///   frames, linux/can/error.h classes) queued with the received frames; the endpoint's `state()`
+///   follows them when it next receives (at once for an endpoint with a handler), through the
+///   same decoding and bookkeeping as the SocketCAN backend;
+/// - during bus-off the kernel still accepts frames: `send` returns kSent. The first
+///   `kTxQueueLength` of them (Linux's default txqueuelen of a CAN interface) are held in the
+///   interface's queue, the rest are accepted and dropped, as by the queueing discipline Linux
+///   puts in place while the carrier is down. Nothing is delivered and nothing is received;
+/// - the restart (what the interface's `restart-ms` or `ip link set … type can restart` does)
+///   discards the held frames — Linux resets the queue when it takes the carrier down, so a
+///   frame sent during bus-off never goes out later — and reports "restarted".
 
 #include <array>
 #include <cstddef>
 #include <functional>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "cablecue/drivers/can_bus.hpp"
@@ -34,9 +49,26 @@ class FakeCanBus final : public drivers::CanBus {
   const drivers::BusStatistics& statistics() const override { return stats_; }
   std::int64_t now_ns() const override;
 
+  /// Frames the interface's transmit queue holds during bus-off (Linux's default txqueuelen).
+  static constexpr std::size_t kTxQueueLength = 10;
+
   void set_handler(Handler handler) { handler_ = std::move(handler); }
-  /// Bus-off on (sends fail with kBusDown, nothing is received) or off again (restart).
-  void set_bus_off(bool bus_off);
+  /// The controller reports an error: `error_class` is the error frame's can_id without
+  /// CAN_ERR_FLAG (linux/can/error.h), `data` its payload. Delivered like a received frame.
+  void report_error(std::uint32_t error_class, const std::array<std::uint8_t, 8>& data = {});
+  /// The controller goes bus-off and reports it (CAN_ERR_BUSOFF); see the file comment.
+  void go_bus_off();
+  /// The controller restarts: held frames are discarded and "restarted" is reported
+  /// (CAN_ERR_RESTARTED). Nothing happens unless the controller is bus-off.
+  void restart();
+  /// Whether the controller is bus-off (the truth, which `state()` learns from the reports).
+  bool controller_bus_off() const { return controller_bus_off_; }
+  /// Frames accepted during the current bus-off and held in the transmit queue, oldest first.
+  std::span<const drivers::CanFrame> held_frames() const {
+    return std::span<const drivers::CanFrame>(held_.data(), held_count_);
+  }
+  /// Frames accepted during bus-off that never went out (held and discarded, or dropped).
+  std::uint64_t discarded_frames() const { return discarded_; }
   /// The next `count` sends fail with kQueueFull.
   void fail_next_sends(std::uint32_t count) { fail_sends_ = count; }
   /// Frames dropped because this endpoint's receive queue was full.
@@ -44,16 +76,27 @@ class FakeCanBus final : public drivers::CanBus {
 
  private:
   friend class FakeCanNetwork;
+  /// A received frame, or an error report (then `frame.id` is the error class).
+  struct Received {
+    drivers::CanFrame frame;
+    bool error = false;
+  };
   void deliver(const drivers::CanFrame& frame);
+  void enqueue(const Received& item);
+  void apply_error(const drivers::CanFrame& report);
 
   FakeCanNetwork& network_;
   int index_;
   Handler handler_;
-  std::vector<drivers::CanFrame> ring_;
+  std::vector<Received> ring_;
   std::size_t head_ = 0;
   std::size_t count_ = 0;
   std::uint32_t fail_sends_ = 0;
   std::uint64_t overflows_ = 0;
+  bool controller_bus_off_ = false;
+  std::array<drivers::CanFrame, kTxQueueLength> held_{};
+  std::size_t held_count_ = 0;
+  std::uint64_t discarded_ = 0;
   drivers::BusState state_ = drivers::BusState::kActive;
   drivers::BusStatistics stats_;
 };
