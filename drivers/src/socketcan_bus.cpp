@@ -105,6 +105,18 @@ OpenStatus SocketCanBus::open(const std::string& interface, std::span<const std:
   return OpenStatus::kOk;
 }
 
+OpenStatus SocketCanBus::adopt(int fd, std::uint32_t down_after) {
+  close();
+  if (fd < 0 || down_after == 0) return OpenStatus::kInvalidArgument;
+  fd_ = fd;
+  down_after_ = down_after;
+  os_error_ = 0;
+  last_drop_count_ = 0;
+  stats_ = BusStatistics{};
+  state_ = BusState::kActive;
+  return OpenStatus::kOk;
+}
+
 SendResult SocketCanBus::send(const CanFrame& frame) {
   SendResult result = SendResult::kSent;
   can_frame cf;

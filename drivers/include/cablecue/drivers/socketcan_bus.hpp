@@ -32,6 +32,12 @@ class SocketCanBus final : public CanBus {
   /// accept all). `down_after` consecutive failing sends mark the bus down.
   OpenStatus open(const std::string& interface, std::span<const std::uint32_t> ids,
                   std::uint32_t down_after = 20);
+  /// Takes over `fd`, an open socket carrying `struct can_frame` records, and closes it with the
+  /// bus: a CAN_RAW socket bound elsewhere (its filters and options are the opener's), or in
+  /// tests one end of a SOCK_SEQPACKET socket pair whose other end plays the kernel, data and
+  /// error frames alike. kInvalidArgument (and `fd` stays the caller's) for a negative `fd` or a
+  /// zero `down_after`.
+  OpenStatus adopt(int fd, std::uint32_t down_after = 20);
   void close();
   bool is_open() const { return fd_ >= 0; }
   /// errno of the last failing system call during open.
