@@ -65,7 +65,7 @@ void account_send(BusStatistics& stats, BusState& state, SendResult result,
     case SendResult::kSent:
       ++stats.tx_frames;
       stats.consecutive_send_failures = 0;
-      if (state == BusState::kDown || state == BusState::kBusOff) {
+      if (state == BusState::kDown) {  // bus-off waits for the restart report
         state = BusState::kActive;
         ++stats.restarted;
       }
@@ -88,28 +88,42 @@ void account_send(BusStatistics& stats, BusState& state, SendResult result,
   }
 }
 
+BusState next_bus_state(BusState state, const BusErrorInfo& info) {
+  if (info.bus_off) return BusState::kBusOff;
+  if (info.restarted) state = BusState::kActive;
+  if (state == BusState::kBusOff || state == BusState::kDown) return state;
+  if (info.error_passive) return BusState::kErrorPassive;
+  if (info.error_warning) return BusState::kErrorWarning;
+  if (info.back_to_active) return BusState::kActive;
+  return state;
+}
+
 void account_error(BusStatistics& stats, BusState& state, const BusErrorInfo& info) {
   ++stats.rx_error_frames;
   if (info.lost_arbitration) ++stats.lost_arbitration;
   if (info.no_ack) ++stats.no_ack;
   if (info.tx_timeout || info.protocol || info.transceiver || info.bus_error || info.rx_overflow)
     ++stats.controller_problems;
-  if (info.bus_off) {
-    if (state != BusState::kBusOff) ++stats.bus_off;
-    state = BusState::kBusOff;
-    return;
+  const BusState next = next_bus_state(state, info);
+  if (next != state) {
+    switch (next) {
+      case BusState::kBusOff:
+        ++stats.bus_off;
+        break;
+      case BusState::kErrorPassive:
+        ++stats.error_passive;
+        break;
+      case BusState::kErrorWarning:
+        ++stats.error_warning;
+        break;
+      case BusState::kActive:
+        ++stats.restarted;
+        break;
+      case BusState::kDown:
+        break;
+    }
   }
-  if (info.restarted || info.back_to_active) {
-    if (state != BusState::kActive) ++stats.restarted;
-    state = BusState::kActive;
-  }
-  if (info.error_passive) {
-    if (state != BusState::kErrorPassive) ++stats.error_passive;
-    state = BusState::kErrorPassive;
-  } else if (info.error_warning && state == BusState::kActive) {
-    ++stats.error_warning;
-    state = BusState::kErrorWarning;
-  }
+  state = next;
 }
 
 }  // namespace cablecue::drivers

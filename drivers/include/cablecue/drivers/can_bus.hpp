@@ -43,7 +43,7 @@ enum class BusState : std::uint8_t {
   kActive,        ///< error-active, frames flow
   kErrorWarning,  ///< an error counter passed 96
   kErrorPassive,  ///< an error counter passed 127
-  kBusOff,        ///< controller is bus-off (until restarted)
+  kBusOff,        ///< controller is bus-off, until the restart report (CAN_ERR_RESTARTED)
   kDown,          ///< interface down, link closed, or sends fail persistently
 };
 
@@ -124,12 +124,23 @@ class CanBus {
   virtual std::int64_t now_ns() const = 0;
 };
 
+/// The bus state after an error report, as the kernel's error frames describe the controller:
+/// - CAN_ERR_BUSOFF: bus-off;
+/// - bus-off ends only with the restart report (CAN_ERR_RESTARTED), never with a level report
+///   and never with a send (see `account_send`);
+/// - kDown (the link itself is gone) ends with a restart report, not with a level report;
+/// - otherwise the level the controller reports, down as well as up: error-passive, else
+///   error-warning, else back to error-active; a report without a level leaves the state.
+BusState next_bus_state(BusState state, const BusErrorInfo& info);
+
 /// Bookkeeping shared by the backends: counts a send outcome and derives kDown after
-/// `down_after` consecutive failures; a success after trouble counts as a restart.
+/// `down_after` consecutive failures. A success ends kDown (the link carries frames again) but
+/// never bus-off: during bus-off the kernel still accepts frames (they wait while the carrier
+/// is down), so a successful send says nothing about the controller.
 void account_send(BusStatistics& stats, BusState& state, SendResult result,
                   std::uint32_t down_after);
 
-/// Applies a decoded error frame to the state and statistics.
+/// Applies a decoded error frame to the state (`next_bus_state`) and the statistics.
 void account_error(BusStatistics& stats, BusState& state, const BusErrorInfo& info);
 
 }  // namespace cablecue::drivers
