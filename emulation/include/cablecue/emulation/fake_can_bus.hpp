@@ -15,8 +15,10 @@
 ///   interface's queue, the rest are accepted and dropped, as by the queueing discipline Linux
 ///   puts in place while the carrier is down. Nothing is delivered and nothing is received;
 /// - the restart (what the interface's `restart-ms` or `ip link set … type can restart` does)
-///   discards the held frames — Linux resets the queue when it takes the carrier down, so a
-///   frame sent during bus-off never goes out later — and reports "restarted".
+///   discards the held frames and reports "restarted". Linux resets the queue when its link
+///   watcher takes the carrier down, at once or within a second of an earlier link event; only
+///   a restart before that (bus-offs within a second of each other) would let held frames out,
+///   which the model leaves out.
 
 #include <array>
 #include <cstddef>
