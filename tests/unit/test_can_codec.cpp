@@ -238,6 +238,9 @@ TEST(CanBusErrors, ASuccessfulSendDoesNotEndBusOff) {
   account_error(stats, state, decode_error_frame(CAN_ERR_RESTARTED, {}));
   EXPECT_EQ(state, BusState::kActive);
   EXPECT_EQ(stats.restarted, 1u);
+  // The restarted controller starts afresh: one full queue is not yet "down".
+  account_send(stats, state, SendResult::kQueueFull, 5);
+  EXPECT_EQ(state, BusState::kActive);
 }
 
 // While bus-off, reports of the error level (passive, warning, back to active) do not end it.
