@@ -118,6 +118,7 @@ void account_error(BusStatistics& stats, BusState& state, const BusErrorInfo& in
         break;
       case BusState::kActive:
         ++stats.restarted;
+        if (info.restarted) stats.consecutive_send_failures = 0;  // a fresh controller
         break;
       case BusState::kDown:
         break;

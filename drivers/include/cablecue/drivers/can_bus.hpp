@@ -140,7 +140,8 @@ BusState next_bus_state(BusState state, const BusErrorInfo& info);
 void account_send(BusStatistics& stats, BusState& state, SendResult result,
                   std::uint32_t down_after);
 
-/// Applies a decoded error frame to the state (`next_bus_state`) and the statistics.
+/// Applies a decoded error frame to the state (`next_bus_state`) and the statistics; a restart
+/// also clears the count of consecutive send failures (those of the bus-off).
 void account_error(BusStatistics& stats, BusState& state, const BusErrorInfo& info);
 
 }  // namespace cablecue::drivers
