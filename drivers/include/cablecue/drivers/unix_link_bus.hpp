@@ -2,7 +2,9 @@
 /// @file
 /// A CAN bus between processes that needs no kernel CAN: 16-byte `struct can_frame` records over
 /// Unix SEQPACKET sockets. One process (the drive emulator) is the hub: it listens on a path,
-/// forwards every frame from a client to all other clients, and is itself an endpoint.
+/// forwards every frame from a client to all other clients, and is itself an endpoint. A link
+/// has no CAN controller: no error frames, never bus-off; it is down when the peer hangs up
+/// (until `reconnect`) or while sends keep failing (until one succeeds, `account_send`).
 
 #include <array>
 #include <string>
