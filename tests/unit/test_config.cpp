@@ -269,6 +269,28 @@ TEST_F(ConfigTest, ControlledStopKeysAreReadAndChecked) {
                 "(daemon.safety.controlled_stop.deceleration), got 5 (default)");
 }
 
+TEST_F(ConfigTest, ControlledStopDecelerationsAboveTheMachineLimitsAreRefused) {
+  // Table 1 (kMachine): 100 °/s² angular, 14 m/s² linear.
+  EXPECT_EQ(only_error(load(
+                "daemon:\n  safety:\n    controlled_stop:\n      angular_deceleration: 3\n")),
+            at("controller.yaml") +
+                ":4:29: daemon.safety.controlled_stop.angular_deceleration: expected at most "
+                "1.74533 (machine.max_angular_acceleration_deg_s2 in rad/s²), got 3");
+  EXPECT_EQ(only_error(load("daemon:\n  safety:\n    controlled_stop:\n      deceleration: 2\n"
+                            "      deceleration_max: 15\n")),
+            at("controller.yaml") +
+                ":5:25: daemon.safety.controlled_stop.deceleration_max: expected at most 14 "
+                "(machine.max_linear_acceleration), got 15");
+  // The limit is the configured machine's, not Table 1's.
+  EXPECT_EQ(only_error(load("daemon:\n  safety:\n    controlled_stop:\n      "
+                            "angular_deceleration: 1\n",
+                            replaced(kMachine, "max_angular_acceleration_deg_s2: 100",
+                                     "max_angular_acceleration_deg_s2: 50"))),
+            at("controller.yaml") +
+                ":4:29: daemon.safety.controlled_stop.angular_deceleration: expected at most "
+                "0.872665 (machine.max_angular_acceleration_deg_s2 in rad/s²), got 1");
+}
+
 TEST_F(ConfigTest, BoundOutsideMachineLimitMarksDefaults) {
   // The controller's default 9 kN exceeds a machine limited to 8 kN.
   const auto r = load("controller:\n  horizon: 40\n",

@@ -1,10 +1,13 @@
 // Controlled stop (core/controlled_stop.hpp): the plan's kinematics against numerical
-// differentiation, the stopping point kept in the box, and closed- and open-loop stops of the
-// rigid-body model from speed: at rest at the plan's end, forces within the bounds throughout,
-// no allocation per sample.
+// differentiation, the stopping point kept in the box, the rotation kept within the machine's
+// angular acceleration limit and rotational workspace (Table 1, as MachineParameters holds it),
+// and closed- and open-loop stops of the rigid-body model from speed: at rest at the plan's end,
+// forces within the bounds throughout, no allocation per sample.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/control/controlled_stop.hpp"
@@ -15,8 +18,51 @@ namespace cablecue {
 namespace {
 
 constexpr double kT = 0.05;
+constexpr double kDeg = std::numbers::pi / 180.0;
 const Vector3 kBoxMin{-2.0, -2.0, 1.0};
 const Vector3 kBoxMax{2.0, 2.0, 4.0};
+
+/// Table 1's limits: the defaults of MachineParameters (docs/machine.md).
+const MachineParameters kTable1;
+const double kAngularAccelerationMax = kTable1.max_angular_acceleration_deg_s2 * kDeg;  // rad/s²
+
+/// The extremes of a planned stop, sampled every `dt` from its start to past its end: the
+/// largest |Δω| / dt, the largest |ω|, and the largest attitude per axis as the rotational
+/// workspace bounds it (2 asin |q_i|, degrees).
+struct Extremes {
+  double angular_acceleration = 0.0;
+  double angular_rate = 0.0;
+  Vector3 attitude_deg = Vector3::Zero();
+};
+Extremes plan_extremes(const control::ControlledStopPlan& plan, double dt = 1e-3) {
+  Extremes e;
+  for (double t = 0.0; t < plan.duration + 2.0 * dt; t += dt) {
+    const State x = control::controlled_stop_state(plan, t);
+    const State xn = control::controlled_stop_state(plan, t + dt);
+    e.angular_acceleration = std::max(e.angular_acceleration,
+                                      (xn.segment<3>(idx::kAngularVelocity) -
+                                       x.segment<3>(idx::kAngularVelocity))
+                                              .norm() /
+                                          dt);
+    e.angular_rate = std::max(e.angular_rate, x.segment<3>(idx::kAngularVelocity).norm());
+    for (int i = 0; i < 3; ++i)
+      e.attitude_deg(i) = std::max(
+          e.attitude_deg(i), 2.0 * std::asin(std::abs(x(idx::kQuaternion + 1 + i))) / kDeg);
+  }
+  return e;
+}
+
+/// At the neutral position, rolled 38°, rolling outward at `rate` rad/s.
+State rolled_state(double rate) {
+  State x = neutral_state(Vector3{0.0, 0.0, 2.5});
+  x.segment<4>(idx::kQuaternion) = quaternion_from_euler(38.0 * kDeg, 0.0, 0.0);
+  x(idx::kAngularVelocity) = rate;
+  return x;
+}
+
+/// The largest rate at 38° roll from which a stop at the machine's angular acceleration limit
+/// ends inside ±40°: ω² / (2 α) = 2°.
+const double kLargestStoppableRate = std::sqrt(2.0 * kAngularAccelerationMax * 2.0 * kDeg);
 
 State moving_state() {
   State x = neutral_state(Vector3{0.3, -0.2, 2.4});
@@ -94,11 +140,37 @@ TEST(ControlledStop, SettingsAreValidated) {
   EXPECT_STRNE(s.invalid_reason(), "");
 }
 
+TEST(ControlledStop, DefaultDecelerationsAreWithinTable1) {
+  const control::ControlledStopSettings s;
+  EXPECT_LE(s.angular_deceleration, kAngularAccelerationMax);
+  EXPECT_LE(s.deceleration, s.deceleration_max);
+  EXPECT_LE(s.deceleration_max, kTable1.max_linear_acceleration);
+}
+
+TEST(ControlledStop, ANearLimitRollStopsInsideTheWorkspaceWithinTheAccelerationLimit) {
+  // Just below the largest rate from which the machine can stop inside, with the default
+  // deceleration and with a gentler configured one that would carry the roll past 40°.
+  const State x0 = rolled_state(0.95 * kLargestStoppableRate);
+  control::ControlledStopSettings gentle;
+  gentle.angular_deceleration = 1.0;
+  for (const control::ControlledStopSettings& s : {control::ControlledStopSettings{}, gentle}) {
+    const control::ControlledStopPlan plan =
+        control::plan_controlled_stop(x0, s, kBoxMin, kBoxMax);
+    const Extremes e = plan_extremes(plan);
+    EXPECT_LE(e.angular_acceleration, kAngularAccelerationMax + 1e-6) << s.angular_deceleration;
+    EXPECT_LE(e.angular_rate, x0.segment<3>(idx::kAngularVelocity).norm() + 1e-12);
+    EXPECT_LE(e.attitude_deg(0), 40.0 + 1e-9) << s.angular_deceleration;
+    const State end = control::controlled_stop_state(plan, plan.duration);
+    EXPECT_LT(end.segment<3>(idx::kAngularVelocity).norm(), 1e-12);
+  }
+}
+
 /// Runs a stop of the rigid-body model from `x0` (RK4, 1 ms steps, forces held per sample)
 /// until `after` s past the plan's end; returns the state then, with the extreme forces and the
-/// allocations on the way.
+/// allocations on the way, and, when asked, the body's extremes sampled at the controller's
+/// samples (the angular acceleration as |Δω| / T between them).
 State run_stop(const State& x0, bool closed_loop, double after, double* peak_force,
-               double* low_force, std::size_t* allocations) {
+               double* low_force, std::size_t* allocations, Extremes* body = nullptr) {
   const RobotModel model(default_machine());
   const control::ControlledStopSettings s;
   const double u_min = 1000.0, u_max = 9000.0;
@@ -120,7 +192,18 @@ State run_stop(const State& x0, bool closed_loop, double after, double* peak_for
     u = cmd.forces;
     *peak_force = std::max(*peak_force, u.maxCoeff());
     *low_force = std::min(*low_force, u.minCoeff());
+    const State before = x;
     for (int i = 0; i < 50; ++i) x = rk4_step(model, x, u, kT / 50);
+    if (body != nullptr) {
+      const Vector3 dw =
+          x.segment<3>(idx::kAngularVelocity) - before.segment<3>(idx::kAngularVelocity);
+      body->angular_acceleration = std::max(body->angular_acceleration, dw.norm() / kT);
+      body->angular_rate =
+          std::max(body->angular_rate, x.segment<3>(idx::kAngularVelocity).norm());
+      for (int j = 0; j < 3; ++j)
+        body->attitude_deg(j) = std::max(
+            body->attitude_deg(j), 2.0 * std::asin(std::abs(x(idx::kQuaternion + 1 + j))) / kDeg);
+    }
   }
   return x;
 }
@@ -149,6 +232,23 @@ TEST(ControlledStop, OpenLoopFromTheLastTrustedStateComesNearlyToRest) {
       control::plan_controlled_stop(x0, control::ControlledStopSettings{}, kBoxMin, kBoxMax);
   const State end = control::controlled_stop_state(plan, plan.duration);
   EXPECT_LT((x.segment<3>(idx::kPosition) - end.segment<3>(idx::kPosition)).norm(), 0.005);
+  EXPECT_LE(hi, 9000.0);
+  EXPECT_GE(lo, 1000.0);
+  EXPECT_EQ(allocations, 0u);
+}
+
+TEST(ControlledStop, ClosedLoopNearTheRollLimitStaysInsideWithinTheAccelerationLimit) {
+  double hi = 0.0, lo = 0.0;
+  std::size_t allocations = 0;
+  Extremes body;
+  const State x0 = rolled_state(0.95 * kLargestStoppableRate);
+  const State x = run_stop(x0, true, 0.5, &hi, &lo, &allocations, &body);
+  EXPECT_LT(x.segment<3>(idx::kAngularVelocity).norm(), 0.01);
+  // The plan ends at the bound when it must raise its deceleration to stay inside; the body
+  // follows it under forces held per sample within a tenth of a degree.
+  EXPECT_LE(body.attitude_deg(0), 40.1);
+  EXPECT_LE(body.angular_acceleration, kAngularAccelerationMax);
+  EXPECT_LE(body.angular_rate, x0.segment<3>(idx::kAngularVelocity).norm() + 1e-3);
   EXPECT_LE(hi, 9000.0);
   EXPECT_GE(lo, 1000.0);
   EXPECT_EQ(allocations, 0u);
