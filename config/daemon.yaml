@@ -27,7 +27,8 @@ daemon:
       enabled: true                # false: those faults quick-stop (brake at speed) at once
       deceleration: 2.5            # m/s² of the translation
       deceleration_max: 5.0        # m/s²: raised up to this to stop inside the position box
-      angular_deceleration: 3.0    # rad/s²
+      angular_deceleration: 1.5    # rad/s²: raised up to machine.max_angular_acceleration_deg_s2
+                                   # to stay inside the rotational workspace
     park_position: [0.0, 0.0, 1.2] # m, where `park` brings the platform (inside the box)
     park_tolerance: 0.03           # m: parked when at rest this near (the MPC has no integral action)
   # m: where the platform rests (brakes closed) when the daemon starts; the encoders are

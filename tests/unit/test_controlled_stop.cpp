@@ -8,9 +8,11 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/control/controlled_stop.hpp"
+#include "cablecue/control/controller_settings.hpp"
 #include "cablecue/model/quaternion.hpp"
 #include "cablecue/model/rk4.hpp"
 
@@ -163,6 +165,131 @@ TEST(ControlledStop, ANearLimitRollStopsInsideTheWorkspaceWithinTheAccelerationL
     const State end = control::controlled_stop_state(plan, plan.duration);
     EXPECT_LT(end.segment<3>(idx::kAngularVelocity).norm(), 1e-12);
   }
+}
+
+/// The limits of the shipped controller and machine (Table 1).
+control::ControlledStopLimits table1_limits() {
+  return control::controlled_stop_limits(control::ControllerSettings{}, kTable1);
+}
+
+TEST(ControlledStop, LimitsAreTheControllersBoxesAndTheMachinesAcceleration) {
+  control::ControllerSettings c;
+  c.position_min = Vector3{-1.0, -1.5, 1.2};
+  c.position_max = Vector3{1.0, 1.5, 3.8};
+  c.attitude_max_deg = Vector3{30.0, 35.0, 4.0};
+  MachineParameters m;
+  m.max_angular_acceleration_deg_s2 = 80.0;
+  m.max_attitude_deg = Vector3{45.0, 42.0, 6.0};
+  control::ControlledStopLimits l = control::controlled_stop_limits(c, m);
+  EXPECT_TRUE(l.position_min == c.position_min);
+  EXPECT_TRUE(l.position_max == c.position_max);
+  EXPECT_TRUE(l.attitude_max.isApprox(c.attitude_max_deg * kDeg, 1e-15));
+  EXPECT_NEAR(l.angular_acceleration_max, 80.0 * kDeg, 1e-15);
+  // Without the controller's rotational workspace bound: the machine's workspace.
+  c.rotational_workspace = false;
+  l = control::controlled_stop_limits(c, m);
+  EXPECT_TRUE(l.attitude_max.isApprox(m.max_attitude_deg * kDeg, 1e-15));
+}
+
+TEST(ControlledStop, FromTheLargestRateTheMachineAllowsNearTheRollLimitItBrakesAtTheLimit) {
+  // 100 °/s at 38°: even at 100 °/s² the roll turns 50° more. The plan decelerates at the
+  // limit, the shortest stop the machine allows, and says it leaves the workspace.
+  const control::ControllerSettings c;
+  const State x0 = rolled_state(c.angular_velocity_max_deg_s * kDeg);
+  const control::ControlledStopPlan plan =
+      control::plan_controlled_stop(x0, control::ControlledStopSettings{}, table1_limits());
+  EXPECT_TRUE(plan.outside_rotational_workspace);
+  EXPECT_FALSE(plan.outside_position_box);
+  EXPECT_NEAR(plan.rotation_duration, x0(idx::kAngularVelocity) / kAngularAccelerationMax, 1e-12);
+  const Extremes e = plan_extremes(plan);
+  EXPECT_LE(e.angular_acceleration, kAngularAccelerationMax + 1e-6);
+  EXPECT_NEAR(e.attitude_deg(0), 38.0 + 50.0, 1e-6);
+  // At the largest stoppable rate it just stays in, without raising the flag.
+  const control::ControlledStopPlan edge = control::plan_controlled_stop(
+      rolled_state(kLargestStoppableRate * (1.0 - 1e-9)), control::ControlledStopSettings{},
+      table1_limits());
+  EXPECT_FALSE(edge.outside_rotational_workspace);
+  EXPECT_LE(plan_extremes(edge).attitude_deg(0), 40.0 + 1e-6);
+}
+
+TEST(ControlledStop, AtTheRollBoundMovingOutItBrakesAtTheLimitMovingInItStaysIn) {
+  const control::ControlledStopSettings s;
+  for (const double roll_deg : {40.0 - 1e-9, 40.0, 40.5}) {
+    State x0 = rolled_state(0.2);
+    x0.segment<4>(idx::kQuaternion) = quaternion_from_euler(roll_deg * kDeg, 0.0, 0.0);
+    const control::ControlledStopPlan out = control::plan_controlled_stop(x0, s, table1_limits());
+    EXPECT_TRUE(out.outside_rotational_workspace) << roll_deg;
+    EXPECT_NEAR(out.rotation_duration, 0.2 / kAngularAccelerationMax, 1e-12) << roll_deg;
+    x0(idx::kAngularVelocity) = -0.2;
+    const control::ControlledStopPlan in = control::plan_controlled_stop(x0, s, table1_limits());
+    EXPECT_FALSE(in.outside_rotational_workspace) << roll_deg;
+    EXPECT_NEAR(in.rotation_duration, 0.2 / s.angular_deceleration, 1e-12) << roll_deg;
+    EXPECT_LE(plan_extremes(in).attitude_deg(0), std::max(roll_deg, 40.0) + 1e-6) << roll_deg;
+  }
+}
+
+TEST(ControlledStop, ARotationNearItsLimitDoesNotWaitForTheTranslation) {
+  // 2 m/s takes 0.8 s at the preferred deceleration (0.4 s even at deceleration_max); the roll,
+  // 2° from its limit at 15 °/s, has 0.27 s. Each ramps down on its own: both stay inside.
+  State x0 = rolled_state(15.0 * kDeg);
+  x0(idx::kVelocity + 1) = 2.0;
+  const control::ControlledStopSettings s;
+  const control::ControlledStopPlan plan = control::plan_controlled_stop(x0, s, table1_limits());
+  EXPECT_FALSE(plan.outside_rotational_workspace);
+  EXPECT_FALSE(plan.outside_position_box);
+  EXPECT_NEAR(plan.translation_duration, 2.0 / s.deceleration, 1e-12);  // not hurried by it
+  EXPECT_NEAR(plan.rotation_duration, 2.0 * (2.0 * kDeg) / (15.0 * kDeg), 1e-9);
+  EXPECT_EQ(plan.duration, plan.translation_duration);
+  const Extremes e = plan_extremes(plan);
+  EXPECT_LE(e.attitude_deg(0), 40.0 + 1e-6);
+  EXPECT_LE(e.angular_acceleration, kAngularAccelerationMax + 1e-6);
+  const State end = control::controlled_stop_state(plan, plan.duration);
+  EXPECT_LT(end.segment<6>(idx::kVelocity).norm(), 1e-12);
+}
+
+TEST(ControlledStop, AnyStartInsideStaysInsideWithinTheLimitsOrSaysWhy) {
+  // Attitudes inside the rotational workspace, rates within the controller's bound, any
+  // direction: the sampled plan keeps the angular acceleration limit; it keeps every attitude
+  // along the way inside unless it says it cannot, and then it brakes at the limit.
+  std::mt19937 rng(17);
+  const auto uniform = [&rng](double lo, double hi) {
+    return lo + (hi - lo) * static_cast<double>(rng()) / 4294967296.0;
+  };
+  const control::ControllerSettings c;
+  const control::ControlledStopLimits limits = table1_limits();
+  const double rate_max = c.angular_velocity_max_deg_s * kDeg;
+  int outside = 0;
+  for (int n = 0; n < 400; ++n) {
+    State x0 = neutral_state(c.neutral_position);
+    const Vector3 a = c.attitude_max_deg * kDeg;
+    bool inside = false;
+    while (!inside) {  // inside as the controller bounds it: |q_i| <= sin(θ_i / 2)
+      x0.segment<4>(idx::kQuaternion) = quaternion_from_euler(
+          uniform(-a(0), a(0)), uniform(-a(1), a(1)), uniform(-a(2), a(2)));
+      inside = (x0.segment<3>(idx::kQuaternion + 1).array().abs() <=
+                (0.5 * a).array().sin())
+                   .all();
+    }
+    const double rate_scale = n % 2 == 0 ? 1.0 : 0.2;  // half of them slow
+    for (int i = 0; i < 3; ++i)
+      x0(idx::kAngularVelocity + i) = rate_scale * uniform(-rate_max, rate_max);
+    const control::ControlledStopPlan plan =
+        control::plan_controlled_stop(x0, control::ControlledStopSettings{}, limits);
+    const Extremes e = plan_extremes(plan, 2e-3);
+    EXPECT_LE(e.angular_acceleration, kAngularAccelerationMax + 1e-6) << n;
+    if (plan.outside_rotational_workspace) {
+      ++outside;
+      EXPECT_NEAR(plan.rotation_duration,
+                  x0.segment<3>(idx::kAngularVelocity).norm() / kAngularAccelerationMax, 1e-12)
+          << n;
+    } else {
+      for (int i = 0; i < 3; ++i)
+        EXPECT_LE(e.attitude_deg(i), c.attitude_max_deg(i) + 1e-6) << n << " axis " << i;
+    }
+  }
+  // Both kinds occur (fast yaw near ±5° cannot stop inside).
+  EXPECT_GT(outside, 0);
+  EXPECT_LT(outside, 400);
 }
 
 /// Runs a stop of the rigid-body model from `x0` (RK4, 1 ms steps, forces held per sample)

@@ -2,11 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <numbers>
 
 #include "cablecue/model/quaternion.hpp"
 
 namespace cablecue::control {
 namespace {
+
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+constexpr double kUnbounded = std::numeric_limits<double>::infinity();
 
 bool positive(double v) {
   return std::isfinite(v) && v > 0.0;
@@ -31,6 +36,28 @@ Vector4 axis_angle(const Vector3& w, double angle_per_rate) {
   return q;
 }
 
+/// How far (rad) the attitude q0 may turn about the body axis n before a component of the
+/// quaternion's vector part leaves its bound sin(θ_i / 2) (θ_i = attitude_max(i)); a component
+/// already outside may not grow. Along q(s) = q0 ⊗ (cos(s/2), sin(s/2) n) component i is
+/// a cos u + b sin u with u = s/2, so its magnitude is C |cos(u ∓ ψ)|, C = hypot(a, b),
+/// ψ = atan2(|b|, |a|): growing from the start (a b ≥ 0) it reaches a level L at u = ψ − β,
+/// shrinking first (a b < 0) at u = π − ψ − β, β = acos(L / C).
+double workspace_turn(const Vector4& q0, const Vector3& n, const Vector3& attitude_max) {
+  const Vector4 p = quaternion_product(q0, Vector4{0.0, n(0), n(1), n(2)});
+  double half = std::numbers::pi;  // no component reaches its bound: no limit
+  for (int i = 0; i < 3; ++i) {
+    const double a = q0(1 + i), b = p(1 + i);
+    const double level = std::max(std::sin(0.5 * attitude_max(i)), std::abs(a));
+    const double c = std::hypot(a, b);
+    if (c <= level) continue;  // never reaches the level
+    const double psi = std::atan2(std::abs(b), std::abs(a));
+    const double beta = std::acos(level / c);
+    const double exit = a * b >= 0.0 ? psi - beta : std::numbers::pi - psi - beta;
+    half = std::min(half, std::max(exit, 0.0));
+  }
+  return 2.0 * half;
+}
+
 }  // namespace
 
 const char* ControlledStopSettings::invalid_reason() const {
@@ -44,40 +71,81 @@ const char* ControlledStopSettings::invalid_reason() const {
   return "";
 }
 
+ControlledStopLimits controlled_stop_limits(const ControllerSettings& controller,
+                                            const MachineParameters& machine) {
+  ControlledStopLimits limits;
+  limits.position_min = controller.position_min;
+  limits.position_max = controller.position_max;
+  limits.attitude_max = (controller.rotational_workspace ? controller.attitude_max_deg
+                                                         : machine.max_attitude_deg) *
+                        kRadPerDeg;
+  limits.angular_acceleration_max = machine.max_angular_acceleration_deg_s2 * kRadPerDeg;
+  return limits;
+}
+
 ControlledStopPlan plan_controlled_stop(const State& x0, const ControlledStopSettings& settings,
-                                        const Vector3& position_min, const Vector3& position_max) {
+                                        const ControlledStopLimits& limits) {
   ControlledStopPlan plan;
   plan.start = x0;
   plan.start.segment<4>(idx::kQuaternion).normalize();
   const Vector3 r = x0.segment<3>(idx::kPosition);
   const Vector3 v = x0.segment<3>(idx::kVelocity);
   const double speed = v.norm();
-  // Stopping point r + v |v| / (2a): each axis needs a >= |v_i| |v| / (2 d_i).
-  double a = settings.deceleration;
+  const double omega = x0.segment<3>(idx::kAngularVelocity).norm();
+  // Durations the limits allow at the shortest, and those the workspace allows at the longest.
+  const double translation_min = speed / settings.deceleration_max;
+  const double rotation_min = omega / limits.angular_acceleration_max;
+  // Stopping point r + v T / 2: each moving axis needs T <= 2 room_i / |v_i|.
+  double translation_max = kUnbounded;
   for (int i = 0; i < 3; ++i) {
     if (std::abs(v(i)) < 1e-9) continue;
-    const double room = v(i) > 0.0 ? position_max(i) - r(i) : r(i) - position_min(i);
-    const double needed =
-        room > 1e-3 ? std::abs(v(i)) * speed / (2.0 * room) : settings.deceleration_max;
-    a = std::max(a, std::min(needed, settings.deceleration_max));
+    const double room = v(i) > 0.0 ? limits.position_max(i) - r(i) : r(i) - limits.position_min(i);
+    translation_max = std::min(translation_max, 2.0 * room / std::abs(v(i)));
   }
-  const double omega = x0.segment<3>(idx::kAngularVelocity).norm();
+  // The rotation turns |ω0| T / 2 about ω0's body axis: T <= 2 · (the angle it may turn) / |ω0|.
+  const double rotation_max =
+      omega > 1e-12 ? 2.0 * workspace_turn(plan.start.segment<4>(idx::kQuaternion),
+                                           x0.segment<3>(idx::kAngularVelocity) / omega,
+                                           limits.attitude_max) /
+                          omega
+                    : kUnbounded;
+  // One duration at the preferred decelerations; where the workspace needs it, the
+  // translation's or the rotation's ramp alone is shortened, never below what the limits allow.
+  const double preferred = std::max(
+      {speed / settings.deceleration, omega / settings.angular_deceleration, settings.duration_min});
+  plan.translation_duration =
+      speed > 0.0 ? std::max(std::min(preferred, translation_max), translation_min) : 0.0;
+  plan.rotation_duration =
+      omega > 0.0 ? std::max(std::min(preferred, rotation_max), rotation_min) : 0.0;
   plan.duration =
-      std::max({speed / a, omega / settings.angular_deceleration, settings.duration_min});
+      std::max({plan.translation_duration, plan.rotation_duration, settings.duration_min});
+  plan.outside_position_box = plan.translation_duration > translation_max * (1.0 + 1e-12);
+  plan.outside_rotational_workspace = plan.rotation_duration > rotation_max * (1.0 + 1e-12);
   return plan;
+}
+
+ControlledStopPlan plan_controlled_stop(const State& x0, const ControlledStopSettings& settings,
+                                        const Vector3& position_min, const Vector3& position_max) {
+  const MachineParameters table1;
+  ControlledStopLimits limits;
+  limits.position_min = position_min;
+  limits.position_max = position_max;
+  limits.attitude_max = table1.max_attitude_deg * kRadPerDeg;
+  limits.angular_acceleration_max = table1.max_angular_acceleration_deg_s2 * kRadPerDeg;
+  return plan_controlled_stop(x0, settings, limits);
 }
 
 State controlled_stop_state(const ControlledStopPlan& plan, double t) {
   const State& x0 = plan.start;
-  const double left = ramp(t, plan.duration);
-  const double travelled = ramp_integral(t, plan.duration);
   State x = x0;
-  x.segment<3>(idx::kPosition) += travelled * x0.segment<3>(idx::kVelocity);
-  x.segment<3>(idx::kVelocity) = left * x0.segment<3>(idx::kVelocity);
+  x.segment<3>(idx::kPosition) +=
+      ramp_integral(t, plan.translation_duration) * x0.segment<3>(idx::kVelocity);
+  x.segment<3>(idx::kVelocity) = ramp(t, plan.translation_duration) * x0.segment<3>(idx::kVelocity);
   const Vector3 w0 = x0.segment<3>(idx::kAngularVelocity);
   x.segment<4>(idx::kQuaternion) =
-      quaternion_product(x0.segment<4>(idx::kQuaternion), axis_angle(w0, travelled));
-  x.segment<3>(idx::kAngularVelocity) = left * w0;
+      quaternion_product(x0.segment<4>(idx::kQuaternion),
+                         axis_angle(w0, ramp_integral(t, plan.rotation_duration)));
+  x.segment<3>(idx::kAngularVelocity) = ramp(t, plan.rotation_duration) * w0;
   return x;
 }
 
