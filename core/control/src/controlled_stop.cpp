@@ -186,8 +186,20 @@ ControlledStopCommand controlled_stop_forces(const RobotModel& model,
   Vector6 wrench_static;
   wrench_static.head<3>() = -model.mass * model.gravity;
   wrench_static.tail<3>() = w.cross(model.inertia * w);
-  const WrenchDistribution wd =
-      distribute_wrench(structure_matrix(model, x), wrench, wrench_static, u_ref, u_min, u_max);
+  // The held forces act on average at mid-sample: the measured pose moved on as the plan moves.
+  State x_eval = x_mid;
+  if (measured != nullptr) {
+    x_eval = x;
+    x_eval.segment<3>(idx::kPosition) +=
+        x_mid.segment<3>(idx::kPosition) - cmd.planned.segment<3>(idx::kPosition);
+    const Vector4 qp = cmd.planned.segment<4>(idx::kQuaternion);
+    x_eval.segment<4>(idx::kQuaternion) = quaternion_product(
+        x.segment<4>(idx::kQuaternion),
+        quaternion_product(Vector4{qp(0), -qp(1), -qp(2), -qp(3)},
+                           x_mid.segment<4>(idx::kQuaternion)));
+  }
+  const WrenchDistribution wd = distribute_wrench(structure_matrix(model, x_eval), wrench,
+                                                  wrench_static, u_ref, u_min, u_max);
   cmd.forces = wd.forces;
   cmd.status = wd.status;
   cmd.wrench_scale = wd.wrench_scale;

@@ -8,8 +8,9 @@
 ///
 /// A tracking law turns the plan into cable forces: the plan's acceleration, PD feedback on
 /// the measured state when there is a trusted one (open loop on the plan otherwise, e.g. after
-/// an encoder or load-cell fault), inverse dynamics, and the force distribution within the
-/// cable-force bounds (a scaled-back dynamic wrench when the full one has none).
+/// an encoder or load-cell fault), inverse dynamics at the pose of mid-sample (where forces held
+/// over the sample act on average), and the force distribution within the cable-force bounds (a
+/// scaled-back dynamic wrench when the full one has none).
 ///
 /// The plan keeps to the machine: its angular deceleration |ω0| / T_r never exceeds the
 /// machine's angular acceleration limit, its linear deceleration |v0| / T_t never
