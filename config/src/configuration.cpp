@@ -121,7 +121,7 @@ ConfigResult<Configuration> load(const std::filesystem::path& path) {
     validate_can(cfg.can, machine, controller, validator);
   }
   if (clean[section_index("daemon")]) {
-    validate_daemon(cfg.daemon, controller, validator);
+    validate_daemon(cfg.daemon, machine, controller, validator);
   }
 
   diagnostics.sort(cfg.files);

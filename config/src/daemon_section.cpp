@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <limits>
+#include <numbers>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -486,12 +487,21 @@ void read_daemon_section(MapReader& r, DaemonSettings& s) {
   }
 }
 
-void validate_daemon(DaemonSettings& s, const control::ControllerSettings* controller,
-                     Validator& v) {
+void validate_daemon(DaemonSettings& s, const MachineParameters* machine,
+                     const control::ControllerSettings* controller, Validator& v) {
   const std::size_t errors_before = v.diagnostics().error_count();
   const control::ControlledStopSettings& stop = s.safety.controlled_stop;
   v.at_least("daemon.safety.controlled_stop.deceleration_max", stop.deceleration_max,
              stop.deceleration, "daemon.safety.controlled_stop.deceleration");
+  if (machine != nullptr) {
+    // The stop raises its decelerations up to these; the machine's limits bound them.
+    v.at_most("daemon.safety.controlled_stop.deceleration_max", stop.deceleration_max,
+              machine->max_linear_acceleration, "machine.max_linear_acceleration");
+    v.at_most("daemon.safety.controlled_stop.angular_deceleration", stop.angular_deceleration,
+              machine->max_angular_acceleration_deg_s2 * std::numbers::pi / 180.0,
+              "machine.max_angular_acceleration_deg_s2 = " +
+                  format_real(machine->max_angular_acceleration_deg_s2) + " °/s² in rad/s²");
+  }
   ReferenceSettings& reference = s.reference;
   const ReferenceBounds& bounds = reference.input.bounds;
   v.at_most("daemon.reference.sample_spacing_min", bounds.sample_spacing_min,

@@ -275,7 +275,8 @@ TEST_F(ConfigTest, ControlledStopDecelerationsAboveTheMachineLimitsAreRefused) {
                 "daemon:\n  safety:\n    controlled_stop:\n      angular_deceleration: 3\n")),
             at("controller.yaml") +
                 ":4:29: daemon.safety.controlled_stop.angular_deceleration: expected at most "
-                "1.74533 (machine.max_angular_acceleration_deg_s2 in rad/s²), got 3");
+                "1.7453292519943295 (machine.max_angular_acceleration_deg_s2 = 100 °/s² in rad/s²), "
+                "got 3");
   EXPECT_EQ(only_error(load("daemon:\n  safety:\n    controlled_stop:\n      deceleration: 2\n"
                             "      deceleration_max: 15\n")),
             at("controller.yaml") +
@@ -288,7 +289,8 @@ TEST_F(ConfigTest, ControlledStopDecelerationsAboveTheMachineLimitsAreRefused) {
                                      "max_angular_acceleration_deg_s2: 50"))),
             at("controller.yaml") +
                 ":4:29: daemon.safety.controlled_stop.angular_deceleration: expected at most "
-                "0.872665 (machine.max_angular_acceleration_deg_s2 in rad/s²), got 1");
+                "0.8726646259971648 (machine.max_angular_acceleration_deg_s2 = 50 °/s² in rad/s²), "
+                "got 1");
 }
 
 TEST_F(ConfigTest, BoundOutsideMachineLimitMarksDefaults) {

@@ -18,6 +18,7 @@
 #include "cablecue/config/validation.hpp"
 #include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/control/controller_settings.hpp"
+#include "cablecue/model/machine.hpp"
 
 namespace cablecue::config {
 
@@ -27,14 +28,16 @@ inline constexpr std::size_t kUnixSocketPathMax = 107;
 /// Reads the `daemon` map into `settings`.
 void read_daemon_section(MapReader& reader, DaemonSettings& settings);
 
-/// Completes and checks the daemon settings after reading. With the controller (when its
-/// section read cleanly): sets `reference.input.sample_time` to controller.sample_time, checks
-/// the park and calibration positions against the position box and the playback file's content
-/// (readable as a reference CSV within the reference bounds). Always: the sample spacing bounds,
-/// the playback file required by source = playback, a command socket nobody may use (warning),
-/// and the settings' own validate() functions, each finding reported at the key it names.
-/// The TPDO window is the CAN section's (can.tpdo_window_us).
-void validate_daemon(DaemonSettings& settings,
+/// Completes and checks the daemon settings after reading. With the machine (when it is
+/// valid): the controlled stop's decelerations within the machine's acceleration limits. With
+/// the controller (when its section read cleanly): sets `reference.input.sample_time` to
+/// controller.sample_time, checks the park and calibration positions against the position box
+/// and the playback file's content (readable as a reference CSV within the reference bounds).
+/// Always: the controlled stop's deceleration_max not below its deceleration, the sample
+/// spacing bounds, the playback file required by source = playback, a command socket nobody may
+/// use (warning), and the settings' own validate() functions, each finding reported at the key
+/// it names. The TPDO window is the CAN section's (can.tpdo_window_us).
+void validate_daemon(DaemonSettings& settings, const MachineParameters* machine,
                      const control::ControllerSettings* controller, Validator& validator);
 
 }  // namespace cablecue::config
