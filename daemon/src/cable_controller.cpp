@@ -59,9 +59,10 @@ CableCommand MpcControl::step(const State& x, const Output& /*reference: the sha
 
 // --- controlled stop ---------------------------------------------------------------------------
 
-StopControl::StopControl(const control::RtiController& mpc,
+StopControl::StopControl(const control::RtiController& mpc, const MachineParameters& machine,
                          const control::ControlledStopSettings& settings)
-    : mpc_(mpc), settings_(settings) {}
+    : mpc_(mpc), settings_(settings),
+      limits_(control::controlled_stop_limits(mpc.settings(), machine)) {}
 
 bool StopControl::trusted_for_stop(const estimator::StateEstimate& e) const noexcept {
   if (!estimate_healthy(e)) return false;
@@ -96,8 +97,7 @@ void StopControl::start(const Input* forces) noexcept {
   // From the last trusted estimate (this cycle's when it is trusted), at its own time.
   open_loop_ = !trusted_;
   plan_cycle_ = trusted_cycle_;
-  plan_ =
-      control::plan_controlled_stop(trusted_state_, settings_, cs.position_min, cs.position_max);
+  plan_ = control::plan_controlled_stop(trusted_state_, settings_, limits_);
   const double f_min = cs.cable_force_min_kN * 1e3, f_max = cs.cable_force_max_kN * 1e3;
   forces_ = forces != nullptr && forces->allFinite()
                 ? Input(forces->cwiseMax(f_min).cwiseMin(f_max))

@@ -37,7 +37,7 @@ ControlCycle::ControlCycle(CycleParts parts, const MachineParameters& machine,
                                                 parts.controller.sample_time())),
       monitor_(settings.safety, machine, parts.controller.settings()),
       mpc_(parts.controller, parts.predictor, parts.shaper),
-      stop_(parts.controller, settings.safety.controlled_stop),
+      stop_(parts.controller, machine, settings.safety.controlled_stop),
       requests_(kRequestCapacity),
       events_(kEventCapacity) {
   if ((parts.udp == nullptr) == (parts.playback == nullptr)) {

@@ -79,7 +79,9 @@ class MpcControl final : public CableController {
 /// down in closed loop while the estimate stays trusted, open loop from then on.
 class StopControl final : public CableController {
  public:
-  StopControl(const control::RtiController& mpc, const control::ControlledStopSettings& settings);
+  /// The stop keeps to the controller's boxes and the machine's limits (controlled_stop_limits).
+  StopControl(const control::RtiController& mpc, const MachineParameters& machine,
+              const control::ControlledStopSettings& settings);
   /// Every cycle, before the supervisor: whether this cycle's estimate is trusted.
   void observe(const estimator::StateEstimate& estimate, bool calibrated,
                std::uint64_t cycle) noexcept;
@@ -96,6 +98,7 @@ class StopControl final : public CableController {
 
   const control::RtiController& mpc_;
   control::ControlledStopSettings settings_;
+  control::ControlledStopLimits limits_;
   std::uint64_t cycle_ = 0;
   bool trusted_ = false;
   State trusted_state_ = State::Zero();

@@ -79,8 +79,8 @@ ControlledStopPlan plan_controlled_stop(const State& x0, const ControlledStopSet
                                         const ControlledStopLimits& limits);
 
 /// Plans the stop from `x0` in the box `position_min/max`, with the rotational workspace and the
-/// angular acceleration limit of MachineParameters' defaults (Table 1). For callers that do not
-/// yet pass the configured machine's limits.
+/// angular acceleration limit of MachineParameters' defaults (Table 1): for offline studies and
+/// tests that vary only the box. The daemon passes the configured machine's limits.
 ControlledStopPlan plan_controlled_stop(const State& x0, const ControlledStopSettings& settings,
                                         const Vector3& position_min, const Vector3& position_max);
 
