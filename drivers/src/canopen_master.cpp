@@ -272,10 +272,13 @@ CollectResult CanopenMaster::collect(std::int64_t deadline_ns) {
       result.missing_tpdo2 |= 1u << i;
       ++node.missing_tpdo2;
     }
-    const bool both = fb.tpdo1_fresh && fb.tpdo2_fresh;
-    node.consecutive_missing = both ? 0 : node.consecutive_missing + 1;
-    if (node.consecutive_missing >= settings_.missing_pdo_fault_count) node.pdo_timeout = true;
-    if (both) node.pdo_timeout = false;
+    // Each TPDO supervised alike: missing_pdo_fault_count windows in a row without it.
+    node.consecutive_missing_tpdo1 = fb.tpdo1_fresh ? 0 : node.consecutive_missing_tpdo1 + 1;
+    node.consecutive_missing_tpdo2 = fb.tpdo2_fresh ? 0 : node.consecutive_missing_tpdo2 + 1;
+    if (node.consecutive_missing_tpdo1 >= settings_.missing_pdo_fault_count ||
+        node.consecutive_missing_tpdo2 >= settings_.missing_pdo_fault_count)
+      node.pdo_timeout = true;
+    if (fb.tpdo1_fresh && fb.tpdo2_fresh) node.pdo_timeout = false;
     if (fb.tpdo1_fresh) check_state(node, fb.state);
   }
   result.received = received_;

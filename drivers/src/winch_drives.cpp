@@ -124,6 +124,10 @@ void WinchDrives::fill_health() noexcept {
     const cia402::State s = master_.feedback(j).state;
     if (s == cia402::State::kOperationEnabled) ++h.enabled;
     if (power_stage_off(s)) ++h.disabled;
+    const std::uint32_t stale_limit =
+        master_.settings().missing_pdo_fault_count > 1 ? master_.settings().missing_pdo_fault_count - 1 : 1;
+    if (n.consecutive_missing_tpdo1 < stale_limit && n.consecutive_missing_tpdo2 < stale_limit)
+      h.recent = static_cast<CableMask>(h.recent | (1u << i));
     if (n.pdo_timeout) {
       ++h.silent;
     } else if (s == cia402::State::kOperationEnabled) {

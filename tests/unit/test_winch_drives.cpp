@@ -206,8 +206,15 @@ TEST(WinchDrives, AMissingTpdo2IsSupervisedLikeTpdo1) {
   rig.emulated[3]->set_tpdo2_muted(true);
   DrivesFaultCause cause = DrivesFaultCause::kNone;
   int cycles = 0;
-  for (; cycles < 10 && cause == DrivesFaultCause::kNone; ++cycles)
-    cause = rig.cycle(Input::Zero(), DriveCommand::kEnable).health.fault.cause;
+  std::vector<bool> recent;
+  for (; cycles < 10 && cause == DrivesFaultCause::kNone; ++cycles) {
+    const DrivesReading& r = rig.cycle(Input::Zero(), DriveCommand::kEnable);
+    cause = r.health.fault.cause;
+    recent.push_back(((r.health.recent >> 3) & 1u) != 0);
+    EXPECT_EQ(r.health.recent | (1u << 3), kAllCables);
+  }
+  // One window missed is still recent; the window before the timeout is not.
+  EXPECT_EQ(recent, (std::vector<bool>{true, false, false}));
   EXPECT_EQ(cause, DrivesFaultCause::kPdoMissing);
   EXPECT_EQ(cycles, static_cast<int>(rig.settings.missing_pdo_fault_count));
   EXPECT_EQ(rig.drives.read(rig.net.now_ns() + kMs).health.fault.drive, 3);

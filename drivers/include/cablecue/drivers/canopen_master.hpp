@@ -58,7 +58,8 @@ struct NodeStatus {
   bool unexpected_state = false;
   bool enable_reached = false;          ///< reached operation enabled under the current target
   std::uint32_t readings_since_target = 0;  ///< fresh statuswords since the target was set
-  std::uint32_t consecutive_missing = 0;
+  std::uint32_t consecutive_missing_tpdo1 = 0;  ///< windows in a row without TPDO1
+  std::uint32_t consecutive_missing_tpdo2 = 0;  ///< windows in a row without TPDO2
   std::uint64_t missing_tpdo1 = 0;
   std::uint64_t missing_tpdo2 = 0;
   std::uint64_t late_tpdos = 0;        ///< arrived after their window

@@ -54,6 +54,10 @@ struct DrivesHealth {
   int disabled = 0;   ///< power stage off: not ready, switch on disabled, ready, switched on
   int silent = 0;     ///< TPDOs timed out (pdo_missing)
   int answering = 0;  ///< TPDOs not timed out and in operation enabled
+  /// Bit i: drive i's readings are recent — each of its TPDOs missed fewer than
+  /// missing_pdo_fault_count − 1 windows in a row (one window short of pdo_missing), so a
+  /// lost frame or a late window does not count, a cable about to time out does.
+  CableMask recent = 0;
 };
 
 /// One `read()`.
