@@ -17,7 +17,7 @@ daemon:
     qp_failure_cycles: 3           # consecutive unusable QP results → qp_failure
     overrun_cycles: 3              # consecutive overruns → cycle_overrun
     qp_iteration_cap_cycles: 20    # consecutive QPs ended at the iteration cap → qp_iteration_cap
-    reduced_cables_cycles: 3       # consecutive cycles with fewer than 7 fresh cables → fault
+    reduced_cables_cycles: 3       # consecutive cycles with fewer than 7 cables with recent readings → fault
     rest_velocity: 0.005           # m/s: at rest below this …
     rest_angular_velocity: 0.005   # rad/s: … and this
     workspace_margin: 0.05         # m beyond the controller's position box → workspace fault

@@ -72,10 +72,10 @@ Fault FaultMonitor::check(const FaultMonitorInput& in) noexcept {
     return fault(FaultCause::kQpIterationCap, -1,
                  static_cast<std::uint32_t>(in.consecutive_qp_iteration_caps));
   // Cable redundancy while the drives hold the platform: the estimate and the force check need
-  // the readings of at least 6 cables, and of 7 but for a short while.
+  // recent readings of at least 6 cables, and of 7 but for a short while.
   int valid = 0, first_missing = -1;
   for (int i = 0; i < kCables; ++i) {
-    if ((in.fresh >> i) & 1u) {
+    if ((in.drives->recent >> i) & 1u) {
       ++valid;
     } else if (first_missing < 0) {
       first_missing = i;

@@ -120,6 +120,9 @@ FaultReaction reaction_for(FaultCause cause, bool drives_answering) {
     case FaultCause::kEstimatorResidual:
     case FaultCause::kSensorOutOfRange:
     case FaultCause::kQpFailure:
+    case FaultCause::kQpIterationCap:
+    case FaultCause::kSetpointInvalid:  // the controller's output: stop without it
+    case FaultCause::kCableRedundancyLost:
     case FaultCause::kDriveHeartbeatLost:
     case FaultCause::kDriveEmergency:
       return drives_answering ? FaultReaction::kControlledStop : FaultReaction::kQuickStop;

@@ -448,6 +448,7 @@ struct MonitorRig {
 
   MonitorRig() {
     health.drives = health.enabled = health.answering = 8;
+    health.recent = kAllCables;
     estimate.status = estimator::EstimatorStatus::kOk;
     estimate.x = neutral_state();
   }
@@ -504,18 +505,19 @@ TEST(FaultMonitor, OverrunsAndQpFailuresCountFromTheirThresholds) {
   EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kQpFailure);
 }
 
-// Cable redundancy: the estimate and the force check need at least 6 cables read fresh, and 7
-// but for daemon.safety.reduced_cables_cycles cycles; not while the drives hold no torque.
-TEST(FaultMonitor, TooFewFreshCablesWhileHoldingAreAFault) {
+// Cable redundancy: the estimate and the force check need recent readings (DrivesHealth::recent)
+// of at least 6 cables, and of 7 but for daemon.safety.reduced_cables_cycles cycles; not while
+// the drives hold no torque.
+TEST(FaultMonitor, TooFewRecentCablesWhileHoldingAreAFault) {
   MonitorRig rig;
   FaultMonitorInput in = rig.input();
-  in.fresh = static_cast<CableMask>(kAllCables & ~(1u << 5));  // 7 of 8: redundant, allowed
+  rig.health.recent = static_cast<CableMask>(kAllCables & ~(1u << 5));  // 7 of 8: redundant, allowed
   for (int k = 0; k < 10; ++k) EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone) << k;
   for (int k = 1; k < rig.safety.reduced_cables_cycles; ++k) {  // 6 of 8, a different pair
-    in.fresh = static_cast<CableMask>(kAllCables & ~(0b11u << (2 + k % 2)));
+    rig.health.recent = static_cast<CableMask>(kAllCables & ~(0b11u << (2 + k % 2)));
     EXPECT_EQ(rig.monitor.check(in).cause, FaultCause::kNone) << k;
   }
-  in.fresh = static_cast<CableMask>(kAllCables & ~(0b11u << 2));
+  rig.health.recent = static_cast<CableMask>(kAllCables & ~(0b11u << 2));
   const Fault f = rig.monitor.check(in);
   EXPECT_EQ(f.cause, FaultCause::kCableRedundancyLost);
   EXPECT_EQ(f.source, 2);
@@ -523,16 +525,16 @@ TEST(FaultMonitor, TooFewFreshCablesWhileHoldingAreAFault) {
 
   MonitorRig two;
   FaultMonitorInput at_once = two.input();
-  at_once.fresh = static_cast<CableMask>(kAllCables & ~0b1001u);  // two missing: 6 left, allowed
+  two.health.recent = static_cast<CableMask>(kAllCables & ~0b1001u);  // two missing: 6 left, allowed
   EXPECT_EQ(two.monitor.check(at_once).cause, FaultCause::kNone);
-  at_once.fresh = static_cast<CableMask>(kAllCables & ~0b1011u);  // three: at once
+  two.health.recent = static_cast<CableMask>(kAllCables & ~0b1011u);  // three: at once
   EXPECT_EQ(two.monitor.check(at_once).cause, FaultCause::kCableRedundancyLost);
   EXPECT_EQ(two.monitor.check(at_once).source, 0);
 
   MonitorRig idle;
   FaultMonitorInput off = idle.input();
   off.torque_applied = false;
-  off.fresh = 0;
+  idle.health.recent = 0;
   for (int k = 0; k < 10; ++k) EXPECT_EQ(idle.monitor.check(off).cause, FaultCause::kNone);
 }
 
@@ -558,8 +560,14 @@ TEST(FaultMonitor, RebootUnexpectedStateAndInvalidSetpointAreNamed) {
     const Fault f = rig.monitor.check(rig.input());
     EXPECT_EQ(f.cause, daemon) << to_string(drives);
     EXPECT_EQ(f.source, 4);
-    EXPECT_EQ(reaction_for(daemon), FaultReaction::kQuickStop) << to_string(daemon);
   }
+  EXPECT_EQ(reaction_for(FaultCause::kDriveRebooted), FaultReaction::kQuickStop);
+  EXPECT_EQ(reaction_for(FaultCause::kDriveStateUnexpected), FaultReaction::kQuickStop);
+  // The controller's output is bad, the drives follow: a controlled stop without the MPC.
+  EXPECT_EQ(reaction_for(FaultCause::kSetpointInvalid), FaultReaction::kControlledStop);
+  EXPECT_EQ(reaction_for(FaultCause::kQpIterationCap), FaultReaction::kControlledStop);
+  EXPECT_EQ(reaction_for(FaultCause::kCableRedundancyLost), FaultReaction::kControlledStop);
+  EXPECT_EQ(reaction_for(FaultCause::kSetpointInvalid, false), FaultReaction::kQuickStop);
 }
 
 TEST(FaultMonitor, CableForcesAreCheckedOnlyAfterTheDelayAndOnlyFreshOnes) {

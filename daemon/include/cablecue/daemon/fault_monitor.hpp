@@ -59,7 +59,7 @@ class FaultMonitor {
   SafetySettings safety_;
   double force_low_, force_high_;  // N, the machine's cable force limits with the margin
   const control::ControllerSettings& controller_;  // the workspace box
-  int reduced_cycles_ = 0;  // consecutive cycles, torque applied, with fewer than 7 fresh cables
+  int reduced_cycles_ = 0;  // consecutive cycles, torque applied, with fewer than 7 recent cables
   int torque_cycles_ = 0;  // consecutive cycles with torque applied (the force check's delay)
   std::uint64_t estimator_warnings_ = 0;
 };

@@ -64,7 +64,7 @@ enum class FaultCause : std::uint8_t {
   kDriveStateUnexpected,   ///< a drive not in the commanded state, e.g. left operation enabled
                            ///< without EMCY or fault (STO, a local stop input) (node)
   kSetpointInvalid,        ///< a torque set-point not finite or beyond the limit, not sent (node)
-  kCableRedundancyLost,    ///< too few cables with fresh readings (cable: the first missing)
+  kCableRedundancyLost,    ///< too few cables with recent readings (cable: the first missing)
   kQpIterationCap,         ///< the QP ended at its iteration cap for too many cycles in a row
 };
 

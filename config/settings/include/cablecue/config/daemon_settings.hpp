@@ -23,7 +23,7 @@ struct SafetySettings {
   int qp_failure_cycles = 3;             ///< consecutive unusable QP results → qp_failure
   int overrun_cycles = 3;                ///< consecutive overruns → cycle_overrun
   int qp_iteration_cap_cycles = 20;      ///< consecutive QPs at the iteration cap → qp_iteration_cap
-  int reduced_cables_cycles = 3;         ///< consecutive cycles with < 7 fresh cables → fault
+  int reduced_cables_cycles = 3;         ///< consecutive cycles with < 7 recent cables → fault
   double rest_velocity = 0.005;          ///< m/s: below this (and rest_angular_velocity) at rest
   double rest_angular_velocity = 0.005;  ///< rad/s
   double workspace_margin = 0.05;        ///< m beyond the controller's box → workspace
