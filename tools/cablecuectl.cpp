@@ -3,7 +3,8 @@
 //   cablecuectl [--socket PATH] [--json] status|enable|start|stop|park|fault-reset|reload|
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
 //               [--terminal-state-weight ...13] [--input-weight ...8] |
-//               inject --qp-failures N | --stall-us N [--stall-cycles K]   (test benches only)
+//               inject --qp-failures N | --stall-us N [--stall-cycles K] | --bad-setpoints N |
+//                      --iteration-caps N   (test benches only)
 // Exit status: 0 ok, 1 the daemon refused (its error is printed), 2 no answer from the daemon.
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -146,7 +147,8 @@ int main(int argc, char** argv) {
   weights_cmd->add_option("--input-weight", input_w, "W_u: 8 values (> 0)")->delimiter(',');
   CLI::App* inject_cmd = app.add_subcommand(
       "inject",
-      "Test benches only (daemon.command.allow_fault_injection): force QP failures or a stall");
+      "Test benches only (daemon.command.allow_fault_injection): force QP failures, a stall, "
+      "a non-finite set-point or QPs at the iteration cap");
   subcommands.emplace_back(inject_cmd, CommandKind::kInject);
   std::uint32_t qp_failures = 0;
   std::uint32_t stall_us = 0;
@@ -155,6 +157,11 @@ int main(int argc, char** argv) {
   inject_cmd->add_option("--stall-us", stall_us, "busy-wait this many µs in a cycle");
   inject_cmd->add_option("--stall-cycles", stall_cycles,
                          "in each of the next K cycles (with --stall-us; default 1)");
+  std::uint32_t bad_setpoints = 0, iteration_caps = 0;
+  inject_cmd->add_option("--bad-setpoints", bad_setpoints,
+                         "drive 1's torque is NaN in the next N cycles");
+  inject_cmd->add_option("--iteration-caps", iteration_caps,
+                         "the next N QPs count as ended at the iteration cap");
   CLI11_PARSE(app, argc, argv);
 
   CommandRequest request;
@@ -173,6 +180,8 @@ int main(int argc, char** argv) {
   request.injection.qp_failures = qp_failures;
   request.injection.stall_us = stall_us;
   request.injection.stall_cycles = stall_cycles;
+  request.injection.bad_setpoints = bad_setpoints;
+  request.injection.iteration_caps = iteration_caps;
   // Validate locally with the daemon's own rules, for an immediate, precise message.
   const std::string line = command_request_json(request).dump();
   CommandRequest checked;

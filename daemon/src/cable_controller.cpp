@@ -42,6 +42,10 @@ CableCommand MpcControl::step(const State& x, const Output& /*reference: the sha
   }
   feedback_ = mpc_.feedback(x0);
   feedback_valid_ = true;
+  if (injected_caps_ > 0 && !feedback_.used_fallback) {  // test hook: a chronic iteration cap
+    feedback_.qp_status = qp::QpStatus::kMaxIterations;
+    --injected_caps_;
+  }
   cpu_ns_ = thread_cpu_ns() - c0;
   wall_ns_ = monotonic_ns() - t0;
   if (feedback_.used_fallback) {

@@ -13,7 +13,8 @@ constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
     CommandKind::kStop,   CommandKind::kPark,       CommandKind::kFaultReset,
     CommandKind::kReload, CommandKind::kSetWeights, CommandKind::kInject};
 
-constexpr std::array<const char*, 3> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles"};
+constexpr std::array<const char*, 5> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles",
+                                                    "bad_setpoints", "iteration_caps"};
 
 constexpr std::array<const char*, 4> kWeightKeys = {"output_weight", "state_weight",
                                                     "terminal_state_weight", "input_weight"};
@@ -200,10 +201,24 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
   }
   if (r.kind == CommandKind::kInject) {
     const json& j = request;
-    if (j.contains("qp_failures") == j.contains("stall_us")) {
-      error = "command 'inject' needs exactly one of: qp_failures, stall_us";
+    const int kinds = static_cast<int>(j.contains("qp_failures")) +
+                      static_cast<int>(j.contains("stall_us")) +
+                      static_cast<int>(j.contains("bad_setpoints")) +
+                      static_cast<int>(j.contains("iteration_caps"));
+    if (kinds != 1) {
+      error =
+          "command 'inject' needs exactly one of: qp_failures, stall_us, bad_setpoints, "
+          "iteration_caps";
       return false;
     }
+    if (j.contains("bad_setpoints") &&
+        !read_count(j["bad_setpoints"], "bad_setpoints", kMaxInjectedQpFailures,
+                    r.injection.bad_setpoints, error))
+      return false;
+    if (j.contains("iteration_caps") &&
+        !read_count(j["iteration_caps"], "iteration_caps", kMaxInjectedQpFailures,
+                    r.injection.iteration_caps, error))
+      return false;
     if (j.contains("qp_failures") &&
         !read_count(j["qp_failures"], "qp_failures", kMaxInjectedQpFailures,
                     r.injection.qp_failures, error))
@@ -237,6 +252,9 @@ json command_request_json(const CommandRequest& request) {
   }
   if (request.kind == CommandKind::kInject) {
     if (request.injection.qp_failures > 0) j["qp_failures"] = request.injection.qp_failures;
+    if (request.injection.bad_setpoints > 0) j["bad_setpoints"] = request.injection.bad_setpoints;
+    if (request.injection.iteration_caps > 0)
+      j["iteration_caps"] = request.injection.iteration_caps;
     if (request.injection.stall_us > 0) {
       j["stall_us"] = request.injection.stall_us;
       j["stall_cycles"] = request.injection.stall_cycles;

@@ -107,6 +107,14 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
       mpc_.inject_failures(r.count);
       acknowledge(r.id, true, CycleEvent::Detail::kNone);
       break;
+    case CycleRequest::Kind::kInjectBadSetpoints:
+      injected_bad_setpoints_ = r.count;
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
+    case CycleRequest::Kind::kInjectIterationCaps:
+      mpc_.inject_iteration_caps(r.count);
+      acknowledge(r.id, true, CycleEvent::Detail::kNone);
+      break;
     case CycleRequest::Kind::kInjectStall:
       injected_stall_us_ = r.count;
       injected_stall_cycles_ = r.repeat;

@@ -137,6 +137,24 @@ def scenarios(a):
                             reaction="quick_stop", clear="mute-pdos 3 off"),
         "emcy": dict(inject=inject_sim("fault 5 0x2310"), fault="drive_emergency",
                      reaction="quick_stop", clear=None),
+        # STO or a local stop input: the drive powers off without EMCY or fault state. Not
+        # stepped back up: a fault, and the others quick-stop with it.
+        "drive-local-stop": dict(inject=inject_sim("local-stop 3"),
+                                 fault="drive_state_unexpected", reaction="quick_stop",
+                                 clear=None),
+        # TPDO2 (velocity, load cell) of one drive lost, TPDO1 still there.
+        "tpdo2-lost": dict(inject=inject_sim("mute-tpdo2 3"), fault="pdo_missing",
+                           reaction="quick_stop", clear="mute-tpdo2 3 off"),
+        # The drive restarts mid-ride: configuration lost; fault-reset starts the drives up again.
+        "drive-reboot": dict(inject=inject_sim("reboot 3"), fault="drive_rebooted",
+                             reaction="quick_stop", clear=None),
+        # A non-finite torque from the controller: not sent (the drive keeps its last torque),
+        # then the controlled stop, which does not need the controller.
+        "setpoint-nan": dict(inject=inject_ctl("--bad-setpoints", "1"), fault="setpoint_invalid",
+                             reaction="controlled_stop", clear=None),
+        # QPs that end at the iteration cap cycle after cycle (each applied).
+        "iteration-cap": dict(inject=inject_ctl("--iteration-caps", "40"),
+                              fault="qp_iteration_cap", reaction="controlled_stop", clear=None),
         "bus-off": dict(inject="link-down", fault="bus_down", reaction="quick_stop",
                         clear="link-up"),
         "loss-5": dict(inject=inject_sim("loss 0.05"), fault=None, clear="clear"),
@@ -145,7 +163,8 @@ def scenarios(a):
         # answers add to the loss) the estimate's consistency with too few fresh cables.
         "loss-20": dict(inject=inject_sim("loss 0.2"), fault=("pdo_missing",
                                                               "drive_heartbeat_lost",
-                                                              "estimator_residual"),
+                                                              "estimator_residual",
+                                                              "cable_redundancy_lost"),
                         reaction=("quick_stop", "controlled_stop"), clear="clear"),
         "encoder-jump": dict(inject=inject_sim("encoder-jump 2 40000"), fault="estimator_residual",
                              reaction="controlled_stop", clear="clear", recalibrate=True),

@@ -276,7 +276,10 @@ int main(int argc, char** argv) {
     std::snprintf(code, sizeof code, "0x%04X", m.node(4).last_emcy.error_code);
     summary << "emcy_node=5\nemcy_code=" << code << '\n';
     check(m.node(4).last_emcy.error_code == 0x2310, std::string("EMCY code ") + code);
+    // Reset, then a new enable: the master steps a drive up only under a new enable request.
     m.request_fault_reset();
+    for (int k = 0; k < 4; ++k) runner.cycle("run", true);
+    m.request_enable();
     bool back = false;
     for (int k = 0; k < 20 && !back; ++k) {
       runner.cycle("run", true);

@@ -126,9 +126,11 @@ TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
             "key 'stall_cycles': expected an integer in [1, 1000], got 1001");
   EXPECT_EQ(parsed(command_request_json(q).dump()).injection.qp_failures, 12u);
   EXPECT_EQ(error_of(R"({"command":"inject"})"),
-            "command 'inject' needs exactly one of: qp_failures, stall_us");
+            "command 'inject' needs exactly one of: qp_failures, stall_us, bad_setpoints, "
+            "iteration_caps");
   EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":1,"stall_us":1})"),
-            "command 'inject' needs exactly one of: qp_failures, stall_us");
+            "command 'inject' needs exactly one of: qp_failures, stall_us, bad_setpoints, "
+            "iteration_caps");
   EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":0})"),
             "key 'qp_failures': expected an integer in [1, 10000], got 0");
   EXPECT_EQ(error_of(R"({"command":"inject","qp_failures":-3})"),
@@ -141,7 +143,17 @@ TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
             "key 'stall_us': expected an integer in [1, 5000000], got 5000001");
   EXPECT_EQ(error_of(R"({"command":"inject","nan":1})"),
             "unknown key 'nan' for command 'inject'; allowed: command, qp_failures, stall_us, "
-            "stall_cycles");
+            "stall_cycles, bad_setpoints, iteration_caps");
+  const auto b = parsed(R"({"command":"inject","bad_setpoints":2})");
+  EXPECT_EQ(b.injection.bad_setpoints, 2u);
+  EXPECT_EQ(parsed(command_request_json(b).dump()).injection.bad_setpoints, 2u);
+  const auto c = parsed(R"({"command":"inject","iteration_caps":40})");
+  EXPECT_EQ(parsed(command_request_json(c).dump()).injection.iteration_caps, 40u);
+  EXPECT_EQ(error_of(R"({"command":"inject","bad_setpoints":1,"iteration_caps":1})"),
+            "command 'inject' needs exactly one of: qp_failures, stall_us, bad_setpoints, "
+            "iteration_caps");
+  EXPECT_EQ(error_of(R"({"command":"inject","iteration_caps":0})"),
+            "key 'iteration_caps': expected an integer in [1, 10000], got 0");
 }
 
 TEST(CommandProtocol, RequestJsonRoundTrips) {

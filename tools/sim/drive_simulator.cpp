@@ -218,6 +218,8 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
     for (auto& d : drives_) {
       d->set_silent(false);
       d->set_tpdos_muted(false);
+      d->set_tpdo2_muted(false);
+      d->set_rpdos_ignored(false);
       d->set_heartbeat_muted(false);
     }
     return "ok";
@@ -227,16 +229,30 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   const int cable = cable_of_node(node);
   if (cable < 0) return "error no node " + std::to_string(node);
   EmulatedDrive& d = *drives_[static_cast<std::size_t>(cable)];
-  if (cmd == "silent" || cmd == "mute-pdos" || cmd == "mute-heartbeat") {
+  if (cmd == "silent" || cmd == "mute-pdos" || cmd == "mute-tpdo2" || cmd == "mute-heartbeat" ||
+      cmd == "ignore-rpdos") {
     std::string onoff = "on";
     in >> onoff;
     if (onoff != "on" && onoff != "off") return "error " + cmd + " NODE takes on or off";
+    const bool on = onoff == "on";
     if (cmd == "silent")
-      d.set_silent(onoff == "on");
+      d.set_silent(on);
     else if (cmd == "mute-pdos")
-      d.set_tpdos_muted(onoff == "on");
+      d.set_tpdos_muted(on);
+    else if (cmd == "mute-tpdo2")
+      d.set_tpdo2_muted(on);
+    else if (cmd == "ignore-rpdos")
+      d.set_rpdos_ignored(on);
     else
-      d.set_heartbeat_muted(onoff == "on");
+      d.set_heartbeat_muted(on);
+    return "ok";
+  }
+  if (cmd == "local-stop") {  // STO / a stop input: power off, no EMCY, no fault state
+    d.local_stop();
+    return "ok";
+  }
+  if (cmd == "reboot") {  // the drive restarts: boot-up, pre-operational, configuration lost
+    d.power_on(now_ns);
     return "ok";
   }
   if (cmd == "fault") {

@@ -46,8 +46,10 @@ class MpcControl final : public CableController {
   /// After the MPC (re)starts: no feedback yet, no failures.
   void restart() noexcept;
   void inject_failures(std::uint32_t count) noexcept { injected_failures_ = count; }
+  /// Test hook: the next `count` QPs count as ended at the iteration cap (solution applied).
+  void inject_iteration_caps(std::uint32_t count) noexcept { injected_caps_ = count; }
   /// The MPC is not running this cycle: an injection ends.
-  void idle() noexcept { injected_failures_ = 0; }
+  void idle() noexcept { injected_failures_ = injected_caps_ = 0; }
   void clear_failures() noexcept { consecutive_failures_ = consecutive_iteration_caps_ = 0; }
   int consecutive_failures() const { return consecutive_failures_; }
   /// QPs in a row that ended at the iteration cap (their solution was applied).
@@ -68,6 +70,7 @@ class MpcControl final : public CableController {
   bool feedback_valid_ = false;
   int consecutive_failures_ = 0;
   int consecutive_iteration_caps_ = 0;
+  std::uint32_t injected_caps_ = 0;
   std::uint32_t injected_failures_ = 0;
   std::uint64_t fallbacks_ = 0, solved_ = 0, max_iterations_ = 0;
   std::int64_t cpu_ns_ = 0, wall_ns_ = 0;

@@ -54,7 +54,7 @@ const char* to_string(CommandKind kind);
 /// The kind for a wire name; nullopt when unknown.
 std::optional<CommandKind> command_kind(std::string_view name);
 
-/// Largest `qp_failures` and `stall_us` of an inject request.
+/// Largest `qp_failures`, `bad_setpoints`, `iteration_caps` and `stall_us` of an inject request.
 inline constexpr std::uint32_t kMaxInjectedQpFailures = 10000;
 inline constexpr std::uint32_t kMaxInjectedStallUs = 5000000;
 inline constexpr std::uint32_t kMaxInjectedStallCycles = 1000;
@@ -64,6 +64,8 @@ struct FaultInjection {
   std::uint32_t qp_failures = 0;  ///< the next N QPs count as failed
   std::uint32_t stall_us = 0;     ///< each of the next `stall_cycles` cycles busy-waits this long
   std::uint32_t stall_cycles = 1;
+  std::uint32_t bad_setpoints = 0;   ///< the next N cycles' torque for drive 1 is NaN
+  std::uint32_t iteration_caps = 0;  ///< the next N QPs count as ended at the iteration cap
 };
 
 /// A validated request.
