@@ -14,7 +14,7 @@ target_link_libraries(cablecue_daemon_io PUBLIC cablecue_model cablecue_platform
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp
   src/cycle_requests.cpp src/cycle_modes.cpp src/cycle_status.cpp src/cycle_record.cpp
-  src/fault_monitor.cpp src/cable_controller.cpp)
+  src/fault_monitor.cpp src/cable_controller.cpp src/cycle_watchdog.cpp)
 target_include_directories(cablecue_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon PUBLIC cablecue_model cablecue_control cablecue_estimator
   cablecue_platform cablecue_drivers cablecue_winch_drives cablecue_daemon_io cablecue_settings

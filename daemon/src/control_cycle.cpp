@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <stdexcept>
 
 namespace cablecue::daemon {
@@ -205,6 +206,10 @@ void ControlCycle::control_and_write(const estimator::StateEstimate& estimate,
     r.torque = parts_.drives.winch().torque_setpoints_along(mpc.model(), c.forces, c.from, c.next,
                                                             mpc.sample_time());
   }
+  if (injected_bad_setpoints_ > 0) {  // test hook: a non-finite set-point reaches the boundary
+    r.torque(0) = std::numeric_limits<double>::quiet_NaN();
+    --injected_bad_setpoints_;
+  }
   // Shutting down from a fault: the drives were disabled on purpose (finish_shutdown).
   DriveCommand command = output_.drives;
   if (shutdown_requested_ && command == DriveCommand::kQuickStop &&
@@ -257,11 +262,13 @@ std::int64_t ControlCycle::next_release(std::int64_t release_ns, std::int64_t en
   if (was_start_up_) return end_ns + period_ns;
   if (end_ns <= next) {
     stats_.consecutive_overruns = 0;
+    overrun_streak_.store(0, std::memory_order_relaxed);
     return next;
   }
   const std::int64_t skipped = (end_ns - next) / period_ns + 1;
   ++stats_.overruns;
   ++stats_.consecutive_overruns;
+  overrun_streak_.store(stats_.consecutive_overruns, std::memory_order_relaxed);
   stats_.missed_releases += static_cast<std::uint64_t>(skipped);
   return next + skipped * period_ns;
 }

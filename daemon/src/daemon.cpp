@@ -9,6 +9,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "cablecue/daemon/cycle_watchdog.hpp"
 #include "cablecue/drivers/socketcan_bus.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"
 
@@ -196,6 +197,8 @@ bool Daemon::start(std::string& error) {
   }
   spdlog::info("cycle thread: {}", cycle_setup_message_);
   monitor_thread_ = std::thread([this] { monitor_thread_main(); });
+  if (const std::uint64_t watchdog_us = notifier_->watchdog_usec(); watchdog_us > 0)
+    watchdog_thread_ = std::thread([this, watchdog_us] { watchdog_thread_main(watchdog_us); });
   return true;
 }
 
@@ -261,11 +264,20 @@ void Daemon::log_event(const CycleEvent& ev) {
   }
 }
 
+void Daemon::watchdog_thread_main(std::uint64_t watchdog_us) {
+  // Nothing else on this thread: no logging, no lock the logger holds.
+  CycleWatchdog dog(static_cast<std::int64_t>(watchdog_us) * 1000,
+                    std::llround(configuration_.controller.sample_time * 1e9),
+                    static_cast<std::uint64_t>(configuration_.daemon.safety.overrun_cycles));
+  while (!monitor_stop_.load()) {
+    if (dog.poll(monotonic_ns(), cycle_->progress(), cycle_->overrun_streak(),
+                 cycle_ended_.load()))
+      notifier_->notify("WATCHDOG=1");
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
 void Daemon::monitor_thread_main() {
-  const std::uint64_t watchdog_us = notifier_->watchdog_usec();
-  const auto watchdog_period = std::chrono::microseconds(watchdog_us / 2);
-  auto last_ping = std::chrono::steady_clock::now();
-  std::uint64_t last_progress = 0;
   bool enable_requested = false;
   CycleEvent ev;
   while (!monitor_stop_.load()) {
@@ -286,15 +298,6 @@ void Daemon::monitor_thread_main() {
       ready_notified_ = true;
       notifier_->notify("READY=1\nSTATUS=holding");
       spdlog::info("ready ({})", to_string(ready_state));
-    }
-    if (watchdog_us > 0) {
-      const auto now = std::chrono::steady_clock::now();
-      const std::uint64_t progress = cycle_->progress();
-      if (now - last_ping >= watchdog_period && progress != last_progress && !cycle_ended_.load()) {
-        notifier_->notify("WATCHDOG=1");
-        last_ping = now;
-        last_progress = progress;
-      }
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
@@ -341,6 +344,7 @@ void Daemon::stop() {
   if (cycle_thread_.joinable()) cycle_thread_.join();
   monitor_stop_ = true;
   if (monitor_thread_.joinable()) monitor_thread_.join();
+  if (watchdog_thread_.joinable()) watchdog_thread_.join();
   if (server_) server_->stop();
   if (udp_) udp_->stop();
   if (telemetry_) telemetry_->stop();
@@ -404,10 +408,20 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
       return CommandReply::failure(
           "inject refused: fault injection is off (daemon.command.allow_fault_injection: false)");
     const FaultInjection& f = request.injection;
-    r.kind = f.qp_failures > 0 ? CycleRequest::Kind::kInjectQpFailures
-                               : CycleRequest::Kind::kInjectStall;
-    r.count = f.qp_failures > 0 ? f.qp_failures : f.stall_us;
-    r.repeat = f.stall_cycles;
+    if (f.qp_failures > 0) {
+      r.kind = CycleRequest::Kind::kInjectQpFailures;
+      r.count = f.qp_failures;
+    } else if (f.bad_setpoints > 0) {
+      r.kind = CycleRequest::Kind::kInjectBadSetpoints;
+      r.count = f.bad_setpoints;
+    } else if (f.iteration_caps > 0) {
+      r.kind = CycleRequest::Kind::kInjectIterationCaps;
+      r.count = f.iteration_caps;
+    } else {
+      r.kind = CycleRequest::Kind::kInjectStall;
+      r.count = f.stall_us;
+      r.repeat = f.stall_cycles;
+    }
     spdlog::warn("fault injection: {}", command_request_json(request).dump());
   } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;

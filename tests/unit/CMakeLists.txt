@@ -60,6 +60,7 @@ cablecue_add_test(test_reference_csv unit SOURCES test_reference_csv.cpp LIBS ca
 cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_realtime unit SOURCES test_realtime.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_cycle_watchdog unit SOURCES test_cycle_watchdog.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_allocation_counter unit
   SOURCES test_allocation_counter.cpp ../support/allocation_counter.cpp LIBS Eigen3::Eigen)
 cablecue_add_test(test_control_cycle unit

@@ -49,6 +49,8 @@ struct CycleRequest {
     kShutdown,          ///< stop the platform safely, disable the drives, then end the loop
     kInjectQpFailures,  ///< test hook: the next `count` QPs count as failed
     kInjectStall,       ///< test hook: busy-wait `count` µs in each of the next `repeat` cycles
+    kInjectBadSetpoints,   ///< test hook: drive 1's torque is NaN in the next `count` cycles
+    kInjectIterationCaps,  ///< test hook: the next `count` QPs count as ended at the cap
   };
   Kind kind = Kind::kOperator;
   std::uint64_t id = 0;  ///< echoed in the acknowledgement
@@ -202,6 +204,10 @@ class ControlCycle {
   }
   /// Any thread: cycles completed (the watchdog's sign of progress).
   std::uint64_t progress() const noexcept { return progress_.load(std::memory_order_relaxed); }
+  /// Any thread: the current streak of overruns (the watchdog's sign of health).
+  std::uint64_t overrun_streak() const noexcept {
+    return overrun_streak_.load(std::memory_order_relaxed);
+  }
 
   /// Cycle thread / tests.
   const Supervisor& supervisor() const { return supervisor_; }
@@ -252,6 +258,7 @@ class ControlCycle {
   SpscRing<CycleEvent> events_;
   TripleBuffer<CycleStatus> status_buffer_;
   std::atomic<std::uint64_t> progress_{0};
+  std::atomic<std::uint64_t> overrun_streak_{0};
 
   // Cycle state.
   std::uint64_t cycle_ = 0;
@@ -272,6 +279,7 @@ class ControlCycle {
   SupervisorOutput output_{};
   std::uint32_t injected_stall_us_ = 0;
   std::uint32_t injected_stall_cycles_ = 0;
+  std::uint32_t injected_bad_setpoints_ = 0;
   std::int64_t playback_step_ = 0;
   bool playback_ended_ = false;
   control::CostWeights cueing_weights_;

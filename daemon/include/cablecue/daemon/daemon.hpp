@@ -8,7 +8,8 @@
 ///  - cycle (SCHED_FIFO, verified): ControlCycle::run every period on absolute CLOCK_MONOTONIC
 ///    sleeps; touches nothing but the cycle's own lock-free rings and buffers;
 ///  - monitor: drains the cycle's events (transitions, faults, acknowledgements) into the log,
-///    notifies systemd (READY once holding, WATCHDOG only while the cycle makes progress);
+///    notifies systemd (READY once holding; WATCHDOG from a thread of its own, only while the
+///    cycle is healthy: cycle_watchdog.hpp);
 ///  - reference input (UDP), telemetry writer, command server: owned by their classes;
 ///  - the caller's thread: signals (SIGTERM → shutdown, SIGHUP → reload), see main.cpp.
 /// Requests to the cycle from the non-real-time threads are serialised by a mutex on the
@@ -98,6 +99,7 @@ class Daemon final : public CommandHandler {
  private:
   void cycle_thread_main();
   void monitor_thread_main();
+  void watchdog_thread_main(std::uint64_t watchdog_us);
   void log_event(const CycleEvent& event);
   Acknowledgement post_and_wait(CycleRequest request, double timeout_s);
 
@@ -120,6 +122,7 @@ class Daemon final : public CommandHandler {
 
   std::thread cycle_thread_;
   std::thread monitor_thread_;
+  std::thread watchdog_thread_;  ///< feeds systemd's watchdog while the cycle is healthy
   std::atomic<bool> monitor_stop_{false};
   std::atomic<bool> cycle_abort_{false};
   std::atomic<bool> cycle_ended_{false};
