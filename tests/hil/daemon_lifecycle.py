@@ -63,7 +63,12 @@ def main():
         mode = os.stat(d.sock).st_mode & 0o777
         check(mode & 0o007 == 0, "command socket mode %o under umask 0: nothing for others" % mode)
         t_holding = time.monotonic()
+        # The status shows holding as the cycle publishes it; READY=1 comes from the monitor
+        # thread when it has read the transition: wait the 0.5 s the check allows for it.
         ready = d.notified("READY=1")
+        while not ready and time.monotonic() < t_holding + 0.5:
+            time.sleep(0.02)
+            ready = d.notified("READY=1")
         check(len(ready) >= 1 and ready[0] <= t_holding + 0.5,
               "sd_notify READY=1 once holding (%.2f s after start)"
               % ((ready[0] - t_start) if ready else -1))
