@@ -53,10 +53,9 @@ struct CycleRig {
   std::unique_ptr<ControlCycle> cycle;
   std::int64_t release = 0;
 
-  CycleRig() {
+  explicit CycleRig(const sim::SimulatorOptions& sim_options = {}) {
     // The emulated drives stand for other processes: what they allocate is not the cycle's.
-    sim = std::make_unique<sim::DriveSimulator>(drives_bus, can, machine, cfg.plant,
-                                                sim::SimulatorOptions{});
+    sim = std::make_unique<sim::DriveSimulator>(drives_bus, can, machine, cfg.plant, sim_options);
     drives_bus.set_handler([this](const drivers::CanFrame& f) {
       testing::AllocationPause pause;
       sim->handle(f, network.now_ns());
@@ -382,6 +381,32 @@ TEST(ControlCycle, WeightsAndReloadAreRefusedOutsideHoldingAndRunning) {
                                                               {4, D::kNotWhileCueing},
                                                               {5, D::kNotWhileCueing},
                                                               {6, D::kNotWhileCueing}}));
+}
+
+// Drives whose brakes open the moment they enable: the RPDO that enables each one carries the
+// holding torque, so the platform does not sag and no cable goes slack while they power up.
+TEST(ControlCycle, TheEnablingRpdoHoldsThePlatformWhenTheBrakesOpenAtOnce) {
+  sim::SimulatorOptions options;
+  options.brake_release_s = 0.0;
+  CycleRig rig(options);
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  for (int i = 0; i < 5; ++i) rig.step();
+  const double z0 = rig.sim->plant().platform_state()(2);
+  double z_min = z0, force_min = 1e9;
+  rig.post(OperatorCommand::kEnable, 1);
+  for (int i = 0; i < 30; ++i) {
+    rig.step();
+    z_min = std::min(z_min, rig.sim->plant().platform_state()(2));
+    const CycleStatus& st = rig.cycle->status();
+    if (st.state == DaemonState::kEnabling || st.state == DaemonState::kHolding)
+      for (int d = 0; d < st.drive_count; ++d)
+        force_min = std::min(force_min, st.drives[static_cast<std::size_t>(d)].cable_force_N);
+  }
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kHolding);
+  const double sag = z0 - z_min;
+  std::printf("sag at enable %.3f mm, lowest load cell %.0f N\n", sag * 1e3, force_min);
+  EXPECT_LT(sag, 1e-3) << "m";
+  EXPECT_GT(force_min, 0.5 * rig.controller.cable_force_min_kN * 1e3);
 }
 
 TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
