@@ -21,7 +21,7 @@ class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
                  estimator_overrides=None, allow_fault_injection=False,
-                 missing_pdo_fault_count=None):
+                 missing_pdo_fault_count=None, sdo_timeout_ms=None):
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -39,6 +39,8 @@ class Session:
                    drive_rpdo_timeout_ms=rpdo_timeout_ms)
         if missing_pdo_fault_count is not None:
             can["missing_pdo_fault_count"] = missing_pdo_fault_count
+        if sdo_timeout_ms is not None:
+            can["sdo_timeout_ms"] = sdo_timeout_ms
         daemon = {"realtime": {"allow_non_realtime": True}}
         if overrun_cycles is not None:
             daemon["safety"] = {"overrun_cycles": overrun_cycles}

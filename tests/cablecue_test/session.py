@@ -41,4 +41,9 @@ def hil_session(a, **options):
                    heartbeat_ms=a.heartbeat_ms, rpdo_timeout_ms=a.rpdo_timeout_ms, port=a.port,
                    overrun_cycles=a.overrun_cycles,
                    missing_pdo_fault_count=a.missing_pdo_cycles,
+                   # UML stalls every process for 100 ms and more (docs/safety.md): with the
+                   # shipped 200 ms an SDO answer delayed by one stall timed out on each retry and
+                   # the start-up failed (hil_fault_uml_drive-unplugged, seen in a full run). A real
+                   # drive answers within milliseconds; 1 s outlasts a stall, the retries stay.
+                   sdo_timeout_ms=1000 if a.uml else None,
                    estimator_overrides=UML_ESTIMATOR_OVERRIDES if a.uml else None, **options)
