@@ -33,9 +33,19 @@ daemon:
                                    # to stay inside the rotational workspace
     park_position: [0.0, 0.0, 1.2] # m, where `park` brings the platform (inside the box)
     park_tolerance: 0.03           # m: parked when at rest this near (the MPC has no integral action)
-  # m: where the platform rests (brakes closed) when the daemon starts; the encoders are
-  # calibrated there, level attitude. Inside the controller's position box.
+  # m: the homing pose: where the platform rests (brakes closed, level attitude) when the
+  # operator homes (`cablecuectl home`); the encoders are calibrated there. Inside the box.
   calibration_position: [0.0, 0.0, 2.5]
+  calibration:                     # the encoder calibration (docs/operating.md, homing)
+    encoder: absolute_multiturn    # absolute_multiturn: the stored calibration is reused at start;
+                                   # incremental: every start needs `cablecuectl home`
+    home_at_start: false           # home at start when nothing stored is usable (test benches
+                                   # whose platform always starts at calibration_position)
+    force_tolerance: 300.0         # N: load cells off the static equilibrium at the believed
+                                   # pose (force) → calibration_mismatch, no enable
+    moment_tolerance: 150.0        # N m: the same for the moment
+    residual_max: 0.0002           # m: forward-kinematics RMS residual allowed at an enable
+  state_directory: /var/lib/cablecue  # the stored calibration (systemd StateDirectory=cablecue)
   # Enable the drives as soon as they are configured: the service is READY once the platform is
   # held at the neutral pose. false: READY once configured (disabled); `cablecuectl enable`.
   enable_at_start: true

@@ -351,6 +351,11 @@ constexpr std::array kTelemetryFormatNames{
     EnumName<TelemetryFormat>{TelemetryFormat::kBinary, "binary"},
 };
 
+constexpr std::array kEncoderKindNames{
+    EnumName<EncoderKind>{EncoderKind::kAbsoluteMultiturn, "absolute_multiturn"},
+    EnumName<EncoderKind>{EncoderKind::kIncremental, "incremental"},
+};
+
 constexpr IntRange kPortRange{0, 65535};
 constexpr std::size_t kMaxAllowedSenders = 64;
 constexpr std::size_t kMaxAllowedIds = 256;
@@ -474,6 +479,15 @@ void read_daemon_section(MapReader& r, DaemonSettings& s) {
     sf.optional("park_tolerance", safety.park_tolerance, RealRange::positive());
   }
   r.optional("calibration_position", s.calibration_position);
+  {
+    MapReader c = r.map("calibration", Presence::kOptional);
+    c.optional("encoder", s.calibration.encoder, kEncoderKindNames);
+    c.optional("home_at_start", s.calibration.home_at_start);
+    c.optional("force_tolerance", s.calibration.force_tolerance, RealRange::positive());
+    c.optional("moment_tolerance", s.calibration.moment_tolerance, RealRange::positive());
+    c.optional("residual_max", s.calibration.residual_max, RealRange::positive());
+  }
+  r.optional("state_directory", s.state_directory, DirectoryPath{});
   r.optional("enable_at_start", s.enable_at_start);
   {
     MapReader reference = r.map("reference", Presence::kOptional);

@@ -560,6 +560,12 @@ void expect_daemon_equal(const config::DaemonSettings& a, const config::DaemonSe
                      t.controlled_stop.angular_deceleration));
   EXPECT_TRUE(a.calibration_position == b.calibration_position);
   EXPECT_EQ(a.enable_at_start, b.enable_at_start);
+  EXPECT_EQ(std::tie(a.calibration.encoder, a.calibration.home_at_start,
+                     a.calibration.force_tolerance, a.calibration.moment_tolerance,
+                     a.calibration.residual_max, a.state_directory),
+            std::tie(b.calibration.encoder, b.calibration.home_at_start,
+                     b.calibration.force_tolerance, b.calibration.moment_tolerance,
+                     b.calibration.residual_max, b.state_directory));
 
   const config::ReferenceSettings& r = a.reference;
   const config::ReferenceSettings& q = b.reference;

@@ -210,6 +210,9 @@ TEST_F(SectionTest, DaemonAgainstControllerAndCan) {
   EXPECT_EQ(only_error(calibration), at("daemon.yaml") +
                                          ":2:25: daemon.calibration_position[1]: expected at "
                                          "most 2 (controller.position_max[1]), got 2.5");
+  const auto state = load_with("daemon.yaml", "daemon:\n  state_directory: ''\n");
+  EXPECT_EQ(only_error(state),
+            at("daemon.yaml") + ":2:20: daemon.state_directory: expected a directory, got \"\"");
   const auto short_vector = load_with("daemon.yaml", "daemon:\n  calibration_position: [0, 0]\n");
   EXPECT_EQ(only_error(short_vector), at("daemon.yaml") +
                                           ":2:25: daemon.calibration_position: expected a list of "
@@ -224,7 +227,8 @@ struct BadDaemonKey {
   const char* expected;  ///< the message after "daemon.MAP.KEY: "
 };
 
-// Each key of daemon.reference, daemon.telemetry and daemon.command with one bad value.
+// Each key of daemon.reference, daemon.telemetry, daemon.command and daemon.calibration with one
+// bad value.
 constexpr BadDaemonKey kBadDaemonKeys[] = {
     {"reference", "source", "file", "expected one of udp, playback, got file"},
     {"reference", "address", "localhost", "expected an IPv4 address (a.b.c.d), got localhost"},
@@ -271,6 +275,12 @@ constexpr BadDaemonKey kBadDaemonKeys[] = {
     {"command", "max_clients", "65", "expected an integer in [1, 64], got 65"},
     {"command", "client_idle_timeout_s", "0", "expected a real number > 0, got 0"},
     {"command", "max_request_bytes", "100", "expected an integer in [256, 1048576], got 100"},
+    {"calibration", "encoder", "absolute",
+     "expected one of absolute_multiturn, incremental, got absolute"},
+    {"calibration", "home_at_start", "1", "expected true or false, got 1"},
+    {"calibration", "force_tolerance", "0", "expected a real number > 0, got 0"},
+    {"calibration", "moment_tolerance", "-5", "expected a real number > 0, got -5"},
+    {"calibration", "residual_max", ".nan", "expected a real number > 0, got .nan"},
 };
 
 TEST_F(SectionTest, DaemonIoKeysAreRangeChecked) {

@@ -8,6 +8,8 @@
 /// them without including anything of the daemon, and the daemon's components take their own
 /// part (RealtimeSettings, SupervisorSettings, ...) from here.
 
+#include <filesystem>
+
 #include "cablecue/config/command_settings.hpp"
 #include "cablecue/config/realtime_settings.hpp"
 #include "cablecue/config/reference_settings.hpp"
@@ -41,14 +43,39 @@ struct SafetySettings {
   double park_tolerance = 0.03;
 };
 
+/// What the encoders keep over a power cycle of the drives (key `daemon.calibration.encoder`).
+enum class EncoderKind : std::uint8_t {
+  kAbsoluteMultiturn,  ///< multi-turn absolute: the stored calibration is valid after a restart
+  kIncremental,        ///< counts restart at power-up: only a homing calibrates
+};
+
+/// The encoder calibration and the checks before every enable (key `daemon.calibration`).
+struct CalibrationSettings {
+  EncoderKind encoder = EncoderKind::kAbsoluteMultiturn;
+  /// Home at `calibration_position` at start when nothing stored is usable: only where the
+  /// platform is known to rest there at every start (a test bench around the emulated drives).
+  bool home_at_start = false;
+  /// N: largest |Σ forces| of the load cells off the static equilibrium at the believed pose.
+  double force_tolerance = 300.0;
+  /// N m: the same for the moment about the centre of mass.
+  double moment_tolerance = 150.0;
+  /// m: largest RMS length residual of the forward kinematics at the enable.
+  double residual_max = 0.2e-3;
+};
+
 struct DaemonSettings {
   RealtimeSettings realtime;
   SupervisorSettings supervisor;
   SafetySettings safety;
-  /// m, key `daemon.calibration_position`: where the platform rests (brakes closed) when the
-  /// daemon starts; the encoders are calibrated there at level attitude. Inside the controller's
-  /// position box. Default: the position of cablecue::neutral_state()'s default argument.
+  /// m, key `daemon.calibration_position`: the homing pose: where the platform rests (brakes
+  /// closed, level attitude) when the operator homes (`cablecuectl home`); the encoders are
+  /// calibrated there. Inside the controller's position box. Default: the position of
+  /// cablecue::neutral_state()'s default argument.
   Vector3 calibration_position{0.0, 0.0, 2.5};
+  CalibrationSettings calibration;  ///< key `daemon.calibration`
+  /// Key `daemon.state_directory`: where the calibration is kept between runs (systemd's
+  /// StateDirectory=cablecue).
+  std::filesystem::path state_directory = "/var/lib/cablecue";
   /// Key `daemon.enable_at_start`: enable the drives as soon as they are configured, so the
   /// service reports READY once the platform is held at the neutral pose (docs/architecture.md).
   /// False: READY once the drives are configured (disabled); the operator enables them.
