@@ -6,6 +6,7 @@ add_library(cablecue_daemon_io STATIC
   src/telemetry.cpp
   src/command_protocol.cpp
   src/command_server.cpp
+  src/calibration_store.cpp
 )
 target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon_io PUBLIC cablecue_model cablecue_platform cablecue_formats
@@ -14,6 +15,7 @@ target_link_libraries(cablecue_daemon_io PUBLIC cablecue_model cablecue_platform
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp
   src/cycle_requests.cpp src/cycle_modes.cpp src/cycle_status.cpp src/cycle_record.cpp
+  src/cycle_calibration.cpp
   src/fault_monitor.cpp src/cable_controller.cpp)
 target_include_directories(cablecue_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon PUBLIC cablecue_model cablecue_control cablecue_estimator

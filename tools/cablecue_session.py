@@ -46,6 +46,10 @@ class Session:
         if fade_time is not None:
             daemon["reference"]["fade_time"] = float(fade_time)
         daemon["telemetry"] = {"directory": os.path.join(self.out, "telemetry")}
+        # The emulated platform starts at the homing pose (daemon.calibration_position): the
+        # bench homes there at start; the calibration is kept in the session's directory.
+        daemon["calibration"] = {"home_at_start": True}
+        daemon["state_directory"] = os.path.join(self.out, "state")
         daemon["command"] = {"socket_path": self.sock,
                              "allow_fault_injection": bool(allow_fault_injection)}
         self._write_yaml("can.yaml", {"can": can})

@@ -1,6 +1,6 @@
 // cablecuectl: the operator's command-line client of cablecued's command socket
 // (docs/architecture.md).
-//   cablecuectl [--socket PATH] [--json] status|enable|start|stop|park|fault-reset|reload|
+//   cablecuectl [--socket PATH] [--json] status|home|enable|start|stop|park|disable|fault-reset|reload|
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
 //               [--terminal-state-weight ...13] [--input-weight ...8] |
 //               inject --qp-failures N | --stall-us N [--stall-cycles K]   (test benches only)
@@ -110,8 +110,8 @@ bool parse_list(const std::vector<double>& values, const char* option, Vector& o
 int main(int argc, char** argv) {
   using namespace cablecue::daemon;
   CLI::App app{
-      "cablecuectl: operate cablecued (status, enable, start, stop, park, fault-reset, "
-      "reload, set-weights, inject) over its command socket."};
+      "cablecuectl: operate cablecued (status, home, enable, start, stop, park, disable, "
+      "fault-reset, reload, set-weights, inject) over its command socket."};
   const char* env_socket = std::getenv("CABLECUE_SOCKET");
   std::string socket_path = env_socket != nullptr ? env_socket : kDefaultCommandSocket;
   bool raw_json = false;
@@ -126,10 +126,13 @@ int main(int argc, char** argv) {
 
   const std::vector<std::pair<CommandKind, const char*>> simple = {
       {CommandKind::kStatus, "State, faults, statistics and reference source"},
+      {CommandKind::kHome,
+       "Calibrate the encoders: the platform rests on its brakes at daemon.calibration_position"},
       {CommandKind::kEnable, "Power the drives and hold the platform at the neutral pose"},
       {CommandKind::kStart, "Start tracking the reference (fades in)"},
       {CommandKind::kStop, "Fade the reference out, come to rest, hold"},
       {CommandKind::kPark, "Bring the platform to its parking pose and disable the drives"},
+      {CommandKind::kDisable, "Disable the drives (brakes) once the platform is at rest"},
       {CommandKind::kFaultReset, "Clear a fault whose cause is gone"},
       {CommandKind::kReload, "Reload the live settings from the configuration (like SIGHUP)"}};
   std::vector<std::pair<CLI::App*, CommandKind>> subcommands;

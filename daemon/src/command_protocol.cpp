@@ -11,7 +11,8 @@ using nlohmann::json;
 constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
     CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,
     CommandKind::kStop,   CommandKind::kPark,       CommandKind::kFaultReset,
-    CommandKind::kReload, CommandKind::kSetWeights, CommandKind::kInject};
+    CommandKind::kReload, CommandKind::kSetWeights, CommandKind::kInject,
+    CommandKind::kHome,   CommandKind::kDisable};
 
 constexpr std::array<const char*, 3> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles"};
 
@@ -113,6 +114,10 @@ const char* to_string(CommandKind kind) {
       return "set-weights";
     case CommandKind::kInject:
       return "inject";
+    case CommandKind::kHome:
+      return "home";
+    case CommandKind::kDisable:
+      return "disable";
   }
   return "unknown";
 }

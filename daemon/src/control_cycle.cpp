@@ -50,6 +50,7 @@ ControlCycle::ControlCycle(CycleParts parts, const MachineParameters& machine,
       std::abs(parts.estimator.settings().sample_time - parts.controller.sample_time()) > 1e-12) {
     throw std::invalid_argument("controller, estimator and reference sample times differ");
   }
+  machine_hash_ = machine_hash(machine);
   cueing_weights_ = parts.controller.weights();
   cueing_neutral_ = parts.controller.state_reference().head<3>();
 }
@@ -76,10 +77,7 @@ void ControlCycle::estimate(const drivers::DrivesReading& reading) noexcept {
     measurements_.winches = w;
     measurements_.imu = reading.imu;
   }
-  if (configured && !estimator.calibrated() && reading.complete) {
-    (void)estimator.calibrate(neutral_state(settings_.calibration_position), measurements_.winches);
-    if (estimator.calibrated()) emit(CycleEvent::Kind::kCalibrated);
-  }
+  if (configured) calibrate(reading);  // `home`, or home_at_start: nothing else calibrates
   if (estimator.calibrated() && configured) (void)estimator.update(measurements_);
 }
 
@@ -117,6 +115,7 @@ SupervisorInput ControlCycle::observe(const drivers::DrivesReading& reading,
   f.fresh = reading.winches.fresh;
   in.fault = monitor_.check(f);
   if (in.fault.cause == FaultCause::kNone) in.fault = shutdown_fault;
+  check_calibration(e, in);
   stop_.observe(e, calibrated, cycle_);
   // A controlled stop needs every drive: none of their TPDOs timed out, each in operation enabled.
   // (Not every TPDO of this very cycle: a busy host answers late now and then, and the estimate
@@ -132,9 +131,11 @@ void ControlCycle::supervise(const SupervisorInput& in) noexcept {
   const DaemonState state_before = supervisor_.state();
   output_ = supervisor_.update(in, cycle_);
   if (pending_command_ != OperatorCommand::kNone) {
-    acknowledge(
-        pending_command_id_, output_.command_accepted,
-        output_.command_accepted ? CycleEvent::Detail::kNone : CycleEvent::Detail::kNotAllowedNow);
+    CycleEvent::Detail refusal = CycleEvent::Detail::kNotAllowedNow;
+    if (pending_command_ == OperatorCommand::kEnable && state_before == DaemonState::kDisabled)
+      refusal = enable_refusal_;
+    acknowledge(pending_command_id_, output_.command_accepted,
+                output_.command_accepted ? CycleEvent::Detail::kNone : refusal);
     if (output_.command_accepted && pending_command_ == OperatorCommand::kFaultReset) {
       parts_.drives.reset_faults();
       start_up_result_ = drivers::StartUpResult{};
@@ -154,10 +155,13 @@ void ControlCycle::supervise(const SupervisorInput& in) noexcept {
     if (tr.cause != FaultCause::kNone) {
       ev.source = supervisor_.active_fault().source;
       ev.code = supervisor_.active_fault().code;
+      if (tr.cause == FaultCause::kCalibrationMismatch)
+        ev.value = figure(calibration_figures_, static_cast<CalibrationCheck>(ev.code));
       ev.reaction = supervisor_.reaction();
     }
     emit(ev);
   }
+  store_calibration_after(state_before);
   if (output_.control != mode_ || supervisor_.state() != state_before) {
     const ControlMode from = mode_;
     mode_ = output_.control;

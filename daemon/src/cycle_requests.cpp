@@ -18,6 +18,17 @@ const char* to_string(CycleEvent::Detail detail) {
     case CycleEvent::Detail::kNotWhileCueing:
       return "weights and live settings change only in holding or running (the stop and the "
              "start-up keep theirs)";
+    // Calibration (cycle_calibration.cpp).
+    case CycleEvent::Detail::kNotCalibrated:
+      return "no trusted calibration: home the platform at daemon.calibration_position "
+             "(cablecuectl home)";
+    case CycleEvent::Detail::kEstimateUnhealthy:
+      return "the state estimate is not healthy (see status: estimator)";
+    case CycleEvent::Detail::kCalibrationMismatch:
+      return "the load cells or cable lengths disagree with the believed pose: fault "
+             "calibration_mismatch; home the platform again";
+    case CycleEvent::Detail::kHomingFailed:
+      return "homing needs every drive's fresh reading with load cells in range; try again";
   }
   return "unknown";
 }

@@ -44,6 +44,8 @@ void ControlCycle::publish_status() noexcept {
   s.reference_stale = r.view.stale;
   s.reference_sequence = r.view.sequence;
   s.calibrated = parts_.estimator.calibrated();
+  s.calibration_source = calibration_source_;
+  s.calibration_figures = calibration_figures_;
   s.estimator_status = e.status;
   s.estimator_faults = e.faults;
   s.estimator_residual = e.residual_rms;

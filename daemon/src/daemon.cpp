@@ -55,6 +55,10 @@ std::optional<OperatorCommand> operator_command(CommandKind kind) {
       return OperatorCommand::kPark;
     case CommandKind::kFaultReset:
       return OperatorCommand::kFaultReset;
+    case CommandKind::kHome:
+      return OperatorCommand::kHome;
+    case CommandKind::kDisable:
+      return OperatorCommand::kDisable;
     default:
       return std::nullopt;
   }
@@ -166,6 +170,7 @@ bool Daemon::start(std::string& error) {
     CycleParts parts{*drives_, *estimator_, *controller_,    *predictor_,
                      *shaper_, udp_.get(),  playback_.get(), telemetry_.get()};
     cycle_ = std::make_unique<ControlCycle>(parts, cfg.machine, ds);
+    adopt_stored_calibration();
   } catch (const std::exception& e) {
     error = std::string("set-up failed: ") + e.what();
     return false;
@@ -199,6 +204,48 @@ bool Daemon::start(std::string& error) {
   return true;
 }
 
+void Daemon::adopt_stored_calibration() {
+  const DaemonSettings& ds = configuration_.daemon;
+  const std::string homing =
+      "home the platform at daemon.calibration_position (cablecuectl home) before enabling";
+  const CalibrationLoadResult loaded = load_calibration(ds.state_directory, configuration_.machine);
+  if (loaded.status == CalibrationLoadStatus::kMissing) {
+    spdlog::warn("no stored calibration ({}): {}", loaded.message, homing);
+  } else if (loaded.status != CalibrationLoadStatus::kOk) {
+    spdlog::warn("stored calibration not used, {}: {}; {}", to_string(loaded.status),
+                 loaded.message, homing);
+  } else if (ds.calibration.encoder == config::EncoderKind::kIncremental) {
+    spdlog::warn(
+        "stored calibration {} not used: daemon.calibration.encoder is incremental (the counts "
+        "restart at power-up); {}",
+        calibration_file(ds.state_directory).string(), homing);
+  } else if (!cycle_->adopt_calibration(loaded.value)) {
+    spdlog::warn("stored calibration {} rejected by the estimator; {}",
+                 calibration_file(ds.state_directory).string(), homing);
+  } else {
+    const State& x = loaded.value.pose;
+    spdlog::info("calibration read from {} (stored at [{:.4f}, {:.4f}, {:.4f}] m); it is checked "
+                 "against the load cells before every enable",
+                 calibration_file(ds.state_directory).string(), x(0), x(1), x(2));
+    return;
+  }
+  if (ds.calibration.home_at_start)
+    spdlog::warn("daemon.calibration.home_at_start: homing at daemon.calibration_position as soon "
+                 "as the drives answer (test benches only)");
+}
+
+void Daemon::store_calibration_now(std::uint64_t cycle) {
+  const StoredCalibration& c = cycle_->calibration_to_store();
+  const std::filesystem::path& dir = configuration_.daemon.state_directory;
+  std::string error;
+  if (!store_calibration(dir, c, error)) {
+    spdlog::error("cycle {}: calibration not stored: {}", cycle, error);
+    return;
+  }
+  spdlog::info("cycle {}: calibration stored in {} (platform at [{:.4f}, {:.4f}, {:.4f}] m)",
+               cycle, calibration_file(dir).string(), c.pose(0), c.pose(1), c.pose(2));
+}
+
 void Daemon::cycle_thread_main() {
   const RealtimeSetup rt = prepare_realtime_thread(configuration_.daemon.realtime);
   cycle_setup_message_ = rt.message;
@@ -225,7 +272,26 @@ void Daemon::cycle_thread_main() {
 void Daemon::log_event(const CycleEvent& ev) {
   switch (ev.kind) {
     case CycleEvent::Kind::kTransition:
-      if (ev.cause != FaultCause::kNone) {
+      if (ev.cause == FaultCause::kCalibrationMismatch) {
+        const config::CalibrationSettings& t = configuration_.daemon.calibration;
+        const auto check = static_cast<CalibrationCheck>(ev.code);
+        std::string what;
+        if (check == CalibrationCheck::kForce)
+          what = fmt::format("the load cells' force is {:.0f} N off the static equilibrium at "
+                             "the believed pose (daemon.calibration.force_tolerance {:.0f} N)",
+                             ev.value, t.force_tolerance);
+        else if (check == CalibrationCheck::kMoment)
+          what = fmt::format("the load cells' moment is {:.0f} N m off the static equilibrium at "
+                             "the believed pose (daemon.calibration.moment_tolerance {:.0f} N m)",
+                             ev.value, t.moment_tolerance);
+        else
+          what = fmt::format("the cable lengths fit no pose: RMS residual {:.2f} mm, cable {} "
+                             "differs most (daemon.calibration.residual_max {:.2f} mm)",
+                             ev.value * 1e3, ev.source + 1, t.residual_max * 1e3);
+        spdlog::error("cycle {}: {} -> {}: fault calibration_mismatch: {}; drives not enabled, "
+                      "home the platform again (cablecuectl home)",
+                      ev.cycle, to_string(ev.from), to_string(ev.to), what);
+      } else if (ev.cause != FaultCause::kNone) {
         spdlog::error("cycle {}: {} -> {}: fault {} (source {}, code 0x{:x}), reaction {}",
                       ev.cycle, to_string(ev.from), to_string(ev.to), to_string(ev.cause),
                       ev.source, ev.code, to_string(ev.reaction));
@@ -250,7 +316,15 @@ void Daemon::log_event(const CycleEvent& ev) {
                     drivers::to_string(static_cast<drivers::StartUpStatus>(ev.code)));
       break;
     case CycleEvent::Kind::kCalibrated:
-      spdlog::info("cycle {}: encoders calibrated at daemon.calibration_position", ev.cycle);
+      calibrated_ = true;
+      if (static_cast<CalibrationSource>(ev.code) == CalibrationSource::kStored)
+        spdlog::info("encoders calibrated from the stored calibration");
+      else
+        spdlog::info("cycle {}: encoders calibrated at daemon.calibration_position ({})",
+                     ev.cycle, to_string(static_cast<CalibrationSource>(ev.code)));
+      break;
+    case CycleEvent::Kind::kStoreCalibration:
+      store_calibration_now(ev.cycle);
       break;
     case CycleEvent::Kind::kPlaybackEnded:
       spdlog::info("cycle {}: reference playback ended: stopping", ev.cycle);
@@ -267,12 +341,30 @@ void Daemon::monitor_thread_main() {
   auto last_ping = std::chrono::steady_clock::now();
   std::uint64_t last_progress = 0;
   bool enable_requested = false;
+  std::optional<std::chrono::steady_clock::time_point> disabled_since;
   CycleEvent ev;
   while (!monitor_stop_.load()) {
     while (cycle_->next_event(ev)) log_event(ev);
     const int state = last_state_.load();
-    if (!enable_requested && configuration_.daemon.enable_at_start &&
-        state == static_cast<int>(DaemonState::kDisabled)) {
+    const bool disabled = state == static_cast<int>(DaemonState::kDisabled);
+    if (disabled && !disabled_since) disabled_since = std::chrono::steady_clock::now();
+    // home_at_start calibrates with the first complete reading: give it a moment.
+    const bool calibration_due =
+        configuration_.daemon.calibration.home_at_start && disabled_since &&
+        std::chrono::steady_clock::now() - *disabled_since < std::chrono::seconds(5);
+    if (!enable_requested && configuration_.daemon.enable_at_start && disabled && !calibrated_ &&
+        !calibration_due) {
+      // Nothing to enable with: the service is up, the operator homes and enables.
+      enable_requested = true;
+      spdlog::warn("daemon.enable_at_start: not enabled, no trusted calibration (cablecuectl "
+                   "home, then cablecuectl enable)");
+      if (!ready_notified_) {
+        ready_notified_ = true;
+        notifier_->notify("READY=1\nSTATUS=disabled: not calibrated");
+        spdlog::info("ready (disabled, not calibrated)");
+      }
+    }
+    if (!enable_requested && configuration_.daemon.enable_at_start && disabled && calibrated_) {
       enable_requested = true;
       CycleRequest r;
       r.kind = CycleRequest::Kind::kOperator;
@@ -458,6 +550,14 @@ json Daemon::status_json() {
   if (std::isfinite(s.reference_age_s)) ref["age_s"] = s.reference_age_s;
   if (udp_) ref["input"] = udp_->counters();
   j["reference"] = ref;
+  j["calibration"] = {
+      {"source", to_string(s.calibration_source)},
+      {"encoder", configuration_.daemon.calibration.encoder == config::EncoderKind::kIncremental
+                      ? "incremental"
+                      : "absolute_multiturn"},
+      {"force_error_N", s.calibration_figures.force_error_N},
+      {"moment_error_Nm", s.calibration_figures.moment_error_Nm},
+      {"residual_m", s.calibration_figures.residual_m}};
   j["estimator"] = {{"calibrated", s.calibrated},
                     {"status", to_string(s.estimator_status)},
                     {"faults", estimator_faults_json(s.estimator_faults)},

@@ -49,6 +49,8 @@ const char* to_string(FaultCause cause) {
       return "cable_redundancy_lost";
     case FaultCause::kQpIterationCap:
       return "qp_iteration_cap";
+    case FaultCause::kCalibrationMismatch:
+      return "calibration_mismatch";
   }
   return "unknown";
 }
@@ -93,6 +95,8 @@ const char* to_string(OperatorCommand command) {
       return "fault-reset";
     case OperatorCommand::kDisable:
       return "disable";
+    case OperatorCommand::kHome:
+      return "home";
   }
   return "unknown";
 }
@@ -281,7 +285,7 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
       if (in.drives_configured) go(DaemonState::kDisabled, cycle, FaultCause::kNone, cmd);
       break;
     case DaemonState::kDisabled:
-      if (cmd == OperatorCommand::kEnable) accept(DaemonState::kEnabling);
+      if (cmd == OperatorCommand::kEnable && in.estimate_trusted) accept(DaemonState::kEnabling);
       if (cmd == OperatorCommand::kDisable) accepted = true;
       break;
     case DaemonState::kEnabling:
@@ -295,7 +299,8 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
       if (cmd == OperatorCommand::kStart) accept(DaemonState::kRunning);
       if (cmd == OperatorCommand::kPark) accept(DaemonState::kParking);
       if (cmd == OperatorCommand::kStop) accepted = true;
-      if (cmd == OperatorCommand::kDisable && in.platform_at_rest) accept(DaemonState::kDisabled);
+      if (cmd == OperatorCommand::kDisable && (in.platform_at_rest || !in.estimate_trusted))
+        accept(DaemonState::kDisabled);
       break;
     case DaemonState::kRunning:
       if (cmd == OperatorCommand::kStop) accept(DaemonState::kStopping);

@@ -54,6 +54,8 @@ struct CycleRig {
   std::int64_t release = 0;
 
   CycleRig() {
+    // The emulated platform starts at the homing pose: the bench setting that homes there.
+    settings.calibration.home_at_start = true;
     // The emulated drives stand for other processes: what they allocate is not the cycle's.
     sim = std::make_unique<sim::DriveSimulator>(drives_bus, can, machine, cfg.plant,
                                                 sim::SimulatorOptions{});

@@ -10,6 +10,7 @@ namespace {
 /// Connecting → running in cycles 1…4; `i` is left with the drives configured and enabled.
 bool bring_to_running(Supervisor& s, SupervisorInput& i) {
   i.drives_configured = true;
+  i.estimate_trusted = true;
   s.update(i, 1);
   i.command = OperatorCommand::kEnable;
   s.update(i, 2);
@@ -36,6 +37,7 @@ class SupervisorTest : public ::testing::Test {
   }
   void bring_to_holding() {
     in.drives_configured = true;
+    in.estimate_trusted = true;
     step();
     ASSERT_EQ(sup.state(), DaemonState::kDisabled);
     step(OperatorCommand::kEnable);
@@ -91,6 +93,30 @@ TEST_F(SupervisorTest, CommandsNotAllowedAreRefused) {
   EXPECT_FALSE(step(OperatorCommand::kDisable).command_accepted);  // running: stop first
   EXPECT_EQ(sup.state(), DaemonState::kRunning);
   EXPECT_FALSE(step(OperatorCommand::kFaultReset).command_accepted);
+}
+
+// Enable needs a trusted calibration and a healthy estimate; without them the drives stay off.
+TEST_F(SupervisorTest, EnableNeedsATrustedEstimate) {
+  in.drives_configured = true;
+  step();
+  in.estimate_trusted = false;
+  const SupervisorOutput out = step(OperatorCommand::kEnable);
+  EXPECT_FALSE(out.command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
+  EXPECT_EQ(out.drives, DriveCommand::kDisable);
+  EXPECT_TRUE(step(OperatorCommand::kDisable).command_accepted);
+  in.estimate_trusted = true;
+  EXPECT_TRUE(step(OperatorCommand::kEnable).command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kEnabling);
+}
+
+// Holding without a trusted estimate (nothing tells whether it is at rest): disable brakes.
+TEST_F(SupervisorTest, DisableWhileHoldingWithoutATrustedEstimateBrakes) {
+  bring_to_holding();
+  in.platform_at_rest = false;
+  in.estimate_trusted = false;
+  EXPECT_TRUE(step(OperatorCommand::kDisable).command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
 }
 
 TEST_F(SupervisorTest, DisableWhileHoldingNeedsRest) {
@@ -182,6 +208,7 @@ TEST_F(SupervisorTest, ControlledStopDisabledQuickStops) {
 TEST_F(SupervisorTest, AFaultWhileNotMovingQuickStops) {
   in.drives_configured = true;
   step();
+  in.estimate_trusted = true;
   step(OperatorCommand::kEnable);  // enabling: not yet holding the platform
   step(OperatorCommand::kNone, Fault{FaultCause::kQpFailure, -1, 0, 0});
   EXPECT_EQ(sup.state(), DaemonState::kFault);
@@ -272,6 +299,7 @@ TEST_F(SupervisorTest, FaultStopTimesOutIntoQuickStop) {
 TEST_F(SupervisorTest, EnableTimeout) {
   in.drives_configured = true;
   step();
+  in.estimate_trusted = true;
   step(OperatorCommand::kEnable);
   for (int i = 0; i < 10; ++i) step();
   EXPECT_EQ(sup.state(), DaemonState::kEnabling);
@@ -399,6 +427,7 @@ TEST_F(SilentDriveTest, AtRestOrWithoutTheControlledStopItQuickStopsAtOnce) {
   // Enabling: nothing moves yet.
   in.drives_configured = true;
   step();
+  in.estimate_trusted = true;
   step(OperatorCommand::kEnable);
   in.drives_answering = false;
   in.one_drive_silent = true;
@@ -433,6 +462,10 @@ TEST(FaultNames, AreStableAndDistinct) {
   EXPECT_STREQ(to_string(FaultReaction::kMpcStop), "mpc_stop");
   EXPECT_STREQ(to_string(FaultReaction::kControlledStop), "controlled_stop");
   EXPECT_STREQ(to_string(FaultReaction::kQuickStop), "quick_stop");
+  EXPECT_STREQ(to_string(FaultCause::kCalibrationMismatch), "calibration_mismatch");
+  EXPECT_EQ(static_cast<int>(FaultCause::kCalibrationMismatch), 21);  // docs/interfaces.md
+  EXPECT_EQ(reaction_for(FaultCause::kCalibrationMismatch), FaultReaction::kQuickStop);
+  EXPECT_STREQ(to_string(OperatorCommand::kHome), "home");
 }
 
 // --- the fault monitor: drives, timing, controller, estimate → the first Fault ---

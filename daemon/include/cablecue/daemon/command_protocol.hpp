@@ -4,6 +4,7 @@
 /// socket): one JSON object per line each way.
 ///
 /// Requests: `{"command":"status"}`, `enable`, `start`, `stop`, `park`, `fault-reset`, `reload`,
+/// `home` (calibrate the encoders at the homing pose), `disable` (brakes),
 /// and `{"command":"set-weights","output_weight":[6],"state_weight":[13],
 /// "terminal_state_weight":[13],"input_weight":[8]}` (at least one of the four; the diagonals of
 /// W_y, W_x, W_xN, W_u; finite, ≥ 0, input weights > 0; integers accepted as reals), and for
@@ -46,8 +47,10 @@ enum class CommandKind : std::uint8_t {
   kReload,
   kSetWeights,
   kInject,
+  kHome,     ///< calibrate the encoders at the homing pose (disabled only)
+  kDisable,  ///< disable the drives, brakes closed (at rest, or without a trusted estimate)
 };
-inline constexpr int kCommandKindCount = 9;
+inline constexpr int kCommandKindCount = 11;
 
 /// The wire name ("status", "fault-reset", ...).
 const char* to_string(CommandKind kind);

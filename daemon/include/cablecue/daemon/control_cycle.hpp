@@ -23,6 +23,7 @@
 #include <memory>
 
 #include "cablecue/config/daemon_settings.hpp"
+#include "cablecue/daemon/calibration_store.hpp"
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/control/rti_controller.hpp"
 #include "cablecue/control/tracking_error.hpp"
@@ -67,7 +68,10 @@ struct CycleEvent {
     kTransition,     ///< from → to, with cause or command
     kAcknowledge,    ///< request `id` accepted or refused (`detail` says why when refused)
     kStartUpFailed,  ///< start_up result in `code` (StartUpStatus) for node `source`
-    kCalibrated,     ///< the encoders were calibrated at the calibration pose
+    kCalibrated,     ///< the estimator has a trusted calibration (`code`: CalibrationSource)
+    /// A calibration to keep (a disable at rest, a homing): calibration_to_store() has it; the
+    /// non-real-time side writes the file.
+    kStoreCalibration,
     kPlaybackEnded,  ///< the played-back file ended: stop requested
     kShutdownDone,   ///< the drives are disabled; the loop ends
   };
@@ -78,6 +82,11 @@ struct CycleEvent {
     kInvalidNeutral,  ///< neutral position outside the box or without static forces
     kBusy,            ///< another operator command is waiting for this cycle
     kNotWhileCueing,  ///< weights and live settings change only in holding or running
+    kNotCalibrated,   ///< enable: no trusted calibration (home the platform)
+    kEstimateUnhealthy,    ///< enable: the estimate is not healthy now
+    kCalibrationMismatch,  ///< enable: the plausibility check failed (fault calibration_mismatch)
+    kHomingFailed,         ///< home: the readings of this cycle cannot calibrate (not all fresh,
+                           ///< a load cell out of range)
   };
   Kind kind = Kind::kTransition;
   std::uint64_t cycle = 0;
@@ -91,8 +100,40 @@ struct CycleEvent {
   OperatorCommand command = OperatorCommand::kNone;
   int source = -1;
   std::uint32_t code = 0;
+  /// calibration_mismatch: the figure that differs (N, N m or m, by `code`: CalibrationCheck).
+  double value = 0.0;
 };
 const char* to_string(CycleEvent::Detail detail);
+
+/// Where the estimator's calibration came from.
+enum class CalibrationSource : std::uint8_t {
+  kNone,           ///< not calibrated: enable is refused
+  kStored,         ///< the stored file, read at start-up (multi-turn absolute encoders)
+  kHomed,          ///< `home` at daemon.calibration_position
+  kHomedAtStart,   ///< daemon.calibration.home_at_start (test benches)
+};
+const char* to_string(CalibrationSource source);
+
+/// What the plausibility check before an enable compared (the fault code of
+/// calibration_mismatch).
+enum class CalibrationCheck : std::uint32_t {
+  kPassed = 0,
+  kForce = 1,     ///< Σ load-cell forces off the static equilibrium at the believed pose
+  kMoment = 2,    ///< their moment about the centre of mass off it
+  kResidual = 3,  ///< the forward kinematics' RMS length residual
+};
+
+/// The plausibility figures at the believed pose x̂ (at rest): e = W(x̂) f_measured − w_static(x̂).
+struct CalibrationFigures {
+  double force_error_N = 0.0;     ///< ‖e_force‖
+  double moment_error_Nm = 0.0;   ///< ‖e_moment‖
+  double residual_m = 0.0;        ///< the estimate's RMS length residual
+};
+/// The figure `check` compares (0 for kPassed).
+double figure(const CalibrationFigures& figures, CalibrationCheck check);
+/// The figures for the estimate `e` and the measured forces (N). Allocates nothing.
+CalibrationFigures calibration_figures(const RobotModel& model, const estimator::StateEstimate& e,
+                                       const Input& measured_force);
 
 /// mean, p99, max of a LatencyHistogram, µs.
 struct LatencySummary {
@@ -126,6 +167,8 @@ struct CycleStatus {
   std::uint64_t reference_sequence = 0;
   // Estimate.
   bool calibrated = false;
+  CalibrationSource calibration_source = CalibrationSource::kNone;
+  CalibrationFigures calibration_figures;  ///< of the latest cycle in disabled (calibrated)
   estimator::EstimatorStatus estimator_status = estimator::EstimatorStatus::kNotCalibrated;
   estimator::EstimatorFaults estimator_faults = 0;
   double estimator_residual = 0.0;
@@ -200,6 +243,17 @@ class ControlCycle {
     status_buffer_.update();
     return status_buffer_.read_buffer();
   }
+  /// Set-up only (before the first run()): the calibration read from the state directory; the
+  /// estimator starts from it (the stored pose as its first guess). False, nothing changed, when
+  /// the estimator rejects it.
+  bool adopt_calibration(const StoredCalibration& stored);
+  /// One non-real-time thread only (the one that handles kStoreCalibration events): the newest
+  /// calibration to store.
+  const StoredCalibration& calibration_to_store() noexcept {
+    calibration_buffer_.update();
+    return calibration_buffer_.read_buffer();
+  }
+  CalibrationSource calibration_source() const { return calibration_source_; }
   /// Any thread: cycles completed (the watchdog's sign of progress).
   std::uint64_t progress() const noexcept { return progress_.load(std::memory_order_relaxed); }
 
@@ -223,6 +277,17 @@ class ControlCycle {
   /// that finds no rest in time is a stop_timeout fault.
   Fault internal_commands() noexcept;
   void finish_shutdown(bool drives_disabled) noexcept;
+
+  // The calibration (cycle_calibration.cpp).
+  /// `home` (pending) or daemon.calibration.home_at_start with this cycle's reading.
+  void calibrate(const drivers::DrivesReading& reading) noexcept;
+  /// Before the supervisor: whether the estimate is trusted, and for an enable the plausibility
+  /// check (a calibration_mismatch fault into `in`, the reason of a refusal kept).
+  void check_calibration(const estimator::StateEstimate& e, SupervisorInput& in) noexcept;
+  /// After the supervisor: a disable at rest hands the calibration over to be stored.
+  void store_calibration_after(DaemonState before) noexcept;
+  /// Hands the estimator's calibration with the believed `pose` over (kStoreCalibration).
+  void publish_calibration(const State& pose) noexcept;
 
   // The cycle (control_cycle.cpp).
   void start_up() noexcept;
@@ -251,6 +316,11 @@ class ControlCycle {
   SpscRing<CycleRequest> requests_;
   SpscRing<CycleEvent> events_;
   TripleBuffer<CycleStatus> status_buffer_;
+  TripleBuffer<StoredCalibration> calibration_buffer_;
+  std::uint64_t machine_hash_ = 0;
+  CalibrationSource calibration_source_ = CalibrationSource::kNone;
+  CalibrationFigures calibration_figures_;
+  CycleEvent::Detail enable_refusal_ = CycleEvent::Detail::kNotAllowedNow;
   std::atomic<std::uint64_t> progress_{0};
 
   // Cycle state.

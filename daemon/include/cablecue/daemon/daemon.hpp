@@ -99,6 +99,11 @@ class Daemon final : public CommandHandler {
   void cycle_thread_main();
   void monitor_thread_main();
   void log_event(const CycleEvent& event);
+  /// Start-up, before the cycle runs: the stored calibration, when it is usable (absolute
+  /// encoders, this machine), goes to the cycle; why not is logged.
+  void adopt_stored_calibration();
+  /// Monitor thread, on kStoreCalibration: writes the cycle's calibration (errors logged).
+  void store_calibration_now(std::uint64_t cycle);
   Acknowledgement post_and_wait(CycleRequest request, double timeout_s);
 
   config::Configuration configuration_;
@@ -137,6 +142,7 @@ class Daemon final : public CommandHandler {
   std::mutex status_mutex_;  // one reader of the cycle's status buffer at a time
   std::atomic<bool> ready_notified_{false};
   std::atomic<int> last_state_{-1};
+  bool calibrated_ = false;  // monitor thread: a kCalibrated event was seen
 };
 
 }  // namespace cablecue::daemon

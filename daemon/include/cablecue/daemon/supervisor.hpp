@@ -66,6 +66,9 @@ enum class FaultCause : std::uint8_t {
   kSetpointInvalid,        ///< a torque set-point not finite or beyond the limit, not sent (node)
   kCableRedundancyLost,    ///< too few cables with fresh readings (cable: the first missing)
   kQpIterationCap,         ///< the QP ended at its iteration cap for too many cycles in a row
+  /// At an enable: the load cells or the cable lengths disagree with the believed pose (code:
+  /// CalibrationCheck, source: the cable that differs most), so the calibration is not trusted.
+  kCalibrationMismatch,
 };
 
 /// "start_up_failed", "drive_heartbeat_lost", ... (stable names used in logs and status).
@@ -102,6 +105,7 @@ enum class OperatorCommand : std::uint8_t {
   kPark,
   kFaultReset,
   kDisable,
+  kHome,  ///< calibrate the encoders at the homing pose (the cycle takes it, in disabled only)
 };
 const char* to_string(OperatorCommand command);
 
@@ -131,6 +135,9 @@ struct SupervisorInput {
   bool drives_enabled = false;     ///< every drive in operation enabled
   bool drives_disabled = false;    ///< every drive at or below switch on disabled/ready
   bool platform_at_rest = false;   ///< estimated velocities below the rest thresholds
+  /// A trusted calibration (stored or homed) and a healthy estimate: enable needs it; without
+  /// it a disable in holding brakes at once (no estimate to wait for rest with).
+  bool estimate_trusted = false;
   bool at_park_pose = false;       ///< estimated pose at the park pose
   bool reference_faded = true;     ///< the shaped reference has reached neutral
   /// No drive's TPDOs timed out and each is in operation enabled.
