@@ -200,6 +200,7 @@ bool Daemon::start(std::string& error) {
     return false;
   }
   spdlog::info("cycle thread: {}", cycle_setup_message_);
+  store_thread_ = std::thread([this] { store_thread_main(); });
   monitor_thread_ = std::thread([this] { monitor_thread_main(); });
   return true;
 }
@@ -234,16 +235,31 @@ void Daemon::adopt_stored_calibration() {
                  "as the drives answer (test benches only)");
 }
 
-void Daemon::store_calibration_now(std::uint64_t cycle) {
-  const StoredCalibration& c = cycle_->calibration_to_store();
-  const std::filesystem::path& dir = configuration_.daemon.state_directory;
-  std::string error;
-  if (!store_calibration(dir, c, error)) {
-    spdlog::error("cycle {}: calibration not stored: {}", cycle, error);
-    return;
+void Daemon::store_calibration_later(std::uint64_t cycle) {
+  {
+    std::lock_guard lock(store_mutex_);
+    store_pending_.emplace(cycle, cycle_->calibration_to_store());  // a newer one replaces it
   }
-  spdlog::info("cycle {}: calibration stored in {} (platform at [{:.4f}, {:.4f}, {:.4f}] m)",
-               cycle, calibration_file(dir).string(), c.pose(0), c.pose(1), c.pose(2));
+  store_cv_.notify_one();
+}
+
+void Daemon::store_thread_main() {
+  const std::filesystem::path& dir = configuration_.daemon.state_directory;
+  std::unique_lock lock(store_mutex_);
+  while (true) {
+    store_cv_.wait(lock, [this] { return store_pending_.has_value() || store_stop_; });
+    if (!store_pending_) break;  // stopping, nothing left to write
+    const auto [cycle, c] = *store_pending_;
+    store_pending_.reset();
+    lock.unlock();
+    std::string error;
+    if (!store_calibration(dir, c, error))
+      spdlog::error("cycle {}: calibration not stored: {}", cycle, error);
+    else
+      spdlog::info("cycle {}: calibration stored in {} (platform at [{:.4f}, {:.4f}, {:.4f}] m)",
+                   cycle, calibration_file(dir).string(), c.pose(0), c.pose(1), c.pose(2));
+    lock.lock();
+  }
 }
 
 void Daemon::cycle_thread_main() {
@@ -324,7 +340,7 @@ void Daemon::log_event(const CycleEvent& ev) {
                      ev.cycle, to_string(static_cast<CalibrationSource>(ev.code)));
       break;
     case CycleEvent::Kind::kStoreCalibration:
-      store_calibration_now(ev.cycle);
+      store_calibration_later(ev.cycle);
       break;
     case CycleEvent::Kind::kPlaybackEnded:
       spdlog::info("cycle {}: reference playback ended: stopping", ev.cycle);
@@ -433,6 +449,14 @@ void Daemon::stop() {
   if (cycle_thread_.joinable()) cycle_thread_.join();
   monitor_stop_ = true;
   if (monitor_thread_.joinable()) monitor_thread_.join();
+  if (store_thread_.joinable()) {  // after the monitor: the last calibration is written first
+    {
+      std::lock_guard lock(store_mutex_);
+      store_stop_ = true;
+    }
+    store_cv_.notify_one();
+    store_thread_.join();
+  }
   if (server_) server_->stop();
   if (udp_) udp_->stop();
   if (telemetry_) telemetry_->stop();

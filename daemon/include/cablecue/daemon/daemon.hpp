@@ -9,6 +9,7 @@
 ///    sleeps; touches nothing but the cycle's own lock-free rings and buffers;
 ///  - monitor: drains the cycle's events (transitions, faults, acknowledgements) into the log,
 ///    notifies systemd (READY once holding, WATCHDOG only while the cycle makes progress);
+///  - calibration store: writes the calibration the cycle hands over (calibration_store.hpp);
 ///  - reference input (UDP), telemetry writer, command server: owned by their classes;
 ///  - the caller's thread: signals (SIGTERM → shutdown, SIGHUP → reload), see main.cpp.
 /// Requests to the cycle from the non-real-time threads are serialised by a mutex on the
@@ -21,6 +22,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -102,8 +104,11 @@ class Daemon final : public CommandHandler {
   /// Start-up, before the cycle runs: the stored calibration, when it is usable (absolute
   /// encoders, this machine), goes to the cycle; why not is logged.
   void adopt_stored_calibration();
-  /// Monitor thread, on kStoreCalibration: writes the cycle's calibration (errors logged).
-  void store_calibration_now(std::uint64_t cycle);
+  /// Monitor thread, on kStoreCalibration: hands the cycle's calibration to the store thread.
+  void store_calibration_later(std::uint64_t cycle);
+  /// Store thread: writes each calibration handed over (fsync can take long: not on the thread
+  /// that sends WATCHDOG=1); errors logged.
+  void store_thread_main();
   Acknowledgement post_and_wait(CycleRequest request, double timeout_s);
 
   config::Configuration configuration_;
@@ -125,6 +130,11 @@ class Daemon final : public CommandHandler {
 
   std::thread cycle_thread_;
   std::thread monitor_thread_;
+  std::thread store_thread_;
+  std::mutex store_mutex_;
+  std::condition_variable store_cv_;
+  std::optional<std::pair<std::uint64_t, StoredCalibration>> store_pending_;  // under store_mutex_
+  bool store_stop_ = false;                                                   // under store_mutex_
   std::atomic<bool> monitor_stop_{false};
   std::atomic<bool> cycle_abort_{false};
   std::atomic<bool> cycle_ended_{false};
