@@ -235,6 +235,26 @@ CalibrationLoadResult load_calibration(const fs::path& directory,
   return r;
 }
 
+bool usable_at_start(const CalibrationLoadResult& loaded, config::EncoderKind encoder,
+                     std::string& why) {
+  if (loaded.status == CalibrationLoadStatus::kMissing) {
+    why = "no stored calibration (" + loaded.message + ")";
+    return false;
+  }
+  if (loaded.status != CalibrationLoadStatus::kOk) {
+    why = std::string("stored calibration not used, ") + to_string(loaded.status) + ": " +
+          loaded.message;
+    return false;
+  }
+  if (encoder == config::EncoderKind::kIncremental) {
+    why = "stored calibration not used: daemon.calibration.encoder is incremental (the counts "
+          "restart at power-up)";
+    return false;
+  }
+  why.clear();
+  return true;
+}
+
 bool store_calibration(const fs::path& directory, const StoredCalibration& c,
                        std::string& error) {
   std::error_code ec;

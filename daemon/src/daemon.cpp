@@ -210,16 +210,9 @@ void Daemon::adopt_stored_calibration() {
   const std::string homing =
       "home the platform at daemon.calibration_position (cablecuectl home) before enabling";
   const CalibrationLoadResult loaded = load_calibration(ds.state_directory, configuration_.machine);
-  if (loaded.status == CalibrationLoadStatus::kMissing) {
-    spdlog::warn("no stored calibration ({}): {}", loaded.message, homing);
-  } else if (loaded.status != CalibrationLoadStatus::kOk) {
-    spdlog::warn("stored calibration not used, {}: {}; {}", to_string(loaded.status),
-                 loaded.message, homing);
-  } else if (ds.calibration.encoder == config::EncoderKind::kIncremental) {
-    spdlog::warn(
-        "stored calibration {} not used: daemon.calibration.encoder is incremental (the counts "
-        "restart at power-up); {}",
-        calibration_file(ds.state_directory).string(), homing);
+  std::string why;
+  if (!usable_at_start(loaded, ds.calibration.encoder, why)) {
+    spdlog::warn("{}: {}", why, homing);
   } else if (!cycle_->adopt_calibration(loaded.value)) {
     spdlog::warn("stored calibration {} rejected by the estimator; {}",
                  calibration_file(ds.state_directory).string(), homing);

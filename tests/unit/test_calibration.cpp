@@ -300,6 +300,29 @@ TEST(CalibrationStore, MissingUnreadableOrMalformedFilesAreNotUsedAndSayWhy) {
   expect_malformed(calibration_json(c), "unit quaternion");
 }
 
+// Only multi-turn absolute encoders keep their counts over a power cycle: with incremental ones
+// a valid file of this machine is still not used at start (a homing is needed).
+TEST(CalibrationStore, IsUsedAtStartOnlyWithAbsoluteEncoders) {
+  const MachineParameters machine = default_machine();
+  const fs::path dir = fresh_directory("encoder");
+  std::string why;
+  EXPECT_FALSE(usable_at_start(load_calibration(dir, machine),
+                               config::EncoderKind::kAbsoluteMultiturn, why));
+  EXPECT_NE(why.find("no stored calibration"), std::string::npos) << why;
+  std::string error;
+  ASSERT_TRUE(store_calibration(dir, sample(machine), error)) << error;
+  const CalibrationLoadResult loaded = load_calibration(dir, machine);
+  EXPECT_TRUE(usable_at_start(loaded, config::EncoderKind::kAbsoluteMultiturn, why)) << why;
+  EXPECT_FALSE(usable_at_start(loaded, config::EncoderKind::kIncremental, why));
+  EXPECT_NE(why.find("incremental"), std::string::npos) << why;
+  MachineParameters other = machine;
+  other.cable.axial_stiffness *= 2.0;
+  EXPECT_FALSE(usable_at_start(load_calibration(dir, other),
+                               config::EncoderKind::kAbsoluteMultiturn, why));
+  EXPECT_NE(why.find("other machine"), std::string::npos) << why;
+  fs::remove_all(dir);
+}
+
 // --- the cycle -----------------------------------------------------------------------------
 
 // Uncalibrated (nothing stored, no homing): enable is refused with the reason and no drive is

@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <string>
 
+#include "cablecue/config/daemon_settings.hpp"
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
@@ -70,6 +71,12 @@ std::string calibration_json(const StoredCalibration& c);
 /// Parses and validates a file's text against the expected machine hash (load_calibration
 /// without the file: for tests and tools).
 CalibrationLoadResult parse_calibration(const std::string& text, std::uint64_t expected_hash);
+
+/// Whether a calibration read at start may be used: only a valid file of this machine, and only
+/// with multi-turn absolute encoders (incremental counts restart at power-up, so stored offsets
+/// say nothing about the platform after a power cycle). False with the reason in `why`.
+bool usable_at_start(const CalibrationLoadResult& loaded, config::EncoderKind encoder,
+                     std::string& why);
 
 /// Writes `c` atomically into `directory` (created 0750 if missing). False with `error` naming
 /// the path and the system error.
