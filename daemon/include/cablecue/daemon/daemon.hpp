@@ -8,8 +8,10 @@
 ///  - cycle (SCHED_FIFO, verified): ControlCycle::run every period on absolute CLOCK_MONOTONIC
 ///    sleeps; touches nothing but the cycle's own lock-free rings and buffers;
 ///  - monitor: drains the cycle's events (transitions, faults, acknowledgements) into the log,
-///    notifies systemd (READY once holding; WATCHDOG from a thread of its own, only while the
-///    cycle is healthy: cycle_watchdog.hpp);
+///    notifies systemd (READY once holding);
+///  - watchdog: WATCHDOG=1 from a thread of its own, only while the cycle is healthy
+///    (cycle_watchdog.hpp);
+///  - calibration store: writes the calibration the cycle hands over (calibration_store.hpp);
 ///  - reference input (UDP), telemetry writer, command server: owned by their classes;
 ///  - the caller's thread: signals (SIGTERM → shutdown, SIGHUP → reload), see main.cpp.
 /// Requests to the cycle from the non-real-time threads are serialised by a mutex on the
@@ -22,6 +24,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -101,6 +104,14 @@ class Daemon final : public CommandHandler {
   void monitor_thread_main();
   void watchdog_thread_main(std::uint64_t watchdog_us);
   void log_event(const CycleEvent& event);
+  /// Start-up, before the cycle runs: the stored calibration, when it is usable (absolute
+  /// encoders, this machine), goes to the cycle; why not is logged.
+  void adopt_stored_calibration();
+  /// Monitor thread, on kStoreCalibration: hands the cycle's calibration to the store thread.
+  void store_calibration_later(std::uint64_t cycle);
+  /// Store thread: writes each calibration handed over (fsync can take long: not on the thread
+  /// that sends WATCHDOG=1); errors logged.
+  void store_thread_main();
   Acknowledgement post_and_wait(CycleRequest request, double timeout_s);
 
   config::Configuration configuration_;
@@ -123,6 +134,11 @@ class Daemon final : public CommandHandler {
   std::thread cycle_thread_;
   std::thread monitor_thread_;
   std::thread watchdog_thread_;  ///< feeds systemd's watchdog while the cycle is healthy
+  std::thread store_thread_;
+  std::mutex store_mutex_;
+  std::condition_variable store_cv_;
+  std::optional<std::pair<std::uint64_t, StoredCalibration>> store_pending_;  // under store_mutex_
+  bool store_stop_ = false;                                                   // under store_mutex_
   std::atomic<bool> monitor_stop_{false};
   std::atomic<bool> cycle_abort_{false};
   std::atomic<bool> cycle_ended_{false};
@@ -140,6 +156,7 @@ class Daemon final : public CommandHandler {
   std::mutex status_mutex_;  // one reader of the cycle's status buffer at a time
   std::atomic<bool> ready_notified_{false};
   std::atomic<int> last_state_{-1};
+  bool calibrated_ = false;  // monitor thread: a kCalibrated event was seen
 };
 
 }  // namespace cablecue::daemon
