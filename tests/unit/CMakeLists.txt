@@ -69,6 +69,9 @@ cablecue_add_test(test_control_cycle unit
 add_test(NAME test_cablecued_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cablecued_cli.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(test_cablecued_cli PROPERTIES LABELS unit TIMEOUT 120)
+add_test(NAME test_install_layout
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_install_layout.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(test_install_layout PROPERTIES LABELS unit TIMEOUT 120)
 # (control tests)
 cablecue_add_test(test_washout unit SOURCES test_washout.cpp ../support/allocation_counter.cpp
   LIBS cablecue_replay cablecue_plant)
