@@ -10,7 +10,9 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
-option(CABLECUE_NATIVE "Optimise for the CPU we build on (-march=native)" ON)
+# Off by default: a binary (and the Debian package) must run on any x86-64 PC, not only on the
+# one it was built on. Turn it on for a build that stays on its build machine.
+option(CABLECUE_NATIVE "Optimise for the CPU we build on (-march=native)" OFF)
 set(CABLECUE_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
 option(CABLECUE_BUILD_BENCH "Build Google Benchmark programs" ON)
 option(CABLECUE_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
