@@ -37,26 +37,5 @@ if(CABLECUE_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
 
-# cmake --install: programs, the configuration (/etc/cablecue with prefix /usr), the systemd
-# unit and its user, the plotting scripts and the operator documentation.
-include(GNUInstallDirs)
-install(TARGETS cablecued cablecuectl cablecue-send cablecue-sim cablecue-replay cablecue-qpbench
-                cablecue-maneuver
-        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-# With prefix /usr the configuration goes to /etc/cablecue, where the installed programs look
-# (config_path.hpp); under any other prefix to PREFIX/etc/cablecue (pass --config).
-if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
-  set(cablecue_config_destination /etc/cablecue)
-else()
-  set(cablecue_config_destination ${CMAKE_INSTALL_SYSCONFDIR}/cablecue)
-endif()
-install(FILES config/cablecue.yaml config/machine.yaml config/controller.yaml config/plant.yaml
-              config/estimator.yaml config/can.yaml config/daemon.yaml
-        DESTINATION ${cablecue_config_destination})
-install(FILES systemd/cablecued.service DESTINATION lib/systemd/system)
-install(FILES systemd/cablecue.sysusers DESTINATION lib/sysusers.d RENAME cablecue.conf)
-install(PROGRAMS tools/plot_telemetry.py tools/plot_replay.py
-        DESTINATION ${CMAKE_INSTALL_DATADIR}/cablecue/tools)
-install(DIRECTORY data/maneuvers DESTINATION ${CMAKE_INSTALL_DATADIR}/cablecue)
-install(FILES README.md docs/configuration.md docs/operating.md
-        DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# cmake --install and the Debian package (cpack -G DEB): packaging/Packaging.cmake.
+include(packaging/Packaging.cmake)

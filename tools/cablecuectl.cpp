@@ -123,6 +123,8 @@ int main(int argc, char** argv) {
   app.add_flag("--json", raw_json, "Print the daemon's JSON reply as is (for scripts)");
   app.add_option("--timeout", timeout_s, "Seconds to wait for the reply")
       ->check(CLI::Range(0.1, 600.0));
+  app.set_version_flag("--version", std::string("cablecuectl ") + CABLECUE_VERSION,
+                       "Print the version and exit");
   app.require_subcommand(1);
 
   const std::vector<std::pair<CommandKind, const char*>> simple = {

@@ -77,7 +77,7 @@ done
 for prog in cablecued:man8/cablecued.8 cablecuectl:man1/cablecuectl.1; do
   name=${prog%%:*} page=$root$prefix/share/man/${prog#*:}.gz
   for opt in $("$build/bin/$name" --help | grep -o -- '--[a-z][a-z-]*' | sort -u); do
-    check "$name(${prog#*man}) documents $opt" \
+    check "$name man page documents $opt" \
       bash -c "gzip -dc '$page' | sed 's/\\\\-/-/g' | grep -q -- '$opt'"
   done
 done
