@@ -56,6 +56,15 @@ out=$("$root$binary" --check-config --config "$tmp/cablecue.yaml" 2>&1); rc=$?
 check "... and rejects a broken copy with exit 1" test $rc -eq 1
 check "... naming file:line and the key ($out)" grep -q "can.yaml:[0-9]*:[0-9]*: can.interface: " <<< "$out"
 
+# Another prefix at install time: the unit follows it (it is generated when installing).
+other=$tmp/other
+cmake --install "$build" --prefix "$other" > "$tmp/install-other.log" 2>&1
+check "cmake --install --prefix succeeds" test $? -eq 0
+check "... and its unit runs that prefix's program with that prefix's configuration" \
+  grep -qx "ExecStart=$other/bin/cablecued --config $other/etc/cablecue/cablecue.yaml" \
+  "$other/lib/systemd/system/cablecued.service"
+check "... which is there" test -f "$other/etc/cablecue/cablecue.yaml"
+
 tmpfiles=$root$prefix/lib/tmpfiles.d/cablecue.conf
 check "tmpfiles.d bounds the telemetry directory by age" \
   grep -Eq '^[de] /var/log/cablecue .* [0-9]+[dhw]$' "$tmpfiles"
