@@ -1,33 +1,23 @@
 # What `cmake --install` puts where, and the Debian package CPack makes of it
 # (`cmake --build build --target package` or `cpack -G DEB` in the build directory;
-# docs/packaging.md). Configure with -DCMAKE_INSTALL_PREFIX=/usr for the package: the unit and
-# the programs look for the configuration in /etc/cablecue only under that prefix.
+# docs/packaging.md). The package always installs under /usr, whatever CMAKE_INSTALL_PREFIX.
 include(GNUInstallDirs)
 
-# With prefix /usr the configuration goes to /etc/cablecue, where the installed programs look
-# (config_path.hpp); under any other prefix to PREFIX/etc/cablecue (pass --config).
-if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
-  set(cablecue_config_destination /etc/cablecue)
-  set(CABLECUE_CONFIG_DIR /etc/cablecue)
-else()
-  set(cablecue_config_destination ${CMAKE_INSTALL_SYSCONFDIR}/cablecue)
-  set(CABLECUE_CONFIG_DIR ${CMAKE_INSTALL_FULL_SYSCONFDIR}/cablecue)
-endif()
 set(cablecue_config_files
     cablecue.yaml machine.yaml controller.yaml plant.yaml estimator.yaml can.yaml daemon.yaml)
 
 install(TARGETS cablecued cablecuectl cablecue-send cablecue-sim cablecue-replay cablecue-qpbench
                 cablecue-maneuver
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-list(TRANSFORM cablecue_config_files PREPEND ${PROJECT_SOURCE_DIR}/config/
-     OUTPUT_VARIABLE cablecue_config_sources)
-install(FILES ${cablecue_config_sources} DESTINATION ${cablecue_config_destination})
-
-# The unit names the installed programs and configuration of this build.
-configure_file(${PROJECT_SOURCE_DIR}/systemd/cablecued.service.in
-               ${PROJECT_BINARY_DIR}/packaging/cablecued.service @ONLY)
-install(FILES ${PROJECT_BINARY_DIR}/packaging/cablecued.service
-        DESTINATION lib/systemd/system)
+# The unit and the configuration: their places depend on the prefix, which is known only at
+# install time (--prefix, or /usr when cpack installs): packaging/install-generated.cmake.in.
+list(TRANSFORM cablecue_config_files PREPEND "\"${PROJECT_SOURCE_DIR}/config/"
+     OUTPUT_VARIABLE cablecue_config_sources_quoted)
+list(TRANSFORM cablecue_config_sources_quoted APPEND "\"")
+list(JOIN cablecue_config_sources_quoted " " cablecue_config_sources_quoted)
+configure_file(${PROJECT_SOURCE_DIR}/packaging/install-generated.cmake.in
+               ${PROJECT_BINARY_DIR}/packaging/install-generated.cmake @ONLY)
+install(SCRIPT ${PROJECT_BINARY_DIR}/packaging/install-generated.cmake)
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/cablecue.sysusers
         DESTINATION lib/sysusers.d RENAME cablecue.conf)
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/cablecue.tmpfiles
@@ -74,10 +64,12 @@ endforeach()
 add_custom_target(cablecue_man_pages ALL DEPENDS ${cablecue_man_outputs})
 
 # ---- Debian package ----
+# The package installs under /usr, its configuration in /etc/cablecue.
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 # conffiles: dpkg keeps an edited /etc/cablecue/*.yaml on upgrade (and asks).
 set(cablecue_conffiles "")
 foreach(f IN LISTS cablecue_config_files)
-  string(APPEND cablecue_conffiles "${CABLECUE_CONFIG_DIR}/${f}\n")
+  string(APPEND cablecue_conffiles "/etc/cablecue/${f}\n")
 endforeach()
 file(WRITE ${PROJECT_BINARY_DIR}/packaging/deb/conffiles "${cablecue_conffiles}")
 foreach(script postinst postrm)
@@ -97,7 +89,6 @@ string(CONCAT CPACK_PACKAGE_DESCRIPTION
     "specific force and angular velocity a vehicle simulation asks for.\n"
     "cablecuectl operates it, cablecue-sim emulates the drives and cablecue-replay\n"
     "runs the controller offline.")
-set(CPACK_PACKAGING_INSTALL_PREFIX ${CMAKE_INSTALL_PREFIX})
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)            # cablecue_<version>_<arch>.deb
 set(CPACK_DEBIAN_PACKAGE_RELEASE "")
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
@@ -113,7 +104,4 @@ set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     ${PROJECT_BINARY_DIR}/packaging/deb/postrm)
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
 set(CPACK_STRIP_FILES ON)
-# The package is only right for prefix /usr (see the top of this file): refuse otherwise.
-set(CPACK_PROJECT_CONFIG_FILE ${PROJECT_SOURCE_DIR}/packaging/CPackProjectConfig.cmake)
-set(CPACK_CABLECUE_INSTALL_PREFIX ${CMAKE_INSTALL_PREFIX})
 include(CPack)
