@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/cycle_bench.hpp"
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/daemon/calibration_store.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
@@ -27,13 +28,6 @@ namespace {
 namespace fs = std::filesystem;
 constexpr std::int64_t kPeriodNs = 50'000'000;
 
-config::Configuration shipped_configuration() {
-  const auto result = config::load_configuration(fs::path(CABLECUE_SOURCE_DIR) /
-                                                 "config/cablecue.yaml");
-  EXPECT_TRUE(result.ok()) << result.error_text();
-  return result.value();
-}
-
 fs::path fresh_directory(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() /
                        ("cablecue-test-calibration-" + std::to_string(getpid()) + "-" + name);
@@ -41,26 +35,9 @@ fs::path fresh_directory(const std::string& name) {
   return dir;
 }
 
-/// The daemon's side of the rig: what a restart builds anew.
-struct DaemonSide {
-  std::unique_ptr<drivers::CanopenMaster> master;
-  std::unique_ptr<drivers::WinchDrives> drives;
-  std::unique_ptr<estimator::StateEstimator> estimator;
-  std::unique_ptr<control::RtiController> mpc;
-  std::unique_ptr<control::ReferencePredictor> predictor;
-  std::unique_ptr<ReferenceShaper> shaper;
-  ReferencePlayback playback;
-  std::unique_ptr<ControlCycle> cycle;
-};
-
-struct Rig {
-  config::Configuration cfg = shipped_configuration();
+struct Rig : testing::BenchConfiguration, testing::SimulatedMachine {
   fs::path state_directory;
-  emulation::FakeCanNetwork network{4096};
-  emulation::FakeCanBus& bus = network.add_endpoint();
-  emulation::FakeCanBus& drives_bus = network.add_endpoint();
-  std::unique_ptr<sim::DriveSimulator> sim;
-  std::unique_ptr<DaemonSide> d;
+  std::unique_ptr<testing::DaemonSide> d;  ///< what a restart builds anew
   std::int64_t release = 0;
   // Events seen (the daemon's monitor thread's part).
   std::vector<std::pair<std::uint64_t, CycleEvent>> acks;
@@ -68,48 +45,19 @@ struct Rig {
   std::vector<CalibrationSource> calibrations;
   int stored = 0;
 
-  explicit Rig(const std::string& name) : state_directory(fresh_directory(name)) {
-    sim = std::make_unique<sim::DriveSimulator>(drives_bus, cfg.can, cfg.machine, cfg.plant,
-                                                sim::SimulatorOptions{});
-    drives_bus.set_handler([this](const drivers::CanFrame& f) { sim->handle(f, network.now_ns()); });
-    network.add_ticker([this](std::int64_t now) { sim->tick(now); });
-    sim->start(network.now_ns());
-  }
+  explicit Rig(const std::string& name)
+      : SimulatedMachine(cfg, sim::SimulatorOptions{}), state_directory(fresh_directory(name)) {}
   ~Rig() { fs::remove_all(state_directory); }
 
   /// Starts (or restarts) the daemon's side; `home_at_start` as the configuration key, `stored`
   /// a calibration handed in at start-up as cablecued does with a usable file.
   bool start(bool home_at_start, const StoredCalibration* stored_calibration = nullptr) {
     d.reset();
-    d = std::make_unique<DaemonSide>();
     acks.clear();
     transitions.clear();
     config::DaemonSettings settings = cfg.daemon;
     settings.calibration.home_at_start = home_at_start;
-    const control::ControllerSettings& controller = cfg.controller;
-    d->master = std::make_unique<drivers::CanopenMaster>(
-        bus, drivers::with_torque_limit(cfg.can, cfg.machine.winch));
-    d->drives = std::make_unique<drivers::WinchDrives>(bus, *d->master, cfg.machine.winch);
-    d->estimator = std::make_unique<estimator::StateEstimator>(cfg.machine, cfg.estimator);
-    d->mpc = std::make_unique<control::RtiController>(cfg.machine, controller);
-    d->predictor = control::make_predictor(controller.prediction, controller.sample_time,
-                                           rest_output(cfg.machine.gravity));
-    ReferenceShaperSettings shaping;
-    shaping.sample_time = controller.sample_time;
-    shaping.fade_time = settings.reference.fade_time;
-    shaping.horizon_columns = d->mpc->horizon() + 1;
-    shaping.history_columns = std::max(1, d->predictor->history_length());
-    shaping.neutral = rest_output(cfg.machine.gravity);
-    d->shaper = std::make_unique<ReferenceShaper>(shaping);
-    std::string error;
-    EXPECT_TRUE(d->playback.load(
-        fs::path(CABLECUE_SOURCE_DIR) / "data/maneuvers/car_double-lane-change.csv",
-        controller.sample_time, settings.reference.input.bounds, false, d->mpc->horizon() + 1,
-        error))
-        << error;
-    CycleParts parts{*d->drives, *d->estimator, *d->mpc,     *d->predictor,
-                     *d->shaper, nullptr,       &d->playback, nullptr};
-    d->cycle = std::make_unique<ControlCycle>(parts, cfg.machine, settings);
+    d = std::make_unique<testing::DaemonSide>(bus, cfg, settings);
     release = network.now_ns() + kPeriodNs;
     return stored_calibration == nullptr || d->cycle->adopt_calibration(*stored_calibration);
   }

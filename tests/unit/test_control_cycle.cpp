@@ -14,6 +14,7 @@
 #include <filesystem>
 
 #include "../support/allocation_counter.hpp"
+#include "../support/cycle_bench.hpp"
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
 #include "cablecue/emulation/fake_can_bus.hpp"
@@ -25,83 +26,23 @@ namespace {
 
 constexpr std::int64_t kPeriodNs = 50'000'000;
 
-config::Configuration shipped_configuration() {
-  const auto result = config::load_configuration(std::filesystem::path(CABLECUE_SOURCE_DIR) /
-                                                 "config/cablecue.yaml");
-  EXPECT_TRUE(result.ok()) << result.error_text();
-  return result.value();
-}
+/// The emulated platform starts at the homing pose: the bench setting that homes there.
+struct HomingBench : testing::BenchConfiguration {
+  HomingBench() { cfg.daemon.calibration.home_at_start = true; }
+};
 
-struct CycleRig {
-  config::Configuration cfg = shipped_configuration();
+struct CycleRig : HomingBench, testing::SimulatedMachine, testing::DaemonSide {
   MachineParameters& machine = cfg.machine;
   drivers::CanSettings& can = cfg.can;
   control::ControllerSettings& controller = cfg.controller;
   DaemonSettings& settings = cfg.daemon;
-  emulation::FakeCanNetwork network{4096};
-  emulation::FakeCanBus& bus = network.add_endpoint();
-  emulation::FakeCanBus& drives_bus = network.add_endpoint();
-  std::unique_ptr<sim::DriveSimulator> sim;
-  std::unique_ptr<drivers::CanopenMaster> master;
-  std::unique_ptr<drivers::WinchDrives> drives;
-  std::unique_ptr<estimator::StateEstimator> estimator;
-  std::unique_ptr<control::RtiController> mpc;
-  std::unique_ptr<control::ReferencePredictor> predictor;
-  std::unique_ptr<ReferenceShaper> shaper;
-  ReferencePlayback playback;
-  std::unique_ptr<TelemetryWriter> telemetry;
-  std::unique_ptr<ControlCycle> cycle;
-  std::int64_t release = 0;
+  std::int64_t release = network.now_ns() + kPeriodNs;
 
-  explicit CycleRig(const sim::SimulatorOptions& sim_options = {}) {
-    // The emulated platform starts at the homing pose: the bench setting that homes there.
-    settings.calibration.home_at_start = true;
-    // The emulated drives stand for other processes: what they allocate is not the cycle's.
-    sim = std::make_unique<sim::DriveSimulator>(drives_bus, can, machine, cfg.plant, sim_options);
-    drives_bus.set_handler([this](const drivers::CanFrame& f) {
-      testing::AllocationPause pause;
-      sim->handle(f, network.now_ns());
-    });
-    network.add_ticker([this](std::int64_t now) {
-      testing::AllocationPause pause;
-      sim->tick(now);
-    });
-    sim->start(network.now_ns());
-    master = std::make_unique<drivers::CanopenMaster>(
-        bus, drivers::with_torque_limit(can, machine.winch));
-    drives = std::make_unique<drivers::WinchDrives>(bus, *master, machine.winch);
-    estimator = std::make_unique<estimator::StateEstimator>(machine, cfg.estimator);
-    mpc = std::make_unique<control::RtiController>(machine, controller);
-    predictor = control::make_predictor(controller.prediction, controller.sample_time,
-                                        rest_output(machine.gravity));
-    EXPECT_TRUE(predictor) << controller.prediction;
-    // As the daemon builds it (daemon.cpp).
-    ReferenceShaperSettings shaping;
-    shaping.sample_time = controller.sample_time;
-    shaping.fade_time = settings.reference.fade_time;
-    shaping.horizon_columns = mpc->horizon() + 1;
-    shaping.history_columns = std::max(1, predictor->history_length());
-    shaping.neutral = rest_output(machine.gravity);
-    shaper = std::make_unique<ReferenceShaper>(shaping);
-    std::string error;
-    EXPECT_TRUE(playback.load(
-        std::filesystem::path(CABLECUE_SOURCE_DIR) / "data/maneuvers/car_double-lane-change.csv",
-        controller.sample_time, settings.reference.input.bounds, false, mpc->horizon() + 1, error))
-        << error;
-    TelemetrySettings ts = settings.telemetry;
-    ts.directory = std::filesystem::temp_directory_path() /
-                   ("cablecue-test-cycle-" + std::to_string(getpid()));
-    telemetry = std::make_unique<TelemetryWriter>(ts);
-    EXPECT_TRUE(telemetry->start(error)) << error;
-    CycleParts parts{*drives, *estimator, *mpc,      *predictor,
-                     *shaper, nullptr,    &playback, telemetry.get()};
-    cycle = std::make_unique<ControlCycle>(parts, machine, settings);
-    release = network.now_ns() + kPeriodNs;
-  }
-  ~CycleRig() {
-    telemetry->stop();
-    std::filesystem::remove_all(telemetry->settings().directory);
-  }
+  explicit CycleRig(const sim::SimulatorOptions& sim_options = {})
+      : SimulatedMachine(cfg, sim_options),
+        DaemonSide(bus, cfg, cfg.daemon,
+                   std::filesystem::temp_directory_path() /
+                       ("cablecue-test-cycle-" + std::to_string(getpid()))) {}
 
   /// One period on the simulated clock, as the daemon's cycle thread runs it; `work_ns` is how
   /// long the cycle's work takes on that clock (0: none; more than a period: an overrun).
