@@ -172,6 +172,11 @@ int main(int argc, char** argv) {
   CanSettings settings;
   settings.tpdo_window_us = static_cast<std::uint32_t>(o.window_ms * 1000);
   settings.sdo_timeout_ms = 500;  // UML: scheduling delays of tens of ms
+  // The loss scenario drops 5 % of the drives' frames from power-on, SDO answers included: with
+  // 3 tries an answer is lost every time with p = 1.25e-4, and a start-up has ~40 SDOs (seen:
+  // node 1's three answers to 0x6076 dropped in a run under UML, hil_loss failed at start-up).
+  // Six tries make that 1.6e-8. CAN itself retransmits: on a real bus the shipped 2 retries stand.
+  settings.sdo_retries = 5;
   settings.heartbeat_consumer_ms = static_cast<std::uint16_t>(heartbeat_timeout_ms);
   if (const auto errors = validate(settings); !errors.empty()) {
     for (const auto& e : errors) std::cerr << "config: " << e << '\n';
