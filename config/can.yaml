@@ -62,7 +62,7 @@ can:
 
   operation_mode: 10             # 0x6060: cyclic synchronous torque
   heartbeat_producer_ms: 100     # 0x1017 of the drives, and the master's period
-  heartbeat_consumer_ms: 300     # timeout: master watching drives, drives the master
+  heartbeat_consumer_ms: 350     # timeout: master watching drives, drives the master (2 lost + 50 ms)
   drive_rpdo_timeout_ms: 250     # drives quick-stop after this long without RPDOs (set real drives alike)
   sdo_timeout_ms: 200
   sdo_retries: 2

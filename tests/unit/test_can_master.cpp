@@ -205,6 +205,60 @@ TEST(CanopenMaster, HeartbeatLossDetectedWithinTimeoutAndDriveQuickStops) {
   EXPECT_EQ(rig.drives[3]->safety_stop(), SafetyStop::kNone);
 }
 
+// Heartbeats of drive 2 made by hand: one at `first`, then every producer period, the ones in
+// `lost` not sent, each sent `late` after its due time. Returns whether the master declared the
+// heartbeat lost by the time the last one is due plus a cycle.
+bool heartbeat_lost_with(MasterRig& rig, const std::vector<int>& lost, std::int64_t late) {
+  rig.drives[2]->set_heartbeat_muted(true);
+  const std::uint8_t node = rig.settings.node_ids[2];
+  const std::int64_t period = rig.settings.heartbeat_producer_ms * kMs;
+  // Off the cycle grid, so that a cycle's check falls between a due time and a late arrival.
+  const std::int64_t first = rig.net.now_ns() + 10 * kMs;
+  std::vector<std::int64_t> sends;
+  for (int k = 0; k <= static_cast<int>(lost.size()) + 1; ++k)
+    if (std::find(lost.begin(), lost.end(), k) == lost.end())
+      sends.push_back(first + k * period + (k == 0 ? 0 : late));
+  std::size_t next = 0;
+  bool detected = false;
+  while (next < sends.size() || rig.net.now_ns() < sends.back() + kCycle) {
+    const std::int64_t t0 = rig.net.now_ns();
+    rig.master.begin_cycle();
+    rig.master.collect(t0 + rig.settings.tpdo_window_us * 1000);
+    rig.master.send_setpoints(rig.zeros);
+    detected = detected || rig.master.node(2).heartbeat_lost;
+    for (; next < sends.size() && sends[next] < t0 + kCycle; ++next) {
+      rig.net.advance_to(sends[next]);
+      EXPECT_EQ(rig.injector.send(canopen::make_heartbeat(rig.settings.heartbeat_cob_id_base, node,
+                                                          canopen::NmtState::kOperational)),
+                SendResult::kSent);
+    }
+    rig.net.advance_to(t0 + kCycle);
+  }
+  return detected;
+}
+
+TEST(CanopenMaster, HeartbeatSupervisionToleratesAsManyLostFramesAsThePdoSupervision) {
+  // A TPDO may be lost missing_pdo_fault_count − 1 = 2 windows in a row without a fault. The
+  // heartbeat consumer time tolerates the same two heartbeats in a row, with up to half a
+  // producer period of lateness on the next; the third lost in a row is a loss. (At 300 ms over
+  // a 100 ms producer, two lost heartbeats were a fault whenever the next was a little late:
+  // the emulated drives' 5 % frame loss tripped it in one ride in a few.)
+  const CanSettings defaults;
+  ASSERT_EQ(defaults.missing_pdo_fault_count, 3u);
+  {
+    MasterRig rig;
+    rig.start_and_enable();
+    EXPECT_FALSE(heartbeat_lost_with(rig, {1, 2}, 45 * kMs));
+    EXPECT_EQ(rig.master.node(2).heartbeat_timeouts, 0u);
+  }
+  {
+    MasterRig rig;
+    rig.start_and_enable();
+    EXPECT_TRUE(heartbeat_lost_with(rig, {1, 2, 3}, 0));
+    EXPECT_EQ(rig.master.node(2).heartbeat_timeouts, 1u);
+  }
+}
+
 TEST(CanopenMaster, QuickStopReachesADriveWhoseTpdosAreLost) {
   MasterRig rig;
   rig.start_and_enable();
@@ -236,7 +290,7 @@ TEST(CanopenMaster, DrivesQuickStopWhenMasterFallsSilent) {
   rig.net.advance_to(last + 400 * kMs);  // the master sends nothing any more
   for (auto& d : rig.drives) {
     EXPECT_EQ(d->state(), cia402::State::kQuickStopActive);
-    EXPECT_EQ(d->safety_stop(), SafetyStop::kRpdoTimeout);  // 250 ms < 300 ms heartbeat timeout
+    EXPECT_EQ(d->safety_stop(), SafetyStop::kRpdoTimeout);  // 250 ms < 350 ms heartbeat timeout
     EXPECT_LE(d->safety_stop_time_ns() - last, 300 * kMs);
   }
 }

@@ -94,8 +94,10 @@ struct CanSettings {
 
   std::int8_t operation_mode = 10;            ///< 0x6060: cyclic synchronous torque
   std::uint16_t heartbeat_producer_ms = 100;  ///< 0x1017 of drives, and the master's period
-  std::uint16_t heartbeat_consumer_ms =
-      300;  ///< timeout: master watching drives, drives the master
+  /// Timeout: master watching drives, drives the master. 3.5 producer periods: two heartbeats
+  /// lost in a row (as many as missing_pdo_fault_count − 1 TPDOs) are ridden through with up
+  /// to 50 ms lateness of the next; three are a loss.
+  std::uint16_t heartbeat_consumer_ms = 350;
   /// The drives quick-stop when RPDOs stop this long while enabled (the emulator's watchdog; real
   /// drives set alike): the daemon times the others' quick stop to a silent drive's by it.
   std::uint16_t drive_rpdo_timeout_ms = 250;
