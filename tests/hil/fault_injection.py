@@ -157,7 +157,11 @@ def scenarios(a):
                               fault="qp_iteration_cap", reaction="controlled_stop", clear=None),
         "bus-off": dict(inject="link-down", fault="bus_down", reaction="quick_stop",
                         clear="link-up"),
-        "loss-5": dict(inject=inject_sim("loss 0.05"), fault=None, clear="clear"),
+        # Below the thresholds: 5 % of the drives' frames lost, never more than two of one COB-ID
+        # in a row (a TPDO may miss missing_pdo_fault_count − 1 = 2 windows, a heartbeat two
+        # periods). Unbounded 5 % loss trips them by chance (three in a row: 1.25e-4 a frame,
+        # over 6 s about 0.2 of the rides), which is loss-20's case, not this one's.
+        "loss-5": dict(inject=inject_sim("loss 0.05 max-run 2"), fault=None, clear="clear"),
         # Either of the drive-link faults, whichever a drive misses first.
         # Whichever sees it first: a drive's TPDOs or heartbeat missed, or (in UML, whose late
         # answers add to the loss) the estimate's consistency with too few fresh cables.

@@ -489,6 +489,32 @@ TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
   }
 }
 
+// Frames lost below the thresholds are ridden through: 5 % of the drives' frames, never more
+// than missing_pdo_fault_count − 1 = 2 of one COB-ID in a row (TPDO1, TPDO2, heartbeat), for
+// 10 s of the maneuver. The lost readings are held and the ride goes on without a fault.
+TEST(ControlCycle, FrameLossBelowTheThresholdsIsRiddenThrough) {
+  CycleRig rig;
+  ASSERT_EQ(rig.can.missing_pdo_fault_count, 3u);
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time); ++i) rig.step();
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
+  ASSERT_EQ(rig.command("loss 0.05 max-run 2"), "ok");
+  const std::uint64_t dropped_before = rig.sim->impaired().dropped_total();
+  const int ride = rig.cycles(10.0);
+  for (int i = 0; i < ride; ++i) rig.step();
+  const std::uint64_t dropped = rig.sim->impaired().dropped_total() - dropped_before;
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning)
+      << to_string(rig.cycle->supervisor().active_fault().cause) << " from "
+      << rig.cycle->supervisor().active_fault().source;
+  // 16 TPDOs a cycle and 8 heartbeats in 100 ms: about 5 % of them lost.
+  const double frames = ride * 16.0 + ride * 0.5 * 8.0;
+  EXPECT_GT(static_cast<double>(dropped), 0.03 * frames);
+  EXPECT_LT(static_cast<double>(dropped), 0.07 * frames);
+}
+
 }  // namespace
 }  // namespace cablecue::daemon
 

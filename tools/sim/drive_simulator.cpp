@@ -194,6 +194,7 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
     std::ostringstream out;
     out << "ok t=" << static_cast<double>(now_ns - start_ns_) * kNsToS
         << " loss=" << impaired_.loss_probability()
+        << " loss_max_run=" << impaired_.loss_max_run()
         << " delay_ms=" << static_cast<double>(impaired_.delay_ns()) * 1e-6;
     for (const auto& d : drives_)
       out << " node" << int(d->node_id()) << '=' << drivers::cia402::to_string(d->state());
@@ -202,7 +203,14 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   if (cmd == "loss") {
     double p = -1;
     if (!(in >> p) || p < 0.0 || p > 1.0) return "error loss needs a probability in [0, 1]";
-    impaired_.set_loss_probability(p);
+    // Optional: `max-run N`, at most N frames of one COB-ID lost in a row.
+    std::string word;
+    long max_run = 0;
+    if (in >> word) {
+      if (word != "max-run" || !(in >> max_run) || max_run < 0 || max_run > 1000)
+        return "error loss P [max-run N] (N in [0, 1000], 0: unbounded)";
+    }
+    impaired_.set_loss_probability(p, static_cast<std::uint32_t>(max_run));
     return "ok";
   }
   if (cmd == "delay") {

@@ -54,7 +54,7 @@ class DriveSimulator {
   std::int64_t next_wakeup() const;
 
   /// Executes one control command; returns the reply ("ok …" or "error …"). Commands:
-  /// `loss P`, `delay MS`, `silent NODE [on|off]`, `mute-pdos NODE [on|off]`,
+  /// `loss P [max-run N]`, `delay MS`, `silent NODE [on|off]`, `mute-pdos NODE [on|off]`,
   /// `mute-heartbeat NODE [on|off]`, `mute-tpdo2 NODE [on|off]`, `ignore-rpdos NODE [on|off]`,
   /// `local-stop NODE` (power off without EMCY), `reboot NODE`, `fault NODE CODE`, `force-stuck NODE N`,
   /// `force-bias NODE N`, `encoder-jump NODE COUNTS`, `clear`, `status`.

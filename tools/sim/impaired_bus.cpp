@@ -5,11 +5,16 @@
 namespace cablecue::sim {
 
 drivers::SendResult ImpairedBus::send(const drivers::CanFrame& frame) {
-  if (loss_ > 0.0 && uniform_(rng_) < loss_) {
-    if (frame.id < dropped_.size()) ++dropped_[frame.id];
+  // 11-bit identifiers: every frame the drives send has one below 2048.
+  const bool tracked = frame.id < run_.size();
+  std::uint32_t& run = tracked ? run_[frame.id] : untracked_run_;
+  if (loss_ > 0.0 && uniform_(rng_) < loss_ && (max_run_ == 0 || run < max_run_)) {
+    ++run;
+    if (tracked) ++dropped_[frame.id];
     ++dropped_total_;
     return drivers::SendResult::kSent;  // lost on the wire, not at the sender
   }
+  run = 0;
   if (delay_ns_ == 0) return inner_.send(frame);
   if (count_ == queue_.size()) return drivers::SendResult::kQueueFull;
   queue_[(head_ + count_) % queue_.size()] = Delayed{inner_.now_ns() + delay_ns_, frame};

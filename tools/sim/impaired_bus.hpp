@@ -2,6 +2,12 @@
 /// @file
 /// A CanBus decorator for the drive emulator's transmissions: injected frame loss (counted per
 /// COB-ID) and added delay (a fixed-capacity queue released by `release`).
+///
+/// Loss is random with probability p per frame. Optionally the runs are bounded: at most
+/// `max_run` frames of one COB-ID lost in a row. Bounded loss is how a test shows that losses
+/// *below* the master's thresholds (missing_pdo_fault_count − 1 TPDOs in a row, as many
+/// heartbeats) are ridden through with certainty; unbounded random loss trips them with a
+/// probability that grows with p³ and the ride's length.
 
 #include <array>
 #include <cstdint>
@@ -18,9 +24,17 @@ class ImpairedBus final : public drivers::CanBus {
   explicit ImpairedBus(drivers::CanBus& inner, std::uint64_t seed = 1)
       : inner_(inner), rng_(seed) {}
 
-  void set_loss_probability(double p) { loss_ = p < 0.0 ? 0.0 : (p > 1.0 ? 1.0 : p); }
+  /// Loss probability p ∈ [0, 1] per frame; `max_run` > 0 bounds the frames of one COB-ID lost
+  /// in a row (0: unbounded).
+  void set_loss_probability(double p, std::uint32_t max_run = 0) {
+    loss_ = p < 0.0 ? 0.0 : (p > 1.0 ? 1.0 : p);
+    max_run_ = max_run;
+    run_.fill(0);
+    untracked_run_ = 0;
+  }
   void set_delay_ns(std::int64_t d) { delay_ns_ = d < 0 ? 0 : d; }
   double loss_probability() const { return loss_; }
+  std::uint32_t loss_max_run() const { return max_run_; }
   std::int64_t delay_ns() const { return delay_ns_; }
 
   /// Dropped (lost) frames with COB-ID `id`.
@@ -48,6 +62,9 @@ class ImpairedBus final : public drivers::CanBus {
   std::mt19937_64 rng_;
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double loss_ = 0.0;
+  std::uint32_t max_run_ = 0;
+  std::array<std::uint32_t, 2048> run_{};  ///< frames of each COB-ID lost in a row
+  std::uint32_t untracked_run_ = 0;
   std::int64_t delay_ns_ = 0;
   std::array<Delayed, kQueueCapacity> queue_{};
   std::size_t head_ = 0;

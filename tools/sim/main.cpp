@@ -109,6 +109,7 @@ int main(int argc, char** argv) {
   std::string client_command;
   double duration = 0.0;
   double loss = 0.0;
+  std::uint32_t loss_max_run = 0;
   double delay_ms = 0.0;
   std::vector<std::string> at;
   std::string config_file;
@@ -127,6 +128,9 @@ int main(int argc, char** argv) {
   app.add_option("--duration", duration, "stop after this many seconds (0: until SIGTERM)");
   app.add_option("--loss", loss, "probability that a frame the drives send is lost")
       ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--loss-max-run", loss_max_run,
+                 "at most this many frames of one COB-ID lost in a row (0: unbounded)")
+      ->check(CLI::Range(0u, 1000u));
   app.add_option("--delay-ms", delay_ms, "added delay of every frame the drives send")
       ->check(CLI::Range(0.0, 10000.0));
   app.add_option("--at", at, "'T:command' runs a control command T s after start (repeatable)");
@@ -220,7 +224,7 @@ int main(int argc, char** argv) {
     std::cerr << "cablecue-sim: plant set-up failed: " << e.what() << '\n';
     return 1;
   }
-  sim->impaired().set_loss_probability(loss);
+  sim->impaired().set_loss_probability(loss, loss_max_run);
   sim->impaired().set_delay_ns(static_cast<std::int64_t>(delay_ms * 1e6));
   if (!record_path.empty() && !sim->open_record(record_path)) {
     std::cerr << "cablecue-sim: cannot write " << record_path << '\n';
