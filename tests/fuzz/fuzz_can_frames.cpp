@@ -457,9 +457,14 @@ class Rig {
     for (std::size_t i = 0; i < master_.drives(); ++i) {
       const NodeStatus& node = master_.node(i);
       FUZZ_CHECK(std::abs(node.last_target_torque) <= settings_.torque_limit_permille + 0.5);
+      // Torque only in the RPDO that enables operation: from operation enabled, or from
+      // switched on (that RPDO holds the winch while the brake opens).
+      const cia402::State state = master_.feedback(i).state;
       if (node.last_target_torque != 0)
         FUZZ_CHECK(node.target == cia402::Target::kEnabled &&
-                   master_.feedback(i).state == cia402::State::kOperationEnabled);
+                   node.last_controlword == cia402::controlword::kEnableOperation &&
+                   (state == cia402::State::kOperationEnabled ||
+                    state == cia402::State::kSwitchedOn));
     }
   }
 
