@@ -118,14 +118,16 @@ void WinchDrives::fill_health() noexcept {
   }
   std::uint32_t faulty = master_.fault_mask();
   if (invalid_setpoint_drive_ >= 0) faulty |= 1u << invalid_setpoint_drive_;
+  // A reading is recent while its TPDOs have missed fewer windows in a row than the one before
+  // pdo_missing (at least one).
+  const std::uint32_t fault_count = master_.settings().missing_pdo_fault_count;
+  const std::uint32_t stale_limit = fault_count > 1 ? fault_count - 1 : 1;
   for (int i = 0; i < kCables; ++i) {
     const auto j = static_cast<std::size_t>(i);
     const NodeStatus& n = master_.node(j);
     const cia402::State s = master_.feedback(j).state;
     if (s == cia402::State::kOperationEnabled) ++h.enabled;
     if (power_stage_off(s)) ++h.disabled;
-    const std::uint32_t stale_limit =
-        master_.settings().missing_pdo_fault_count > 1 ? master_.settings().missing_pdo_fault_count - 1 : 1;
     if (n.consecutive_missing_tpdo1 < stale_limit && n.consecutive_missing_tpdo2 < stale_limit)
       h.recent = static_cast<CableMask>(h.recent | (1u << i));
     if (n.pdo_timeout) {
@@ -150,8 +152,11 @@ void WinchDrives::fill_health() noexcept {
       f.cause = DrivesFaultCause::kUnexpectedState;
     } else if (n.pdo_timeout) {
       f.cause = DrivesFaultCause::kPdoMissing;
-    } else {
+    } else if (i == invalid_setpoint_drive_) {
       f.cause = DrivesFaultCause::kSetpointInvalid;
+    } else {
+      f.drive = -1;  // fault_mask() and the causes above disagree: not a drive fault
+      f.node_id = 0;
     }
   }
 }
