@@ -127,33 +127,12 @@ bool Daemon::start(std::string& error) {
       }
       bus_ = std::move(bus);
     }
-    master_ = std::make_unique<drivers::CanopenMaster>(
-        *bus_, drivers::with_torque_limit(cfg.can, cfg.machine.winch));
-    drives_ = std::make_unique<drivers::WinchDrives>(*bus_, *master_, cfg.machine.winch);
-    estimator_ = std::make_unique<estimator::StateEstimator>(cfg.machine, cfg.estimator);
-    controller_ = std::make_unique<control::RtiController>(cfg.machine, cfg.controller);
-    predictor_ = control::make_predictor(cfg.controller.prediction, sample_time,
-                                         rest_output(cfg.machine.gravity));
-    if (!predictor_) {
-      error = "controller.prediction: unknown predictor " + cfg.controller.prediction;
-      return false;
-    }
-    ReferenceShaperSettings shaper;
-    shaper.sample_time = sample_time;
-    shaper.fade_time = ds.reference.fade_time;
-    shaper.horizon_columns = controller_->horizon() + 1;
-    shaper.history_columns = std::max(1, predictor_->history_length());
-    shaper.neutral = rest_output(cfg.machine.gravity);
-    if (const std::string e = validate(shaper); !e.empty()) {
-      error = "daemon.reference: " + e;
-      return false;
-    }
-    shaper_ = std::make_unique<ReferenceShaper>(shaper);
+    if (!build_cycle_stack(*bus_, cfg, ds.reference.fade_time, stack_, error)) return false;
     if (ds.reference.source == ReferenceSourceKind::kUdp) {
       ReferenceInputSettings in = ds.reference.input;
       in.sample_time = sample_time;
       udp_ = std::make_unique<ReferenceInput>(in);
-      if (predictor_->needs_future())
+      if (stack_.predictor->needs_future())
         spdlog::warn(
             "controller.prediction {} uses the future of the reference: with UDP input "
             "it has only the horizon the sender sends",
@@ -162,14 +141,14 @@ bool Daemon::start(std::string& error) {
       playback_ = std::make_unique<ReferencePlayback>();
       std::string e;
       if (!playback_->load(ds.reference.playback_file, sample_time, ds.reference.input.bounds,
-                           ds.reference.playback_loop, controller_->horizon() + 1, e)) {
+                           ds.reference.playback_loop, stack_.controller->horizon() + 1, e)) {
         error = "daemon.reference.playback_file: " + e;
         return false;
       }
     }
     telemetry_ = std::make_unique<TelemetryWriter>(ds.telemetry);
-    CycleParts parts{*drives_, *estimator_, *controller_,    *predictor_,
-                     *shaper_, udp_.get(),  playback_.get(), telemetry_.get()};
+    CycleParts parts{*stack_.drives, *stack_.estimator, *stack_.controller, *stack_.predictor,
+                     *stack_.shaper, udp_.get(),        playback_.get(),    telemetry_.get()};
     cycle_ = std::make_unique<ControlCycle>(parts, cfg.machine, ds);
     adopt_stored_calibration();
   } catch (const std::exception& e) {

@@ -35,22 +35,15 @@ DaemonSide::DaemonSide(drivers::CanBus& bus, const config::Configuration& cfg,
                        const config::DaemonSettings& settings,
                        const std::filesystem::path& telemetry_directory) {
   const control::ControllerSettings& controller = cfg.controller;
-  master = std::make_unique<drivers::CanopenMaster>(
-      bus, drivers::with_torque_limit(cfg.can, cfg.machine.winch));
-  drives = std::make_unique<drivers::WinchDrives>(bus, *master, cfg.machine.winch);
-  estimator = std::make_unique<estimator::StateEstimator>(cfg.machine, cfg.estimator);
-  mpc = std::make_unique<control::RtiController>(cfg.machine, controller);
-  predictor = control::make_predictor(controller.prediction, controller.sample_time,
-                                      rest_output(cfg.machine.gravity));
-  EXPECT_TRUE(predictor) << controller.prediction;
-  daemon::ReferenceShaperSettings shaping;
-  shaping.sample_time = controller.sample_time;
-  shaping.fade_time = settings.reference.fade_time;
-  shaping.horizon_columns = mpc->horizon() + 1;
-  shaping.history_columns = std::max(1, predictor->history_length());
-  shaping.neutral = rest_output(cfg.machine.gravity);
-  shaper = std::make_unique<daemon::ReferenceShaper>(shaping);
   std::string error;
+  EXPECT_TRUE(daemon::build_cycle_stack(bus, cfg, settings.reference.fade_time, stack, error))
+      << error;
+  master = stack.master.get();
+  drives = stack.drives.get();
+  estimator = stack.estimator.get();
+  mpc = stack.controller.get();
+  predictor = stack.predictor.get();
+  shaper = stack.shaper.get();
   EXPECT_TRUE(playback.load(
       std::filesystem::path(CABLECUE_SOURCE_DIR) / "data/maneuvers/car_double-lane-change.csv",
       controller.sample_time, settings.reference.input.bounds, false, mpc->horizon() + 1, error))

@@ -11,6 +11,7 @@
 
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
+#include "cablecue/daemon/cycle_stack.hpp"
 #include "cablecue/emulation/fake_can_bus.hpp"
 #include "drive_simulator.hpp"
 
@@ -44,12 +45,14 @@ struct DaemonSide {
   DaemonSide(const DaemonSide&) = delete;
   DaemonSide& operator=(const DaemonSide&) = delete;
 
-  std::unique_ptr<drivers::CanopenMaster> master;
-  std::unique_ptr<drivers::WinchDrives> drives;
-  std::unique_ptr<estimator::StateEstimator> estimator;
-  std::unique_ptr<control::RtiController> mpc;
-  std::unique_ptr<control::ReferencePredictor> predictor;
-  std::unique_ptr<daemon::ReferenceShaper> shaper;
+  /// Built as cablecued builds it (daemon/cycle_stack.hpp); the pointers below name its parts.
+  daemon::CycleStack stack;
+  drivers::CanopenMaster* master = nullptr;
+  drivers::WinchDrives* drives = nullptr;
+  estimator::StateEstimator* estimator = nullptr;
+  control::RtiController* mpc = nullptr;
+  control::ReferencePredictor* predictor = nullptr;
+  daemon::ReferenceShaper* shaper = nullptr;
   daemon::ReferencePlayback playback;
   std::unique_ptr<daemon::TelemetryWriter> telemetry;
   std::unique_ptr<daemon::ControlCycle> cycle;

@@ -65,10 +65,10 @@ cablecue_add_test(test_allocation_counter unit
   SOURCES test_allocation_counter.cpp ../support/allocation_counter.cpp LIBS Eigen3::Eigen)
 cablecue_add_test(test_control_cycle unit
   SOURCES test_control_cycle.cpp ../support/cycle_bench.cpp ../support/allocation_counter.cpp
-  LIBS cablecue_daemon cablecue_sim cablecue_config)
+  LIBS cablecue_daemon_app cablecue_sim cablecue_config)
 cablecue_add_test(test_calibration unit
   SOURCES test_calibration.cpp ../support/cycle_bench.cpp ../support/allocation_counter.cpp
-  LIBS cablecue_daemon cablecue_sim cablecue_config)
+  LIBS cablecue_daemon_app cablecue_sim cablecue_config)
 add_test(NAME test_cablecued_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cablecued_cli.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(test_cablecued_cli PROPERTIES LABELS unit TIMEOUT 120)

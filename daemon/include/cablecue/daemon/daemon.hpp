@@ -34,6 +34,7 @@
 #include "cablecue/config/live_settings.hpp"
 #include "cablecue/daemon/command_server.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
+#include "cablecue/daemon/cycle_stack.hpp"
 #include "cablecue/drivers/can_bus.hpp"
 
 namespace cablecue::daemon {
@@ -119,12 +120,7 @@ class Daemon final : public CommandHandler {
   std::unique_ptr<Notifier> notifier_;
 
   std::unique_ptr<drivers::CanBus> bus_;
-  std::unique_ptr<drivers::CanopenMaster> master_;
-  std::unique_ptr<drivers::WinchDrives> drives_;
-  std::unique_ptr<estimator::StateEstimator> estimator_;
-  std::unique_ptr<control::RtiController> controller_;
-  std::unique_ptr<control::ReferencePredictor> predictor_;
-  std::unique_ptr<ReferenceShaper> shaper_;
+  CycleStack stack_;  ///< master, drives, estimator, controller, predictor, shaper
   std::unique_ptr<ReferenceInput> udp_;
   std::unique_ptr<ReferencePlayback> playback_;
   std::unique_ptr<TelemetryWriter> telemetry_;
