@@ -135,7 +135,8 @@ int main(int argc, char** argv) {
       {CommandKind::kStart, "Start tracking the reference (fades in)"},
       {CommandKind::kStop, "Fade the reference out, come to rest, hold"},
       {CommandKind::kPark, "Bring the platform to its parking pose and disable the drives"},
-      {CommandKind::kDisable, "Disable the drives (brakes) once the platform is at rest"},
+      {CommandKind::kDisable,
+       "Disable the drives (brakes): at once at rest; while moving, after a stop to rest"},
       {CommandKind::kFaultReset, "Clear a fault whose cause is gone"},
       {CommandKind::kReload, "Reload the live settings from the configuration (like SIGHUP)"}};
   std::vector<std::pair<CLI::App*, CommandKind>> subcommands;

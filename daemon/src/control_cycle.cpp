@@ -135,8 +135,22 @@ void ControlCycle::supervise(const SupervisorInput& in) noexcept {
     CycleEvent::Detail refusal = CycleEvent::Detail::kNotAllowedNow;
     if (pending_command_ == OperatorCommand::kEnable && state_before == DaemonState::kDisabled)
       refusal = enable_refusal_;
-    acknowledge(pending_command_id_, output_.command_accepted,
-                output_.command_accepted ? CycleEvent::Detail::kNone : refusal);
+    bool accepted = output_.command_accepted;
+    const bool operator_command = pending_command_id_ != 0;
+    // The brakes are never refused while the drives hold the platform: a disable the state
+    // machine cannot take now (the platform moves) is carried out after a stop.
+    const bool moving_state =
+        state_before == DaemonState::kHolding || state_before == DaemonState::kRunning ||
+        state_before == DaemonState::kStopping || state_before == DaemonState::kParking;
+    if (operator_command && pending_command_ == OperatorCommand::kDisable && !accepted &&
+        moving_state) {
+      disable_after_stop_ = true;
+      accepted = true;
+    } else if (operator_command && accepted && disable_after_stop_ &&
+               pending_command_ != OperatorCommand::kDisable) {
+      end_disable_after_stop(true);  // the operator chose otherwise (start, park, stop)
+    }
+    acknowledge(pending_command_id_, accepted, accepted ? CycleEvent::Detail::kNone : refusal);
     if (output_.command_accepted && pending_command_ == OperatorCommand::kFaultReset) {
       parts_.drives.reset_faults();
       start_up_result_ = drivers::StartUpResult{};

@@ -56,6 +56,12 @@ void ControlCycle::on_mode_change(ControlMode from, ControlMode to) noexcept {
     (void)mpc.set_neutral_position(cueing_neutral_);
     (void)mpc.set_weights(cueing_weights_);
   }
+  // Every enable starts with the cueing weights and neutral (a disable after a stop, or a fault
+  // stop ended by a quick stop, may have left others).
+  if (from == ControlMode::kOff && to == ControlMode::kHold) {
+    (void)mpc.set_neutral_position(cueing_neutral_);
+    (void)mpc.set_weights(cueing_weights_);
+  }
   if (!mpc_mode(from) && mpc_mode(to)) {
     mpc.initialize(parts_.estimator.estimate().x);
     mpc.prepare();  // the first feedback needs a prepared QP

@@ -56,7 +56,8 @@ bool ControlCycle::cueing_settings_may_change() const noexcept {
   // A fault stop, a stop, park or shutdown use their own weights and neutral: a request must not
   // replace them mid-stop (nor leave them to take over when the cueing resumes).
   const DaemonState s = supervisor_.state();
-  return (s == DaemonState::kHolding || s == DaemonState::kRunning) && !shutdown_requested_;
+  return (s == DaemonState::kHolding || s == DaemonState::kRunning) && !shutdown_requested_ &&
+         !disable_after_stop_;
 }
 
 void ControlCycle::apply_request(const CycleRequest& r) noexcept {
@@ -146,25 +147,42 @@ void ControlCycle::apply_requests() noexcept {
   }
 }
 
+void ControlCycle::end_disable_after_stop(bool restore_weights) noexcept {
+  if (positioning_for_disable_ && restore_weights)
+    (void)parts_.controller.set_weights(cueing_weights_);
+  disable_after_stop_ = false;
+  positioning_for_disable_ = false;
+  if (!shutdown_requested_) shutdown_wait_cycles_ = 0;
+}
+
 Fault ControlCycle::internal_commands() noexcept {
   Fault shutdown_fault{};
-  if (shutdown_requested_ && pending_command_ == OperatorCommand::kNone) {
+  if ((shutdown_requested_ || disable_after_stop_) && pending_command_ == OperatorCommand::kNone) {
     switch (supervisor_.state()) {
       case DaemonState::kRunning:
-      case DaemonState::kParking:
         pending_command_ = OperatorCommand::kStop;
+        break;
+      case DaemonState::kParking:
+        // The shutdown does not wait for the way to the park pose; a disable lets park end
+        // (disabled at the park pose).
+        if (shutdown_requested_) pending_command_ = OperatorCommand::kStop;
+        break;
+      case DaemonState::kStopping:
         break;
       case DaemonState::kHolding:
       case DaemonState::kEnabling:
         // Back to neutral with the positioning weights (the cueing ones wash out over tens of
         // seconds), disabled once at rest; no rest in time is a quick stop.
         pending_command_ = OperatorCommand::kDisable;
-        if (shutdown_wait_cycles_ == 0)
+        if (shutdown_wait_cycles_ == 0) {
           (void)parts_.controller.set_weights(positioning_weights(cueing_weights_));
+          positioning_for_disable_ = !shutdown_requested_;
+        }
         if (++shutdown_wait_cycles_ > 2 * settings_.supervisor.stop_timeout_cycles)
           shutdown_fault = Fault{FaultCause::kStopTimeout, -1, 0, cycle_};
         break;
-      default:
+      default:  // disabled (done), or a fault took over
+        if (!shutdown_requested_) end_disable_after_stop(false);
         break;
     }
     pending_command_id_ = 0;

@@ -489,6 +489,70 @@ TEST(ControlCycle, AnUnpluggedDriveBrakesInTheSameCycleAsTheOthers) {
   }
 }
 
+// `disable` (the brakes) is never refused while the drives hold the platform: at rest it brakes
+// at once; while the platform moves it is carried out as the shutdown does it, without ending
+// the daemon: a stop (the reference fades out), back to rest at neutral with the positioning
+// weights, then disabled. The next enable starts with the cueing weights again.
+TEST(ControlCycle, DisableWhileRunningStopsThenBrakesAtRest) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  const control::CostWeights cueing = rig.mpc->weights();
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 3.0); ++i) rig.step();
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
+  bool accepted = false;
+  std::vector<DaemonState> states;
+  CycleEvent ev;
+  const auto drain = [&] {
+    while (rig.cycle->next_event(ev)) {
+      if (ev.kind == CycleEvent::Kind::kAcknowledge && ev.id == 3) accepted = ev.accepted;
+      if (ev.kind == CycleEvent::Kind::kTransition) states.push_back(ev.to);
+    }
+  };
+  drain();
+  states.clear();
+  rig.post(OperatorCommand::kDisable, 3);
+  rig.step();
+  drain();
+  EXPECT_TRUE(accepted) << "disable refused while running";
+  const int limit = 2 * rig.settings.supervisor.stop_timeout_cycles +
+                    rig.cycles(rig.settings.reference.fade_time) + 10;
+  EXPECT_TRUE(rig.run_until(DaemonState::kDisabled, limit))
+      << to_string(rig.cycle->supervisor().state()) << ", fault "
+      << to_string(rig.cycle->supervisor().active_fault().cause);
+  drain();
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kNone);
+  EXPECT_EQ(states, (std::vector<DaemonState>{DaemonState::kStopping, DaemonState::kHolding,
+                                              DaemonState::kDisabled}));
+  for (int i = 0; i < 3; ++i) rig.step();
+  for (std::size_t i = 0; i < rig.master->drives(); ++i)
+    EXPECT_NE(rig.master->feedback(i).state, drivers::cia402::State::kOperationEnabled);
+  // Enabled again: cueing weights, and a start is accepted.
+  rig.post(OperatorCommand::kEnable, 4);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  EXPECT_TRUE(rig.mpc->weights().state.isApprox(cueing.state));
+  EXPECT_TRUE(rig.mpc->weights().terminal_state.isApprox(cueing.terminal_state));
+}
+
+// A start while that disable waits cancels it: the ride goes on with the cueing weights.
+TEST(ControlCycle, AStartCancelsADisableThatWaitsForRest) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  const control::CostWeights cueing = rig.mpc->weights();
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 3.0); ++i) rig.step();
+  rig.post(OperatorCommand::kDisable, 3);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, rig.cycles(rig.settings.reference.fade_time) + 20));
+  rig.post(OperatorCommand::kStart, 4);
+  for (int i = 0; i < rig.cycles(2.0); ++i) rig.step();
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
+  EXPECT_TRUE(rig.mpc->weights().state.isApprox(cueing.state));
+}
+
 // Frames lost below the thresholds are ridden through: 5 % of the drives' frames, never more
 // than missing_pdo_fault_count − 1 = 2 of one COB-ID in a row (TPDO1, TPDO2, heartbeat), for
 // 10 s of the maneuver. The lost readings are held and the ride goes on without a fault.

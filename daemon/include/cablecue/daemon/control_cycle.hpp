@@ -282,6 +282,9 @@ class ControlCycle {
   /// The operator command of this cycle from a shutdown or the end of a playback; a shutdown
   /// that finds no rest in time is a stop_timeout fault.
   Fault internal_commands() noexcept;
+  /// Ends disable_after_stop_; the cueing weights back when it set the positioning ones and
+  /// `restore_weights` (not under a fault's stop, which sets its own).
+  void end_disable_after_stop(bool restore_weights) noexcept;
   void finish_shutdown(bool drives_disabled) noexcept;
 
   // The calibration (cycle_calibration.cpp).
@@ -344,6 +347,10 @@ class ControlCycle {
   bool shutdown_requested_ = false;
   bool shutdown_done_ = false;
   int shutdown_wait_cycles_ = 0;     // in holding, waiting for rest
+  /// An operator's disable while the platform moved: stop, back to rest, then disabled (the
+  /// shutdown's way, without the exit). Ended by disabled, a fault or another operator command.
+  bool disable_after_stop_ = false;
+  bool positioning_for_disable_ = false;  // the positioning weights set for it in holding
   int shutdown_disable_cycles_ = 0;  // waiting for the drives to report disabled
   ControlMode mode_ = ControlMode::kOff;
   SupervisorOutput output_{};
