@@ -12,7 +12,7 @@ constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
     CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,
     CommandKind::kStop,   CommandKind::kPark,       CommandKind::kFaultReset,
     CommandKind::kReload, CommandKind::kSetWeights, CommandKind::kInject,
-    CommandKind::kHome,   CommandKind::kDisable};
+    CommandKind::kHome,   CommandKind::kDisable,    CommandKind::kQuickStop};
 
 constexpr std::array<const char*, 5> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles",
                                                     "bad_setpoints", "iteration_caps"};
@@ -119,6 +119,8 @@ const char* to_string(CommandKind kind) {
       return "home";
     case CommandKind::kDisable:
       return "disable";
+    case CommandKind::kQuickStop:
+      return "quick-stop";
   }
   return "unknown";
 }

@@ -64,7 +64,13 @@ void ControlCycle::apply_request(const CycleRequest& r) noexcept {
   control::RtiController& mpc = parts_.controller;
   switch (r.kind) {
     case CycleRequest::Kind::kOperator:
-      if (pending_command_ != OperatorCommand::kNone) {
+      if (r.command == OperatorCommand::kQuickStop) {
+        // Never busy: it takes the place of a command not yet carried out.
+        if (pending_command_ != OperatorCommand::kNone)
+          acknowledge(pending_command_id_, false, CycleEvent::Detail::kBusy);
+        pending_command_ = r.command;
+        pending_command_id_ = r.id;
+      } else if (pending_command_ != OperatorCommand::kNone) {
         acknowledge(r.id, false, CycleEvent::Detail::kBusy);
       } else {
         pending_command_ = r.command;

@@ -60,6 +60,8 @@ std::optional<OperatorCommand> operator_command(CommandKind kind) {
       return OperatorCommand::kHome;
     case CommandKind::kDisable:
       return OperatorCommand::kDisable;
+    case CommandKind::kQuickStop:
+      return OperatorCommand::kQuickStop;
     default:
       return std::nullopt;
   }
@@ -547,7 +549,8 @@ json Daemon::status_json() {
                   {"source", s.fault.source},
                   {"code", s.fault.code},
                   {"cycle", s.fault.cycle},
-                  {"reaction", to_string(s.reaction)}};
+                  {"reaction", to_string(s.reaction)},
+                  {"action", fault_action(s.fault.cause)}};
   } else {
     j["fault"] = nullptr;
   }

@@ -51,8 +51,67 @@ const char* to_string(FaultCause cause) {
       return "qp_iteration_cap";
     case FaultCause::kCalibrationMismatch:
       return "calibration_mismatch";
+    case FaultCause::kOperatorQuickStop:
+      return "operator_quick_stop";
   }
   return "unknown";
+}
+
+const char* fault_action(FaultCause cause) {
+  switch (cause) {
+    case FaultCause::kNone:
+      return "";
+    case FaultCause::kStartUpFailed:
+      return "check the drive named in the log, its node id and wiring; fault-reset retries the "
+             "start-up";
+    case FaultCause::kDriveHeartbeatLost:
+      return "drive power, CAN cable; fault-reset once its heartbeat is back";
+    case FaultCause::kDriveEmergency:
+      return "the drive's manual for the code; fix, then fault-reset (resets the drives)";
+    case FaultCause::kDriveFault:
+      return "as for EMCY; fault-reset";
+    case FaultCause::kPdoMissing:
+      return "bus load, loss, the drive's PDO configuration; fault-reset";
+    case FaultCause::kBusOff:
+      return "cabling, termination, bit rate; the interface restarts (restart-ms); fault-reset";
+    case FaultCause::kBusDown:
+      return "ip link; fault-reset when the interface is up";
+    case FaultCause::kEstimatorResidual:
+      return "inspect the cable named as source; the encoders need a new calibration: fault-reset, "
+             "bring the platform to calibration_position, cablecuectl home";
+    case FaultCause::kSensorOutOfRange:
+      return "the load cell and its amplifier; fault-reset";
+    case FaultCause::kCableForceOutOfBounds:
+      return "check the reference and the weights that drove it there; fault-reset";
+    case FaultCause::kQpFailure:
+      return "the log and telemetry (qp_status); usually an infeasible reference or settings; "
+             "fault-reset";
+    case FaultCause::kCycleOverrun:
+      return "CPU load, real-time priority (statistics.realtime), daemon.realtime.cpu; fault-reset";
+    case FaultCause::kEnableTimeout:
+      return "the drives' state in status; fault-reset";
+    case FaultCause::kStopTimeout:
+      return "why it keeps moving (oscillation, a pulling cable); fault-reset";
+    case FaultCause::kWorkspace:
+      return "the reference and the weights; fault-reset";
+    case FaultCause::kDriveRebooted:
+      return "the drive's supply and its log; fault-reset starts every drive up again (state "
+             "connecting), then enable";
+    case FaultCause::kDriveStateUnexpected:
+      return "the drive's STO / stop inputs and local control; fault-reset, then enable";
+    case FaultCause::kSetpointInvalid:
+      return "telemetry (u_cmd_, qp_status) and the log; report it: it is a defect; fault-reset";
+    case FaultCause::kCableRedundancyLost:
+      return "bus load and loss (status: missing_tpdo1), the drives' PDOs; fault-reset";
+    case FaultCause::kQpIterationCap:
+      return "the reference and the weights; controller.qp.max_iterations; fault-reset";
+    case FaultCause::kCalibrationMismatch:
+      return "the platform moved, or was homed elsewhere: fault-reset, bring it to "
+             "calibration_position, cablecuectl home, enable (Homing)";
+    case FaultCause::kOperatorQuickStop:
+      return "why it was needed; fault-reset, then enable";
+  }
+  return "";
 }
 
 const char* to_string(DaemonState state) {
@@ -97,6 +156,8 @@ const char* to_string(OperatorCommand command) {
       return "disable";
     case OperatorCommand::kHome:
       return "home";
+    case OperatorCommand::kQuickStop:
+      return "quick-stop";
   }
   return "unknown";
 }
@@ -242,6 +303,23 @@ SupervisorOutput Supervisor::update(const SupervisorInput& in, std::uint64_t cyc
   const bool stop_late = (state_ == DaemonState::kStopping || state_ == DaemonState::kParking ||
                           state_ == DaemonState::kFaultStop) &&
                          cycles_in_state_ > stop_limit;
+  if (in.command == OperatorCommand::kQuickStop) {
+    // Never refused. With powered drives: brake now (a fault of its own, or the escalation of a
+    // fault's stop under way, whose first cause stays named); otherwise nothing to brake.
+    const bool powered = state_ == DaemonState::kEnabling || state_ == DaemonState::kHolding ||
+                         state_ == DaemonState::kRunning || state_ == DaemonState::kStopping ||
+                         state_ == DaemonState::kParking || state_ == DaemonState::kFaultStop ||
+                         brake_delay_left() > 0;
+    if (powered) {
+      const Fault f{FaultCause::kOperatorQuickStop, -1, 0, cycle};
+      // The first cause stays named: a fault's stop under way, or one found in this cycle.
+      if (state_ != DaemonState::kFaultStop && state_ != DaemonState::kFault)
+        fault_ = in.fault.cause != FaultCause::kNone ? in.fault : f;
+      reaction_ = FaultReaction::kQuickStop;
+      go(DaemonState::kFault, cycle, f.cause, in.command);
+    }
+    return output(true);
+  }
   Fault fault = in.fault;
   if (brake_delay_left() > 0 && ends_brake_delay(fault, in)) brake_delay_cycles_ = 0;
   if (state_ == DaemonState::kFaultStop && fault.cause != FaultCause::kNone) {

@@ -59,6 +59,9 @@ add_dependencies(test_command_server cablecuectl)
 cablecue_add_test(test_reference_csv unit SOURCES test_reference_csv.cpp LIBS cablecue_formats)
 cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_fault_docs unit SOURCES test_fault_docs.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_status_view unit SOURCES test_status_view.cpp ../../tools/status_view.cpp
+  LIBS nlohmann_json::nlohmann_json)
 cablecue_add_test(test_realtime unit SOURCES test_realtime.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_cycle_watchdog unit SOURCES test_cycle_watchdog.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_allocation_counter unit
@@ -72,6 +75,10 @@ cablecue_add_test(test_calibration unit
 add_test(NAME test_cablecued_cli
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cablecued_cli.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(test_cablecued_cli PROPERTIES LABELS unit TIMEOUT 120)
+add_test(NAME test_cablecuectl_completion
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cablecuectl_completion.sh ${PROJECT_SOURCE_DIR}
+                 $<TARGET_FILE:cablecuectl>)
+set_tests_properties(test_cablecuectl_completion PROPERTIES LABELS unit TIMEOUT 60)
 add_test(NAME test_install_layout
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_install_layout.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(test_install_layout PROPERTIES LABELS unit TIMEOUT 120)

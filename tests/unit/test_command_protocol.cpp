@@ -72,7 +72,7 @@ TEST(CommandProtocol, RefusesMalformedRequestsWithExactMessages) {
   EXPECT_EQ(error_of(R"({"command":null})"), "key 'command': expected a string, got null");
   EXPECT_EQ(error_of(R"({"command":"launch"})"),
             "unknown command 'launch'; expected one of: status, enable, start, stop, park, "
-            "fault-reset, reload, set-weights, inject, home, disable");
+            "fault-reset, reload, set-weights, inject, home, disable, quick-stop");
   EXPECT_EQ(error_of(R"({"command":"status","verbose":true})"),
             "unknown key 'verbose' for command 'status'; allowed: command");
   EXPECT_EQ(error_of(R"({"command":"set-weights","outputweight":[1]})"),

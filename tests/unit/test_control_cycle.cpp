@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <map>
 
 #include "../support/allocation_counter.hpp"
 #include "../support/cycle_bench.hpp"
@@ -534,6 +535,34 @@ TEST(ControlCycle, DisableWhileRunningStopsThenBrakesAtRest) {
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
   EXPECT_TRUE(rig.mpc->weights().state.isApprox(cueing.state));
   EXPECT_TRUE(rig.mpc->weights().terminal_state.isApprox(cueing.terminal_state));
+}
+
+// The operator's quick stop brakes now and is never refused, not even behind a command not yet
+// carried out (that one is answered busy instead).
+TEST(ControlCycle, AnOperatorQuickStopBrakesNowAndIsNeverBusy) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 2.0); ++i) rig.step();
+  ASSERT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);
+  CycleEvent ev;
+  while (rig.cycle->next_event(ev)) {
+  }
+  rig.post(OperatorCommand::kPark, 3);       // pending when the quick stop arrives
+  rig.post(OperatorCommand::kQuickStop, 4);  // in the same cycle
+  rig.step();
+  std::map<std::uint64_t, bool> acks;
+  while (rig.cycle->next_event(ev))
+    if (ev.kind == CycleEvent::Kind::kAcknowledge) acks[ev.id] = ev.accepted;
+  EXPECT_EQ(acks, (std::map<std::uint64_t, bool>{{3, false}, {4, true}}));
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kFault);
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kOperatorQuickStop);
+  rig.step();
+  rig.step();
+  for (std::size_t i = 0; i < rig.master->drives(); ++i)
+    EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
 }
 
 // A start while that disable waits cancels it: the ride goes on with the cueing weights.

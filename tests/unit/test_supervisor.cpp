@@ -452,6 +452,40 @@ TEST_F(SilentDriveTest, AtRestOrWithoutTheControlledStopItQuickStopsAtOnce) {
             DriveCommand::kQuickStop);
 }
 
+// The operator's quick stop brakes now, from every state with powered drives: a fault with its
+// own cause (reset like any fault). With the drives off, or braked in a fault, it changes nothing
+// and is not refused: an emergency command must never answer "not allowed".
+TEST_F(SupervisorTest, OperatorQuickStopBrakesFromEveryPoweredState) {
+  bring_to_holding();
+  step(OperatorCommand::kStart);
+  ASSERT_EQ(sup.state(), DaemonState::kRunning);
+  in.platform_at_rest = false;
+  SupervisorOutput out = step(OperatorCommand::kQuickStop);
+  EXPECT_TRUE(out.command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kQuickStop);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kOperatorQuickStop);
+  EXPECT_EQ(out.drives, DriveCommand::kQuickStop);
+  EXPECT_TRUE(step(OperatorCommand::kQuickStop).command_accepted);  // braked already
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  step(OperatorCommand::kFaultReset);
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
+  EXPECT_TRUE(step(OperatorCommand::kQuickStop).command_accepted);  // nothing powered
+  EXPECT_EQ(sup.state(), DaemonState::kDisabled);
+  // During a fault's controlled stop it escalates to the quick stop; the first cause stays named.
+  step(OperatorCommand::kEnable);
+  step();
+  ASSERT_EQ(sup.state(), DaemonState::kHolding);
+  in.drives_answering = true;
+  step(OperatorCommand::kNone, Fault{FaultCause::kEstimatorResidual, 2, 0, 0});
+  ASSERT_EQ(sup.state(), DaemonState::kFaultStop);
+  EXPECT_TRUE(step(OperatorCommand::kQuickStop).command_accepted);
+  EXPECT_EQ(sup.state(), DaemonState::kFault);
+  EXPECT_EQ(sup.reaction(), FaultReaction::kQuickStop);
+  EXPECT_EQ(sup.active_fault().cause, FaultCause::kEstimatorResidual);
+  EXPECT_EQ(sup.transition(sup.transition_count() - 1).cause, FaultCause::kOperatorQuickStop);
+}
+
 TEST(FaultNames, AreStableAndDistinct) {
   EXPECT_STREQ(to_string(FaultCause::kDriveHeartbeatLost), "drive_heartbeat_lost");
   EXPECT_STREQ(to_string(DaemonState::kFaultStop), "fault-stop");
@@ -466,6 +500,10 @@ TEST(FaultNames, AreStableAndDistinct) {
   EXPECT_EQ(static_cast<int>(FaultCause::kCalibrationMismatch), 21);  // docs/interfaces.md
   EXPECT_EQ(reaction_for(FaultCause::kCalibrationMismatch), FaultReaction::kQuickStop);
   EXPECT_STREQ(to_string(OperatorCommand::kHome), "home");
+  EXPECT_STREQ(to_string(FaultCause::kOperatorQuickStop), "operator_quick_stop");
+  EXPECT_EQ(static_cast<int>(FaultCause::kOperatorQuickStop), 22);  // docs/interfaces.md
+  EXPECT_EQ(reaction_for(FaultCause::kOperatorQuickStop), FaultReaction::kQuickStop);
+  EXPECT_STREQ(to_string(OperatorCommand::kQuickStop), "quick-stop");
 }
 
 // --- the fault monitor: drives, timing, controller, estimate → the first Fault ---

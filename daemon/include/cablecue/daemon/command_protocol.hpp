@@ -48,9 +48,10 @@ enum class CommandKind : std::uint8_t {
   kSetWeights,
   kInject,
   kHome,     ///< calibrate the encoders at the homing pose (disabled only)
-  kDisable,  ///< disable the drives, brakes closed (at rest, or without a trusted estimate)
+  kDisable,  ///< disable the drives, brakes closed (at once at rest, else after a stop)
+  kQuickStop,  ///< brake now (fault operator_quick_stop); never refused
 };
-inline constexpr int kCommandKindCount = 11;
+inline constexpr int kCommandKindCount = 12;
 
 /// The wire name ("status", "fault-reset", ...).
 const char* to_string(CommandKind kind);

@@ -69,10 +69,14 @@ enum class FaultCause : std::uint8_t {
   /// At an enable: the load cells or the cable lengths disagree with the believed pose (code:
   /// CalibrationCheck, source: the cable that differs most), so the calibration is not trusted.
   kCalibrationMismatch,
+  kOperatorQuickStop,  ///< the operator's quick-stop command (brakes now)
 };
 
 /// "start_up_failed", "drive_heartbeat_lost", ... (stable names used in logs and status).
 const char* to_string(FaultCause cause);
+/// What the operator checks and does to clear a fault: docs/operating.md's fault table, column
+/// "to clear it", as `cablecuectl status` shows it (test_fault_docs keeps the two the same).
+const char* fault_action(FaultCause cause);
 const char* to_string(DaemonState state);
 
 /// Ordered by severity.
@@ -106,6 +110,7 @@ enum class OperatorCommand : std::uint8_t {
   kFaultReset,
   kDisable,
   kHome,  ///< calibrate the encoders at the homing pose (the cycle takes it, in disabled only)
+  kQuickStop,  ///< brake now: fault operator_quick_stop from any state with powered drives
 };
 const char* to_string(OperatorCommand command);
 
