@@ -24,6 +24,8 @@ install(FILES ${PROJECT_SOURCE_DIR}/systemd/cablecue.tmpfiles
         DESTINATION lib/tmpfiles.d RENAME cablecue.conf)
 install(FILES ${PROJECT_SOURCE_DIR}/packaging/80-can0.network
         DESTINATION ${CMAKE_INSTALL_DATADIR}/cablecue/examples)
+install(FILES ${PROJECT_SOURCE_DIR}/packaging/completion/cablecuectl.bash
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions RENAME cablecuectl)
 
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/tools/plot_telemetry.py
                  ${PROJECT_SOURCE_DIR}/tools/plot_replay.py

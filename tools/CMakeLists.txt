@@ -1,5 +1,5 @@
 # Command-line tools: cablecue-replay, cablecue-sim, cablecue-qpbench, cablecue-maneuver, ...
-add_executable(cablecuectl cablecuectl.cpp)
+add_executable(cablecuectl cablecuectl.cpp status_view.cpp)
 target_link_libraries(cablecuectl PRIVATE cablecue_daemon_io CLI11::CLI11 cablecue_options)
 add_executable(cablecue-send send/cablecue_send.cpp)
 target_link_libraries(cablecue-send PRIVATE cablecue_daemon_io cablecue_formats CLI11::CLI11

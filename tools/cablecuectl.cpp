@@ -1,17 +1,25 @@
 // cablecuectl: the operator's command-line client of cablecued's command socket
 // (docs/architecture.md).
-//   cablecuectl [--socket PATH] [--json] status|home|enable|start|stop|park|disable|fault-reset|reload|
+//   cablecuectl [--socket PATH] [--json] [--timeout S]
+//               status [--watch [--interval S]] | home | enable | start | stop | park | disable |
+//               quick-stop | fault-reset | reload |
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
 //               [--terminal-state-weight ...13] [--input-weight ...8] |
 //               inject --qp-failures N | --stall-us N [--stall-cycles K] | --bad-setpoints N |
 //                      --iteration-caps N   (test benches only)
-// Exit status: 0 ok, 1 the daemon refused (its error is printed), 2 no answer from the daemon.
+// The global options may also follow the command (`cablecuectl status --json`).
+// Exit status: 0 ok, 1 the daemon refused (its reason is printed), 2 usage (bad arguments,
+// refused locally before anything is sent), 3 the daemon is not reachable or gave no reply.
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <atomic>
 #include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <thread>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -19,8 +27,18 @@
 #include <vector>
 
 #include "cablecue/daemon/command_protocol.hpp"
+#include "status_view.hpp"
 
 namespace {
+
+/// Exit status (the man page lists them).
+constexpr int kExitOk = 0;
+constexpr int kExitRefused = 1;
+constexpr int kExitUsage = 2;
+constexpr int kExitUnreachable = 3;
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_interrupt(int) { g_interrupted = true; }
 
 using cablecue::control::CostWeightsUpdate;
 using cablecue::daemon::CommandReply;
@@ -126,6 +144,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("cablecuectl ") + CABLECUE_VERSION,
                        "Print the version and exit");
   app.require_subcommand(1);
+  app.fallthrough();  // --json, --socket, --timeout after the command too
 
   const std::vector<std::pair<CommandKind, const char*>> simple = {
       {CommandKind::kStatus, "State, faults, statistics and reference source"},
@@ -137,11 +156,19 @@ int main(int argc, char** argv) {
       {CommandKind::kPark, "Bring the platform to its parking pose and disable the drives"},
       {CommandKind::kDisable,
        "Disable the drives (brakes): at once at rest; while moving, after a stop to rest"},
+      {CommandKind::kQuickStop,
+       "Brake now: the drives quick-stop (fault operator_quick_stop; fault-reset, enable)"},
       {CommandKind::kFaultReset, "Clear a fault whose cause is gone"},
       {CommandKind::kReload, "Reload the live settings from the configuration (like SIGHUP)"}};
   std::vector<std::pair<CLI::App*, CommandKind>> subcommands;
   for (const auto& [kind, help] : simple)
     subcommands.emplace_back(app.add_subcommand(to_string(kind), help), kind);
+  bool watch_flag = false;
+  double watch_s = 1.0;
+  CLI::App* status_cmd = subcommands.front().first;
+  status_cmd->add_flag("--watch", watch_flag, "Repeat until Ctrl-C (every --interval seconds)");
+  status_cmd->add_option("--interval", watch_s, "Seconds between reports with --watch (default 1)")
+      ->check(CLI::Range(0.1, 3600.0));
   CLI::App* weights_cmd =
       app.add_subcommand("set-weights", "Change cost weights while running (diagonals)");
   subcommands.emplace_back(weights_cmd, CommandKind::kSetWeights);
@@ -168,7 +195,11 @@ int main(int argc, char** argv) {
                          "drive 1's torque is NaN in the next N cycles");
   inject_cmd->add_option("--iteration-caps", iteration_caps,
                          "the next N QPs count as ended at the iteration cap");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? kExitOk : kExitUsage;  // --help and --version are not errors
+  }
 
   CommandRequest request;
   for (const auto& [sub, kind] : subcommands)
@@ -181,7 +212,7 @@ int main(int argc, char** argv) {
         !parse_list(terminal_w, "--terminal-state-weight", w.values.terminal_state, w,
                     P::kTerminalState) ||
         !parse_list(input_w, "--input-weight", w.values.input, w, P::kInput))
-      return 2;
+      return kExitUsage;
   }
   request.injection.qp_failures = qp_failures;
   request.injection.stall_us = stall_us;
@@ -194,31 +225,45 @@ int main(int argc, char** argv) {
   std::string error;
   if (!parse_command_request(line, checked, error)) {
     std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
-    return 2;
+    return kExitUsage;
   }
-
-  std::string reply_line;
-  if (!exchange(socket_path, line, timeout_s, reply_line, error)) {
-    std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
-    return 2;
+  const bool watch = request.kind == CommandKind::kStatus && watch_flag;
+  if (watch) {
+    std::signal(SIGINT, on_interrupt);
+    std::signal(SIGTERM, on_interrupt);
   }
-  CommandReply reply;
-  if (!parse_command_reply(reply_line, reply, error)) {
-    std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
-    return 2;
+  const bool terminal = isatty(STDOUT_FILENO) != 0;
+  for (;;) {
+    std::string reply_line;
+    if (!exchange(socket_path, line, timeout_s, reply_line, error)) {
+      std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
+      return kExitUnreachable;
+    }
+    CommandReply reply;
+    if (!parse_command_reply(reply_line, reply, error)) {
+      std::fprintf(stderr, "cablecuectl: %s\n", error.c_str());
+      return kExitUnreachable;
+    }
+    if (raw_json) {
+      std::printf("%s\n", reply_line.c_str());
+    } else if (!reply.ok) {
+      std::fprintf(stderr, "cablecuectl: %s: %s\n", to_string(request.kind), reply.error.c_str());
+    } else {
+      reply.data.erase("command");
+      if (watch && terminal) std::printf("\033[H\033[2J");  // home, clear: one screen a report
+      if (request.kind == CommandKind::kStatus && reply.data.contains("drives"))
+        std::printf("%s", cablecue::tools::status_report(reply.data).c_str());
+      else if (reply.data.empty())
+        std::printf("%s: ok\n", to_string(request.kind));
+      else
+        print_human(reply.data, "");
+    }
+    std::fflush(stdout);
+    if (!watch || !reply.ok) return reply.ok ? kExitOk : kExitRefused;
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(watch_s);
+    while (!g_interrupted && std::chrono::steady_clock::now() < until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (g_interrupted) return kExitOk;
+    if (!terminal) std::printf("\n");
   }
-  if (raw_json) {
-    std::printf("%s\n", reply_line.c_str());
-    return reply.ok ? 0 : 1;
-  }
-  if (!reply.ok) {
-    std::fprintf(stderr, "cablecuectl: %s: %s\n", to_string(request.kind), reply.error.c_str());
-    return 1;
-  }
-  reply.data.erase("command");
-  if (reply.data.empty())
-    std::printf("%s: ok\n", to_string(request.kind));
-  else
-    print_human(reply.data, "");
-  return 0;
 }

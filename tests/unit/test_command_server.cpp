@@ -4,6 +4,8 @@
 // credential reader).
 #include <grp.h>
 #include <gtest/gtest.h>
+
+#include <cstdlib>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -154,7 +156,7 @@ TEST_F(CommandServerTest, KeepsTheConnectionAfterAnInvalidRequestAndHandlesPipel
   send_text(fd, "{\"command\":\"fly\"}\n{\"command\":\"enable\"}\r\n\n{\"command\":\"stop\"}\n");
   EXPECT_EQ(
       read_line(fd),
-      R"({"error":"unknown command 'fly'; expected one of: status, enable, start, stop, park, fault-reset, reload, set-weights, inject, home, disable","ok":false})");
+      R"({"error":"unknown command 'fly'; expected one of: status, enable, start, stop, park, fault-reset, reload, set-weights, inject, home, disable, quick-stop","ok":false})");
   EXPECT_EQ(read_line(fd), R"({"command":"enable","ok":true})");
   EXPECT_EQ(read_line(fd), R"({"command":"stop","ok":true})");
   // A request split over several writes.
@@ -361,9 +363,31 @@ TEST_F(CommandServerTest, CablecuectlTalksToTheServer) {
   EXPECT_EQ(r.status, 2);
   EXPECT_EQ(r.out, "cablecuectl: key 'output_weight[3]': expected a number >= 0, got -1.0\n");
   EXPECT_EQ(handler_.count(), 5u);
+  // The global options after the command too; quick-stop reaches the daemon.
+  r = run("status --json " + socket);
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(r.out, "{\"command\":\"status\",\"cycles\":42,\"ok\":true,\"state\":\"holding\"}\n");
+  r = run(socket + "quick-stop");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(handler_.requests.back().kind, CommandKind::kQuickStop);
+  // Usage errors are 2, before anything is sent.
+  const std::size_t sent = handler_.count();
+  r = run(socket + "fly");
+  EXPECT_EQ(r.status, 2) << r.out;
+  r = run(socket + "status --interval 0");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(handler_.count(), sent);
+  // --watch repeats the report until interrupted.
+  {
+    const std::string cmd = "timeout --preserve-status -s INT 0.5 " + std::string(CABLECUECTL_EXE) + " " + socket +
+                            "status --watch --interval 0.1 >/dev/null 2>&1";
+    EXPECT_EQ(std::system(cmd.c_str()), 0);  // interrupted by Ctrl-C: exits 0
+  }
+  EXPECT_GE(handler_.count(), sent + 3);
   server->stop();
+  // Not reachable: 3.
   r = run(socket + "status");
-  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(r.status, 3);
   EXPECT_EQ(r.out, "cablecuectl: cannot connect to " + settings_.socket_path.string() +
                        ": No such file or directory (is cablecued running?)\n");
 }
