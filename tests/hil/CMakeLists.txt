@@ -41,7 +41,7 @@ set_tests_properties(hil_daemon_vcan PROPERTIES LABELS "hil;vcan" RESOURCE_LOCK 
 foreach(fault heartbeat-loss drive-unplugged pdo-missing emcy encoder-jump force-stuck
         force-beyond-limit force-out-of-range reference-stops reference-bad qp-failure overrun
         sigterm sigkill loss-5 loss-20 drive-local-stop tpdo2-lost drive-reboot setpoint-nan
-        iteration-cap)
+        iteration-cap operator-quick-stop)
   add_test(NAME hil_fault_${fault}
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fault-test host ${fault} ${CMAKE_BINARY_DIR}/bin
                    ${CMAKE_CURRENT_BINARY_DIR}/fault-${fault})

@@ -107,6 +107,13 @@ def inject_ctl(*args):
     return run
 
 
+def operator_command(*args):
+    def run(d, ride):
+        r = d.ctl(*args)
+        check(r.get("ok"), "cablecuectl %s: %s" % (" ".join(args), r))
+    return run
+
+
 def ip_link(iface, updown):
     return subprocess.run(["ip", "link", "set", iface, updown], capture_output=True,
                           text=True).returncode == 0
@@ -155,6 +162,10 @@ def scenarios(a):
         # QPs that end at the iteration cap cycle after cycle (each applied).
         "iteration-cap": dict(inject=inject_ctl("--iteration-caps", "40"),
                               fault="qp_iteration_cap", reaction="controlled_stop", clear=None),
+        # The operator's brake-now command, mid-maneuver.
+        "operator-quick-stop": dict(inject=operator_command("quick-stop"),
+                                    fault="operator_quick_stop", reaction="quick_stop",
+                                    clear=None),
         "bus-off": dict(inject="link-down", fault="bus_down", reaction="quick_stop",
                         clear="link-up"),
         # Below the thresholds: 5 % of the drives' frames lost, never more than two of one COB-ID
