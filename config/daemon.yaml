@@ -49,6 +49,7 @@ daemon:
   # Enable the drives as soon as they are configured: the service is READY once the platform is
   # held at the neutral pose. false: READY once configured (disabled); `cablecuectl enable`.
   enable_at_start: true
+  log_level: info                  # trace, debug, info, warning, error, critical
   reference:                       # what the controller tracks (docs/interfaces.md)
     source: udp                    # udp: datagrams from a vehicle simulation; playback: a file
     address: 127.0.0.1             # IPv4 address the UDP input binds

@@ -356,6 +356,12 @@ constexpr std::array kEncoderKindNames{
     EnumName<EncoderKind>{EncoderKind::kIncremental, "incremental"},
 };
 
+constexpr std::array kLogLevelNames{
+    EnumName<LogLevel>{LogLevel::kTrace, "trace"},     EnumName<LogLevel>{LogLevel::kDebug, "debug"},
+    EnumName<LogLevel>{LogLevel::kInfo, "info"},       EnumName<LogLevel>{LogLevel::kWarning, "warning"},
+    EnumName<LogLevel>{LogLevel::kError, "error"},     EnumName<LogLevel>{LogLevel::kCritical, "critical"},
+};
+
 constexpr IntRange kPortRange{0, 65535};
 constexpr std::size_t kMaxAllowedSenders = 64;
 constexpr std::size_t kMaxAllowedIds = 256;
@@ -489,6 +495,7 @@ void read_daemon_section(MapReader& r, DaemonSettings& s) {
   }
   r.optional("state_directory", s.state_directory, DirectoryPath{});
   r.optional("enable_at_start", s.enable_at_start);
+  r.optional("log_level", s.log_level, kLogLevelNames);
   {
     MapReader reference = r.map("reference", Presence::kOptional);
     read_reference(reference, s.reference);

@@ -262,7 +262,58 @@ void Daemon::cycle_thread_main() {
   cycle_ended_ = true;
 }
 
+namespace {
+
+/// What a fault's source is: a drive's node id, a cable (from 0), or neither.
+enum class SourceKind { kNone, kNode, kCable };
+SourceKind source_kind(FaultCause cause) {
+  switch (cause) {
+    case FaultCause::kStartUpFailed:
+    case FaultCause::kDriveHeartbeatLost:
+    case FaultCause::kDriveEmergency:
+    case FaultCause::kDriveFault:
+    case FaultCause::kPdoMissing:
+    case FaultCause::kDriveRebooted:
+    case FaultCause::kDriveStateUnexpected:
+    case FaultCause::kSetpointInvalid:
+      return SourceKind::kNode;
+    case FaultCause::kEstimatorResidual:
+    case FaultCause::kSensorOutOfRange:
+    case FaultCause::kCableForceOutOfBounds:
+    case FaultCause::kCableRedundancyLost:
+    case FaultCause::kCalibrationMismatch:
+      return SourceKind::kCable;
+    default:
+      return SourceKind::kNone;
+  }
+}
+
+}  // namespace
+
+std::vector<LogFields::Field> fault_journal_fields(FaultCause cause, int source, std::uint32_t code,
+                                                   FaultReaction reaction) {
+  std::vector<LogFields::Field> f{{"FAULT_CAUSE", to_string(cause)},
+                                  {"FAULT_CODE", std::to_string(code)},
+                                  {"FAULT_REACTION", to_string(reaction)}};
+  const SourceKind kind = source_kind(cause);
+  if (kind == SourceKind::kNode && source > 0) f.emplace_back("FAULT_NODE", std::to_string(source));
+  if (kind == SourceKind::kCable && source >= 0)
+    f.emplace_back("FAULT_CABLE", std::to_string(source));
+  return f;
+}
+
 void Daemon::log_event(const CycleEvent& ev) {
+  std::optional<LogFields> fields;
+  if (ev.kind == CycleEvent::Kind::kTransition) {
+    std::vector<LogFields::Field> f{{"DAEMON_STATE", to_string(ev.to)}};
+    if (ev.cause != FaultCause::kNone)
+      for (auto& x : fault_journal_fields(ev.cause, ev.source, ev.code, ev.reaction))
+        f.push_back(std::move(x));
+    fields.emplace(std::move(f));
+  } else if (ev.kind == CycleEvent::Kind::kStartUpFailed) {
+    fields.emplace(fault_journal_fields(FaultCause::kStartUpFailed, ev.source, ev.code,
+                                        FaultReaction::kQuickStop));
+  }
   switch (ev.kind) {
     case CycleEvent::Kind::kTransition:
       if (ev.cause == FaultCause::kCalibrationMismatch) {

@@ -17,26 +17,47 @@
 #include <string>
 
 #include <spdlog/sinks/stdout_color_sinks.h>
-#include <spdlog/sinks/systemd_sink.h>
 #include <spdlog/spdlog.h>
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/daemon/daemon.hpp"
+#include "cablecue/daemon/journal.hpp"
 
 namespace {
 
-// Journal when started by systemd (it sets JOURNAL_STREAM / INVOCATION_ID), console otherwise.
-void set_up_logging() {
+spdlog::level::level_enum spdlog_level(cablecue::config::LogLevel level) {
+  using cablecue::config::LogLevel;
+  switch (level) {
+    case LogLevel::kTrace:
+      return spdlog::level::trace;
+    case LogLevel::kDebug:
+      return spdlog::level::debug;
+    case LogLevel::kInfo:
+      return spdlog::level::info;
+    case LogLevel::kWarning:
+      return spdlog::level::warn;
+    case LogLevel::kError:
+      return spdlog::level::err;
+    case LogLevel::kCritical:
+      return spdlog::level::critical;
+  }
+  return spdlog::level::info;
+}
+
+// Journal when started by systemd (it sets JOURNAL_STREAM / INVOCATION_ID), with structured
+// fields (daemon/journal.hpp); console otherwise. At daemon.log_level and above.
+void set_up_logging(cablecue::config::LogLevel level) {
   std::shared_ptr<spdlog::logger> logger;
   if (std::getenv("JOURNAL_STREAM") != nullptr || std::getenv("INVOCATION_ID") != nullptr) {
     logger = std::make_shared<spdlog::logger>(
-        "cablecued", std::make_shared<spdlog::sinks::systemd_sink_mt>("cablecued"));
+        "cablecued", std::make_shared<cablecue::daemon::JournalSink>("cablecued"));
     logger->set_pattern("%v");
   } else {
     logger = spdlog::stderr_color_mt("cablecued");
     logger->set_pattern("%Y-%m-%d %H:%M:%S.%e %^%l%$ %v");
   }
+  logger->set_level(spdlog_level(level));
   spdlog::set_default_logger(logger);
   spdlog::flush_on(spdlog::level::info);
 }
@@ -74,7 +95,7 @@ int main(int argc, char** argv) {
     std::cout << path.string() << ": ok (" << loaded.value().files.size() << " files)\n";
     return 0;
   }
-  set_up_logging();
+  set_up_logging(loaded.value().daemon.log_level);
   if (!loaded.value().warnings.empty())
     spdlog::warn("configuration warnings:\n{}",
                  cablecue::config::format_errors(loaded.value().warnings));

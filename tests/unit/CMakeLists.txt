@@ -60,6 +60,7 @@ cablecue_add_test(test_reference_csv unit SOURCES test_reference_csv.cpp LIBS ca
 cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_fault_docs unit SOURCES test_fault_docs.cpp LIBS cablecue_daemon)
+cablecue_add_test(test_journal unit SOURCES test_journal.cpp LIBS cablecue_daemon_app)
 cablecue_add_test(test_status_view unit SOURCES test_status_view.cpp ../../tools/status_view.cpp
   LIBS nlohmann_json::nlohmann_json)
 cablecue_add_test(test_realtime unit SOURCES test_realtime.cpp LIBS cablecue_daemon)

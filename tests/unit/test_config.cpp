@@ -163,6 +163,10 @@ TEST_F(ConfigTest, BadEnumListsTheChoices) {
   EXPECT_EQ(only_error(p), at("controller.yaml") +
                                ":2:15: controller.prediction: expected one of constant, oracle, "
                                "decay, predict, got constnat (did you mean constant?)");
+  const auto l = load("daemon:\n  log_level: loud\n");
+  EXPECT_EQ(only_error(l), at("controller.yaml") +  // the test writes every snippet there
+                               ":2:14: daemon.log_level: expected one of trace, debug, info, "
+                               "warning, error, critical, got loud");
 }
 
 TEST_F(ConfigTest, BooleanIsTrueOrFalse) {

@@ -35,11 +35,17 @@
 #include "cablecue/daemon/command_server.hpp"
 #include "cablecue/daemon/control_cycle.hpp"
 #include "cablecue/daemon/cycle_stack.hpp"
+#include "cablecue/daemon/journal.hpp"
 #include "cablecue/drivers/can_bus.hpp"
 
 namespace cablecue::daemon {
 
 /// systemd notification (sd_notify), replaceable in tests.
+/// The journal fields of a fault's message: FAULT_CAUSE, FAULT_CODE, FAULT_REACTION, and
+/// FAULT_NODE (a drive's node id) or FAULT_CABLE (from 0) where the source is one.
+std::vector<LogFields::Field> fault_journal_fields(FaultCause cause, int source, std::uint32_t code,
+                                                   FaultReaction reaction);
+
 class Notifier {
  public:
   virtual ~Notifier() = default;

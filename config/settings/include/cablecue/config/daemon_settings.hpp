@@ -63,6 +63,9 @@ struct CalibrationSettings {
   double residual_max = 0.2e-3;
 };
 
+/// How much cablecued logs (key `daemon.log_level`): this and the more severe levels.
+enum class LogLevel : std::uint8_t { kTrace, kDebug, kInfo, kWarning, kError, kCritical };
+
 struct DaemonSettings {
   RealtimeSettings realtime;
   SupervisorSettings supervisor;
@@ -80,6 +83,8 @@ struct DaemonSettings {
   /// service reports READY once the platform is held at the neutral pose (docs/architecture.md).
   /// False: READY once the drives are configured (disabled); the operator enables them.
   bool enable_at_start = true;
+  /// Key `daemon.log_level`: trace, debug, info, warning, error or critical.
+  LogLevel log_level = LogLevel::kInfo;
   ReferenceSettings reference;    ///< key `daemon.reference`
   TelemetrySettings telemetry;    ///< key `daemon.telemetry`
   CommandServerSettings command;  ///< key `daemon.command`
