@@ -18,17 +18,17 @@ def main():
     if not rows:
         print(f"{sys.argv[1]}: no rows")
         return 1
-    t = [float(r["t"]) for r in rows]
+    t = [float(r["time_s"]) for r in rows]
     fig, ax = plt.subplots(4, 1, figsize=(11, 11), sharex=True)
     for i, c in enumerate("xyz"):
-        ax[0].plot(t, [float(r[f"f_ref_{c}"]) for r in rows], "--", color=f"C{i}", lw=1)
-        ax[0].plot(t, [float(r[f"f_{c}"]) for r in rows], color=f"C{i}", lw=1, label=f"f_{c}")
-        ax[1].plot(t, [float(r[f"omega_ref_{c}"]) for r in rows], "--", color=f"C{i}", lw=1)
-        ax[1].plot(t, [float(r[f"omega_{c}"]) for r in rows], color=f"C{i}", lw=1,
+        ax[0].plot(t, [float(r[f"ref_f_{c}"]) for r in rows], "--", color=f"C{i}", lw=1)
+        ax[0].plot(t, [float(r[f"y_f_{c}"]) for r in rows], color=f"C{i}", lw=1, label=f"f_{c}")
+        ax[1].plot(t, [float(r[f"ref_omega_{c}"]) for r in rows], "--", color=f"C{i}", lw=1)
+        ax[1].plot(t, [float(r[f"y_omega_{c}"]) for r in rows], color=f"C{i}", lw=1,
                    label=f"omega_{c}")
-        ax[2].plot(t, [float(r[f"r_{c}"]) for r in rows], color=f"C{i}", lw=1, label=f"r_{c}")
+        ax[2].plot(t, [float(r[f"x_r_{c}"]) for r in rows], color=f"C{i}", lw=1, label=f"r_{c}")
     for k in range(1, 9):
-        ax[3].plot(t, [float(r[f"u{k}"]) / 1000 for r in rows], lw=0.8, label=f"u{k}")
+        ax[3].plot(t, [float(r[f"u_cmd_{k}"]) / 1000 for r in rows], lw=0.8, label=f"u{k}")
     ax[0].set_ylabel("specific force [m/s²]\n(dashed: reference)")
     ax[1].set_ylabel("angular velocity [rad/s]")
     ax[2].set_ylabel("position [m]")

@@ -100,7 +100,7 @@ const char* fault_action(FaultCause cause) {
     case FaultCause::kDriveStateUnexpected:
       return "the drive's STO / stop inputs and local control; fault-reset, then enable";
     case FaultCause::kSetpointInvalid:
-      return "telemetry (u_cmd_, qp_status) and the log; report it: it is a defect; fault-reset";
+      return "telemetry (u_cmd_1 … u_cmd_8, qp_status) and the log; report it: it is a defect; fault-reset";
     case FaultCause::kCableRedundancyLost:
       return "bus load and loss (status: missing_tpdo1), the drives' PDOs; fault-reset";
     case FaultCause::kQpIterationCap:

@@ -57,7 +57,7 @@ target_compile_definitions(test_command_server PRIVATE CABLECUECTL_EXE="$<TARGET
 add_dependencies(test_command_server cablecuectl)
 # (daemon-io tests)
 cablecue_add_test(test_reference_csv unit SOURCES test_reference_csv.cpp LIBS cablecue_formats)
-cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay)
+cablecue_add_test(test_replay unit SOURCES test_replay.cpp LIBS cablecue_replay cablecue_daemon_io)
 cablecue_add_test(test_supervisor unit SOURCES test_supervisor.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_fault_docs unit SOURCES test_fault_docs.cpp LIBS cablecue_daemon)
 cablecue_add_test(test_journal unit SOURCES test_journal.cpp LIBS cablecue_daemon_app)

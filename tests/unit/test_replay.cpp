@@ -1,6 +1,9 @@
 // cablecue-replay's engine: contract form of the summary, violations on the ideal plant, QP dumps
 // that read back (the reference CSV reader's own tests are in test_reference_csv.cpp).
 #include <gtest/gtest.h>
+#include <unistd.h>
+#include <algorithm>
+#include <sstream>
 
 #include <cstdlib>
 #include <filesystem>
@@ -10,6 +13,7 @@
 #include "cablecue/config/configuration.hpp"
 #include "cablecue/formats/reference_csv.hpp"
 #include "qp_dump.hpp"
+#include "cablecue/daemon/telemetry.hpp"
 #include "replay.hpp"
 
 namespace cablecue::tools {
@@ -66,6 +70,37 @@ std::string refusal(const ReplayOptions& o) {
   EXPECT_FALSE(run_replay(default_configuration(),
                           read(kSource / "data" / "maneuvers" / "step.csv"), o, summary, error));
   return error;
+}
+
+// One set of column names: the per-step log names each quantity as the daemon's telemetry does
+// (only controller_status is its own: a status name where the telemetry has a code), and every
+// row has a value for every column.
+TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
+  ReplayOptions o;
+  o.horizon = 10;
+  o.log_csv = fs::temp_directory_path() / ("cablecue-replay-log-" + std::to_string(getpid()) + ".csv");
+  replay_step(o);
+  std::ifstream in(o.log_csv);
+  ASSERT_TRUE(in);
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header, kReplayLogHeader);
+  std::vector<std::string> columns;
+  std::stringstream hs(header);
+  for (std::string c; std::getline(hs, c, ',');) columns.push_back(c);
+  const std::vector<std::string>& telemetry = daemon::telemetry_field_names();
+  for (const std::string& c : columns)
+    if (c != "controller_status")
+      EXPECT_NE(std::find(telemetry.begin(), telemetry.end(), c), telemetry.end())
+          << c << " is not a telemetry column";
+  int rows = 0;
+  for (std::string line; std::getline(in, line); ++rows) {
+    std::size_t n = 1;
+    for (char ch : line) n += ch == ',';
+    ASSERT_EQ(n, columns.size()) << "row " << rows;
+  }
+  EXPECT_GT(rows, 10);
+  fs::remove(o.log_csv);
 }
 
 TEST(Replay, IdealPlantSummaryHasTheContractFormAndNoViolations) {

@@ -221,9 +221,7 @@ bool run_replay(const config::Configuration& configuration,
         error = options.log_csv.string() + ": cannot write";
         return false;
       }
-      *log << "k,t,f_ref_x,f_ref_y,f_ref_z,omega_ref_x,omega_ref_y,omega_ref_z,f_x,f_y,f_z,"
-              "omega_x,omega_y,omega_z,r_x,r_y,r_z,q0,q1,q2,q3,v_x,v_y,v_z,w_x,w_y,w_z,"
-              "u1,u2,u3,u4,u5,u6,u7,u8,qp_status,qp_iterations,preparation_ms,feedback_ms\n";
+      *log << kReplayLogHeader << '\n';
     }
     control::ReferenceHorizon horizon(kNy, n + 1);
     double prep = 0.0;
@@ -330,9 +328,9 @@ bool run_replay(const config::Configuration& configuration,
           for (int i = 0; i < kNy; ++i) *log << ',' << y(i);
           for (int i = 0; i < kNx; ++i) *log << ',' << x(i);
           for (int i = 0; i < kNu; ++i) *log << ',' << u_applied(i);
-          std::snprintf(buf, sizeof buf, ",%s,%d,%.4f", status_text, fb.qp_iterations, prep);
+          std::snprintf(buf, sizeof buf, ",%s,%d,%.1f", status_text, fb.qp_iterations, prep * 1e3);
           *log << buf;
-          std::snprintf(buf, sizeof buf, ",%.4f\n", fbt);
+          std::snprintf(buf, sizeof buf, ",%.1f\n", fbt * 1e3);
           *log << buf;
         }
         if (!washout_model && !options.dump_dir.empty() &&

@@ -19,6 +19,17 @@
 
 namespace cablecue::tools {
 
+/// The columns of the per-step log (`--log`): the telemetry's names for the same quantities
+/// (docs/interfaces.md, section 2), the plant's state in the x_ columns, and
+/// `controller_status` (the QP status name, or the washout's status) where the telemetry has
+/// a QP status code.
+inline constexpr const char* kReplayLogHeader =
+    "cycle,time_s,ref_f_x,ref_f_y,ref_f_z,ref_omega_x,ref_omega_y,ref_omega_z,"
+    "y_f_x,y_f_y,y_f_z,y_omega_x,y_omega_y,y_omega_z,x_r_x,x_r_y,x_r_z,"
+    "x_q_w,x_q_x,x_q_y,x_q_z,x_v_x,x_v_y,x_v_z,x_omega_x,x_omega_y,x_omega_z,"
+    "u_cmd_1,u_cmd_2,u_cmd_3,u_cmd_4,u_cmd_5,u_cmd_6,u_cmd_7,u_cmd_8,"
+    "controller_status,qp_iterations,preparation_us,feedback_us";
+
 struct ReplayOptions {
   std::string controller = "mpc";  ///< mpc | washout
   std::string strategy;            ///< empty: the configured prediction (mpc only)
