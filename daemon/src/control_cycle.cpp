@@ -58,6 +58,14 @@ ControlCycle::ControlCycle(CycleParts parts, const MachineParameters& machine,
 
 void ControlCycle::start_up() noexcept {
   was_start_up_ = true;
+  // Incremental encoders count from zero again when a drive restarts (a reboot, the NMT reset of
+  // the start-up): offsets taken before do not hold any more.
+  if (settings_.calibration.encoder == config::EncoderKind::kIncremental &&
+      parts_.estimator.calibrated()) {
+    parts_.estimator.forget_calibration();
+    calibration_source_ = CalibrationSource::kNone;
+    emit(CycleEvent::Kind::kCalibrationLost);
+  }
   start_up_result_ = parts_.drives.start_up();
   if (start_up_result_.status == drivers::StartUpStatus::kOk) return;
   CycleEvent e;

@@ -355,6 +355,13 @@ void Daemon::log_event(const CycleEvent& ev) {
       ack_cv_.notify_all();
       break;
     }
+    case CycleEvent::Kind::kCalibrationLost:
+      calibrated_ = false;
+      spdlog::warn("cycle {}: the drives start up again and their encoders are incremental "
+                   "(daemon.calibration.encoder): the calibration is lost; home the platform "
+                   "at daemon.calibration_position (cablecuectl home) before enabling",
+                   ev.cycle);
+      break;
     case CycleEvent::Kind::kStartUpFailed:
       spdlog::error("cycle {}: drive start-up failed at node {}: {}", ev.cycle, ev.source,
                     drivers::to_string(static_cast<drivers::StartUpStatus>(ev.code)));

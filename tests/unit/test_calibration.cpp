@@ -321,6 +321,47 @@ TEST(ControlCycleCalibration, HomingCalibratesStoresAndAllowsTheEnable) {
   EXPECT_EQ(rig.state(), DaemonState::kHolding);
 }
 
+// Incremental encoders count from zero again whenever a drive restarts, and every start-up of
+// the drives (after a drive rebooted, at fault-reset) resets them: the calibration is dropped
+// there and the enable refused until the platform is homed again. With multi-turn absolute
+// encoders the counts survive and the calibration stays.
+TEST(ControlCycleCalibration, IncrementalEncodersNeedHomingAgainAfterTheDrivesRestart) {
+  for (const bool incremental : {true, false}) {
+    SCOPED_TRACE(incremental ? "incremental" : "absolute_multiturn");
+    Rig rig(incremental ? "incremental" : "absolute");
+    rig.cfg.daemon.calibration.encoder =
+        incremental ? config::EncoderKind::kIncremental : config::EncoderKind::kAbsoluteMultiturn;
+    ASSERT_TRUE(rig.start(false));  // homed by the operator (home_at_start would home again)
+    ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+    rig.steps(2);
+    rig.post(OperatorCommand::kHome, 10);
+    rig.step();
+    ASSERT_TRUE(rig.accepted(10)) << to_string(rig.ack(10).detail);
+    rig.post(OperatorCommand::kEnable, 1);
+    ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+    ASSERT_EQ(rig.sim->command("reboot 3", rig.network.now_ns()).rfind("ok", 0), 0u);
+    ASSERT_TRUE(rig.run_until(DaemonState::kFault, 40));
+    EXPECT_EQ(rig.cycle().supervisor().active_fault().cause, FaultCause::kDriveRebooted);
+    rig.steps(20);
+    rig.post(OperatorCommand::kFaultReset, 2);
+    ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 200)) << to_string(rig.state());
+    rig.steps(3);
+    rig.post(OperatorCommand::kEnable, 3);
+    rig.steps(3);
+    if (incremental) {
+      EXPECT_FALSE(rig.accepted(3));
+      EXPECT_EQ(rig.ack(3).detail, CycleEvent::Detail::kNotCalibrated);
+      EXPECT_EQ(rig.state(), DaemonState::kDisabled);
+      EXPECT_EQ(rig.cycle().status().calibration_source, CalibrationSource::kNone);
+      rig.post(OperatorCommand::kHome, 4);
+      rig.step();
+      ASSERT_TRUE(rig.accepted(4)) << to_string(rig.ack(4).detail);
+      rig.post(OperatorCommand::kEnable, 5);
+    }
+    EXPECT_TRUE(rig.run_until(DaemonState::kHolding, 100)) << to_string(rig.state());
+  }
+}
+
 // Park, restart with the stored calibration (multi-turn absolute encoders): the believed pose is
 // the true one, and enable holds the platform where it is.
 TEST(ControlCycleCalibration, AfterParkAndRestartTheStoredCalibrationBelievesTheTruePose) {

@@ -71,6 +71,8 @@ struct CycleEvent {
     kAcknowledge,    ///< request `id` accepted or refused (`detail` says why when refused)
     kStartUpFailed,  ///< start_up result in `code` (StartUpStatus) for node `source`
     kCalibrated,     ///< the estimator has a trusted calibration (`code`: CalibrationSource)
+    /// The drives restarted with incremental encoders: the calibration is dropped, home again.
+    kCalibrationLost,
     /// A calibration to keep (a disable at rest, a homing): calibration_to_store() has it; the
     /// non-real-time side writes the file.
     kStoreCalibration,

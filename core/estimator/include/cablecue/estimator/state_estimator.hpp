@@ -345,6 +345,9 @@ class StateEstimator {
   /// A stored calibration and the tensions at which it was taken (N). False if invalid.
   bool set_calibration(const WinchCalibration& calibration, const Input& tensions);
   bool calibrated() const { return calibrated_; }
+  /// Drops the calibration (the encoders restarted from zero): nothing is estimated until the
+  /// next calibrate() or set_calibration().
+  void forget_calibration() { calibrated_ = false; }
   const WinchCalibration& calibration() const { return calibration_; }
   const Input& calibration_tensions() const { return calibration_tension_; }
 
