@@ -1,6 +1,7 @@
 #include "cablecue/emulation/drive_emulator.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "cablecue/model/winch.hpp"
 
@@ -24,14 +25,169 @@ constexpr std::uint32_t kDeviceTypeServo = 0x00020192;  // CiA 402, servo drive
 constexpr std::int64_t kFaultReactionNs = 10 * kMs;
 }  // namespace
 
+namespace {
+DriveOptions stored(const CanSettings& settings) {
+  DriveOptions o;
+  o.stored_layout = &settings;
+  return o;
+}
+constexpr std::uint32_t key(std::uint16_t index, std::uint8_t sub) {
+  return (static_cast<std::uint32_t>(index) << 8) | sub;
+}
+}  // namespace
+
 EmulatedDrive::EmulatedDrive(CanBus& bus, const CanSettings& settings, std::uint8_t node_id,
                              const WinchParameters& winch)
+    : EmulatedDrive(bus, settings, node_id, winch, stored(settings)) {}
+
+EmulatedDrive::EmulatedDrive(CanBus& bus, const CanSettings& settings, std::uint8_t node_id,
+                             const WinchParameters& winch, const DriveOptions& options)
     : bus_(bus),
       settings_(settings),
       node_id_(node_id),
+      options_(options),
       angle_per_count_(motor_angle_per_count(winch)),
       rated_torque_(winch.rated_torque),
-      rated_torque_mNm_(static_cast<std::uint32_t>(std::llround(winch.rated_torque * 1000.0))) {}
+      rated_torque_mNm_(static_cast<std::uint32_t>(std::llround(winch.rated_torque * 1000.0))) {
+  if (options_.identity.serial_number == 0) options_.identity.serial_number = node_id;
+  // The load cell is wherever the configuration maps it, in units of its scale.
+  for (const auto* layout : {&settings.tpdo1, &settings.tpdo2}) {
+    for (const auto& f : layout->fields) {
+      if (f.signal != PdoSignal::kCableForce) continue;
+      load_cell_index_ = f.index;
+      load_cell_sub_ = f.subindex;
+      load_cell_bits_ = static_cast<std::uint8_t>(f.size_bytes * 8);
+      if (f.scale != 0.0 && std::isfinite(f.scale)) load_cell_scale_ = f.scale;
+    }
+  }
+  restore_layout();
+}
+
+void EmulatedDrive::restore_layout() {
+  tpdo_.fill(PdoParameters{});
+  rpdo_.fill(PdoParameters{});
+  for (std::size_t n = 0; n < kPdos; ++n) {
+    tpdo_[n].cob_id = canopen::od::kCobIdNotValid | static_cast<std::uint32_t>(0x180 + 0x100 * n + node_id_);
+    rpdo_[n].cob_id = canopen::od::kCobIdNotValid | static_cast<std::uint32_t>(0x200 + 0x100 * n + node_id_);
+    tpdo_[n].transmission_type = 1;
+    rpdo_[n].transmission_type = 255;
+  }
+  if (const CanSettings* s = options_.stored_layout) {
+    const auto copy = [this](const drivers::PdoLayout& l, PdoParameters& p, std::uint8_t type) {
+      p.cob_id = l.cob_id(node_id_);
+      p.transmission_type = type;
+      p.count = 0;
+      for (const auto& f : l.fields) {
+        if (p.count >= p.entries.size()) break;
+        p.entries[p.count++] =
+            canopen::od::mapping_entry(f.index, f.subindex, static_cast<std::uint8_t>(f.size_bytes * 8));
+      }
+      if (p.count == 0) p.cob_id |= canopen::od::kCobIdNotValid;
+    };
+    copy(s->tpdo1, tpdo_[0], 1);
+    copy(s->tpdo2, tpdo_[1], 1);
+    copy(s->rpdo1, rpdo_[0], 255);
+    return;
+  }
+  tpdo_[0].cob_id &= ~canopen::od::kCobIdNotValid;
+  tpdo_[0].count = 2;
+  tpdo_[0].entries[0] = canopen::od::mapping_entry(canopen::od::kStatusword, 0, 16);
+  tpdo_[0].entries[1] = canopen::od::mapping_entry(canopen::od::kPositionActual, 0, 32);
+  tpdo_[1].count = 1;
+  tpdo_[1].entries[0] = canopen::od::mapping_entry(canopen::od::kVelocityActual, 0, 32);
+  rpdo_[0].cob_id &= ~canopen::od::kCobIdNotValid;
+  rpdo_[0].count = 1;
+  rpdo_[0].entries[0] = canopen::od::mapping_entry(canopen::od::kControlword, 0, 16);
+}
+
+std::uint8_t EmulatedDrive::mappable_bits(std::uint16_t index, std::uint8_t sub, bool tpdo,
+                                          bool& is_signed) const {
+  is_signed = false;
+  if (key(index, sub) == not_mappable_) return 0;
+  // Dummy entries (CiA 301: the data type objects) fill an RPDO.
+  if (!tpdo && sub == 0) {
+    switch (index) {
+      case 0x0002: case 0x0005: return 8;
+      case 0x0003: case 0x0006: return 16;
+      case 0x0004: case 0x0007: return 32;
+      default: break;
+    }
+  }
+  if (index == load_cell_index_ && sub == load_cell_sub_) {
+    is_signed = true;
+    return tpdo ? load_cell_bits_ : 0;
+  }
+  if (sub != 0) return 0;
+  switch (index) {
+    case canopen::od::kControlword:
+      return 16;
+    case canopen::od::kTargetTorque:
+      is_signed = true;
+      return 16;
+    case canopen::od::kStatusword:
+      return tpdo ? 16 : 0;
+    case canopen::od::kTorqueActual:
+      is_signed = true;
+      return tpdo ? 16 : 0;
+    case canopen::od::kPositionActual:
+    case canopen::od::kVelocityActual:
+      is_signed = true;
+      return tpdo ? 32 : 0;
+    default:
+      return 0;
+  }
+}
+
+std::int64_t EmulatedDrive::object_raw(std::uint16_t index, std::uint8_t sub) const {
+  const auto raw = [](double v) -> std::int64_t {
+    if (!std::isfinite(v)) return 0;
+    if (v > 9.0e18) return std::numeric_limits<std::int64_t>::max();
+    if (v < -9.0e18) return std::numeric_limits<std::int64_t>::min();
+    return static_cast<std::int64_t>(std::llround(v));
+  };
+  if (index == load_cell_index_ && sub == load_cell_sub_)
+    return raw(last_measurement_.cable_force_N / load_cell_scale_);
+  switch (index) {
+    case canopen::od::kStatusword:
+      return statusword();
+    case canopen::od::kControlword:
+      return last_controlword_;
+    case canopen::od::kPositionActual:
+      return raw(last_measurement_.position_counts);
+    case canopen::od::kVelocityActual:
+      return raw(last_measurement_.velocity_counts_s);
+    case canopen::od::kTorqueActual:
+      return raw(last_measurement_.torque_actual_permille);
+    case canopen::od::kTargetTorque:
+      return raw(target_torque_permille_);
+    default:
+      return 0;
+  }
+}
+
+void EmulatedDrive::encode_tpdo(const PdoParameters& p, CanFrame& f) const {
+  f = CanFrame{};
+  f.id = p.cob_id & 0x7FF;
+  std::size_t pos = 0;
+  for (std::size_t k = 0; k < p.count; ++k) {
+    const std::uint32_t e = p.entries[k];
+    const auto index = static_cast<std::uint16_t>(e >> 16);
+    const auto sub = static_cast<std::uint8_t>(e >> 8);
+    const std::size_t bytes = (e & 0xFF) / 8;
+    bool is_signed = false;
+    const std::uint8_t bits = mappable_bits(index, sub, true, is_signed);
+    std::int64_t v = object_raw(index, sub);
+    if (bits != 0 && bits < 64) {  // saturate to the field's range
+      const std::int64_t hi = is_signed ? (std::int64_t{1} << (bits - 1)) - 1
+                                        : (std::int64_t{1} << bits) - 1;
+      const std::int64_t lo = is_signed ? -(std::int64_t{1} << (bits - 1)) : 0;
+      v = v > hi ? hi : (v < lo ? lo : v);
+    }
+    const auto u = static_cast<std::uint64_t>(v);
+    for (std::size_t b = 0; b < bytes && pos < 8; ++b) f.data[pos++] = static_cast<std::uint8_t>(u >> (8 * b));
+  }
+  f.len = static_cast<std::uint8_t>(pos);
+}
 
 void EmulatedDrive::reset_application() {
   state_ = State::kSwitchOnDisabled;
@@ -48,6 +204,7 @@ void EmulatedDrive::reset_application() {
 
 void EmulatedDrive::power_on(std::int64_t now_ns) {
   reset_application();
+  restore_layout();  // a reboot loses whatever the master configured
   nmt_ = NmtState::kPreOperational;
   send(canopen::make_heartbeat(settings_.heartbeat_cob_id_base, node_id_, NmtState::kBootUp));
   next_heartbeat_ns_ = now_ns + static_cast<std::int64_t>(heartbeat_producer_ms_) * kMs;
@@ -133,6 +290,7 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
       return DriveEvent::kNone;
     }
     ++stats_.syncs;
+    ++sync_count_;
     return nmt_ == NmtState::kOperational ? DriveEvent::kSync : DriveEvent::kNone;
   }
   if (f.id ==
@@ -150,17 +308,43 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
     serve_sdo(req);
     return DriveEvent::kNone;
   }
-  if (f.id == settings_.rpdo1.cob_id(node_id_)) {
+  for (const PdoParameters& p : rpdo_) {
+    if (!p.valid() || f.id != (p.cob_id & 0x7FF)) continue;
     if (nmt_ != NmtState::kOperational) return DriveEvent::kNone;
-    canopen::PdoValues v{};
-    if (!canopen::decode_pdo(settings_.rpdo1, f, v)) {
+    std::size_t bytes = 0;
+    for (std::size_t k = 0; k < p.count; ++k) bytes += (p.entries[k] & 0xFF) / 8;
+    if (f.len != bytes || bytes == 0) {
       ++stats_.malformed;
       return DriveEvent::kNone;
+    }
+    bool has_cw = false;
+    bool has_torque = false;
+    std::uint16_t cw = last_controlword_;
+    double torque = target_torque_permille_;
+    std::size_t pos = 0;
+    for (std::size_t k = 0; k < p.count; ++k) {
+      const std::uint32_t e = p.entries[k];
+      const std::size_t n = (e & 0xFF) / 8;
+      std::uint32_t u = 0;
+      for (std::size_t b = 0; b < n && b < 4; ++b)
+        u |= static_cast<std::uint32_t>(f.data[pos + b]) << (8 * b);
+      pos += n;
+      const auto index = static_cast<std::uint16_t>(e >> 16);
+      if (index == canopen::od::kControlword) {
+        has_cw = true;
+        cw = static_cast<std::uint16_t>(u);
+      } else if (index == canopen::od::kTargetTorque) {
+        has_torque = true;
+        torque = static_cast<std::int16_t>(u & 0xFFFF);
+      }
     }
     ++stats_.rpdos;
     last_rpdo_ns_ = now_ns;
     if (rpdos_ignored_) return DriveEvent::kNone;
-    const auto cw = static_cast<std::uint16_t>(canopen::value(v, PdoSignal::kControlword));
+    if (!has_cw) {
+      if (has_torque) target_torque_permille_ = torque;
+      return DriveEvent::kSetpoint;
+    }
     const State before = state_;
     state_ = cia402::apply_controlword(state_, cw, last_controlword_);
     last_controlword_ = cw;
@@ -172,7 +356,8 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
       safety_stop_ = SafetyStop::kNone;  // the master took over again
       send_emcy(canopen::emcy_code::kNoError, 0);
     }
-    target_torque_permille_ = canopen::value(v, PdoSignal::kTargetTorque);
+    // Without the target torque mapped the drive holds none (the factory RPDO1).
+    target_torque_permille_ = has_torque ? torque : 0.0;
     if (before != State::kOperationEnabled && state_ == State::kOperationEnabled)
       torque_at_enable_permille_ = target_torque_permille_;
     return DriveEvent::kSetpoint;
@@ -188,20 +373,17 @@ void EmulatedDrive::send_tpdos(const WinchMeasurements& w, int cable) {
   m.torque_actual_permille = std::round(w.motor_torque(cable) * (1e3 / rated_torque_));
   m.cable_force_N = w.cable_force(cable);
   if (nmt_ != NmtState::kOperational || tpdos_muted_) return;
-  canopen::PdoValues v{};
-  canopen::value(v, PdoSignal::kStatusword) = statusword();
-  canopen::value(v, PdoSignal::kPositionActual) = m.position_counts;
-  canopen::value(v, PdoSignal::kTorqueActual) = m.torque_actual_permille;
-  canopen::value(v, PdoSignal::kVelocityActual) = m.velocity_counts_s;
-  canopen::value(v, PdoSignal::kCableForce) = m.cable_force_N;
   CanFrame f;
-  canopen::encode_pdo(settings_.tpdo1, node_id_, v, f);
-  send(f);
-  ++stats_.tpdos_sent;
-  if (tpdo2_muted_) return;
-  canopen::encode_pdo(settings_.tpdo2, node_id_, v, f);
-  send(f);
-  ++stats_.tpdos_sent;
+  for (std::size_t n = 0; n < kPdos; ++n) {
+    const PdoParameters& p = tpdo_[n];
+    if (!p.valid() || p.count == 0) continue;
+    const std::uint8_t type = p.transmission_type;
+    if (type == 0 || type > 240 || sync_count_ % type != 0) continue;  // synchronous only
+    if (n == 1 && tpdo2_muted_) continue;
+    encode_tpdo(p, f);
+    send(f);
+    ++stats_.tpdos_sent;
+  }
 }
 
 void EmulatedDrive::update(std::int64_t now_ns) {
@@ -233,7 +415,41 @@ bool EmulatedDrive::read_object(std::uint16_t index, std::uint8_t sub, std::uint
     return static_cast<std::uint32_t>(static_cast<std::int64_t>(v));
   };
   size = 4;
+  if (index >= 0x1400 && index < 0x1C00 && (index & 0x01FC) == 0)
+    return read_pdo_object(index, sub, value, size, abort);
+  if (index == load_cell_index_ && (sub == load_cell_sub_ || index >= 0x2000)) {
+    if (sub != load_cell_sub_) {
+      abort = canopen::sdo_abort::kNoSubindex;
+      return false;
+    }
+    value = static_cast<std::uint32_t>(object_raw(index, sub));
+    return true;
+  }
   switch (index) {
+    case canopen::od::kDeviceName: {
+      const std::string& name = options_.identity.device_name;
+      if (sub != 0) break;
+      if (name.size() > 4) {  // would need a segmented upload
+        abort = canopen::sdo_abort::kUnknownCommand;
+        return false;
+      }
+      value = 0;
+      for (std::size_t k = 0; k < name.size(); ++k)
+        value |= static_cast<std::uint32_t>(static_cast<unsigned char>(name[k])) << (8 * k);
+      size = static_cast<std::uint8_t>(name.size());
+      return true;
+    }
+    case canopen::od::kIdentity: {
+      const DriveIdentity& id = options_.identity;
+      switch (sub) {
+        case 0: value = 4; size = 1; return true;
+        case 1: value = id.vendor_id; return true;
+        case 2: value = id.product_code; return true;
+        case 3: value = id.revision; return true;
+        case 4: value = id.serial_number; return true;
+        default: abort = canopen::sdo_abort::kNoSubindex; return false;
+      }
+    }
     case canopen::od::kDeviceType:
       value = kDeviceTypeServo;
       break;
@@ -303,6 +519,11 @@ bool EmulatedDrive::write_object(std::uint16_t index, std::uint8_t sub, std::uin
     }
     return true;
   };
+  if (index >= 0x1400 && index < 0x1C00 && (index & 0x01FC) == 0) {
+    if (!write_pdo_object(index, sub, value, abort)) return false;
+    (void)size;
+    return true;
+  }
   switch (index) {
     case canopen::od::kModesOfOperation: {
       if (sub != 0) break;
@@ -327,6 +548,8 @@ bool EmulatedDrive::write_object(std::uint16_t index, std::uint8_t sub, std::uin
       last_master_heartbeat_ns_ = 0;
       return true;
     case canopen::od::kDeviceType:
+    case canopen::od::kDeviceName:
+    case canopen::od::kIdentity:
     case canopen::od::kStatusword:
     case canopen::od::kModesOfOperationDisplay:
     case canopen::od::kPositionActual:
@@ -343,6 +566,116 @@ bool EmulatedDrive::write_object(std::uint16_t index, std::uint8_t sub, std::uin
   return false;
 }
 
+bool EmulatedDrive::read_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value,
+                                    std::uint8_t& size, std::uint32_t& abort) const {
+  const bool tpdo = index >= 0x1800;
+  const bool mapping = (index & 0x0200) != 0;
+  const PdoParameters& p = (tpdo ? tpdo_ : rpdo_)[index & 0x3];
+  size = 4;
+  if (mapping) {
+    if (sub == 0) {
+      value = p.count;
+      size = 1;
+      return true;
+    }
+    if (sub > 8) {
+      abort = canopen::sdo_abort::kNoSubindex;
+      return false;
+    }
+    value = p.entries[sub - 1];
+    return true;
+  }
+  switch (sub) {
+    case 0: value = 2; size = 1; return true;
+    case 1: value = p.cob_id; return true;
+    case 2: value = p.transmission_type; size = 1; return true;
+    default: abort = canopen::sdo_abort::kNoSubindex; return false;
+  }
+}
+
+bool EmulatedDrive::write_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                                     std::uint32_t& abort) {
+  const bool tpdo = index >= 0x1800;
+  const bool mapping = (index & 0x0200) != 0;
+  PdoParameters& p = (tpdo ? tpdo_ : rpdo_)[index & 0x3];
+  if (!mapping) {
+    switch (sub) {
+      case 0:
+        abort = canopen::sdo_abort::kReadOnly;
+        return false;
+      case 1: {
+        // While valid only bit 31 may change (CiA 301): anything else is refused.
+        if (p.valid() && (value & ~canopen::od::kCobIdNotValid) != p.cob_id) {
+          abort = canopen::sdo_abort::kValueRange;
+          return false;
+        }
+        if ((value & 0x7FF) == 0 || (value & 0x3FFFF800u) != 0) {
+          abort = canopen::sdo_abort::kValueRange;  // 29-bit ids and id 0 are not supported
+          return false;
+        }
+        p.cob_id = value & (canopen::od::kCobIdNotValid | 0x7FF);
+        return true;
+      }
+      case 2: {
+        const bool ok = tpdo ? (value >= 1 && value <= 240) || value == 254 || value == 255
+                             : value <= 240 || value == 254 || value == 255;
+        if (value > 0xFF || !ok) {
+          abort = canopen::sdo_abort::kValueRange;
+          return false;
+        }
+        p.transmission_type = static_cast<std::uint8_t>(value);
+        return true;
+      }
+      default:
+        abort = canopen::sdo_abort::kNoSubindex;
+        return false;
+    }
+  }
+  if (sub > 8) {
+    abort = canopen::sdo_abort::kNoSubindex;
+    return false;
+  }
+  if (p.valid()) {  // mapping changes only while the PDO is not valid
+    abort = canopen::sdo_abort::kUnsupportedAccess;
+    return false;
+  }
+  if (sub == 0) {
+    if (value > 8) {
+      abort = canopen::sdo_abort::kMappingTooLong;
+      return false;
+    }
+    std::uint32_t bits = 0;
+    for (std::uint32_t k = 0; k < value; ++k) {
+      if (p.entries[k] == 0) {  // count over the entries written
+        abort = canopen::sdo_abort::kParameterIncompatible;
+        return false;
+      }
+      bits += p.entries[k] & 0xFF;
+    }
+    if (bits > 64) {
+      abort = canopen::sdo_abort::kMappingTooLong;
+      return false;
+    }
+    p.count = static_cast<std::uint8_t>(value);
+    return true;
+  }
+  if (p.count != 0) {  // entries are written with sub 0 = 0 only
+    abort = canopen::sdo_abort::kUnsupportedAccess;
+    return false;
+  }
+  if (value != 0) {
+    bool is_signed = false;
+    const std::uint8_t bits = mappable_bits(static_cast<std::uint16_t>(value >> 16),
+                                            static_cast<std::uint8_t>(value >> 8), tpdo, is_signed);
+    if (bits == 0 || bits != (value & 0xFF)) {
+      abort = canopen::sdo_abort::kNotMappable;
+      return false;
+    }
+  }
+  p.entries[sub - 1] = value;
+  return true;
+}
+
 void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   ++stats_.sdo_requests;
   SdoMessage resp;
@@ -352,9 +685,12 @@ void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   bool ok = false;
   if (req.command == SdoCommand::kUploadRequest) {
     ok = read_object(req.index, req.subindex, resp.value, resp.size, abort);
+    if (ok && corrupt_written_ && key(req.index, req.subindex) == corrupt_object_)
+      resp.value = corrupt_value_;
     resp.command = SdoCommand::kUploadResponse;
   } else if (req.command == SdoCommand::kDownloadRequest) {
     ok = write_object(req.index, req.subindex, req.value, req.size, abort);
+    if (ok && key(req.index, req.subindex) == corrupt_object_) corrupt_written_ = true;
     resp.command = SdoCommand::kDownloadResponse;
     resp.value = 0;
   }

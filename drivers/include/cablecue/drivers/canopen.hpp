@@ -34,6 +34,17 @@ const char* to_string(NmtState state);
 /// Objects of the drive's dictionary the master uses.
 namespace od {
 inline constexpr std::uint16_t kDeviceType = 0x1000;
+inline constexpr std::uint16_t kDeviceName = 0x1008;  ///< visible string
+inline constexpr std::uint16_t kIdentity = 0x1018;    ///< sub 1 vendor, 2 product, 3 revision, 4 serial
+inline constexpr std::uint16_t kRpdoCommunication = 0x1400;  ///< + n: sub 1 COB-ID, sub 2 type
+inline constexpr std::uint16_t kRpdoMapping = 0x1600;        ///< + n: sub 0 count, sub 1 … 8
+inline constexpr std::uint16_t kTpdoCommunication = 0x1800;
+inline constexpr std::uint16_t kTpdoMapping = 0x1A00;
+inline constexpr std::uint32_t kCobIdNotValid = 0x80000000;  ///< PDO COB-ID bit 31
+/// A mapping entry: index << 16 | subindex << 8 | bit length.
+constexpr std::uint32_t mapping_entry(std::uint16_t index, std::uint8_t sub, std::uint8_t bits) {
+  return (static_cast<std::uint32_t>(index) << 16) | (static_cast<std::uint32_t>(sub) << 8) | bits;
+}
 inline constexpr std::uint16_t kConsumerHeartbeatTime = 0x1016;  ///< sub 1: (node << 16) | ms
 inline constexpr std::uint16_t kProducerHeartbeatTime = 0x1017;  ///< u16 ms
 inline constexpr std::uint16_t kControlword = 0x6040;
@@ -57,10 +68,17 @@ inline constexpr std::uint16_t kHeartbeat = 0x8130;  ///< life guard / heartbeat
 inline constexpr std::uint16_t kRpdoTimeout = 0x8250;
 }  // namespace emcy_code
 
-/// SDO abort codes used here.
+/// SDO abort codes used here (the whole CiA 301 table: sdo_abort_text).
 namespace sdo_abort {
+inline constexpr std::uint32_t kToggleBit = 0x05030000;
 inline constexpr std::uint32_t kTimeout = 0x05040000;
 inline constexpr std::uint32_t kUnknownCommand = 0x05040001;
+inline constexpr std::uint32_t kUnsupportedAccess = 0x06010000;
+inline constexpr std::uint32_t kNotMappable = 0x06040041;
+inline constexpr std::uint32_t kMappingTooLong = 0x06040042;
+inline constexpr std::uint32_t kParameterIncompatible = 0x06040043;
+inline constexpr std::uint32_t kGeneral = 0x08000000;
+inline constexpr std::uint32_t kDeviceState = 0x08000022;
 inline constexpr std::uint32_t kReadOnly = 0x06010002;
 inline constexpr std::uint32_t kWriteOnly = 0x06010001;
 inline constexpr std::uint32_t kNoObject = 0x06020000;
@@ -68,6 +86,9 @@ inline constexpr std::uint32_t kLengthMismatch = 0x06070010;
 inline constexpr std::uint32_t kValueRange = 0x06090030;
 inline constexpr std::uint32_t kNoSubindex = 0x06090011;
 }  // namespace sdo_abort
+
+/// The CiA 301 meaning of an SDO abort code ("unknown abort code" for others). Static text.
+const char* sdo_abort_text(std::uint32_t code);
 
 CanFrame make_nmt(std::uint16_t cob_id, NmtCommand command, std::uint8_t node /* 0 = all */);
 CanFrame make_sync(std::uint16_t cob_id);

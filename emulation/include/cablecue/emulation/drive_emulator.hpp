@@ -7,8 +7,40 @@
 /// applies the torque; the drive converts between SI and the PDO units (counts, counts/s, ‰ of
 /// rated torque, 0.1 N) at its wire, as a real drive's firmware does.
 /// Used by `cablecue-sim` and by the unit tests of the master.
+///
+/// The drive holds a CiA 301 object dictionary as data: PDO communication parameters
+/// (0x1400/0x1800 + n, n = 0 … 3: sub 1 COB-ID, bit 31 = not valid; sub 2 transmission type) and
+/// PDO mappings (0x1600/0x1A00 + n: sub 0 count, sub 1 … 8 = index << 16 | sub << 8 | bit
+/// length), and encodes its TPDOs and decodes its RPDOs from *its own* mapping.
+///
+/// **Factory layout** (the drive as delivered, restored by every power-on and NMT reset, and on
+/// purpose not what config/can.yaml describes):
+///   - TPDO1 (0x1800/0x1A00): COB-ID 0x180 + node, valid, transmission type 1; statusword 0x6041
+///     (16 bit) and position actual 0x6064 (32 bit) only.
+///   - TPDO2 (0x1801/0x1A01): COB-ID 0x280 + node, **not valid**, type 1; velocity actual 0x606C.
+///   - TPDO3/4, RPDO2 … 4: not valid, no mapping.
+///   - RPDO1 (0x1400/0x1600): COB-ID 0x200 + node, valid, type 255; controlword 0x6040 only.
+/// A drive built with `DriveOptions::stored_layout` (and the compatible 4-argument constructor)
+/// instead restores the layout of the given CanSettings, as a drive whose parameters were
+/// stored (0x1010) would.
+///
+/// Mapping is accepted only by the CiA 301 procedure, with the aborts of a real drive:
+///   - a mapping entry or sub 0 written while the PDO is valid, or an entry while sub 0 ≠ 0:
+///     0x06010000 (unsupported access);
+///   - an entry naming an object that does not exist, is not PDO-mappable (in that direction) or
+///     with a bit length other than the object's: 0x06040041;
+///   - sub 0 > 8, or a count whose entries add up to more than 64 bits: 0x06040042;
+///   - sub 0 above the entries written (an entry 0): 0x06040043;
+///   - a COB-ID change while the PDO is valid (anything but setting bit 31): 0x06090030.
+/// Other objects: 0x1000, 0x1008 (device name, string; expedited upload only when ≤ 4 bytes),
+/// 0x1016:1, 0x1017, 0x1018:1 … 4 identity, 0x6060/0x6061, 0x6076 and the mappable process
+/// objects 0x6040, 0x6041, 0x6064, 0x606C, 0x6071, 0x6077 and the load cell (the index and
+/// subindex the configured cable_force field names, default 0x2000:0, i32, in units of that
+/// field's scale: 0.1 N by default).
 
+#include <array>
 #include <cstdint>
+#include <string>
 
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/winch_measurements.hpp"
@@ -43,15 +75,46 @@ struct DriveStatistics {
   std::uint64_t safety_stops = 0;
 };
 
+/// Identity object 0x1018 and device name 0x1008 of an emulated drive.
+struct DriveIdentity {
+  std::uint32_t vendor_id = 0x00000CAB;
+  std::uint32_t product_code = 0x00001802;
+  std::uint32_t revision = 0x00010000;
+  std::uint32_t serial_number = 0;  ///< 0: the node id
+  std::string device_name = "cablecue winch drive";
+};
+
+/// Construction options of an emulated drive.
+struct DriveOptions {
+  DriveIdentity identity;
+  /// nullptr: the factory layout (see the file comment); else the PDO layout of these settings
+  /// is what power-on and NMT reset restore (a pre-commissioned drive). Must outlive the drive.
+  const drivers::CanSettings* stored_layout = nullptr;
+};
+
+/// One PDO's communication and mapping parameters as the drive holds them.
+struct PdoParameters {
+  std::uint32_t cob_id = 0x80000000;   ///< sub 1, bit 31 = not valid
+  std::uint8_t transmission_type = 1;  ///< sub 2
+  std::uint8_t count = 0;              ///< mapping sub 0
+  std::array<std::uint32_t, 8> entries{};
+  bool valid() const { return (cob_id & 0x80000000u) == 0; }
+};
+
 class EmulatedDrive {
  public:
+  static constexpr std::size_t kPdos = 4;  ///< RPDO1 … 4, TPDO1 … 4
   /// Default heartbeat producer time before the master configures 0x1017.
   static constexpr std::uint16_t kDefaultHeartbeatMs = 100;
 
   /// A drive of the winch `winch`: its encoder resolution gives the counts, its rated torque
   /// the ‰ and object 0x6076 (mN m, rounded).
+  /// Compatible constructor: a pre-commissioned drive (DriveOptions::stored_layout = &settings).
   EmulatedDrive(drivers::CanBus& bus, const drivers::CanSettings& settings, std::uint8_t node_id,
                 const WinchParameters& winch);
+  /// A drive with `options` (default: the factory layout, default identity).
+  EmulatedDrive(drivers::CanBus& bus, const drivers::CanSettings& settings, std::uint8_t node_id,
+                const WinchParameters& winch, const DriveOptions& options);
 
   /// Power-on: initialises, sends boot-up, enters pre-operational.
   void power_on(std::int64_t now_ns);
@@ -80,6 +143,12 @@ class EmulatedDrive {
   std::int64_t safety_stop_time_ns() const { return safety_stop_ns_; }
   std::int8_t mode_of_operation() const { return mode_; }
   const DriveStatistics& statistics() const { return stats_; }
+  /// The PDO parameters the drive holds now (n = 0 … 3).
+  const PdoParameters& tpdo(std::size_t n) const { return tpdo_[n]; }
+  const PdoParameters& rpdo(std::size_t n) const { return rpdo_[n]; }
+  const DriveIdentity& identity() const { return options_.identity; }
+  std::uint16_t heartbeat_producer_ms() const { return heartbeat_producer_ms_; }
+  std::uint32_t heartbeat_consumer() const { return heartbeat_consumer_; }
   /// The target torque of the RPDO that last moved the drive into operation enabled, ‰ (what
   /// holds the winch while its brake opens).
   double torque_at_enable_permille() const { return torque_at_enable_permille_; }
@@ -102,11 +171,32 @@ class EmulatedDrive {
   void local_stop() { state_ = drivers::cia402::State::kSwitchOnDisabled; }
   /// A muted heartbeat producer works on but sends no heartbeat.
   void set_heartbeat_muted(bool muted) { heartbeat_muted_ = muted; }
+  /// Object `index`:`sub` can no longer be mapped into a PDO (a vendor's drive that lacks it).
+  void set_not_mappable(std::uint16_t index, std::uint8_t sub) {
+    not_mappable_ = (static_cast<std::uint32_t>(index) << 8) | sub;
+  }
+  /// A write to `index`:`sub` is confirmed but `stored` is kept instead (read-back mismatch).
+  void set_write_corruption(std::uint16_t index, std::uint8_t sub, std::uint32_t stored) {
+    corrupt_object_ = (static_cast<std::uint32_t>(index) << 8) | sub;
+    corrupt_value_ = stored;
+    corrupt_written_ = false;
+  }
   /// Drive fault: fault reaction → fault, EMCY with `error_code`.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns);
 
  private:
   void reset_application();
+  void restore_layout();
+  bool read_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value,
+                       std::uint8_t& size, std::uint32_t& abort) const;
+  bool write_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                        std::uint32_t& abort);
+  /// Bit length of the mappable object `index`:`sub` (0: not mappable) for a TPDO or an RPDO.
+  std::uint8_t mappable_bits(std::uint16_t index, std::uint8_t sub, bool tpdo,
+                             bool& is_signed) const;
+  /// Raw value of a TPDO-mappable object.
+  std::int64_t object_raw(std::uint16_t index, std::uint8_t sub) const;
+  void encode_tpdo(const PdoParameters& p, drivers::CanFrame& frame) const;
   void send(const drivers::CanFrame& frame);
   void send_emcy(std::uint16_t code, std::uint8_t error_register);
   void safety_quick_stop(SafetyStop why, std::uint16_t emcy_code, std::int64_t now_ns);
@@ -119,6 +209,18 @@ class EmulatedDrive {
   drivers::CanBus& bus_;
   const drivers::CanSettings& settings_;
   std::uint8_t node_id_;
+  DriveOptions options_;
+  std::array<PdoParameters, kPdos> tpdo_{};
+  std::array<PdoParameters, kPdos> rpdo_{};
+  std::uint16_t load_cell_index_ = 0x2000;
+  std::uint8_t load_cell_sub_ = 0;
+  std::uint8_t load_cell_bits_ = 32;
+  double load_cell_scale_ = 0.1;  ///< N per count
+  std::uint32_t not_mappable_ = 0xFFFFFFFF;
+  std::uint32_t corrupt_object_ = 0xFFFFFFFF;
+  std::uint32_t corrupt_value_ = 0;
+  bool corrupt_written_ = false;  ///< the corrupted object was written since
+  std::uint32_t sync_count_ = 0;
   double angle_per_count_;  ///< rad
   double rated_torque_;     ///< N m
   std::uint32_t rated_torque_mNm_;
