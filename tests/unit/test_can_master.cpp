@@ -28,9 +28,12 @@ using emulation::SafetyStop;
 constexpr std::int64_t kMs = 1'000'000;
 constexpr std::int64_t kCycle = 50 * kMs;
 
+/// The master and eight emulated drives that start with their factory PDO layout (not the one
+/// of can.yaml): every test proves that start_up() configures them.
 class MasterRig {
  public:
-  explicit MasterRig(const CanSettings& s = CanSettings{})
+  explicit MasterRig(const CanSettings& s = CanSettings{},
+                     const emulation::DriveOptions& options = emulation::DriveOptions{})
       : settings(s),
         master_bus(net.add_endpoint()),
         injector(net.add_endpoint()),
@@ -38,7 +41,8 @@ class MasterRig {
     net.set_delay_ns(100'000);
     for (std::uint8_t id : settings.node_ids) {
       FakeCanBus& bus = net.add_endpoint();
-      drives.push_back(std::make_unique<EmulatedDrive>(bus, settings, id, WinchParameters{}));
+      drives.push_back(
+          std::make_unique<EmulatedDrive>(bus, settings, id, WinchParameters{}, options));
       EmulatedDrive* d = drives.back().get();
       const int cable = static_cast<int>(drives.size()) - 1;
       bus.set_handler([this, d, cable](const CanFrame& f) {
@@ -100,7 +104,11 @@ TEST(CanopenMaster, StartUpConfiguresEveryDrive) {
     EXPECT_EQ(rig.drives[i]->nmt(), canopen::NmtState::kOperational);
     EXPECT_EQ(rig.master.node(i).rated_torque_mNm, 150000u);
     EXPECT_TRUE(rig.master.node(i).boot_up_seen);
-    EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 5u);
+    // Identity 4; TPDO1 (valid at the factory, 3 entries) 15; TPDO2 (not valid, 2 entries)
+    // 12; RPDO1 (valid, 2 entries) 13; TPDO3/4, RPDO2 … 4 read 5; heartbeats, mode, display
+    // and rated torque 8.
+    EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 57u);
+    EXPECT_EQ(rig.drives[i]->statistics().sdo_aborts, 0u);
   }
 }
 

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -69,6 +70,14 @@ struct ImuSettings {
   ImuSettings();
 };
 
+/// Expected identity (0x1018) of every winch drive, config key `can.identity`; an absent value
+/// is not checked.
+struct IdentityExpectation {
+  std::optional<std::uint32_t> vendor_id;     ///< 0x1018:1
+  std::optional<std::uint32_t> product_code;  ///< 0x1018:2
+  std::optional<std::uint32_t> revision;      ///< 0x1018:3
+};
+
 /// The whole CAN / CANopen configuration.
 struct CanSettings {
   CanBackend backend = CanBackend::kSocketCan;
@@ -91,6 +100,7 @@ struct CanSettings {
   PdoLayout tpdo2;  ///< drive → master: velocity, cable force
   PdoLayout rpdo1;  ///< master → drive: controlword, target torque (event-driven)
   ImuSettings imu;
+  IdentityExpectation identity;
 
   std::int8_t operation_mode = 10;            ///< 0x6060: cyclic synchronous torque
   std::uint16_t heartbeat_producer_ms = 100;  ///< 0x1017 of drives, and the master's period

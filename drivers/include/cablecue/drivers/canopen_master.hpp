@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "cablecue/drivers/can_bus.hpp"
@@ -64,6 +65,8 @@ struct NodeStatus {
   std::uint64_t missing_tpdo2 = 0;
   std::uint64_t late_tpdos = 0;        ///< arrived after their window
   std::uint32_t rated_torque_mNm = 0;  ///< read from 0x6076 at start-up
+  /// 0x1018:1 … 4 as read at start-up: vendor id, product code, revision, serial number.
+  std::array<std::uint32_t, 4> identity{};
   cia402::Target target = cia402::Target::kDisabled;
   bool fault_reset_requested = false;
   std::uint16_t last_controlword = 0;
@@ -118,6 +121,8 @@ enum class StartUpStatus : std::uint8_t {
   kSdoFailed,       ///< a configuration SDO failed (see sdo/abort_code)
   kModeMismatch,    ///< 0x6061 does not show the configured mode
   kNotOperational,  ///< a drive did not report operational after NMT start
+  kIdentityMismatch,  ///< 0x1018:sub differs from can.identity (expected / got)
+  kVerifyFailed,      ///< an object read back differs from what was written (expected / got)
 };
 const char* to_string(StartUpStatus status);
 
@@ -125,9 +130,17 @@ struct StartUpResult {
   StartUpStatus status = StartUpStatus::kOk;
   std::uint8_t node_id = 0;  ///< failing node
   std::uint16_t index = 0;   ///< failing object
+  std::uint8_t subindex = 0;
+  bool write = false;  ///< kSdoFailed: the failing transfer was a write (else a read)
   SdoStatus sdo = SdoStatus::kOk;
   std::uint32_t abort_code = 0;
+  std::uint32_t expected = 0;  ///< kIdentityMismatch, kVerifyFailed, kModeMismatch
+  std::uint32_t got = 0;
 };
+
+/// One line for the log (not real-time), e.g. "node 3: SDO write 0x1A00:01 aborted 0x06040041
+/// (object cannot be mapped to the PDO)"; "ok" for success.
+std::string describe(const StartUpResult& result);
 
 /// The master. `settings` must have passed `validate`.
 class CanopenMaster {
@@ -135,8 +148,12 @@ class CanopenMaster {
   CanopenMaster(CanBus& bus, const CanSettings& settings);
 
   // --- start-up (blocking) ---
-  /// Resets the nodes (if configured), waits for boot-up, configures mode 10 and heartbeat times
-  /// over SDO, reads the rated torque, starts the nodes and waits for them to be operational.
+  /// Resets the nodes (if configured), waits for boot-up, then per drive: reads and checks the
+  /// identity 0x1018 against `can.identity`, configures TPDO1, TPDO2 and RPDO1 by the CiA 301
+  /// procedure (COB-ID bit 31 set, sub 0 = 0, entries, count, COB-ID valid; transmission type 1
+  /// for the TPDOs, 255 for the RPDO; TPDO3/4 and RPDO2 … 4 disabled), the heartbeat producer
+  /// and consumer and the mode of operation, reading back and comparing everything written;
+  /// reads the rated torque; starts the nodes and waits for them to be operational.
   StartUpResult start_up();
   SdoStatus sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
                       std::uint32_t value, std::uint8_t size, std::uint32_t* abort_code = nullptr);
@@ -202,6 +219,7 @@ class CanopenMaster {
                          canopen::SdoMessage& response, std::uint32_t* abort_code);
   bool wait_for(std::int64_t deadline_ns, bool (CanopenMaster::*done)() const);
   bool all_booted() const;
+  bool configure_drive(NodeStatus& node, StartUpResult& result);
   bool all_operational() const;
   int index_of(std::uint8_t node) const;
 
