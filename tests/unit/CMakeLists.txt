@@ -26,6 +26,7 @@ cablecue_add_test(test_can_master unit
   SOURCES test_can_master.cpp ../support/allocation_counter.cpp LIBS cablecue_emulation)
 cablecue_add_test(test_drive_emulator unit SOURCES test_drive_emulator.cpp
   LIBS cablecue_emulation cablecue_plant)
+cablecue_add_test(test_drive_od unit SOURCES test_drive_od.cpp LIBS cablecue_emulation)
 cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_winch_drives unit SOURCES test_winch_drives.cpp
   LIBS cablecue_winch_drives cablecue_emulation)

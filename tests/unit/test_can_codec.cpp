@@ -297,5 +297,17 @@ TEST(CanBusErrors, PersistentSendFailuresMeanDown) {
   EXPECT_EQ(stats.consecutive_send_failures, 0u);
 }
 
+TEST(CanCodec, SdoAbortCodesAreNamedByTheirCiA301Meaning) {
+  EXPECT_STREQ(canopen::sdo_abort_text(0x06040041), "object cannot be mapped to the PDO");
+  EXPECT_STREQ(canopen::sdo_abort_text(0x06020000),
+               "object does not exist in the object dictionary");
+  EXPECT_STREQ(canopen::sdo_abort_text(0x06010002), "attempt to write a read-only object");
+  EXPECT_STREQ(canopen::sdo_abort_text(0x05040000), "SDO protocol timed out");
+  EXPECT_STREQ(canopen::sdo_abort_text(0x08000022),
+               "data cannot be transferred or stored to the application because of the present "
+               "device state");
+  EXPECT_STREQ(canopen::sdo_abort_text(0x12345678), "unknown abort code");
+}
+
 }  // namespace
 }  // namespace cablecue::drivers

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <string>
 #include <cstdlib>
 #include <limits>
 #include <memory>
@@ -110,6 +112,140 @@ TEST(CanopenMaster, StartUpConfiguresEveryDrive) {
     EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 57u);
     EXPECT_EQ(rig.drives[i]->statistics().sdo_aborts, 0u);
   }
+}
+
+TEST(CanopenMaster, FactoryLayoutDrivesAreConfiguredAndTheirTpdosCarryWhatCanYamlSays) {
+  MasterRig rig;
+  EXPECT_EQ(rig.drives[0]->tpdo(0).count, 2u);  // the factory layout
+  EXPECT_FALSE(rig.drives[0]->tpdo(1).valid());
+  ASSERT_EQ(rig.master.start_up().status, StartUpStatus::kOk);
+  for (std::size_t i = 0; i < 8; ++i) {
+    const EmulatedDrive& d = *rig.drives[i];
+    const std::uint8_t id = d.node_id();
+    EXPECT_EQ(d.tpdo(0).cob_id, rig.settings.tpdo1.cob_id(id));
+    EXPECT_EQ(d.tpdo(0).count, rig.settings.tpdo1.fields.size());
+    EXPECT_EQ(d.tpdo(1).cob_id, rig.settings.tpdo2.cob_id(id));
+    EXPECT_EQ(d.tpdo(1).entries[1], canopen::od::mapping_entry(0x2000, 0, 32));
+    EXPECT_EQ(d.rpdo(0).count, rig.settings.rpdo1.fields.size());
+    EXPECT_EQ(d.rpdo(0).transmission_type, 255);
+    EXPECT_EQ(d.tpdo(1).transmission_type, 1);
+    EXPECT_EQ(d.heartbeat_producer_ms(), rig.settings.heartbeat_producer_ms);
+    EXPECT_EQ(rig.master.node(i).identity[0], emulation::DriveIdentity{}.vendor_id);
+    EXPECT_EQ(rig.master.node(i).identity[3], id);
+  }
+  rig.cycle(rig.zeros);
+  const CollectResult r = rig.cycle(rig.zeros);
+  EXPECT_TRUE(r.complete);
+  for (std::size_t i = 0; i < 8; ++i) {
+    const DriveFeedback& fb = rig.master.feedback(i);
+    const double id = rig.drives[i]->node_id();
+    EXPECT_TRUE(fb.tpdo1_fresh && fb.tpdo2_fresh);
+    EXPECT_DOUBLE_EQ(fb.velocity_counts_s, -10.0 * id);  // TPDO2, not valid at the factory
+    EXPECT_NEAR(fb.cable_force_N, rig.force_N + id, 0.05);  // load cell, 0.1 N
+    EXPECT_EQ(fb.state, cia402::State::kSwitchOnDisabled);
+  }
+  EXPECT_EQ(rig.master.fault_mask(), 0u);
+}
+
+TEST(CanopenMaster, ADriveThatRefusesAMappingEntryFailsStartUpNamingNodeObjectAndAbort) {
+  MasterRig rig;
+  rig.drives[2]->set_not_mappable(0x2000, 0);
+  const StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kSdoFailed);
+  EXPECT_EQ(r.node_id, 3);
+  EXPECT_EQ(r.index, 0x1A01);
+  EXPECT_EQ(r.subindex, 2);
+  EXPECT_TRUE(r.write);
+  EXPECT_EQ(r.sdo, SdoStatus::kAborted);
+  EXPECT_EQ(r.abort_code, canopen::sdo_abort::kNotMappable);
+  EXPECT_EQ(describe(r),
+            "node 3: SDO write 0x1A01:02 aborted 0x06040041 (object cannot be mapped to the PDO)");
+  EXPECT_NE(rig.drives[2]->nmt(), canopen::NmtState::kOperational);
+}
+
+TEST(CanopenMaster, IdentityMismatchFailsStartUpNamingNodeObjectExpectedAndGot) {
+  const emulation::DriveIdentity factory;
+  CanSettings s;
+  s.identity.vendor_id = factory.vendor_id;
+  s.identity.product_code = factory.product_code;
+  s.identity.revision = factory.revision;
+  {
+    MasterRig rig(s);
+    EXPECT_EQ(rig.master.start_up().status, StartUpStatus::kOk);
+  }
+  s.identity.revision = 0x00020000;
+  MasterRig rig(s);
+  const StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kIdentityMismatch);
+  EXPECT_EQ(r.node_id, 1);
+  EXPECT_EQ(r.index, 0x1018);
+  EXPECT_EQ(r.subindex, 3);
+  EXPECT_EQ(r.expected, 0x00020000u);
+  EXPECT_EQ(r.got, factory.revision);
+  EXPECT_EQ(describe(r), "node 1: identity 0x1018:03 (revision) expected 0x00020000, got 0x00010000");
+  // Nothing was configured on the wrong drive.
+  EXPECT_EQ(rig.drives[0]->tpdo(0).count, 2u);
+  EXPECT_EQ(rig.drives[0]->nmt(), canopen::NmtState::kPreOperational);
+}
+
+TEST(CanopenMaster, ReadBackMismatchFailsStartUpNamingNodeObjectExpectedAndGot) {
+  MasterRig rig;
+  rig.drives[4]->set_write_corruption(canopen::od::kProducerHeartbeatTime, 0, 99);
+  StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kVerifyFailed);
+  EXPECT_EQ(r.node_id, 5);
+  EXPECT_EQ(r.index, 0x1017);
+  EXPECT_EQ(r.subindex, 0);
+  EXPECT_EQ(r.expected, rig.settings.heartbeat_producer_ms);
+  EXPECT_EQ(r.got, 99u);
+  EXPECT_EQ(describe(r), "node 5: 0x1017:00 read back 0x00000063, written 0x00000064");
+  // A mapping entry as well.
+  MasterRig rig2;
+  rig2.drives[7]->set_write_corruption(0x1A00, 3, canopen::od::mapping_entry(0x6077, 0, 8));
+  r = rig2.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kVerifyFailed);
+  EXPECT_EQ(r.node_id, 8);
+  EXPECT_EQ(r.index, 0x1A00);
+  EXPECT_EQ(r.subindex, 3);
+  EXPECT_EQ(r.expected, 0x60770010u);
+  EXPECT_EQ(r.got, 0x60770008u);
+}
+
+TEST(CanopenMaster, ARebootedDriveNeedsTheConfigurationAgain) {
+  MasterRig rig;
+  rig.start_and_enable();
+  rig.master.send_nmt(canopen::NmtCommand::kResetNode, 4);
+  rig.net.advance_to(rig.net.now_ns() + 5 * kMs);
+  EXPECT_FALSE(rig.drives[3]->tpdo(1).valid());  // factory layout again
+  EXPECT_EQ(rig.drives[3]->tpdo(0).count, 2u);
+  for (int k = 0; k < 4; ++k) rig.cycle(rig.zeros);
+  EXPECT_TRUE(rig.master.node(3).rebooted);
+  EXPECT_TRUE(rig.master.any_rebooted());
+  EXPECT_NE(rig.master.fault_mask() & (1u << 3), 0u);
+  EXPECT_FALSE(rig.master.feedback(3).tpdo2_fresh);
+  rig.master.request_disable();
+  for (int k = 0; k < 4; ++k) rig.cycle(rig.zeros);
+  ASSERT_EQ(rig.master.start_up().status, StartUpStatus::kOk);
+  EXPECT_TRUE(rig.drives[3]->tpdo(1).valid());
+  EXPECT_EQ(rig.drives[3]->tpdo(0).count, 3u);
+  EXPECT_FALSE(rig.master.any_rebooted());
+  rig.cycle(rig.zeros);
+  EXPECT_TRUE(rig.cycle(rig.zeros).complete);
+  EXPECT_EQ(rig.master.fault_mask(), 0u);
+}
+
+TEST(CanopenMaster, StartUpDurationOfEightFactoryDrivesIsPrinted) {
+  MasterRig rig;
+  const std::int64_t t0 = rig.net.now_ns();
+  ASSERT_EQ(rig.master.start_up().status, StartUpStatus::kOk);
+  const double ms = static_cast<double>(rig.net.now_ns() - t0) * 1e-6;
+  std::uint64_t sdos = 0;
+  for (const auto& d : rig.drives) sdos += d->statistics().sdo_requests;
+  std::printf("start-up of 8 factory-layout drives on the fake bus (0.1 ms latency): %.1f ms "
+              "simulated, %llu SDO transfers\n",
+              ms, static_cast<unsigned long long>(sdos));
+  RecordProperty("start_up_ms", std::to_string(ms));
+  EXPECT_GT(ms, 0.0);
 }
 
 TEST(CanopenMaster, EnablesWithPreloadedZeroTorqueRunsAndDisables) {

@@ -1,0 +1,203 @@
+// The emulated drive's CiA 301 object dictionary: its factory PDO layout (not can.yaml's), the
+// mapping procedure it accepts and the aborts it gives for everything else, identity, and the
+// factory layout restored by an NMT reset. The master serves as the SDO client.
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "cablecue/drivers/canopen_master.hpp"
+#include "cablecue/emulation/drive_emulator.hpp"
+#include "cablecue/emulation/fake_can_bus.hpp"
+#include "cablecue/model/winch.hpp"
+
+namespace cablecue::emulation {
+namespace {
+
+using drivers::CanFrame;
+using drivers::CanopenMaster;
+using drivers::CanSettings;
+using drivers::SdoStatus;
+namespace od = drivers::canopen::od;
+namespace sdo_abort = drivers::canopen::sdo_abort;
+using od::mapping_entry;
+
+constexpr std::uint8_t kNode = 1;
+
+class DriveRig {
+ public:
+  explicit DriveRig(const DriveOptions& options = DriveOptions{}) : master(master_bus, settings()) {
+    FakeCanBus& bus = net.add_endpoint();
+    drive = std::make_unique<EmulatedDrive>(bus, settings(), kNode, WinchParameters{}, options);
+    bus.set_handler([this](const CanFrame& f) { drive->handle(f, net.now_ns()); });
+    net.add_ticker([this](std::int64_t t) { drive->update(t); });
+    drive->power_on(0);
+  }
+  static const CanSettings& settings() {
+    static const CanSettings s = [] {
+      CanSettings c;
+      c.node_ids = {kNode};
+      return c;
+    }();
+    return s;
+  }
+  /// Writes and returns the abort code (0: accepted).
+  std::uint32_t write(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                      std::uint8_t size) {
+    std::uint32_t abort = 0;
+    const SdoStatus s = master.sdo_write(kNode, index, sub, value, size, &abort);
+    EXPECT_TRUE(s == SdoStatus::kOk || s == SdoStatus::kAborted) << drivers::to_string(s);
+    return s == SdoStatus::kOk ? 0u : abort;
+  }
+  std::uint32_t read(std::uint16_t index, std::uint8_t sub) {
+    std::uint32_t value = 0;
+    EXPECT_EQ(master.sdo_read(kNode, index, sub, value), SdoStatus::kOk)
+        << std::hex << index << ":" << int(sub);
+    return value;
+  }
+
+  FakeCanNetwork net{256};
+  FakeCanBus& master_bus = net.add_endpoint();
+  CanopenMaster master;
+  std::unique_ptr<EmulatedDrive> drive;
+};
+
+TEST(EmulatedDriveOd, FactoryLayoutDiffersFromCanYaml) {
+  DriveRig rig;
+  const CanSettings& s = DriveRig::settings();
+  // TPDO1: statusword and position only, valid.
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 1), 0x181u);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 2), 1u);
+  EXPECT_EQ(rig.read(od::kTpdoMapping, 0), 2u);
+  EXPECT_NE(rig.read(od::kTpdoMapping, 0), s.tpdo1.fields.size());
+  EXPECT_EQ(rig.read(od::kTpdoMapping, 1), mapping_entry(od::kStatusword, 0, 16));
+  EXPECT_EQ(rig.read(od::kTpdoMapping, 2), mapping_entry(od::kPositionActual, 0, 32));
+  // TPDO2 not valid; RPDO1 controlword only.
+  EXPECT_EQ(rig.read(od::kTpdoCommunication + 1, 1), od::kCobIdNotValid | 0x281u);
+  EXPECT_EQ(rig.read(od::kRpdoCommunication, 1), 0x201u);
+  EXPECT_EQ(rig.read(od::kRpdoCommunication, 2), 255u);
+  EXPECT_EQ(rig.read(od::kRpdoMapping, 0), 1u);
+  EXPECT_NE(rig.read(od::kRpdoMapping, 0), s.rpdo1.fields.size());
+  EXPECT_EQ(rig.read(od::kRpdoMapping, 1), mapping_entry(od::kControlword, 0, 16));
+  EXPECT_TRUE(rig.read(od::kTpdoCommunication + 2, 1) & od::kCobIdNotValid);
+  EXPECT_TRUE(rig.read(od::kRpdoCommunication + 3, 1) & od::kCobIdNotValid);
+}
+
+TEST(EmulatedDriveOd, CompatibleConstructorRestoresTheStoredCanYamlLayout) {
+  FakeCanNetwork net{16};
+  const CanSettings& s = DriveRig::settings();
+  EmulatedDrive d(net.add_endpoint(), s, kNode, WinchParameters{});
+  d.power_on(0);
+  EXPECT_EQ(d.tpdo(0).count, s.tpdo1.fields.size());
+  EXPECT_EQ(d.tpdo(1).count, s.tpdo2.fields.size());
+  EXPECT_TRUE(d.tpdo(1).valid());
+  EXPECT_EQ(d.rpdo(0).count, s.rpdo1.fields.size());
+  EXPECT_EQ(d.tpdo(1).entries[1], mapping_entry(0x2000, 0, 32));
+}
+
+TEST(EmulatedDriveOd, MappingWrittenWhileThePdoIsValidIsRefused) {
+  DriveRig rig;
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 0, 0, 1), sdo_abort::kUnsupportedAccess);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 3, mapping_entry(od::kTorqueActual, 0, 16), 4),
+            sdo_abort::kUnsupportedAccess);
+  EXPECT_EQ(rig.write(od::kRpdoMapping, 0, 0, 1), sdo_abort::kUnsupportedAccess);
+  EXPECT_EQ(rig.read(od::kTpdoMapping, 0), 2u);  // unchanged
+  // An entry while sub 0 is not 0, even with the PDO not valid.
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 1, od::kCobIdNotValid | 0x181, 4), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 3, mapping_entry(od::kTorqueActual, 0, 16), 4),
+            sdo_abort::kUnsupportedAccess);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 0, 0, 1), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 3, mapping_entry(od::kTorqueActual, 0, 16), 4), 0u);
+}
+
+TEST(EmulatedDriveOd, ObjectsThatDoNotExistOrAreNotMappableAreRefused) {
+  DriveRig rig;
+  ASSERT_EQ(rig.write(od::kTpdoCommunication, 1, od::kCobIdNotValid | 0x181, 4), 0u);
+  ASSERT_EQ(rig.write(od::kTpdoMapping, 0, 0, 1), 0u);
+  // Not mappable, does not exist, the wrong length, the wrong direction.
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 1, mapping_entry(od::kModesOfOperation, 0, 8), 4),
+            sdo_abort::kNotMappable);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 1, mapping_entry(0x5555, 0, 16), 4),
+            sdo_abort::kNotMappable);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 1, mapping_entry(od::kStatusword, 0, 32), 4),
+            sdo_abort::kNotMappable);
+  ASSERT_EQ(rig.write(od::kRpdoCommunication, 1, od::kCobIdNotValid | 0x201, 4), 0u);
+  ASSERT_EQ(rig.write(od::kRpdoMapping, 0, 0, 1), 0u);
+  EXPECT_EQ(rig.write(od::kRpdoMapping, 1, mapping_entry(od::kStatusword, 0, 16), 4),
+            sdo_abort::kNotMappable);
+  EXPECT_EQ(rig.write(od::kRpdoMapping, 2, mapping_entry(od::kTargetTorque, 0, 16), 4), 0u);
+  // A drive whose load cell cannot be mapped (the hook of the master tests).
+  rig.drive->set_not_mappable(0x2000, 0);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 1, mapping_entry(0x2000, 0, 32), 4),
+            sdo_abort::kNotMappable);
+}
+
+TEST(EmulatedDriveOd, MoreThan64BitsOrACountOverTheEntriesWrittenIsRefused) {
+  DriveRig rig;
+  ASSERT_EQ(rig.write(od::kTpdoCommunication, 1, od::kCobIdNotValid | 0x181, 4), 0u);
+  ASSERT_EQ(rig.write(od::kTpdoMapping, 0, 0, 1), 0u);
+  for (std::uint8_t k = 1; k <= 3; ++k)
+    ASSERT_EQ(rig.write(od::kTpdoMapping, k, mapping_entry(od::kPositionActual, 0, 32), 4), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 0, 3, 1), sdo_abort::kMappingTooLong);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 0, 9, 1), sdo_abort::kMappingTooLong);
+  EXPECT_EQ(rig.write(od::kTpdoMapping, 0, 2, 1), 0u);
+  // TPDO3 has no entries: a count of 2 after writing one is refused.
+  ASSERT_EQ(rig.write(od::kTpdoMapping + 2, 1, mapping_entry(od::kStatusword, 0, 16), 4), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoMapping + 2, 0, 2, 1), sdo_abort::kParameterIncompatible);
+  EXPECT_EQ(rig.write(od::kTpdoMapping + 2, 0, 1, 1), 0u);
+}
+
+TEST(EmulatedDriveOd, CobIdChangedWhileValidIsRefused) {
+  DriveRig rig;
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 1, 0x185, 4), sdo_abort::kValueRange);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 1), 0x181u);
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 1, od::kCobIdNotValid | 0x181, 4), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 1, od::kCobIdNotValid | 0x185, 4), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 1, 0x185, 4), 0u);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 1), 0x185u);
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 2, 0, 1), sdo_abort::kValueRange);  // acyclic TPDO
+}
+
+TEST(EmulatedDriveOd, NmtResetRestoresTheFactoryLayout) {
+  DriveRig rig;
+  ASSERT_EQ(rig.write(od::kTpdoCommunication + 1, 2, 1, 1), 0u);
+  ASSERT_EQ(rig.write(od::kTpdoMapping + 1, 0, 0, 1), 0u);
+  ASSERT_EQ(rig.write(od::kTpdoMapping + 1, 1, mapping_entry(od::kTorqueActual, 0, 16), 4), 0u);
+  ASSERT_EQ(rig.write(od::kTpdoMapping + 1, 0, 1, 1), 0u);
+  ASSERT_EQ(rig.write(od::kTpdoCommunication + 1, 1, 0x281, 4), 0u);
+  ASSERT_EQ(rig.write(od::kProducerHeartbeatTime, 0, 20, 2), 0u);
+  EXPECT_TRUE(rig.drive->tpdo(1).valid());
+  rig.master.send_nmt(drivers::canopen::NmtCommand::kResetNode, kNode);
+  rig.net.advance_to(rig.net.now_ns() + 5'000'000);
+  EXPECT_FALSE(rig.drive->tpdo(1).valid());
+  EXPECT_EQ(rig.read(od::kTpdoMapping + 1, 1), mapping_entry(od::kVelocityActual, 0, 32));
+  EXPECT_EQ(rig.read(od::kTpdoMapping, 0), 2u);
+  EXPECT_EQ(rig.read(od::kProducerHeartbeatTime, 0), EmulatedDrive::kDefaultHeartbeatMs);
+}
+
+TEST(EmulatedDriveOd, IdentityIsSetByTheConstructor) {
+  DriveOptions o;
+  o.identity.vendor_id = 0x12345678;
+  o.identity.product_code = 42;
+  o.identity.revision = 0x00020003;
+  o.identity.device_name = "W1";
+  DriveRig rig(o);
+  EXPECT_EQ(rig.read(od::kIdentity, 0), 4u);
+  EXPECT_EQ(rig.read(od::kIdentity, 1), 0x12345678u);
+  EXPECT_EQ(rig.read(od::kIdentity, 2), 42u);
+  EXPECT_EQ(rig.read(od::kIdentity, 3), 0x00020003u);
+  EXPECT_EQ(rig.read(od::kIdentity, 4), kNode);  // serial 0: the node id
+  EXPECT_EQ(rig.read(od::kDeviceName, 0), 0x3157u);  // "W1"
+  EXPECT_EQ(rig.read(od::kDeviceType, 0), 0x00020192u);
+  EXPECT_EQ(rig.write(od::kIdentity, 1, 1, 4), sdo_abort::kReadOnly);
+}
+
+TEST(EmulatedDriveOd, ReadBackCorruptionHookReportsAnotherValueAfterTheWrite) {
+  DriveRig rig;
+  rig.drive->set_write_corruption(od::kProducerHeartbeatTime, 0, 99);
+  EXPECT_EQ(rig.read(od::kProducerHeartbeatTime, 0), EmulatedDrive::kDefaultHeartbeatMs);
+  ASSERT_EQ(rig.write(od::kProducerHeartbeatTime, 0, 100, 2), 0u);
+  EXPECT_EQ(rig.read(od::kProducerHeartbeatTime, 0), 99u);
+}
+
+}  // namespace
+}  // namespace cablecue::emulation
