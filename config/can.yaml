@@ -60,6 +60,10 @@ can:
     accel_range: 30.0  # m/s², a larger |component| is out of range
     gyro_range: 3.0    # rad/s
 
+  # Expected identity (0x1018:1 … 3) every drive must report; 0 = not checked. A mismatch fails
+  # start-up naming node, object, expected and got.
+  identity: {vendor_id: 0, product_code: 0, revision: 0}
+
   operation_mode: 10             # 0x6060: cyclic synchronous torque
   heartbeat_producer_ms: 100     # 0x1017 of the drives, and the master's period
   heartbeat_consumer_ms: 350     # timeout: master watching drives, drives the master (2 lost + 50 ms)

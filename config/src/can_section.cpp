@@ -187,6 +187,18 @@ void read_can_section(MapReader& r, CanSettings& s) {
     imu.optional("gyro_range", s.imu.gyro_range, RealRange::positive());
   }
 
+  {
+    // Expected identity of every drive (0x1018:1 … 3); 0 (the default) = not checked.
+    MapReader identity = r.map("identity", Presence::kOptional);
+    const auto expect = [&identity](std::string_view key, std::optional<std::uint32_t>& out) {
+      std::uint32_t v = out.value_or(0);
+      if (identity.optional(key, v, IntRange{0, 0xFFFFFFFFu}))
+        out = v == 0 ? std::nullopt : std::optional<std::uint32_t>(v);
+    };
+    expect("vendor_id", s.identity.vendor_id);
+    expect("product_code", s.identity.product_code);
+    expect("revision", s.identity.revision);
+  }
   r.optional("operation_mode", s.operation_mode);
   r.optional("heartbeat_producer_ms", s.heartbeat_producer_ms, IntRange::at_least(1));
   r.optional("heartbeat_consumer_ms", s.heartbeat_consumer_ms, IntRange::at_least(1));

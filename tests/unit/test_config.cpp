@@ -93,6 +93,25 @@ class ConfigTest : public ::testing::Test {
   fs::path dir_;
 };
 
+TEST_F(ConfigTest, CanIdentityKeysAreOptionalAndChecked) {
+  const auto ok = load("can:\n  identity: {vendor_id: 0x9A, revision: 0x00010000}\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  EXPECT_EQ(ok.value().can.identity.vendor_id, std::optional<std::uint32_t>(0x9A));
+  EXPECT_FALSE(ok.value().can.identity.product_code.has_value());
+  EXPECT_EQ(ok.value().can.identity.revision, std::optional<std::uint32_t>(0x00010000));
+  const auto none = load("");
+  ASSERT_TRUE(none.ok()) << none.error_text();
+  EXPECT_FALSE(none.value().can.identity.vendor_id.has_value());
+  const auto zero = load("can:\n  identity: {vendor_id: 0}\n");  // 0 = not checked
+  ASSERT_TRUE(zero.ok()) << zero.error_text();
+  EXPECT_FALSE(zero.value().can.identity.vendor_id.has_value());
+  EXPECT_EQ(only_error(load("can:\n  identity: {vendor_id: -1}\n")),
+            at("controller.yaml") +
+                ":2:25: can.identity.vendor_id: expected an integer in [0, 4294967295], got -1");
+  EXPECT_EQ(only_error(load("can:\n  identity:\n    product: 3\n")),
+            at("controller.yaml") + ":3:5: can.identity.product: unknown key");
+}
+
 TEST_F(ConfigTest, UnknownKeyIsAnErrorWithSuggestion) {
   const auto r = load("controller:\n  horizn: 40\n");
   EXPECT_EQ(only_error(r),
@@ -509,6 +528,9 @@ void expect_pdo_equal(const drivers::PdoLayout& a, const drivers::PdoLayout& b) 
 }
 
 void expect_can_equal(const drivers::CanSettings& a, const drivers::CanSettings& b) {
+  EXPECT_EQ(a.identity.vendor_id, b.identity.vendor_id);
+  EXPECT_EQ(a.identity.product_code, b.identity.product_code);
+  EXPECT_EQ(a.identity.revision, b.identity.revision);
   EXPECT_EQ(a.backend, b.backend);
   EXPECT_EQ(a.interface, b.interface);
   EXPECT_EQ(a.unix_link_path, b.unix_link_path);
