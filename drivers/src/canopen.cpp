@@ -86,14 +86,22 @@ CanFrame make_sdo(std::uint32_t cob_id, const SdoMessage& msg) {
     case SdoCommand::kUnsupported:
       f.data[0] = 0xE0;
       break;
+    case SdoCommand::kUploadSegmented:
+      f.data[0] = 0x41;
+      break;
   }
   put_le(f.data, 1, msg.index, 2);
   f.data[3] = msg.subindex;
   const bool carries_value = msg.command == SdoCommand::kDownloadRequest ||
                              msg.command == SdoCommand::kUploadResponse ||
-                             msg.command == SdoCommand::kAbort;
+                             msg.command == SdoCommand::kAbort ||
+                             msg.command == SdoCommand::kUploadSegmented;
   if (carries_value)
-    put_le(f.data, 4, msg.value, msg.command == SdoCommand::kAbort || size == 0 ? 4 : size);
+    put_le(f.data, 4, msg.value,
+           msg.command == SdoCommand::kAbort || msg.command == SdoCommand::kUploadSegmented ||
+                   size == 0
+               ? 4
+               : size);
   return f;
 }
 
@@ -114,7 +122,11 @@ bool decode_sdo(const CanFrame& frame, SdoMessage& msg) {
       msg.command = expedited ? SdoCommand::kDownloadRequest : SdoCommand::kUnsupported;
       break;
     case 2:
-      msg.command = expedited ? SdoCommand::kUploadResponse : SdoCommand::kUploadRequest;
+      // 0x40: the request (and a segmented response without size, not used); 0x41: the
+      // segmented initiate response with the size indicated.
+      msg.command = expedited   ? SdoCommand::kUploadResponse
+                    : size_set ? SdoCommand::kUploadSegmented
+                               : SdoCommand::kUploadRequest;
       break;
     case 3:
       msg.command = SdoCommand::kDownloadResponse;
@@ -129,9 +141,44 @@ bool decode_sdo(const CanFrame& frame, SdoMessage& msg) {
   if (msg.command == SdoCommand::kDownloadRequest || msg.command == SdoCommand::kUploadResponse) {
     msg.size = size;
     msg.value = get_le(frame.data, 4, size != 0 ? size : 4);
-  } else if (msg.command == SdoCommand::kAbort) {
+  } else if (msg.command == SdoCommand::kAbort || msg.command == SdoCommand::kUploadSegmented) {
     msg.value = get_le(frame.data, 4, 4);
   }
+  return true;
+}
+
+CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(0x60 | (toggle ? 0x10 : 0x00));
+  return f;
+}
+
+CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
+                                 std::size_t n, bool last) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  if (n > 7) n = 7;
+  f.data[0] = static_cast<std::uint8_t>((toggle ? 0x10 : 0x00) | ((7 - n) << 1) | (last ? 1 : 0));
+  for (std::size_t k = 0; k < n; ++k) f.data[1 + k] = data[k];
+  return f;
+}
+
+bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
+                               std::array<std::uint8_t, 7>& data, std::size_t& n, bool& last) {
+  if (frame.len != 8 || (frame.data[0] >> 5) != 0) return false;
+  toggle = (frame.data[0] & 0x10) != 0;
+  n = 7 - ((frame.data[0] >> 1) & 0x07);
+  last = (frame.data[0] & 0x01) != 0;
+  for (std::size_t k = 0; k < 7; ++k) data[k] = frame.data[1 + k];
+  return true;
+}
+
+bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle) {
+  if (frame.len != 8 || (frame.data[0] & 0xEF) != 0x60) return false;
+  toggle = (frame.data[0] & 0x10) != 0;
   return true;
 }
 

@@ -100,6 +100,7 @@ CanopenMaster::CanopenMaster(CanBus& bus, const CanSettings& settings)
   const std::size_t n = settings_.node_ids.size();
   nodes_.resize(n);
   feedback_.resize(n);
+  device_names_.resize(n);
   const auto route = [this](std::uint32_t id, Kind kind, std::size_t index) {
     if (id < routes_.size()) routes_[id] = Route{kind, static_cast<std::uint8_t>(index)};
   };
@@ -221,6 +222,7 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
       }
       if (sdo_node_index_ == static_cast<int>(r.index) && !sdo_answered_) {
         sdo_answer_ = msg;
+        sdo_answer_frame_ = f;
         sdo_answered_ = true;
       }
       return;
@@ -491,6 +493,81 @@ SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& reque
   return SdoStatus::kTimeout;
 }
 
+SdoStatus CanopenMaster::sdo_exchange(int index, const CanFrame& request) {
+  sdo_node_index_ = index;
+  sdo_answered_ = false;
+  if (bus_.send(request) != SendResult::kSent) {
+    sdo_node_index_ = -1;
+    return SdoStatus::kBusError;
+  }
+  const std::int64_t deadline =
+      bus_.now_ns() + static_cast<std::int64_t>(settings_.sdo_timeout_ms) * kMs;
+  while (!sdo_answered_ && bus_.now_ns() < deadline) drain(deadline, false);
+  sdo_node_index_ = -1;
+  if (!sdo_answered_) {
+    ++stats_.sdo_timeouts;
+    return SdoStatus::kTimeout;
+  }
+  return SdoStatus::kOk;
+}
+
+SdoStatus CanopenMaster::sdo_read_string(std::uint8_t node, std::uint16_t index,
+                                         std::uint8_t subindex, std::string& value,
+                                         std::uint32_t* abort_code) {
+  const int i = index_of(node);
+  if (i < 0) return SdoStatus::kUnexpected;
+  SdoMessage req{SdoCommand::kUploadRequest, index, subindex, 0, 0};
+  SdoMessage resp;
+  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
+  if (s != SdoStatus::kOk) return s;
+  value.clear();
+  if (resp.command == SdoCommand::kUploadResponse) {
+    const std::size_t n = resp.size != 0 ? resp.size : 4;
+    for (std::size_t k = 0; k < n; ++k) {
+      const char c = static_cast<char>((resp.value >> (8 * k)) & 0xFF);
+      if (resp.size == 0 && c == '\0') break;
+      value.push_back(c);
+    }
+    return SdoStatus::kOk;
+  }
+  if (resp.command != SdoCommand::kUploadSegmented) return SdoStatus::kUnexpected;
+  const std::uint32_t request_id = settings_.sdo_request_cob_id_base + node;
+  const auto abort_transfer = [&](std::uint32_t code) {
+    (void)bus_.send(canopen::make_sdo(request_id, SdoMessage{SdoCommand::kAbort, index, subindex,
+                                                             0, code}));
+  };
+  const std::size_t size = resp.value;
+  bool toggle = false;
+  // At most size / 7 + 1 segments; a server sending more is cut off.
+  for (std::size_t segments = 0; segments <= size / 7 + 1; ++segments) {
+    const SdoStatus e = sdo_exchange(i, canopen::make_sdo_upload_segment_request(request_id, toggle));
+    if (e == SdoStatus::kTimeout) abort_transfer(canopen::sdo_abort::kTimeout);
+    if (e != SdoStatus::kOk) return e;
+    if (sdo_answer_.command == SdoCommand::kAbort) {
+      ++stats_.sdo_aborts;
+      if (abort_code) *abort_code = sdo_answer_.value;
+      return SdoStatus::kAborted;
+    }
+    bool t = false;
+    bool last = false;
+    std::size_t n = 0;
+    std::array<std::uint8_t, 7> data{};
+    if (!canopen::decode_sdo_upload_segment(sdo_answer_frame_, t, data, n, last)) {
+      abort_transfer(canopen::sdo_abort::kUnknownCommand);
+      return SdoStatus::kUnexpected;
+    }
+    if (t != toggle) {
+      abort_transfer(canopen::sdo_abort::kToggleBit);
+      return SdoStatus::kUnexpected;
+    }
+    value.append(reinterpret_cast<const char*>(data.data()), n);
+    toggle = !toggle;
+    if (last) return value.size() == size || size == 0 ? SdoStatus::kOk : SdoStatus::kUnexpected;
+  }
+  abort_transfer(canopen::sdo_abort::kGeneral);
+  return SdoStatus::kUnexpected;
+}
+
 SdoStatus CanopenMaster::sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
                                    std::uint32_t value, std::uint8_t size,
                                    std::uint32_t* abort_code) {
@@ -591,6 +668,15 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
     const auto* e = expected_identity[sub - 1];
     if (e && e->has_value() && **e != v)
       return mismatch(StartUpStatus::kIdentityMismatch, canopen::od::kIdentity, sub, **e, v);
+  }
+
+  // The device name (optional in CiA 301): kept for diagnostics, never a reason to fail.
+  {
+    std::string name;
+    std::uint32_t abort = 0;
+    device_names_[static_cast<std::size_t>(&n - nodes_.data())] =
+        sdo_read_string(id, canopen::od::kDeviceName, 0, name, &abort) == SdoStatus::kOk ? name
+                                                                                        : "";
   }
 
   // PDOs by the CiA 301 procedure.

@@ -1,5 +1,6 @@
 #include "cablecue/emulation/drive_emulator.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -205,6 +206,7 @@ void EmulatedDrive::reset_application() {
 void EmulatedDrive::power_on(std::int64_t now_ns) {
   reset_application();
   restore_layout();  // a reboot loses whatever the master configured
+  upload_active_ = false;
   nmt_ = NmtState::kPreOperational;
   send(canopen::make_heartbeat(settings_.heartbeat_cob_id_base, node_id_, NmtState::kBootUp));
   next_heartbeat_ns_ = now_ns + static_cast<std::int64_t>(heartbeat_producer_ms_) * kMs;
@@ -301,6 +303,12 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
   if (f.id == settings_.sdo_request_cob_id_base + node_id_) {
     SdoMessage req;
     if (nmt_ == NmtState::kStopped) return DriveEvent::kNone;
+    bool toggle = false;
+    if (upload_active_ && canopen::decode_sdo_upload_segment_request(f, toggle)) {
+      serve_upload_segment(toggle);
+      return DriveEvent::kNone;
+    }
+    upload_active_ = false;  // any other request ends the segmented upload
     if (!canopen::decode_sdo(f, req)) {
       ++stats_.malformed;
       return DriveEvent::kNone;
@@ -429,9 +437,10 @@ bool EmulatedDrive::read_object(std::uint16_t index, std::uint8_t sub, std::uint
     case canopen::od::kDeviceName: {
       const std::string& name = options_.identity.device_name;
       if (sub != 0) break;
-      if (name.size() > 4) {  // would need a segmented upload
-        abort = canopen::sdo_abort::kUnknownCommand;
-        return false;
+      if (name.size() > 4) {  // serve_sdo answers with a segmented upload
+        value = static_cast<std::uint32_t>(name.size());
+        size = 0;
+        return true;
       }
       value = 0;
       for (std::size_t k = 0; k < name.size(); ++k)
@@ -676,6 +685,27 @@ bool EmulatedDrive::write_pdo_object(std::uint16_t index, std::uint8_t sub, std:
   return true;
 }
 
+void EmulatedDrive::serve_upload_segment(bool toggle) {
+  ++stats_.sdo_requests;
+  const std::string& name = options_.identity.device_name;
+  const std::uint32_t cob = settings_.sdo_response_cob_id_base + node_id_;
+  if (toggle != upload_toggle_) {
+    SdoMessage abort{SdoCommand::kAbort, canopen::od::kDeviceName, 0, 0,
+                     canopen::sdo_abort::kToggleBit};
+    send(canopen::make_sdo(cob, abort));
+    ++stats_.sdo_aborts;
+    upload_active_ = false;
+    return;
+  }
+  const std::size_t n = std::min<std::size_t>(7, name.size() - upload_offset_);
+  const bool last = upload_offset_ + n >= name.size();
+  send(canopen::make_sdo_upload_segment(
+      cob, toggle, reinterpret_cast<const std::uint8_t*>(name.data()) + upload_offset_, n, last));
+  upload_offset_ += n;
+  upload_toggle_ = !upload_toggle_;
+  if (last) upload_active_ = false;
+}
+
 void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   ++stats_.sdo_requests;
   SdoMessage resp;
@@ -683,6 +713,16 @@ void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   resp.subindex = req.subindex;
   std::uint32_t abort = canopen::sdo_abort::kUnknownCommand;
   bool ok = false;
+  if (req.command == SdoCommand::kUploadRequest && req.index == canopen::od::kDeviceName &&
+      req.subindex == 0 && options_.identity.device_name.size() > 4) {
+    resp.command = SdoCommand::kUploadSegmented;
+    resp.value = static_cast<std::uint32_t>(options_.identity.device_name.size());
+    upload_active_ = true;
+    upload_toggle_ = false;
+    upload_offset_ = 0;
+    send(canopen::make_sdo(settings_.sdo_response_cob_id_base + node_id_, resp));
+    return;
+  }
   if (req.command == SdoCommand::kUploadRequest) {
     ok = read_object(req.index, req.subindex, resp.value, resp.size, abort);
     if (ok && corrupt_written_ && key(req.index, req.subindex) == corrupt_object_)

@@ -309,5 +309,42 @@ TEST(CanCodec, SdoAbortCodesAreNamedByTheirCiA301Meaning) {
   EXPECT_STREQ(canopen::sdo_abort_text(0x12345678), "unknown abort code");
 }
 
+TEST(CanCodec, SegmentedUploadFrames) {
+  canopen::SdoMessage init{canopen::SdoCommand::kUploadSegmented, 0x1008, 0, 0, 20};
+  const CanFrame f = canopen::make_sdo(0x583, init);
+  EXPECT_EQ(f.data[0], 0x41);
+  canopen::SdoMessage m;
+  ASSERT_TRUE(canopen::decode_sdo(f, m));
+  EXPECT_EQ(m.command, canopen::SdoCommand::kUploadSegmented);
+  EXPECT_EQ(m.index, 0x1008);
+  EXPECT_EQ(m.value, 20u);
+  // The request 0x40 stays a request.
+  ASSERT_TRUE(canopen::decode_sdo(canopen::make_sdo(0x603, {canopen::SdoCommand::kUploadRequest,
+                                                            0x1008, 0, 0, 0}),
+                                  m));
+  EXPECT_EQ(m.command, canopen::SdoCommand::kUploadRequest);
+
+  const CanFrame req = canopen::make_sdo_upload_segment_request(0x603, true);
+  EXPECT_EQ(req.data[0], 0x70);
+  bool toggle = false;
+  ASSERT_TRUE(canopen::decode_sdo_upload_segment_request(req, toggle));
+  EXPECT_TRUE(toggle);
+  EXPECT_FALSE(canopen::decode_sdo_upload_segment_request(f, toggle));
+
+  const std::uint8_t text[] = {'d', 'r', 'i', 'v', 'e', 'X'};
+  const CanFrame seg = canopen::make_sdo_upload_segment(0x583, true, text, 5, true);
+  EXPECT_EQ(seg.data[0], 0x10 | (2 << 1) | 1);
+  std::array<std::uint8_t, 7> data{};
+  std::size_t n = 0;
+  bool last = false;
+  ASSERT_TRUE(canopen::decode_sdo_upload_segment(seg, toggle, data, n, last));
+  EXPECT_TRUE(toggle);
+  EXPECT_TRUE(last);
+  ASSERT_EQ(n, 5u);
+  EXPECT_EQ(data[4], 'e');
+  EXPECT_EQ(data[5], 0);
+  EXPECT_FALSE(canopen::decode_sdo_upload_segment(f, toggle, data, n, last));
+}
+
 }  // namespace
 }  // namespace cablecue::drivers

@@ -106,10 +106,11 @@ TEST(CanopenMaster, StartUpConfiguresEveryDrive) {
     EXPECT_EQ(rig.drives[i]->nmt(), canopen::NmtState::kOperational);
     EXPECT_EQ(rig.master.node(i).rated_torque_mNm, 150000u);
     EXPECT_TRUE(rig.master.node(i).boot_up_seen);
-    // Identity 4; TPDO1 (valid at the factory, 3 entries) 15; TPDO2 (not valid, 2 entries)
+    // Identity 4; device name 4 (20 bytes: initiate and 3 segments); TPDO1 (valid at the factory, 3 entries) 15; TPDO2 (not valid, 2 entries)
     // 12; RPDO1 (valid, 2 entries) 13; TPDO3/4, RPDO2 … 4 read 5; heartbeats, mode, display
     // and rated torque 8.
-    EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 57u);
+    EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 61u);
+    EXPECT_EQ(rig.master.device_name(i), "cablecue winch drive");
     EXPECT_EQ(rig.drives[i]->statistics().sdo_aborts, 0u);
   }
 }
@@ -232,6 +233,31 @@ TEST(CanopenMaster, ARebootedDriveNeedsTheConfigurationAgain) {
   rig.cycle(rig.zeros);
   EXPECT_TRUE(rig.cycle(rig.zeros).complete);
   EXPECT_EQ(rig.master.fault_mask(), 0u);
+}
+
+TEST(CanopenMaster, StringObjectsAreReadExpeditedOrSegmented) {
+  emulation::DriveOptions o;
+  o.identity.device_name = "Winch drive WD-400 rev B, cable";  // 31 bytes: 5 segments
+  MasterRig rig(CanSettings{}, o);
+  rig.net.advance_to(10 * kMs);
+  std::string name;
+  ASSERT_EQ(rig.master.sdo_read_string(2, canopen::od::kDeviceName, 0, name), SdoStatus::kOk);
+  EXPECT_EQ(name, o.identity.device_name);
+  EXPECT_EQ(rig.drives[1]->statistics().sdo_requests, 6u);
+  // Another object after it: the segmented transfer ended cleanly.
+  std::uint32_t v = 0;
+  EXPECT_EQ(rig.master.sdo_read(2, 0x6076, 0, v), SdoStatus::kOk);
+  EXPECT_EQ(v, 150000u);
+  // A string that fits an expedited transfer.
+  emulation::DriveOptions shorter;
+  shorter.identity.device_name = "WD4";
+  MasterRig rig2(CanSettings{}, shorter);
+  rig2.net.advance_to(10 * kMs);
+  ASSERT_EQ(rig2.master.sdo_read_string(1, canopen::od::kDeviceName, 0, name), SdoStatus::kOk);
+  EXPECT_EQ(name, "WD4");
+  std::uint32_t abort = 0;
+  EXPECT_EQ(rig2.master.sdo_read_string(1, 0x2222, 0, name, &abort), SdoStatus::kAborted);
+  EXPECT_EQ(abort, canopen::sdo_abort::kNoObject);
 }
 
 TEST(CanopenMaster, StartUpDurationOfEightFactoryDrivesIsPrinted) {

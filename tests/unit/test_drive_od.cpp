@@ -3,7 +3,10 @@
 // factory layout restored by an NMT reset. The master serves as the SDO client.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "cablecue/drivers/canopen_master.hpp"
 #include "cablecue/emulation/drive_emulator.hpp"
@@ -197,6 +200,43 @@ TEST(EmulatedDriveOd, ReadBackCorruptionHookReportsAnotherValueAfterTheWrite) {
   EXPECT_EQ(rig.read(od::kProducerHeartbeatTime, 0), EmulatedDrive::kDefaultHeartbeatMs);
   ASSERT_EQ(rig.write(od::kProducerHeartbeatTime, 0, 100, 2), 0u);
   EXPECT_EQ(rig.read(od::kProducerHeartbeatTime, 0), 99u);
+}
+
+TEST(EmulatedDriveOd, SegmentedUploadChecksTheToggleBit) {
+  DriveRig rig;  // device name "cablecue winch drive", 20 bytes
+  std::vector<CanFrame> answers;
+  FakeCanBus& client = rig.net.add_endpoint();
+  client.set_handler([&](const CanFrame& f) {
+    if (f.id == 0x580u + kNode) answers.push_back(f);
+  });
+  drivers::canopen::SdoMessage req{drivers::canopen::SdoCommand::kUploadRequest, od::kDeviceName,
+                                   0, 0, 0};
+  (void)client.send(drivers::canopen::make_sdo(0x600 + kNode, req));
+  rig.net.advance_to(rig.net.now_ns() + 1'000'000);
+  ASSERT_EQ(answers.size(), 1u);
+  drivers::canopen::SdoMessage m;
+  ASSERT_TRUE(drivers::canopen::decode_sdo(answers[0], m));
+  EXPECT_EQ(m.command, drivers::canopen::SdoCommand::kUploadSegmented);
+  EXPECT_EQ(m.value, 20u);
+  (void)client.send(drivers::canopen::make_sdo_upload_segment_request(0x600 + kNode, false));
+  rig.net.advance_to(rig.net.now_ns() + 1'000'000);
+  ASSERT_EQ(answers.size(), 2u);
+  bool toggle = true;
+  bool last = true;
+  std::size_t n = 0;
+  std::array<std::uint8_t, 7> data{};
+  ASSERT_TRUE(drivers::canopen::decode_sdo_upload_segment(answers[1], toggle, data, n, last));
+  EXPECT_FALSE(toggle);
+  EXPECT_FALSE(last);
+  EXPECT_EQ(n, 7u);
+  EXPECT_EQ(std::string(data.begin(), data.end()), "cablecu");
+  // The same toggle again: aborted.
+  (void)client.send(drivers::canopen::make_sdo_upload_segment_request(0x600 + kNode, false));
+  rig.net.advance_to(rig.net.now_ns() + 1'000'000);
+  ASSERT_EQ(answers.size(), 3u);
+  ASSERT_TRUE(drivers::canopen::decode_sdo(answers[2], m));
+  EXPECT_EQ(m.command, drivers::canopen::SdoCommand::kAbort);
+  EXPECT_EQ(m.value, sdo_abort::kToggleBit);
 }
 
 }  // namespace

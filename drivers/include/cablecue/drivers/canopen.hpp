@@ -101,7 +101,10 @@ enum class SdoCommand : std::uint8_t {
   kUploadRequest,     ///< client reads (ccs 2)
   kUploadResponse,    ///< server answers (scs 2)
   kAbort,             ///< either side (cs 4)
-  kUnsupported,       ///< segmented/block transfers: not used by cablecue
+  kUnsupported,       ///< block transfers, segmented download, and the segments themselves
+  /// Server's initiate upload response of a segmented upload (scs 2, e = 0, s = 1): `value` is
+  /// the size in bytes; the data follow in segments (make/decode_sdo_upload_segment).
+  kUploadSegmented,
 };
 
 /// One expedited SDO message.
@@ -117,6 +120,18 @@ struct SdoMessage {
 CanFrame make_sdo(std::uint32_t cob_id, const SdoMessage& msg);
 /// Parses an expedited SDO frame; false when the length is not 8.
 bool decode_sdo(const CanFrame& frame, SdoMessage& msg);
+
+/// Segmented upload, client side: upload segment request (ccs 3, toggle bit 4). Its command
+/// byte is that of a download response (0x60/0x70): only the server, expecting it, decodes it so.
+CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle);
+/// Segmented upload, server side: one segment of 1 … 7 bytes (scs 0).
+CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
+                                 std::size_t n, bool last);
+/// Parses an upload segment (scs 0); false when the frame is not one. `data` gets 7 bytes.
+bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle, std::array<std::uint8_t, 7>& data,
+                               std::size_t& n, bool& last);
+/// Parses an upload segment request (ccs 3, only the toggle bit set); false when not one.
+bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle);
 
 /// Emergency message (0x080 + node).
 struct EmcyMessage {

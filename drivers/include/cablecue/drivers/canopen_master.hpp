@@ -159,6 +159,9 @@ class CanopenMaster {
                       std::uint32_t value, std::uint8_t size, std::uint32_t* abort_code = nullptr);
   SdoStatus sdo_read(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
                      std::uint32_t& value, std::uint32_t* abort_code = nullptr);
+  /// Reads a string object (expedited or segmented upload), e.g. 0x1008 device name. Allocates.
+  SdoStatus sdo_read_string(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                            std::string& value, std::uint32_t* abort_code = nullptr);
   void send_nmt(canopen::NmtCommand command, std::uint8_t node /* 0 = all */);
 
   // --- per cycle ---
@@ -186,6 +189,8 @@ class CanopenMaster {
   const DriveFeedback& feedback(std::size_t i) const { return feedback_[i]; }
   const NodeStatus& node(std::size_t i) const { return nodes_[i]; }
   const ImuFeedback& imu() const { return imu_; }
+  /// 0x1008 device name of drive i as read at start-up ("" when the drive has none).
+  const std::string& device_name(std::size_t i) const { return device_names_[i]; }
   const MasterStatistics& statistics() const { return stats_; }
   const CanSettings& settings() const { return settings_; }
   bool all_in(cia402::State state) const;
@@ -227,6 +232,7 @@ class CanopenMaster {
   CanSettings settings_;
   std::vector<NodeStatus> nodes_;
   std::vector<DriveFeedback> feedback_;
+  std::vector<std::string> device_names_;
   ImuFeedback imu_;
   MasterStatistics stats_;
   std::array<Route, 2048> routes_{};
@@ -241,6 +247,9 @@ class CanopenMaster {
   int sdo_node_index_ = -1;
   bool sdo_answered_ = false;
   canopen::SdoMessage sdo_answer_;
+  CanFrame sdo_answer_frame_{};
+  /// Sends `request` and waits for the answer (no retry); false on timeout or bus error.
+  SdoStatus sdo_exchange(int node_index, const CanFrame& request);
 };
 
 }  // namespace cablecue::drivers

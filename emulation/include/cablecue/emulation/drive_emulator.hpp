@@ -32,7 +32,7 @@
 ///   - sub 0 > 8, or a count whose entries add up to more than 64 bits: 0x06040042;
 ///   - sub 0 above the entries written (an entry 0): 0x06040043;
 ///   - a COB-ID change while the PDO is valid (anything but setting bit 31): 0x06090030.
-/// Other objects: 0x1000, 0x1008 (device name, string; expedited upload only when ≤ 4 bytes),
+/// Other objects: 0x1000, 0x1008 (device name, string; segmented upload when over 4 bytes),
 /// 0x1016:1, 0x1017, 0x1018:1 … 4 identity, 0x6060/0x6061, 0x6076 and the mappable process
 /// objects 0x6040, 0x6041, 0x6064, 0x606C, 0x6071, 0x6077 and the load cell (the index and
 /// subindex the configured cable_force field names, default 0x2000:0, i32, in units of that
@@ -201,6 +201,7 @@ class EmulatedDrive {
   void send_emcy(std::uint16_t code, std::uint8_t error_register);
   void safety_quick_stop(SafetyStop why, std::uint16_t emcy_code, std::int64_t now_ns);
   void serve_sdo(const drivers::canopen::SdoMessage& request);
+  void serve_upload_segment(bool toggle);
   bool read_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value, std::uint8_t& size,
                    std::uint32_t& abort) const;
   bool write_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
@@ -220,6 +221,10 @@ class EmulatedDrive {
   std::uint32_t corrupt_object_ = 0xFFFFFFFF;
   std::uint32_t corrupt_value_ = 0;
   bool corrupt_written_ = false;  ///< the corrupted object was written since
+  // The segmented upload in progress (of the device name).
+  bool upload_active_ = false;
+  bool upload_toggle_ = false;
+  std::size_t upload_offset_ = 0;
   std::uint32_t sync_count_ = 0;
   double angle_per_count_;  ///< rad
   double rated_torque_;     ///< N m
