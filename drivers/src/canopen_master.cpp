@@ -49,8 +49,7 @@ const char* to_string(StartUpStatus status) {
 
 namespace {
 constexpr std::int64_t kMs = 1'000'000;
-constexpr const char* kIdentityNames[] = {"vendor id", "product code", "revision",
-                                          "serial number"};
+constexpr const char* kIdentityNames[] = {"vendor id", "product code", "revision", "serial number"};
 }  // namespace
 
 std::string describe(const StartUpResult& r) {
@@ -533,14 +532,15 @@ SdoStatus CanopenMaster::sdo_read_string(std::uint8_t node, std::uint16_t index,
   if (resp.command != SdoCommand::kUploadSegmented) return SdoStatus::kUnexpected;
   const std::uint32_t request_id = settings_.sdo_request_cob_id_base + node;
   const auto abort_transfer = [&](std::uint32_t code) {
-    (void)bus_.send(canopen::make_sdo(request_id, SdoMessage{SdoCommand::kAbort, index, subindex,
-                                                             0, code}));
+    (void)bus_.send(
+        canopen::make_sdo(request_id, SdoMessage{SdoCommand::kAbort, index, subindex, 0, code}));
   };
   const std::size_t size = resp.value;
   bool toggle = false;
   // At most size / 7 + 1 segments; a server sending more is cut off.
   for (std::size_t segments = 0; segments <= size / 7 + 1; ++segments) {
-    const SdoStatus e = sdo_exchange(i, canopen::make_sdo_upload_segment_request(request_id, toggle));
+    const SdoStatus e =
+        sdo_exchange(i, canopen::make_sdo_upload_segment_request(request_id, toggle));
     if (e == SdoStatus::kTimeout) abort_transfer(canopen::sdo_abort::kTimeout);
     if (e != SdoStatus::kOk) return e;
     if (sdo_answer_.command == SdoCommand::kAbort) {
@@ -659,9 +659,9 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
   };
 
   // Identity first: a wrong drive is not configured at all.
-  const std::optional<std::uint32_t>* expected_identity[] = {
-      &settings_.identity.vendor_id, &settings_.identity.product_code,
-      &settings_.identity.revision, nullptr};
+  const std::optional<std::uint32_t>* expected_identity[] = {&settings_.identity.vendor_id,
+                                                             &settings_.identity.product_code,
+                                                             &settings_.identity.revision, nullptr};
   for (std::uint8_t sub = 1; sub <= 4; ++sub) {
     std::uint32_t& v = n.identity[sub - 1];
     if (!read(canopen::od::kIdentity, sub, v)) return false;
@@ -676,7 +676,7 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
     std::uint32_t abort = 0;
     device_names_[static_cast<std::size_t>(&n - nodes_.data())] =
         sdo_read_string(id, canopen::od::kDeviceName, 0, name, &abort) == SdoStatus::kOk ? name
-                                                                                        : "";
+                                                                                         : "";
   }
 
   // PDOs by the CiA 301 procedure.
@@ -734,8 +734,8 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
     if (!configure_pdo(kRpdoCommunication + k, kRpdoMapping + k, nullptr, 0)) return false;
 
   // Heartbeats and mode.
-  const std::uint32_t consumer =
-      (static_cast<std::uint32_t>(settings_.master_node_id) << 16) | settings_.heartbeat_consumer_ms;
+  const std::uint32_t consumer = (static_cast<std::uint32_t>(settings_.master_node_id) << 16) |
+                                 settings_.heartbeat_consumer_ms;
   const auto mode = static_cast<std::uint8_t>(settings_.operation_mode);
   if (!write(canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2) ||
       !verify(canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2) ||

@@ -68,8 +68,10 @@ void EmulatedDrive::restore_layout() {
   tpdo_.fill(PdoParameters{});
   rpdo_.fill(PdoParameters{});
   for (std::size_t n = 0; n < kPdos; ++n) {
-    tpdo_[n].cob_id = canopen::od::kCobIdNotValid | static_cast<std::uint32_t>(0x180 + 0x100 * n + node_id_);
-    rpdo_[n].cob_id = canopen::od::kCobIdNotValid | static_cast<std::uint32_t>(0x200 + 0x100 * n + node_id_);
+    tpdo_[n].cob_id =
+        canopen::od::kCobIdNotValid | static_cast<std::uint32_t>(0x180 + 0x100 * n + node_id_);
+    rpdo_[n].cob_id =
+        canopen::od::kCobIdNotValid | static_cast<std::uint32_t>(0x200 + 0x100 * n + node_id_);
     tpdo_[n].transmission_type = 1;
     rpdo_[n].transmission_type = 255;
   }
@@ -80,8 +82,8 @@ void EmulatedDrive::restore_layout() {
       p.count = 0;
       for (const auto& f : l.fields) {
         if (p.count >= p.entries.size()) break;
-        p.entries[p.count++] =
-            canopen::od::mapping_entry(f.index, f.subindex, static_cast<std::uint8_t>(f.size_bytes * 8));
+        p.entries[p.count++] = canopen::od::mapping_entry(
+            f.index, f.subindex, static_cast<std::uint8_t>(f.size_bytes * 8));
       }
       if (p.count == 0) p.cob_id |= canopen::od::kCobIdNotValid;
     };
@@ -108,10 +110,17 @@ std::uint8_t EmulatedDrive::mappable_bits(std::uint16_t index, std::uint8_t sub,
   // Dummy entries (CiA 301: the data type objects) fill an RPDO.
   if (!tpdo && sub == 0) {
     switch (index) {
-      case 0x0002: case 0x0005: return 8;
-      case 0x0003: case 0x0006: return 16;
-      case 0x0004: case 0x0007: return 32;
-      default: break;
+      case 0x0002:
+      case 0x0005:
+        return 8;
+      case 0x0003:
+      case 0x0006:
+        return 16;
+      case 0x0004:
+      case 0x0007:
+        return 32;
+      default:
+        break;
     }
   }
   if (index == load_cell_index_ && sub == load_cell_sub_) {
@@ -179,13 +188,14 @@ void EmulatedDrive::encode_tpdo(const PdoParameters& p, CanFrame& f) const {
     const std::uint8_t bits = mappable_bits(index, sub, true, is_signed);
     std::int64_t v = object_raw(index, sub);
     if (bits != 0 && bits < 64) {  // saturate to the field's range
-      const std::int64_t hi = is_signed ? (std::int64_t{1} << (bits - 1)) - 1
-                                        : (std::int64_t{1} << bits) - 1;
+      const std::int64_t hi =
+          is_signed ? (std::int64_t{1} << (bits - 1)) - 1 : (std::int64_t{1} << bits) - 1;
       const std::int64_t lo = is_signed ? -(std::int64_t{1} << (bits - 1)) : 0;
       v = v > hi ? hi : (v < lo ? lo : v);
     }
     const auto u = static_cast<std::uint64_t>(v);
-    for (std::size_t b = 0; b < bytes && pos < 8; ++b) f.data[pos++] = static_cast<std::uint8_t>(u >> (8 * b));
+    for (std::size_t b = 0; b < bytes && pos < 8; ++b)
+      f.data[pos++] = static_cast<std::uint8_t>(u >> (8 * b));
   }
   f.len = static_cast<std::uint8_t>(pos);
 }
@@ -451,12 +461,25 @@ bool EmulatedDrive::read_object(std::uint16_t index, std::uint8_t sub, std::uint
     case canopen::od::kIdentity: {
       const DriveIdentity& id = options_.identity;
       switch (sub) {
-        case 0: value = 4; size = 1; return true;
-        case 1: value = id.vendor_id; return true;
-        case 2: value = id.product_code; return true;
-        case 3: value = id.revision; return true;
-        case 4: value = id.serial_number; return true;
-        default: abort = canopen::sdo_abort::kNoSubindex; return false;
+        case 0:
+          value = 4;
+          size = 1;
+          return true;
+        case 1:
+          value = id.vendor_id;
+          return true;
+        case 2:
+          value = id.product_code;
+          return true;
+        case 3:
+          value = id.revision;
+          return true;
+        case 4:
+          value = id.serial_number;
+          return true;
+        default:
+          abort = canopen::sdo_abort::kNoSubindex;
+          return false;
       }
     }
     case canopen::od::kDeviceType:
@@ -595,10 +618,20 @@ bool EmulatedDrive::read_pdo_object(std::uint16_t index, std::uint8_t sub, std::
     return true;
   }
   switch (sub) {
-    case 0: value = 2; size = 1; return true;
-    case 1: value = p.cob_id; return true;
-    case 2: value = p.transmission_type; size = 1; return true;
-    default: abort = canopen::sdo_abort::kNoSubindex; return false;
+    case 0:
+      value = 2;
+      size = 1;
+      return true;
+    case 1:
+      value = p.cob_id;
+      return true;
+    case 2:
+      value = p.transmission_type;
+      size = 1;
+      return true;
+    default:
+      abort = canopen::sdo_abort::kNoSubindex;
+      return false;
   }
 }
 

@@ -319,9 +319,8 @@ TEST(CanCodec, SegmentedUploadFrames) {
   EXPECT_EQ(m.index, 0x1008);
   EXPECT_EQ(m.value, 20u);
   // The request 0x40 stays a request.
-  ASSERT_TRUE(canopen::decode_sdo(canopen::make_sdo(0x603, {canopen::SdoCommand::kUploadRequest,
-                                                            0x1008, 0, 0, 0}),
-                                  m));
+  ASSERT_TRUE(canopen::decode_sdo(
+      canopen::make_sdo(0x603, {canopen::SdoCommand::kUploadRequest, 0x1008, 0, 0, 0}), m));
   EXPECT_EQ(m.command, canopen::SdoCommand::kUploadRequest);
 
   const CanFrame req = canopen::make_sdo_upload_segment_request(0x603, true);

@@ -5,11 +5,11 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <string>
 #include <cstdlib>
 #include <limits>
 #include <memory>
 #include <new>
+#include <string>
 #include <vector>
 
 #include "../support/allocation_counter.hpp"
@@ -106,9 +106,9 @@ TEST(CanopenMaster, StartUpConfiguresEveryDrive) {
     EXPECT_EQ(rig.drives[i]->nmt(), canopen::NmtState::kOperational);
     EXPECT_EQ(rig.master.node(i).rated_torque_mNm, 150000u);
     EXPECT_TRUE(rig.master.node(i).boot_up_seen);
-    // Identity 4; device name 4 (20 bytes: initiate and 3 segments); TPDO1 (valid at the factory, 3 entries) 15; TPDO2 (not valid, 2 entries)
-    // 12; RPDO1 (valid, 2 entries) 13; TPDO3/4, RPDO2 … 4 read 5; heartbeats, mode, display
-    // and rated torque 8.
+    // Identity 4; device name 4 (20 bytes: initiate and 3 segments); TPDO1 (valid at the factory, 3
+    // entries) 15; TPDO2 (not valid, 2 entries) 12; RPDO1 (valid, 2 entries) 13; TPDO3/4, RPDO2 … 4
+    // read 5; heartbeats, mode, display and rated torque 8.
     EXPECT_EQ(rig.drives[i]->statistics().sdo_requests, 61u);
     EXPECT_EQ(rig.master.device_name(i), "cablecue winch drive");
     EXPECT_EQ(rig.drives[i]->statistics().sdo_aborts, 0u);
@@ -141,7 +141,7 @@ TEST(CanopenMaster, FactoryLayoutDrivesAreConfiguredAndTheirTpdosCarryWhatCanYam
     const DriveFeedback& fb = rig.master.feedback(i);
     const double id = rig.drives[i]->node_id();
     EXPECT_TRUE(fb.tpdo1_fresh && fb.tpdo2_fresh);
-    EXPECT_DOUBLE_EQ(fb.velocity_counts_s, -10.0 * id);  // TPDO2, not valid at the factory
+    EXPECT_DOUBLE_EQ(fb.velocity_counts_s, -10.0 * id);     // TPDO2, not valid at the factory
     EXPECT_NEAR(fb.cable_force_N, rig.force_N + id, 0.05);  // load cell, 0.1 N
     EXPECT_EQ(fb.state, cia402::State::kSwitchOnDisabled);
   }
@@ -183,7 +183,8 @@ TEST(CanopenMaster, IdentityMismatchFailsStartUpNamingNodeObjectExpectedAndGot) 
   EXPECT_EQ(r.subindex, 3);
   EXPECT_EQ(r.expected, 0x00020000u);
   EXPECT_EQ(r.got, factory.revision);
-  EXPECT_EQ(describe(r), "node 1: identity 0x1018:03 (revision) expected 0x00020000, got 0x00010000");
+  EXPECT_EQ(describe(r),
+            "node 1: identity 0x1018:03 (revision) expected 0x00020000, got 0x00010000");
   // Nothing was configured on the wrong drive.
   EXPECT_EQ(rig.drives[0]->tpdo(0).count, 2u);
   EXPECT_EQ(rig.drives[0]->nmt(), canopen::NmtState::kPreOperational);
@@ -267,9 +268,10 @@ TEST(CanopenMaster, StartUpDurationOfEightFactoryDrivesIsPrinted) {
   const double ms = static_cast<double>(rig.net.now_ns() - t0) * 1e-6;
   std::uint64_t sdos = 0;
   for (const auto& d : rig.drives) sdos += d->statistics().sdo_requests;
-  std::printf("start-up of 8 factory-layout drives on the fake bus (0.1 ms latency): %.1f ms "
-              "simulated, %llu SDO transfers\n",
-              ms, static_cast<unsigned long long>(sdos));
+  std::printf(
+      "start-up of 8 factory-layout drives on the fake bus (0.1 ms latency): %.1f ms "
+      "simulated, %llu SDO transfers\n",
+      ms, static_cast<unsigned long long>(sdos));
   RecordProperty("start_up_ms", std::to_string(ms));
   EXPECT_GT(ms, 0.0);
 }

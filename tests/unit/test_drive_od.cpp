@@ -188,7 +188,7 @@ TEST(EmulatedDriveOd, IdentityIsSetByTheConstructor) {
   EXPECT_EQ(rig.read(od::kIdentity, 1), 0x12345678u);
   EXPECT_EQ(rig.read(od::kIdentity, 2), 42u);
   EXPECT_EQ(rig.read(od::kIdentity, 3), 0x00020003u);
-  EXPECT_EQ(rig.read(od::kIdentity, 4), kNode);  // serial 0: the node id
+  EXPECT_EQ(rig.read(od::kIdentity, 4), kNode);      // serial 0: the node id
   EXPECT_EQ(rig.read(od::kDeviceName, 0), 0x3157u);  // "W1"
   EXPECT_EQ(rig.read(od::kDeviceType, 0), 0x00020192u);
   EXPECT_EQ(rig.write(od::kIdentity, 1, 1, 4), sdo_abort::kReadOnly);
@@ -209,8 +209,8 @@ TEST(EmulatedDriveOd, SegmentedUploadChecksTheToggleBit) {
   client.set_handler([&](const CanFrame& f) {
     if (f.id == 0x580u + kNode) answers.push_back(f);
   });
-  drivers::canopen::SdoMessage req{drivers::canopen::SdoCommand::kUploadRequest, od::kDeviceName,
-                                   0, 0, 0};
+  drivers::canopen::SdoMessage req{drivers::canopen::SdoCommand::kUploadRequest, od::kDeviceName, 0,
+                                   0, 0};
   (void)client.send(drivers::canopen::make_sdo(0x600 + kNode, req));
   rig.net.advance_to(rig.net.now_ns() + 1'000'000);
   ASSERT_EQ(answers.size(), 1u);

@@ -35,7 +35,8 @@ const char* to_string(NmtState state);
 namespace od {
 inline constexpr std::uint16_t kDeviceType = 0x1000;
 inline constexpr std::uint16_t kDeviceName = 0x1008;  ///< visible string
-inline constexpr std::uint16_t kIdentity = 0x1018;    ///< sub 1 vendor, 2 product, 3 revision, 4 serial
+inline constexpr std::uint16_t kIdentity =
+    0x1018;  ///< sub 1 vendor, 2 product, 3 revision, 4 serial
 inline constexpr std::uint16_t kRpdoCommunication = 0x1400;  ///< + n: sub 1 COB-ID, sub 2 type
 inline constexpr std::uint16_t kRpdoMapping = 0x1600;        ///< + n: sub 0 count, sub 1 … 8
 inline constexpr std::uint16_t kTpdoCommunication = 0x1800;
@@ -128,8 +129,8 @@ CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle);
 CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
                                  std::size_t n, bool last);
 /// Parses an upload segment (scs 0); false when the frame is not one. `data` gets 7 bytes.
-bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle, std::array<std::uint8_t, 7>& data,
-                               std::size_t& n, bool& last);
+bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
+                               std::array<std::uint8_t, 7>& data, std::size_t& n, bool& last);
 /// Parses an upload segment request (ccs 3, only the toggle bit set); false when not one.
 bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle);
 

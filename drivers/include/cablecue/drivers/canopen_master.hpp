@@ -117,10 +117,10 @@ const char* to_string(SdoStatus status);
 /// Outcome of `start_up`.
 enum class StartUpStatus : std::uint8_t {
   kOk,
-  kBootTimeout,     ///< a drive sent no boot-up / heartbeat
-  kSdoFailed,       ///< a configuration SDO failed (see sdo/abort_code)
-  kModeMismatch,    ///< 0x6061 does not show the configured mode
-  kNotOperational,  ///< a drive did not report operational after NMT start
+  kBootTimeout,       ///< a drive sent no boot-up / heartbeat
+  kSdoFailed,         ///< a configuration SDO failed (see sdo/abort_code)
+  kModeMismatch,      ///< 0x6061 does not show the configured mode
+  kNotOperational,    ///< a drive did not report operational after NMT start
   kIdentityMismatch,  ///< 0x1018:sub differs from can.identity (expected / got)
   kVerifyFailed,      ///< an object read back differs from what was written (expected / got)
 };
