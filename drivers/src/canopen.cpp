@@ -86,14 +86,21 @@ CanFrame make_sdo(std::uint32_t cob_id, const SdoMessage& msg) {
     case SdoCommand::kUnsupported:
       f.data[0] = 0xE0;
       break;
+    case SdoCommand::kUploadSegmented:
+      f.data[0] = 0x41;
+      break;
   }
   put_le(f.data, 1, msg.index, 2);
   f.data[3] = msg.subindex;
-  const bool carries_value = msg.command == SdoCommand::kDownloadRequest ||
-                             msg.command == SdoCommand::kUploadResponse ||
-                             msg.command == SdoCommand::kAbort;
+  const bool carries_value =
+      msg.command == SdoCommand::kDownloadRequest || msg.command == SdoCommand::kUploadResponse ||
+      msg.command == SdoCommand::kAbort || msg.command == SdoCommand::kUploadSegmented;
   if (carries_value)
-    put_le(f.data, 4, msg.value, msg.command == SdoCommand::kAbort || size == 0 ? 4 : size);
+    put_le(f.data, 4, msg.value,
+           msg.command == SdoCommand::kAbort || msg.command == SdoCommand::kUploadSegmented ||
+                   size == 0
+               ? 4
+               : size);
   return f;
 }
 
@@ -114,7 +121,11 @@ bool decode_sdo(const CanFrame& frame, SdoMessage& msg) {
       msg.command = expedited ? SdoCommand::kDownloadRequest : SdoCommand::kUnsupported;
       break;
     case 2:
-      msg.command = expedited ? SdoCommand::kUploadResponse : SdoCommand::kUploadRequest;
+      // 0x40: the request (and a segmented response without size, not used); 0x41: the
+      // segmented initiate response with the size indicated.
+      msg.command = expedited  ? SdoCommand::kUploadResponse
+                    : size_set ? SdoCommand::kUploadSegmented
+                               : SdoCommand::kUploadRequest;
       break;
     case 3:
       msg.command = SdoCommand::kDownloadResponse;
@@ -129,9 +140,44 @@ bool decode_sdo(const CanFrame& frame, SdoMessage& msg) {
   if (msg.command == SdoCommand::kDownloadRequest || msg.command == SdoCommand::kUploadResponse) {
     msg.size = size;
     msg.value = get_le(frame.data, 4, size != 0 ? size : 4);
-  } else if (msg.command == SdoCommand::kAbort) {
+  } else if (msg.command == SdoCommand::kAbort || msg.command == SdoCommand::kUploadSegmented) {
     msg.value = get_le(frame.data, 4, 4);
   }
+  return true;
+}
+
+CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(0x60 | (toggle ? 0x10 : 0x00));
+  return f;
+}
+
+CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
+                                 std::size_t n, bool last) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  if (n > 7) n = 7;
+  f.data[0] = static_cast<std::uint8_t>((toggle ? 0x10 : 0x00) | ((7 - n) << 1) | (last ? 1 : 0));
+  for (std::size_t k = 0; k < n; ++k) f.data[1 + k] = data[k];
+  return f;
+}
+
+bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
+                               std::array<std::uint8_t, 7>& data, std::size_t& n, bool& last) {
+  if (frame.len != 8 || (frame.data[0] >> 5) != 0) return false;
+  toggle = (frame.data[0] & 0x10) != 0;
+  n = 7 - ((frame.data[0] >> 1) & 0x07);
+  last = (frame.data[0] & 0x01) != 0;
+  for (std::size_t k = 0; k < 7; ++k) data[k] = frame.data[1 + k];
+  return true;
+}
+
+bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle) {
+  if (frame.len != 8 || (frame.data[0] & 0xEF) != 0x60) return false;
+  toggle = (frame.data[0] & 0x10) != 0;
   return true;
 }
 
@@ -201,6 +247,75 @@ bool decode_pdo(const PdoLayout& layout, const CanFrame& frame, PdoValues& value
     value(values, f.signal) = v * f.scale;
   }
   return true;
+}
+
+const char* sdo_abort_text(std::uint32_t code) {
+  switch (code) {
+    case 0x05030000:
+      return "toggle bit not alternated";
+    case 0x05040000:
+      return "SDO protocol timed out";
+    case 0x05040001:
+      return "client/server command specifier not valid or unknown";
+    case 0x05040002:
+      return "invalid block size";
+    case 0x05040003:
+      return "invalid sequence number";
+    case 0x05040004:
+      return "CRC error";
+    case 0x05040005:
+      return "out of memory";
+    case 0x06010000:
+      return "unsupported access to an object";
+    case 0x06010001:
+      return "attempt to read a write-only object";
+    case 0x06010002:
+      return "attempt to write a read-only object";
+    case 0x06020000:
+      return "object does not exist in the object dictionary";
+    case 0x06040041:
+      return "object cannot be mapped to the PDO";
+    case 0x06040042:
+      return "number and length of the objects to be mapped would exceed the PDO length";
+    case 0x06040043:
+      return "general parameter incompatibility";
+    case 0x06040047:
+      return "general internal incompatibility in the device";
+    case 0x06060000:
+      return "access failed due to a hardware error";
+    case 0x06070010:
+      return "data type does not match, length of service parameter does not match";
+    case 0x06070012:
+      return "data type does not match, length of service parameter too high";
+    case 0x06070013:
+      return "data type does not match, length of service parameter too low";
+    case 0x06090011:
+      return "sub-index does not exist";
+    case 0x06090030:
+      return "invalid value for parameter";
+    case 0x06090031:
+      return "value of parameter written too high";
+    case 0x06090032:
+      return "value of parameter written too low";
+    case 0x06090036:
+      return "maximum value is less than minimum value";
+    case 0x060A0023:
+      return "resource not available: SDO connection";
+    case 0x08000000:
+      return "general error";
+    case 0x08000020:
+      return "data cannot be transferred or stored to the application";
+    case 0x08000021:
+      return "data cannot be transferred or stored to the application because of local control";
+    case 0x08000022:
+      return "data cannot be transferred or stored to the application because of the present "
+             "device state";
+    case 0x08000023:
+      return "object dictionary dynamic generation failed or no object dictionary present";
+    case 0x08000024:
+      return "no data available";
+  }
+  return "unknown abort code";
 }
 
 }  // namespace cablecue::drivers::canopen

@@ -1,6 +1,7 @@
 #include "cablecue/drivers/canopen_master.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace cablecue::drivers {
@@ -38,12 +39,59 @@ const char* to_string(StartUpStatus status) {
       return "mode of operation not accepted";
     case StartUpStatus::kNotOperational:
       return "not operational";
+    case StartUpStatus::kIdentityMismatch:
+      return "identity mismatch";
+    case StartUpStatus::kVerifyFailed:
+      return "read-back mismatch";
   }
   return "?";
 }
 
 namespace {
 constexpr std::int64_t kMs = 1'000'000;
+constexpr const char* kIdentityNames[] = {"vendor id", "product code", "revision", "serial number"};
+}  // namespace
+
+std::string describe(const StartUpResult& r) {
+  if (r.status == StartUpStatus::kOk) return "ok";
+  char object[16];
+  std::snprintf(object, sizeof object, "0x%04X:%02X", static_cast<unsigned>(r.index),
+                static_cast<unsigned>(r.subindex));
+  char buf[256];
+  switch (r.status) {
+    case StartUpStatus::kSdoFailed:
+      if (r.sdo == SdoStatus::kAborted)
+        std::snprintf(buf, sizeof buf, "node %u: SDO %s %s aborted 0x%08X (%s)",
+                      static_cast<unsigned>(r.node_id), r.write ? "write" : "read", object,
+                      static_cast<unsigned>(r.abort_code), canopen::sdo_abort_text(r.abort_code));
+      else
+        std::snprintf(buf, sizeof buf, "node %u: SDO %s %s failed: %s",
+                      static_cast<unsigned>(r.node_id), r.write ? "write" : "read", object,
+                      to_string(r.sdo));
+      break;
+    case StartUpStatus::kIdentityMismatch:
+      std::snprintf(buf, sizeof buf, "node %u: identity %s (%s) expected 0x%08X, got 0x%08X",
+                    static_cast<unsigned>(r.node_id), object,
+                    r.subindex >= 1 && r.subindex <= 4 ? kIdentityNames[r.subindex - 1] : "?",
+                    static_cast<unsigned>(r.expected), static_cast<unsigned>(r.got));
+      break;
+    case StartUpStatus::kVerifyFailed:
+      std::snprintf(buf, sizeof buf, "node %u: %s read back 0x%08X, written 0x%08X",
+                    static_cast<unsigned>(r.node_id), object, static_cast<unsigned>(r.got),
+                    static_cast<unsigned>(r.expected));
+      break;
+    case StartUpStatus::kModeMismatch:
+      std::snprintf(buf, sizeof buf, "node %u: %s mode of operation expected %d, got %d",
+                    static_cast<unsigned>(r.node_id), object,
+                    static_cast<int>(static_cast<std::int8_t>(r.expected & 0xFF)),
+                    static_cast<int>(static_cast<std::int8_t>(r.got & 0xFF)));
+      break;
+    default:
+      std::snprintf(buf, sizeof buf, "node %u: %s", static_cast<unsigned>(r.node_id),
+                    to_string(r.status));
+      break;
+  }
+  return buf;
 }
 
 CanopenMaster::CanopenMaster(CanBus& bus, const CanSettings& settings)
@@ -51,6 +99,7 @@ CanopenMaster::CanopenMaster(CanBus& bus, const CanSettings& settings)
   const std::size_t n = settings_.node_ids.size();
   nodes_.resize(n);
   feedback_.resize(n);
+  device_names_.resize(n);
   const auto route = [this](std::uint32_t id, Kind kind, std::size_t index) {
     if (id < routes_.size()) routes_[id] = Route{kind, static_cast<std::uint8_t>(index)};
   };
@@ -172,6 +221,7 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
       }
       if (sdo_node_index_ == static_cast<int>(r.index) && !sdo_answered_) {
         sdo_answer_ = msg;
+        sdo_answer_frame_ = f;
         sdo_answered_ = true;
       }
       return;
@@ -442,6 +492,82 @@ SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& reque
   return SdoStatus::kTimeout;
 }
 
+SdoStatus CanopenMaster::sdo_exchange(int index, const CanFrame& request) {
+  sdo_node_index_ = index;
+  sdo_answered_ = false;
+  if (bus_.send(request) != SendResult::kSent) {
+    sdo_node_index_ = -1;
+    return SdoStatus::kBusError;
+  }
+  const std::int64_t deadline =
+      bus_.now_ns() + static_cast<std::int64_t>(settings_.sdo_timeout_ms) * kMs;
+  while (!sdo_answered_ && bus_.now_ns() < deadline) drain(deadline, false);
+  sdo_node_index_ = -1;
+  if (!sdo_answered_) {
+    ++stats_.sdo_timeouts;
+    return SdoStatus::kTimeout;
+  }
+  return SdoStatus::kOk;
+}
+
+SdoStatus CanopenMaster::sdo_read_string(std::uint8_t node, std::uint16_t index,
+                                         std::uint8_t subindex, std::string& value,
+                                         std::uint32_t* abort_code) {
+  const int i = index_of(node);
+  if (i < 0) return SdoStatus::kUnexpected;
+  SdoMessage req{SdoCommand::kUploadRequest, index, subindex, 0, 0};
+  SdoMessage resp;
+  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
+  if (s != SdoStatus::kOk) return s;
+  value.clear();
+  if (resp.command == SdoCommand::kUploadResponse) {
+    const std::size_t n = resp.size != 0 ? resp.size : 4;
+    for (std::size_t k = 0; k < n; ++k) {
+      const char c = static_cast<char>((resp.value >> (8 * k)) & 0xFF);
+      if (resp.size == 0 && c == '\0') break;
+      value.push_back(c);
+    }
+    return SdoStatus::kOk;
+  }
+  if (resp.command != SdoCommand::kUploadSegmented) return SdoStatus::kUnexpected;
+  const std::uint32_t request_id = settings_.sdo_request_cob_id_base + node;
+  const auto abort_transfer = [&](std::uint32_t code) {
+    (void)bus_.send(
+        canopen::make_sdo(request_id, SdoMessage{SdoCommand::kAbort, index, subindex, 0, code}));
+  };
+  const std::size_t size = resp.value;
+  bool toggle = false;
+  // At most size / 7 + 1 segments; a server sending more is cut off.
+  for (std::size_t segments = 0; segments <= size / 7 + 1; ++segments) {
+    const SdoStatus e =
+        sdo_exchange(i, canopen::make_sdo_upload_segment_request(request_id, toggle));
+    if (e == SdoStatus::kTimeout) abort_transfer(canopen::sdo_abort::kTimeout);
+    if (e != SdoStatus::kOk) return e;
+    if (sdo_answer_.command == SdoCommand::kAbort) {
+      ++stats_.sdo_aborts;
+      if (abort_code) *abort_code = sdo_answer_.value;
+      return SdoStatus::kAborted;
+    }
+    bool t = false;
+    bool last = false;
+    std::size_t n = 0;
+    std::array<std::uint8_t, 7> data{};
+    if (!canopen::decode_sdo_upload_segment(sdo_answer_frame_, t, data, n, last)) {
+      abort_transfer(canopen::sdo_abort::kUnknownCommand);
+      return SdoStatus::kUnexpected;
+    }
+    if (t != toggle) {
+      abort_transfer(canopen::sdo_abort::kToggleBit);
+      return SdoStatus::kUnexpected;
+    }
+    value.append(reinterpret_cast<const char*>(data.data()), n);
+    toggle = !toggle;
+    if (last) return value.size() == size || size == 0 ? SdoStatus::kOk : SdoStatus::kUnexpected;
+  }
+  abort_transfer(canopen::sdo_abort::kGeneral);
+  return SdoStatus::kUnexpected;
+}
+
 SdoStatus CanopenMaster::sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
                                    std::uint32_t value, std::uint8_t size,
                                    std::uint32_t* abort_code) {
@@ -486,6 +612,146 @@ bool CanopenMaster::wait_for(std::int64_t deadline_ns, bool (CanopenMaster::*don
   return true;
 }
 
+bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
+  const std::uint8_t id = n.node_id;
+  const auto sdo_failed = [&](std::uint16_t index, std::uint8_t sub, bool write, SdoStatus s,
+                              std::uint32_t abort) {
+    result.status = StartUpStatus::kSdoFailed;
+    result.node_id = id;
+    result.index = index;
+    result.subindex = sub;
+    result.write = write;
+    result.sdo = s;
+    result.abort_code = s == SdoStatus::kAborted ? abort : 0;
+    return false;
+  };
+  const auto mismatch = [&](StartUpStatus status, std::uint16_t index, std::uint8_t sub,
+                            std::uint32_t expected, std::uint32_t got) {
+    result.status = status;
+    result.node_id = id;
+    result.index = index;
+    result.subindex = sub;
+    result.expected = expected;
+    result.got = got;
+    return false;
+  };
+  const auto mask_of = [](std::uint8_t size) {
+    return size >= 4 ? 0xFFFFFFFFu : (1u << (8 * size)) - 1u;
+  };
+  const auto read = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t& value) {
+    std::uint32_t abort = 0;
+    const SdoStatus s = sdo_read(id, index, sub, value, &abort);
+    return s == SdoStatus::kOk || sdo_failed(index, sub, false, s, abort);
+  };
+  const auto write = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                         std::uint8_t size) {
+    std::uint32_t abort = 0;
+    const SdoStatus s = sdo_write(id, index, sub, value & mask_of(size), size, &abort);
+    return s == SdoStatus::kOk || sdo_failed(index, sub, true, s, abort);
+  };
+  const auto verify = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t expected,
+                          std::uint8_t size) {
+    std::uint32_t got = 0;
+    if (!read(index, sub, got)) return false;
+    const std::uint32_t m = mask_of(size);
+    return (got & m) == (expected & m) ||
+           mismatch(StartUpStatus::kVerifyFailed, index, sub, expected & m, got & m);
+  };
+
+  // Identity first: a wrong drive is not configured at all.
+  const std::optional<std::uint32_t>* expected_identity[] = {&settings_.identity.vendor_id,
+                                                             &settings_.identity.product_code,
+                                                             &settings_.identity.revision, nullptr};
+  for (std::uint8_t sub = 1; sub <= 4; ++sub) {
+    std::uint32_t& v = n.identity[sub - 1];
+    if (!read(canopen::od::kIdentity, sub, v)) return false;
+    const auto* e = expected_identity[sub - 1];
+    if (e && e->has_value() && **e != v)
+      return mismatch(StartUpStatus::kIdentityMismatch, canopen::od::kIdentity, sub, **e, v);
+  }
+
+  // The device name (optional in CiA 301): kept for diagnostics, never a reason to fail.
+  {
+    std::string name;
+    std::uint32_t abort = 0;
+    device_names_[static_cast<std::size_t>(&n - nodes_.data())] =
+        sdo_read_string(id, canopen::od::kDeviceName, 0, name, &abort) == SdoStatus::kOk ? name
+                                                                                         : "";
+  }
+
+  // PDOs by the CiA 301 procedure.
+  const auto configure_pdo = [&](std::uint16_t comm, std::uint16_t map, const PdoLayout* layout,
+                                 std::uint8_t type) {
+    std::uint32_t cob = 0;
+    if (layout == nullptr) {  // unused: disabled where the drive has it
+      std::uint32_t abort = 0;
+      const SdoStatus s = sdo_read(id, comm, 1, cob, &abort);
+      if (s == SdoStatus::kAborted &&
+          (abort == canopen::sdo_abort::kNoObject || abort == canopen::sdo_abort::kNoSubindex))
+        return true;
+      if (s != SdoStatus::kOk) return sdo_failed(comm, 1, false, s, abort);
+      if ((cob & canopen::od::kCobIdNotValid) != 0) return true;
+      return write(comm, 1, cob | canopen::od::kCobIdNotValid, 4) &&
+             verify(comm, 1, cob | canopen::od::kCobIdNotValid, 4);
+    }
+    if (!read(comm, 1, cob)) return false;
+    if ((cob & canopen::od::kCobIdNotValid) == 0 &&
+        !write(comm, 1, cob | canopen::od::kCobIdNotValid, 4))
+      return false;
+    if (!write(comm, 2, type, 1) || !write(map, 0, 0, 1)) return false;
+    std::array<std::uint32_t, 8> entries{};
+    std::uint8_t count = 0;
+    for (const PdoField& f : layout->fields) {
+      if (count == entries.size()) break;
+      std::uint16_t index = f.index;
+      if (f.signal == PdoSignal::kPadding && index == 0)  // CiA 301 dummy entry
+        index = f.size_bytes == 1 ? 0x0005 : (f.size_bytes == 2 ? 0x0006 : 0x0007);
+      entries[count] = canopen::od::mapping_entry(index, f.subindex,
+                                                  static_cast<std::uint8_t>(f.size_bytes * 8));
+      if (!write(map, static_cast<std::uint8_t>(count + 1), entries[count], 4)) return false;
+      ++count;
+    }
+    const std::uint32_t target =
+        layout->cob_id(id) | (count == 0 ? canopen::od::kCobIdNotValid : 0u);
+    if (!write(map, 0, count, 1) || !write(comm, 1, target, 4)) return false;
+    if (!verify(comm, 1, target, 4) || !verify(comm, 2, type, 1) || !verify(map, 0, count, 1))
+      return false;
+    for (std::uint8_t k = 0; k < count; ++k)
+      if (!verify(map, static_cast<std::uint8_t>(k + 1), entries[k], 4)) return false;
+    return true;
+  };
+  using canopen::od::kRpdoCommunication;
+  using canopen::od::kRpdoMapping;
+  using canopen::od::kTpdoCommunication;
+  using canopen::od::kTpdoMapping;
+  if (!configure_pdo(kTpdoCommunication, kTpdoMapping, &settings_.tpdo1, 1) ||
+      !configure_pdo(kTpdoCommunication + 1, kTpdoMapping + 1, &settings_.tpdo2, 1) ||
+      !configure_pdo(kRpdoCommunication, kRpdoMapping, &settings_.rpdo1, 255))
+    return false;
+  for (std::uint16_t k = 2; k < 4; ++k)
+    if (!configure_pdo(kTpdoCommunication + k, kTpdoMapping + k, nullptr, 0)) return false;
+  for (std::uint16_t k = 1; k < 4; ++k)
+    if (!configure_pdo(kRpdoCommunication + k, kRpdoMapping + k, nullptr, 0)) return false;
+
+  // Heartbeats and mode.
+  const std::uint32_t consumer = (static_cast<std::uint32_t>(settings_.master_node_id) << 16) |
+                                 settings_.heartbeat_consumer_ms;
+  const auto mode = static_cast<std::uint8_t>(settings_.operation_mode);
+  if (!write(canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2) ||
+      !verify(canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2) ||
+      !write(canopen::od::kConsumerHeartbeatTime, 1, consumer, 4) ||
+      !verify(canopen::od::kConsumerHeartbeatTime, 1, consumer, 4) ||
+      !write(canopen::od::kModesOfOperation, 0, mode, 1) ||
+      !verify(canopen::od::kModesOfOperation, 0, mode, 1))
+    return false;
+  std::uint32_t display = 0;
+  if (!read(canopen::od::kModesOfOperationDisplay, 0, display)) return false;
+  if ((display & 0xFF) != mode)
+    return mismatch(StartUpStatus::kModeMismatch, canopen::od::kModesOfOperationDisplay, 0, mode,
+                    display & 0xFF);
+  return read(canopen::od::kMotorRatedTorque, 0, n.rated_torque_mNm);
+}
+
 StartUpResult CanopenMaster::start_up() {
   StartUpResult result;
   started_ = false;
@@ -508,39 +774,8 @@ StartUpResult CanopenMaster::start_up() {
       return result;
     }
   }
-  const auto fail = [&](std::uint8_t node, std::uint16_t index, SdoStatus s, std::uint32_t abort) {
-    result.status = StartUpStatus::kSdoFailed;
-    result.node_id = node;
-    result.index = index;
-    result.sdo = s;
-    result.abort_code = abort;
-    return result;
-  };
-  for (auto& n : nodes_) {
-    const std::uint8_t id = n.node_id;
-    std::uint32_t abort = 0;
-    SdoStatus s = sdo_write(id, canopen::od::kModesOfOperation, 0,
-                            static_cast<std::uint8_t>(settings_.operation_mode), 1, &abort);
-    if (s != SdoStatus::kOk) return fail(id, canopen::od::kModesOfOperation, s, abort);
-    s = sdo_write(id, canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2,
-                  &abort);
-    if (s != SdoStatus::kOk) return fail(id, canopen::od::kProducerHeartbeatTime, s, abort);
-    const std::uint32_t consumer = (static_cast<std::uint32_t>(settings_.master_node_id) << 16) |
-                                   settings_.heartbeat_consumer_ms;
-    s = sdo_write(id, canopen::od::kConsumerHeartbeatTime, 1, consumer, 4, &abort);
-    if (s != SdoStatus::kOk) return fail(id, canopen::od::kConsumerHeartbeatTime, s, abort);
-    std::uint32_t mode = 0;
-    s = sdo_read(id, canopen::od::kModesOfOperationDisplay, 0, mode, &abort);
-    if (s != SdoStatus::kOk) return fail(id, canopen::od::kModesOfOperationDisplay, s, abort);
-    if (static_cast<std::int8_t>(mode & 0xFF) != settings_.operation_mode) {
-      result.status = StartUpStatus::kModeMismatch;
-      result.node_id = id;
-      result.index = canopen::od::kModesOfOperationDisplay;
-      return result;
-    }
-    s = sdo_read(id, canopen::od::kMotorRatedTorque, 0, n.rated_torque_mNm, &abort);
-    if (s != SdoStatus::kOk) return fail(id, canopen::od::kMotorRatedTorque, s, abort);
-  }
+  for (auto& n : nodes_)
+    if (!configure_drive(n, result)) return result;
   send_nmt(NmtCommand::kStart, 0);
   if (!wait_for(bus_.now_ns() + boot_timeout, &CanopenMaster::all_operational)) {
     for (const auto& n : nodes_) {

@@ -34,6 +34,18 @@ const char* to_string(NmtState state);
 /// Objects of the drive's dictionary the master uses.
 namespace od {
 inline constexpr std::uint16_t kDeviceType = 0x1000;
+inline constexpr std::uint16_t kDeviceName = 0x1008;  ///< visible string
+inline constexpr std::uint16_t kIdentity =
+    0x1018;  ///< sub 1 vendor, 2 product, 3 revision, 4 serial
+inline constexpr std::uint16_t kRpdoCommunication = 0x1400;  ///< + n: sub 1 COB-ID, sub 2 type
+inline constexpr std::uint16_t kRpdoMapping = 0x1600;        ///< + n: sub 0 count, sub 1 … 8
+inline constexpr std::uint16_t kTpdoCommunication = 0x1800;
+inline constexpr std::uint16_t kTpdoMapping = 0x1A00;
+inline constexpr std::uint32_t kCobIdNotValid = 0x80000000;  ///< PDO COB-ID bit 31
+/// A mapping entry: index << 16 | subindex << 8 | bit length.
+constexpr std::uint32_t mapping_entry(std::uint16_t index, std::uint8_t sub, std::uint8_t bits) {
+  return (static_cast<std::uint32_t>(index) << 16) | (static_cast<std::uint32_t>(sub) << 8) | bits;
+}
 inline constexpr std::uint16_t kConsumerHeartbeatTime = 0x1016;  ///< sub 1: (node << 16) | ms
 inline constexpr std::uint16_t kProducerHeartbeatTime = 0x1017;  ///< u16 ms
 inline constexpr std::uint16_t kControlword = 0x6040;
@@ -57,10 +69,17 @@ inline constexpr std::uint16_t kHeartbeat = 0x8130;  ///< life guard / heartbeat
 inline constexpr std::uint16_t kRpdoTimeout = 0x8250;
 }  // namespace emcy_code
 
-/// SDO abort codes used here.
+/// SDO abort codes used here (the whole CiA 301 table: sdo_abort_text).
 namespace sdo_abort {
+inline constexpr std::uint32_t kToggleBit = 0x05030000;
 inline constexpr std::uint32_t kTimeout = 0x05040000;
 inline constexpr std::uint32_t kUnknownCommand = 0x05040001;
+inline constexpr std::uint32_t kUnsupportedAccess = 0x06010000;
+inline constexpr std::uint32_t kNotMappable = 0x06040041;
+inline constexpr std::uint32_t kMappingTooLong = 0x06040042;
+inline constexpr std::uint32_t kParameterIncompatible = 0x06040043;
+inline constexpr std::uint32_t kGeneral = 0x08000000;
+inline constexpr std::uint32_t kDeviceState = 0x08000022;
 inline constexpr std::uint32_t kReadOnly = 0x06010002;
 inline constexpr std::uint32_t kWriteOnly = 0x06010001;
 inline constexpr std::uint32_t kNoObject = 0x06020000;
@@ -68,6 +87,9 @@ inline constexpr std::uint32_t kLengthMismatch = 0x06070010;
 inline constexpr std::uint32_t kValueRange = 0x06090030;
 inline constexpr std::uint32_t kNoSubindex = 0x06090011;
 }  // namespace sdo_abort
+
+/// The CiA 301 meaning of an SDO abort code ("unknown abort code" for others). Static text.
+const char* sdo_abort_text(std::uint32_t code);
 
 CanFrame make_nmt(std::uint16_t cob_id, NmtCommand command, std::uint8_t node /* 0 = all */);
 CanFrame make_sync(std::uint16_t cob_id);
@@ -80,7 +102,10 @@ enum class SdoCommand : std::uint8_t {
   kUploadRequest,     ///< client reads (ccs 2)
   kUploadResponse,    ///< server answers (scs 2)
   kAbort,             ///< either side (cs 4)
-  kUnsupported,       ///< segmented/block transfers: not used by cablecue
+  kUnsupported,       ///< block transfers, segmented download, and the segments themselves
+  /// Server's initiate upload response of a segmented upload (scs 2, e = 0, s = 1): `value` is
+  /// the size in bytes; the data follow in segments (make/decode_sdo_upload_segment).
+  kUploadSegmented,
 };
 
 /// One expedited SDO message.
@@ -96,6 +121,18 @@ struct SdoMessage {
 CanFrame make_sdo(std::uint32_t cob_id, const SdoMessage& msg);
 /// Parses an expedited SDO frame; false when the length is not 8.
 bool decode_sdo(const CanFrame& frame, SdoMessage& msg);
+
+/// Segmented upload, client side: upload segment request (ccs 3, toggle bit 4). Its command
+/// byte is that of a download response (0x60/0x70): only the server, expecting it, decodes it so.
+CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle);
+/// Segmented upload, server side: one segment of 1 … 7 bytes (scs 0).
+CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
+                                 std::size_t n, bool last);
+/// Parses an upload segment (scs 0); false when the frame is not one. `data` gets 7 bytes.
+bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
+                               std::array<std::uint8_t, 7>& data, std::size_t& n, bool& last);
+/// Parses an upload segment request (ccs 3, only the toggle bit set); false when not one.
+bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle);
 
 /// Emergency message (0x080 + node).
 struct EmcyMessage {
