@@ -73,6 +73,7 @@ void ControlCycle::start_up() noexcept {
   e.cycle = cycle_;
   e.source = start_up_result_.node_id;
   e.code = static_cast<std::uint32_t>(start_up_result_.status);
+  e.start_up = start_up_result_;
   emit(e);
 }
 

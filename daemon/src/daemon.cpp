@@ -363,7 +363,8 @@ void Daemon::log_event(const CycleEvent& ev) {
                    ev.cycle);
       break;
     case CycleEvent::Kind::kStartUpFailed:
-      spdlog::error("cycle {}: drive start-up failed at node {}: {}", ev.cycle, ev.source,
+      spdlog::error("cycle {}: drive start-up failed: {} ({})", ev.cycle,
+                    drivers::describe(ev.start_up),
                     drivers::to_string(static_cast<drivers::StartUpStatus>(ev.code)));
       break;
     case CycleEvent::Kind::kCalibrated:

@@ -43,8 +43,11 @@ DriveSimulator::DriveSimulator(drivers::CanBus& bus, const drivers::CanSettings&
   const RobotModel model(machine);
   const WinchCalibration calibration = calibration_at_pose(model, neutral_state());
   plant_ = std::make_unique<plant::DrivesPlant>(machine, plant, calibration, options.drives_plant);
+  // Drives as they come from the factory: their PDO layout is not can.yaml's, and a restart
+  // (power-on, NMT reset) restores it; the master configures them at every start-up.
   for (std::uint8_t id : can_.node_ids)
-    drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, machine.winch));
+    drives_.push_back(std::make_unique<EmulatedDrive>(impaired_, can_, id, machine.winch,
+                                                      emulation::DriveOptions{}));
   brake_opens_ns_.assign(drives_.size(), std::numeric_limits<std::int64_t>::max());
 }
 

@@ -106,6 +106,8 @@ struct CycleEvent {
   std::uint32_t code = 0;
   /// calibration_mismatch: the figure that differs (N, N m or m, by `code`: CalibrationCheck).
   double value = 0.0;
+  /// kStartUpFailed: what failed (node, object, abort, expected and got), for the log.
+  drivers::StartUpResult start_up{};
 };
 const char* to_string(CycleEvent::Detail detail);
 
