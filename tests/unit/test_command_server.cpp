@@ -46,6 +46,10 @@ class RecordingHandler final : public CommandHandler {
     std::lock_guard lock(mutex);
     return requests.size();
   }
+  CommandRequest last() {
+    std::lock_guard lock(mutex);
+    return requests.back();
+  }
   std::mutex mutex;
   std::vector<CommandRequest> requests;
   std::vector<PeerCredentials> peers;
@@ -354,7 +358,8 @@ TEST_F(CommandServerTest, CablecuectlTalksToTheServer) {
   r = run(socket + "set-weights --output-weight 1,1,1,50,50,50 --input-weight 1,1,1,1,1,1,1,0.5");
   EXPECT_EQ(r.status, 0) << r.out;
   ASSERT_EQ(handler_.count(), 5u);
-  const auto& w = handler_.requests.back().weights;
+  const CommandRequest weights_request = handler_.last();
+  const auto& w = weights_request.weights;
   EXPECT_EQ(w.given, control::CostWeightsUpdate::kOutput | control::CostWeightsUpdate::kInput);
   EXPECT_EQ(w.values.output(3), 50.0);
   EXPECT_EQ(w.values.input(7), 0.5);
@@ -369,7 +374,7 @@ TEST_F(CommandServerTest, CablecuectlTalksToTheServer) {
   EXPECT_EQ(r.out, "{\"command\":\"status\",\"cycles\":42,\"ok\":true,\"state\":\"holding\"}\n");
   r = run(socket + "quick-stop");
   EXPECT_EQ(r.status, 0) << r.out;
-  EXPECT_EQ(handler_.requests.back().kind, CommandKind::kQuickStop);
+  EXPECT_EQ(handler_.last().kind, CommandKind::kQuickStop);
   // Usage errors are 2, before anything is sent.
   const std::size_t sent = handler_.count();
   r = run(socket + "fly");
