@@ -209,6 +209,9 @@ void EmulatedDrive::reset_application() {
   heartbeat_consumer_ = 0;
   last_master_heartbeat_ns_ = 0;
   last_rpdo_ns_ = 0;
+  rpdo_timeout_ms_ = settings_.drive_rpdo_timeout_ms;
+  vendor_.fill(0);
+  vendor_size_.fill(0);
   safety_stop_ = SafetyStop::kNone;
   pending_error_ = 0;
 }
@@ -419,9 +422,8 @@ void EmulatedDrive::update(std::int64_t now_ns) {
     last_master_heartbeat_ns_ = 0;  // monitoring restarts with the next heartbeat
     safety_quick_stop(SafetyStop::kMasterHeartbeat, canopen::emcy_code::kHeartbeat, now_ns);
   }
-  if (state_ == State::kOperationEnabled && settings_.drive_rpdo_timeout_ms > 0 &&
-      last_rpdo_ns_ != 0 &&
-      now_ns - last_rpdo_ns_ > static_cast<std::int64_t>(settings_.drive_rpdo_timeout_ms) * kMs)
+  if (state_ == State::kOperationEnabled && rpdo_timeout_ms_ > 0 && last_rpdo_ns_ != 0 &&
+      now_ns - last_rpdo_ns_ > static_cast<std::int64_t>(rpdo_timeout_ms_) * kMs)
     safety_quick_stop(SafetyStop::kRpdoTimeout, canopen::emcy_code::kRpdoTimeout, now_ns);
 }
 
@@ -435,6 +437,22 @@ bool EmulatedDrive::read_object(std::uint16_t index, std::uint8_t sub, std::uint
   size = 4;
   if (index >= 0x1400 && index < 0x1C00 && (index & 0x01FC) == 0)
     return read_pdo_object(index, sub, value, size, abort);
+  const bool load_cell = index == load_cell_index_ && sub == load_cell_sub_;
+  if (!load_cell && index == kRpdoTimeoutIndex && sub == kRpdoTimeoutSubindex) {
+    value = rpdo_timeout_ms_;
+    size = 2;
+    return true;
+  }
+  if (!load_cell && index >= kVendorFirst && index <= kVendorLast) {
+    if (sub >= kVendorSubindices) {
+      abort = canopen::sdo_abort::kNoSubindex;
+      return false;
+    }
+    const std::size_t k = vendor_slot(index, sub);
+    value = vendor_[k];
+    size = vendor_size_[k] != 0 ? vendor_size_[k] : 4;
+    return true;
+  }
   if (index == load_cell_index_ && (sub == load_cell_sub_ || index >= 0x2000)) {
     if (sub != load_cell_sub_) {
       abort = canopen::sdo_abort::kNoSubindex;
@@ -556,6 +574,30 @@ bool EmulatedDrive::write_object(std::uint16_t index, std::uint8_t sub, std::uin
     (void)size;
     return true;
   }
+  const bool load_cell = index == load_cell_index_ && sub == load_cell_sub_;
+  if (!load_cell && index == kRpdoTimeoutIndex && sub == kRpdoTimeoutSubindex) {
+    if (!size_ok(2)) return false;
+    if (value > 0xFFFF) {
+      abort = canopen::sdo_abort::kValueRange;
+      return false;
+    }
+    rpdo_timeout_ms_ = static_cast<std::uint16_t>(value);
+    return true;
+  }
+  if (!load_cell && index >= kVendorFirst && index <= kVendorLast) {
+    if (sub >= kVendorSubindices) {
+      abort = canopen::sdo_abort::kNoSubindex;
+      return false;
+    }
+    if (size != 0 && size != 1 && size != 2 && size != 4) {
+      abort = canopen::sdo_abort::kLengthMismatch;
+      return false;
+    }
+    const std::size_t k = vendor_slot(index, sub);
+    vendor_[k] = value;
+    vendor_size_[k] = size;
+    return true;
+  }
   switch (index) {
     case canopen::od::kModesOfOperation: {
       if (sub != 0) break;
@@ -598,6 +640,15 @@ bool EmulatedDrive::write_object(std::uint16_t index, std::uint8_t sub, std::uin
   return false;
 }
 
+std::size_t EmulatedDrive::vendor_slot(std::uint16_t index, std::uint8_t sub) {
+  return static_cast<std::size_t>(index - kVendorFirst) * kVendorSubindices + sub;
+}
+
+std::uint32_t EmulatedDrive::vendor_object(std::uint16_t index, std::uint8_t sub) const {
+  if (index < kVendorFirst || index > kVendorLast || sub >= kVendorSubindices) return 0;
+  return vendor_[vendor_slot(index, sub)];
+}
+
 bool EmulatedDrive::read_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value,
                                     std::uint8_t& size, std::uint32_t& abort) const {
   const bool tpdo = index >= 0x1800;
@@ -619,7 +670,7 @@ bool EmulatedDrive::read_pdo_object(std::uint16_t index, std::uint8_t sub, std::
   }
   switch (sub) {
     case 0:
-      value = 2;
+      value = 5;
       size = 1;
       return true;
     case 1:
@@ -629,10 +680,20 @@ bool EmulatedDrive::read_pdo_object(std::uint16_t index, std::uint8_t sub, std::
       value = p.transmission_type;
       size = 1;
       return true;
+    case 3:
+      if (!tpdo) break;
+      value = p.inhibit_time_100us;
+      size = 2;
+      return true;
+    case 5:
+      value = p.event_timer_ms;
+      size = 2;
+      return true;
     default:
-      abort = canopen::sdo_abort::kNoSubindex;
-      return false;
+      break;
   }
+  abort = canopen::sdo_abort::kNoSubindex;
+  return false;
 }
 
 bool EmulatedDrive::write_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
@@ -666,6 +727,20 @@ bool EmulatedDrive::write_pdo_object(std::uint16_t index, std::uint8_t sub, std:
           return false;
         }
         p.transmission_type = static_cast<std::uint8_t>(value);
+        return true;
+      }
+      case 3:
+      case 5: {
+        if (sub == 3 && !tpdo) {  // an RPDO has no inhibit time
+          abort = canopen::sdo_abort::kNoSubindex;
+          return false;
+        }
+        // Like the COB-ID: changed only while the PDO is not valid.
+        if (p.valid() || value > 0xFFFF) {
+          abort = canopen::sdo_abort::kValueRange;
+          return false;
+        }
+        (sub == 3 ? p.inhibit_time_100us : p.event_timer_ms) = static_cast<std::uint16_t>(value);
         return true;
       }
       default:

@@ -202,6 +202,52 @@ TEST(EmulatedDriveOd, ReadBackCorruptionHookReportsAnotherValueAfterTheWrite) {
   EXPECT_EQ(rig.read(od::kProducerHeartbeatTime, 0), 99u);
 }
 
+TEST(EmulatedDriveOd, PdoTimingIsHeldAndChangedOnlyWhileThePdoIsNotValid) {
+  DriveRig rig;
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 0), 5u);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 3), 0u);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication, 5), 0u);
+  // TPDO1 is valid at the factory: refused as for the COB-ID.
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 3, 10, 2), sdo_abort::kValueRange);
+  EXPECT_EQ(rig.write(od::kTpdoCommunication, 5, 10, 2), sdo_abort::kValueRange);
+  // TPDO2 is not valid.
+  EXPECT_EQ(rig.write(od::kTpdoCommunication + 1, 3, 10, 2), 0u);
+  EXPECT_EQ(rig.write(od::kTpdoCommunication + 1, 5, 25, 2), 0u);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication + 1, 3), 10u);
+  EXPECT_EQ(rig.read(od::kTpdoCommunication + 1, 5), 25u);
+  // An RPDO has an event timer, no inhibit time.
+  EXPECT_EQ(rig.write(od::kRpdoCommunication + 1, 5, 40, 2), 0u);
+  EXPECT_EQ(rig.write(od::kRpdoCommunication + 1, 3, 40, 2), sdo_abort::kNoSubindex);
+}
+
+TEST(EmulatedDriveOd, RpdoTimeoutObjectSetsTheWatchdog) {
+  DriveRig rig;
+  EXPECT_EQ(rig.read(EmulatedDrive::kRpdoTimeoutIndex, EmulatedDrive::kRpdoTimeoutSubindex),
+            DriveRig::settings().drive_rpdo_timeout_ms);
+  EXPECT_EQ(rig.write(EmulatedDrive::kRpdoTimeoutIndex, EmulatedDrive::kRpdoTimeoutSubindex, 40, 4),
+            sdo_abort::kLengthMismatch);
+  EXPECT_EQ(rig.write(EmulatedDrive::kRpdoTimeoutIndex, EmulatedDrive::kRpdoTimeoutSubindex, 40, 2),
+            0u);
+  EXPECT_EQ(rig.drive->rpdo_timeout_ms(), 40u);
+  EXPECT_EQ(rig.read(EmulatedDrive::kRpdoTimeoutIndex, EmulatedDrive::kRpdoTimeoutSubindex), 40u);
+  // The load cell at 0x2000:0 is still there.
+  std::uint32_t value = 0;
+  EXPECT_EQ(rig.master.sdo_read(kNode, 0x2000, 0, value), SdoStatus::kOk);
+}
+
+TEST(EmulatedDriveOd, ManufacturerAreaIsWritableAndNothingElse) {
+  DriveRig rig;
+  EXPECT_EQ(rig.read(0x2100, 0), 0u);
+  EXPECT_EQ(rig.write(0x2100, 8, 0xCAFE, 2), 0u);
+  EXPECT_EQ(rig.read(0x2100, 8), 0xCAFEu);
+  EXPECT_EQ(rig.drive->vendor_object(0x2100, 8), 0xCAFEu);
+  EXPECT_EQ(rig.write(0x21FF, 0, 1, 1), 0u);
+  EXPECT_EQ(rig.write(0x21FF, 9, 1, 1), sdo_abort::kNoSubindex);
+  EXPECT_EQ(rig.write(0x2200, 0, 1, 1), sdo_abort::kNoObject);
+  EXPECT_EQ(rig.write(0x5FFF, 0, 1, 1), sdo_abort::kNoObject);
+  EXPECT_EQ(sdo_abort::kNoObject, 0x06020000u);
+}
+
 TEST(EmulatedDriveOd, SegmentedUploadChecksTheToggleBit) {
   DriveRig rig;  // device name "cablecue winch drive", 20 bytes
   std::vector<CanFrame> answers;

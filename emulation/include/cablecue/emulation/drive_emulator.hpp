@@ -96,6 +96,8 @@ struct DriveOptions {
 struct PdoParameters {
   std::uint32_t cob_id = 0x80000000;   ///< sub 1, bit 31 = not valid
   std::uint8_t transmission_type = 1;  ///< sub 2
+  std::uint16_t inhibit_time_100us = 0;  ///< sub 3 (TPDOs only)
+  std::uint16_t event_timer_ms = 0;      ///< sub 5 (held, not acted on)
   std::uint8_t count = 0;              ///< mapping sub 0
   std::array<std::uint32_t, 8> entries{};
   bool valid() const { return (cob_id & 0x80000000u) == 0; }
@@ -106,6 +108,15 @@ class EmulatedDrive {
   static constexpr std::size_t kPdos = 4;  ///< RPDO1 … 4, TPDO1 … 4
   /// Default heartbeat producer time before the master configures 0x1017.
   static constexpr std::uint16_t kDefaultHeartbeatMs = 100;
+  /// The drive's RPDO watchdog time, ms (u16; 0 = off). Power-on and reset restore
+  /// CanSettings::drive_rpdo_timeout_ms.
+  static constexpr std::uint16_t kRpdoTimeoutIndex = 0x2000;
+  static constexpr std::uint8_t kRpdoTimeoutSubindex = 1;
+  /// A writable manufacturer area for vendor objects: kVendorFirst … kVendorLast, sub 0 … 8,
+  /// 0 until written; other indices abort 0x06020000 (object does not exist).
+  static constexpr std::uint16_t kVendorFirst = 0x2100;
+  static constexpr std::uint16_t kVendorLast = 0x21FF;
+  static constexpr std::uint8_t kVendorSubindices = 9;
 
   /// A drive of the winch `winch`: its encoder resolution gives the counts, its rated torque
   /// the ‰ and object 0x6076 (mN m, rounded).
@@ -149,6 +160,9 @@ class EmulatedDrive {
   const DriveIdentity& identity() const { return options_.identity; }
   std::uint16_t heartbeat_producer_ms() const { return heartbeat_producer_ms_; }
   std::uint32_t heartbeat_consumer() const { return heartbeat_consumer_; }
+  std::uint16_t rpdo_timeout_ms() const { return rpdo_timeout_ms_; }
+  /// A vendor object of the manufacturer area as last written (0 if never).
+  std::uint32_t vendor_object(std::uint16_t index, std::uint8_t sub) const;
   /// The target torque of the RPDO that last moved the drive into operation enabled, ‰ (what
   /// holds the winch while its brake opens).
   double torque_at_enable_permille() const { return torque_at_enable_permille_; }
@@ -186,6 +200,7 @@ class EmulatedDrive {
 
  private:
   void reset_application();
+  static std::size_t vendor_slot(std::uint16_t index, std::uint8_t sub);
   void restore_layout();
   bool read_pdo_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value,
                        std::uint8_t& size, std::uint32_t& abort) const;
@@ -240,6 +255,9 @@ class EmulatedDrive {
   std::int64_t next_heartbeat_ns_ = 0;
   std::int64_t last_master_heartbeat_ns_ = 0;  ///< 0: not yet heard (monitoring inactive)
   std::int64_t last_rpdo_ns_ = 0;
+  std::uint16_t rpdo_timeout_ms_ = 0;  ///< kRpdoTimeoutIndex:kRpdoTimeoutSubindex
+  std::array<std::uint32_t, (kVendorLast - kVendorFirst + 1) * kVendorSubindices> vendor_{};
+  std::array<std::uint8_t, (kVendorLast - kVendorFirst + 1) * kVendorSubindices> vendor_size_{};
   std::int64_t fault_reaction_end_ns_ = 0;
   std::uint16_t pending_error_ = 0;
   SafetyStop safety_stop_ = SafetyStop::kNone;
