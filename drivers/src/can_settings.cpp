@@ -76,6 +76,10 @@ void check_layout(const PdoLayout& layout, const char* name, std::vector<std::st
 
 }  // namespace
 
+bool DriveObject::applies_to(std::uint8_t node) const {
+  return nodes.empty() || std::find(nodes.begin(), nodes.end(), node) != nodes.end();
+}
+
 std::vector<std::string> validate(const CanSettings& s) {
   std::vector<std::string> errors;
   if (s.backend == CanBackend::kSocketCan && (s.interface.empty() || s.interface.size() > 15))
@@ -134,6 +138,30 @@ std::vector<std::string> validate(const CanSettings& s) {
   if (!(s.torque_limit_permille > 0.0 && s.torque_limit_permille <= 32767.0))
     errors.push_back("torque_limit_permille: must be in (0, 32767]");
   if (s.bitrate == 0 || s.bitrate > 1'000'000) errors.push_back("bitrate: 1 … 1000000 bit/s");
+  const auto fits = [](std::uint64_t value, std::uint8_t size) {
+    return size == 4 ? value <= 0xFFFFFFFFu : value < (1ull << (8 * size));
+  };
+  const auto object_ok = [](const DriveObjectAddress& o) {
+    return o.index >= 0x2000 && o.index <= 0x9FFF && (o.size == 1 || o.size == 2 || o.size == 4);
+  };
+  if (const auto& o = s.drive_rpdo_timeout_object) {
+    if (!object_ok(*o))
+      errors.push_back(
+          "drive_rpdo_timeout_object: index must be in 0x2000 … 0x9FFF and size 1, 2 or 4");
+    else if (!fits(s.drive_rpdo_timeout_ms, o->size))
+      errors.push_back("drive_rpdo_timeout_object: drive_rpdo_timeout_ms does not fit " +
+                       std::to_string(o->size) + " byte(s)");
+  }
+  for (std::size_t k = 0; k < s.drive_objects.size(); ++k) {
+    const DriveObject& o = s.drive_objects[k];
+    const std::string what = "drive_objects: element " + std::to_string(k) + ": ";
+    if (!object_ok(o.object))
+      errors.push_back(what + "index must be in 0x2000 … 0x9FFF and size 1, 2 or 4");
+    else if (!fits(o.value, o.object.size))
+      errors.push_back(what + "value does not fit " + std::to_string(o.object.size) + " byte(s)");
+    for (std::uint8_t n : o.nodes)
+      if (!ids.count(n)) errors.push_back(what + "node " + std::to_string(n) + " is no drive");
+  }
   return errors;
 }
 

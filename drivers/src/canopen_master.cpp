@@ -11,6 +11,10 @@ using canopen::NmtState;
 using canopen::SdoCommand;
 using canopen::SdoMessage;
 
+namespace {
+constexpr std::uint16_t kTpdoCommunicationBase = canopen::od::kTpdoCommunication;
+}  // namespace
+
 const char* to_string(SdoStatus status) {
   switch (status) {
     case SdoStatus::kOk:
@@ -698,7 +702,13 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
     if ((cob & canopen::od::kCobIdNotValid) == 0 &&
         !write(comm, 1, cob | canopen::od::kCobIdNotValid, 4))
       return false;
-    if (!write(comm, 2, type, 1) || !write(map, 0, 0, 1)) return false;
+    if (!write(comm, 2, type, 1)) return false;
+    // Timing where given, while the PDO is disabled (sub 3 exists for TPDOs only).
+    const bool tpdo = comm >= kTpdoCommunicationBase;
+    if (tpdo && layout->inhibit_time_100us && !write(comm, 3, *layout->inhibit_time_100us, 2))
+      return false;
+    if (layout->event_timer_ms && !write(comm, 5, *layout->event_timer_ms, 2)) return false;
+    if (!write(map, 0, 0, 1)) return false;
     std::array<std::uint32_t, 8> entries{};
     std::uint8_t count = 0;
     for (const PdoField& f : layout->fields) {
@@ -716,6 +726,9 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
     if (!write(map, 0, count, 1) || !write(comm, 1, target, 4)) return false;
     if (!verify(comm, 1, target, 4) || !verify(comm, 2, type, 1) || !verify(map, 0, count, 1))
       return false;
+    if (tpdo && layout->inhibit_time_100us && !verify(comm, 3, *layout->inhibit_time_100us, 2))
+      return false;
+    if (layout->event_timer_ms && !verify(comm, 5, *layout->event_timer_ms, 2)) return false;
     for (std::uint8_t k = 0; k < count; ++k)
       if (!verify(map, static_cast<std::uint8_t>(k + 1), entries[k], 4)) return false;
     return true;
@@ -732,6 +745,20 @@ bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
     if (!configure_pdo(kTpdoCommunication + k, kTpdoMapping + k, nullptr, 0)) return false;
   for (std::uint16_t k = 1; k < 4; ++k)
     if (!configure_pdo(kRpdoCommunication + k, kRpdoMapping + k, nullptr, 0)) return false;
+
+  // The drive's own RPDO timeout where the configuration names its object, then the vendor
+  // objects in order.
+  if (const auto& o = settings_.drive_rpdo_timeout_object) {
+    if (!write(o->index, o->subindex, settings_.drive_rpdo_timeout_ms, o->size) ||
+        !verify(o->index, o->subindex, settings_.drive_rpdo_timeout_ms, o->size))
+      return false;
+  }
+  for (const DriveObject& o : settings_.drive_objects) {
+    if (!o.applies_to(id)) continue;
+    if (!write(o.object.index, o.object.subindex, o.value, o.object.size) ||
+        !verify(o.object.index, o.object.subindex, o.value, o.object.size))
+      return false;
+  }
 
   // Heartbeats and mode.
   const std::uint32_t consumer = (static_cast<std::uint32_t>(settings_.master_node_id) << 16) |

@@ -213,6 +213,115 @@ TEST(CanopenMaster, ReadBackMismatchFailsStartUpNamingNodeObjectExpectedAndGot) 
   EXPECT_EQ(r.got, 0x60770008u);
 }
 
+TEST(CanopenMaster, PdoTimingWhereGivenIsWrittenWhileDisabledAndReadBack) {
+  CanSettings s;
+  s.tpdo1.inhibit_time_100us = 10;
+  s.tpdo2.event_timer_ms = 20;
+  s.rpdo1.event_timer_ms = 300;
+  {
+    MasterRig rig(s);
+    const StartUpResult r = rig.master.start_up();
+    ASSERT_EQ(r.status, StartUpStatus::kOk) << describe(r);
+    for (const auto& d : rig.drives) {
+      EXPECT_EQ(d->tpdo(0).inhibit_time_100us, 10u);
+      EXPECT_EQ(d->tpdo(0).event_timer_ms, 0u);  // absent: not written
+      EXPECT_EQ(d->tpdo(1).inhibit_time_100us, 0u);
+      EXPECT_EQ(d->tpdo(1).event_timer_ms, 20u);
+      EXPECT_EQ(d->rpdo(0).event_timer_ms, 300u);
+      EXPECT_TRUE(d->tpdo(0).valid() && d->tpdo(1).valid() && d->rpdo(0).valid());
+      // 61 (the default) + 3 written + 3 read back.
+      EXPECT_EQ(d->statistics().sdo_requests, 67u);
+      EXPECT_EQ(d->statistics().sdo_aborts, 0u);
+    }
+  }
+  MasterRig rig(s);
+  rig.drives[1]->set_write_corruption(0x1800, 3, 11);
+  const StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kVerifyFailed);
+  EXPECT_EQ(r.node_id, 2);
+  EXPECT_EQ(r.index, 0x1800);
+  EXPECT_EQ(r.subindex, 3);
+  EXPECT_EQ(r.expected, 10u);
+  EXPECT_EQ(r.got, 11u);
+}
+
+TEST(CanopenMaster, TheDrivesRpdoTimeoutIsWrittenToTheConfiguredObjectAndReadBack) {
+  CanSettings s;
+  s.drive_rpdo_timeout_ms = 300;
+  s.drive_rpdo_timeout_object =
+      DriveObjectAddress{EmulatedDrive::kRpdoTimeoutIndex, EmulatedDrive::kRpdoTimeoutSubindex, 2};
+  {
+    MasterRig rig(s);
+    const StartUpResult r = rig.master.start_up();
+    ASSERT_EQ(r.status, StartUpStatus::kOk) << describe(r);
+    for (const auto& d : rig.drives) {
+      EXPECT_EQ(d->rpdo_timeout_ms(), 300u);
+      EXPECT_EQ(d->statistics().sdo_requests, 63u);  // written and read back
+    }
+  }
+  {
+    MasterRig rig(s);
+    rig.drives[6]->set_write_corruption(EmulatedDrive::kRpdoTimeoutIndex,
+                                        EmulatedDrive::kRpdoTimeoutSubindex, 1000);
+    const StartUpResult r = rig.master.start_up();
+    EXPECT_EQ(r.status, StartUpStatus::kVerifyFailed);
+    EXPECT_EQ(r.node_id, 7);
+    EXPECT_EQ(r.index, 0x2000);
+    EXPECT_EQ(r.subindex, 1);
+    EXPECT_EQ(r.expected, 300u);
+    EXPECT_EQ(r.got, 1000u);
+  }
+  // A drive that has no such object: the abort names it.
+  s.drive_rpdo_timeout_object = DriveObjectAddress{0x2300, 0, 2};
+  MasterRig rig(s);
+  const StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kSdoFailed);
+  EXPECT_EQ(r.abort_code, canopen::sdo_abort::kNoObject);
+  EXPECT_EQ(describe(r).rfind("node 1: SDO write 0x2300:00 aborted 0x06020000", 0), 0u)
+      << describe(r);
+}
+
+TEST(CanopenMaster, VendorObjectsAreWrittenInOrderToTheirNodesAndReadBack) {
+  CanSettings s;
+  s.drive_objects.push_back(DriveObject{{0x2100, 1, 4}, 0x12345678, {}});
+  s.drive_objects.push_back(DriveObject{{0x2101, 0, 1}, 0xAB, {3, 5}});
+  s.drive_objects.push_back(DriveObject{{0x2100, 1, 4}, 0x0000BEEF, {8}});  // later wins
+  {
+    MasterRig rig(s);
+    const StartUpResult r = rig.master.start_up();
+    ASSERT_EQ(r.status, StartUpStatus::kOk) << describe(r);
+    for (const auto& d : rig.drives) {
+      const std::uint8_t id = d->node_id();
+      EXPECT_EQ(d->vendor_object(0x2100, 1), id == 8 ? 0xBEEFu : 0x12345678u);
+      EXPECT_EQ(d->vendor_object(0x2101, 0), id == 3 || id == 5 ? 0xABu : 0u);
+      const std::uint32_t objects = 1 + (id == 3 || id == 5) + (id == 8);
+      EXPECT_EQ(d->statistics().sdo_requests, 61u + 2 * objects);
+    }
+  }
+  {
+    MasterRig rig(s);
+    rig.drives[4]->set_write_corruption(0x2101, 0, 0xAC);
+    const StartUpResult r = rig.master.start_up();
+    EXPECT_EQ(r.status, StartUpStatus::kVerifyFailed);
+    EXPECT_EQ(r.node_id, 5);
+    EXPECT_EQ(r.index, 0x2101);
+    EXPECT_EQ(r.subindex, 0);
+    EXPECT_EQ(r.expected, 0xABu);
+    EXPECT_EQ(r.got, 0xACu);
+    EXPECT_EQ(describe(r), "node 5: 0x2101:00 read back 0x000000AC, written 0x000000AB");
+  }
+  // Outside the drive's manufacturer area: the drive aborts, the object is named.
+  s.drive_objects.push_back(DriveObject{{0x2400, 2, 2}, 7, {}});
+  MasterRig rig(s);
+  const StartUpResult r = rig.master.start_up();
+  EXPECT_EQ(r.status, StartUpStatus::kSdoFailed);
+  EXPECT_EQ(r.node_id, 1);
+  EXPECT_EQ(r.index, 0x2400);
+  EXPECT_EQ(r.subindex, 2);
+  EXPECT_TRUE(r.write);
+  EXPECT_EQ(r.abort_code, canopen::sdo_abort::kNoObject);
+}
+
 TEST(CanopenMaster, ARebootedDriveNeedsTheConfigurationAgain) {
   MasterRig rig;
   rig.start_and_enable();

@@ -53,6 +53,10 @@ struct PdoLayout {
   std::uint16_t cob_id_base = 0;
   bool per_node = true;
   std::vector<PdoField> fields;
+  /// Communication parameter sub 3 (TPDOs only), 100 µs units; absent: not written.
+  std::optional<std::uint16_t> inhibit_time_100us;
+  /// Communication parameter sub 5, ms; absent: not written.
+  std::optional<std::uint16_t> event_timer_ms;
   /// Payload length in bytes (sum of the field sizes).
   std::size_t payload_bytes() const;
   std::uint32_t cob_id(std::uint8_t node) const {
@@ -76,6 +80,22 @@ struct IdentityExpectation {
   std::optional<std::uint32_t> vendor_id;     ///< 0x1018:1
   std::optional<std::uint32_t> product_code;  ///< 0x1018:2
   std::optional<std::uint32_t> revision;      ///< 0x1018:3
+};
+
+/// An object of a drive's dictionary written as an unsigned value of `size` bytes (1, 2, 4).
+struct DriveObjectAddress {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint8_t size = 2;
+};
+
+/// A vendor object written at start-up (after the PDOs) and read back, config key
+/// `can.drive_objects`.
+struct DriveObject {
+  DriveObjectAddress object;
+  std::uint32_t value = 0;          ///< fits `object.size` bytes
+  std::vector<std::uint8_t> nodes;  ///< the drives it applies to; empty: every drive
+  bool applies_to(std::uint8_t node) const;
 };
 
 /// The whole CAN / CANopen configuration.
@@ -111,6 +131,11 @@ struct CanSettings {
   /// The drives quick-stop when RPDOs stop this long while enabled (the emulator's watchdog; real
   /// drives set alike): the daemon times the others' quick stop to a silent drive's by it.
   std::uint16_t drive_rpdo_timeout_ms = 250;
+  /// Where the drive holds its RPDO timeout (vendor-specific); given: drive_rpdo_timeout_ms is
+  /// written there at start-up and read back. Absent: not written (set the drives alike).
+  std::optional<DriveObjectAddress> drive_rpdo_timeout_object;
+  /// Vendor objects, written in order after the PDOs (config key `can.drive_objects`).
+  std::vector<DriveObject> drive_objects;
   std::uint32_t sdo_timeout_ms = 200;
   std::uint32_t sdo_retries = 2;
   std::uint32_t boot_timeout_ms = 5000;       ///< start-up: boot-up / operational wait
