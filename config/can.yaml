@@ -20,9 +20,14 @@ can:
   # PDOs: COB-ID = cob_id_base + node id when per_node. Mapped objects, little-endian in order,
   # at most 8 bytes in all: signal, type (u8 i8 u16 i16 u32 i32), object index and subindex,
   # scale (value = raw · scale; units: counts, counts/s, ‰ of rated torque, N, m/s², rad/s).
+  # Optional PDO timing (null = not written, the drive keeps its own): inhibit_time_100us
+  # (TPDOs, communication sub 3, 100 µs) and event_timer_ms (sub 5); written while the PDO is
+  # disabled and read back.
   tpdo1:  # drive → master, synchronous
     cob_id_base: 0x180
     per_node: true
+    inhibit_time_100us: null
+    event_timer_ms: null
     fields:
       - {signal: statusword, type: u16, index: 0x6041, subindex: 0, scale: 1.0}
       - {signal: position_actual, type: i32, index: 0x6064, subindex: 0, scale: 1.0}
@@ -30,12 +35,15 @@ can:
   tpdo2:  # drive → master, synchronous
     cob_id_base: 0x280
     per_node: true
+    inhibit_time_100us: null
+    event_timer_ms: null
     fields:
       - {signal: velocity_actual, type: i32, index: 0x606C, subindex: 0, scale: 1.0}
       - {signal: cable_force, type: i32, index: 0x2000, subindex: 0, scale: 0.1}
   rpdo1:  # master → drive, event-driven (takes effect on reception)
     cob_id_base: 0x200
     per_node: true
+    event_timer_ms: null
     fields:
       - {signal: controlword, type: u16, index: 0x6040, subindex: 0, scale: 1.0}
       - {signal: target_torque, type: i16, index: 0x6071, subindex: 0, scale: 1.0}
@@ -68,6 +76,12 @@ can:
   heartbeat_producer_ms: 100     # 0x1017 of the drives, and the master's period
   heartbeat_consumer_ms: 350     # timeout: master watching drives, drives the master (2 lost + 50 ms)
   drive_rpdo_timeout_ms: 250     # drives quick-stop after this long without RPDOs (set real drives alike)
+  # Where the drive holds its own RPDO timeout (vendor-specific), e.g. {index: 0x2000, subindex: 1,
+  # size: 2}: drive_rpdo_timeout_ms is written there at start-up and read back. null = not written.
+  drive_rpdo_timeout_object: null
+  # Vendor objects written in order after the PDOs and read back: {index (0x2000 … 0x9FFF),
+  # subindex, size (1, 2, 4 bytes), value, nodes (optional, default every drive)}.
+  drive_objects: []
   sdo_timeout_ms: 200
   sdo_retries: 2
   boot_timeout_ms: 5000          # start-up: boot-up / operational wait

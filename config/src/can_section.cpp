@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
 #include <optional>
 #include <string>
 #include <vector>
@@ -89,10 +90,211 @@ std::string payload_text(const std::vector<PdoField>& fields) {
   return text;
 }
 
-/// A PDO {cob_id_base, per_node, fields}; the mapped objects must fit one CAN frame.
-void read_pdo(MapReader r, PdoLayout& pdo) {
+std::string hex4(std::uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%04X", static_cast<unsigned>(v));
+  return buf;
+}
+
+/// An optional 16-bit value: `null` (the default) = absent, not written to the drives.
+struct OptionalU16 {
+  std::optional<std::uint16_t> value;
+};
+bool parse_value(const ValueNode& node, OptionalU16& out, const IntRange& range) {
+  if (node.is_null()) {
+    out.value.reset();
+    return true;
+  }
+  std::uint16_t v = 0;
+  if (!config::parse_value(node, v, range)) {
+    return false;
+  }
+  out.value = v;
+  return true;
+}
+std::string format_value(const OptionalU16& v, const IntRange& /*range*/) {
+  return v.value ? std::to_string(*v.value) : "null";
+}
+std::string describe_value(const OptionalU16& /*v*/, const IntRange& range) {
+  return "null or " + range.describe();
+}
+
+/// Reads {index, subindex, size} of a drive object: index in the manufacturer (0x2000 … 0x5FFF)
+/// or device-profile (0x6000 … 0x9FFF) area, size 1, 2 or 4 bytes. False on any error.
+bool read_object_address(MapReader& m, drivers::DriveObjectAddress& a) {
+  bool ok = true;
+  if (const std::optional<ValueNode> v =
+          m.value("index", Presence::kRequired, "an index in 0x2000 … 0x9FFF")) {
+    std::int64_t index = 0;
+    if (!config::parse_value(*v, index)) {
+      ok = false;
+    } else if (index < 0x2000 || index > 0x9FFF) {
+      ok = v->expected(
+          "an index in 0x2000 … 0x5FFF (manufacturer) or 0x6000 … 0x9FFF (device profile)");
+    } else {
+      a.index = static_cast<std::uint16_t>(index);
+    }
+  } else {
+    ok = false;
+  }
+  ok = m.optional("subindex", a.subindex, IntRange{0, 255}) && ok;
+  if (const std::optional<ValueNode> v = m.value("size", Presence::kRequired, "1, 2 or 4")) {
+    std::int64_t size = 0;
+    if (!config::parse_value(*v, size)) {
+      ok = false;
+    } else if (size != 1 && size != 2 && size != 4) {
+      ok = v->expected("1, 2 or 4 (bytes)");
+    } else {
+      a.size = static_cast<std::uint8_t>(size);
+    }
+  } else {
+    ok = false;
+  }
+  return ok;
+}
+
+/// Whether `value` fits `size` bytes, as unsigned or as two's complement.
+bool fits(std::int64_t value, std::uint8_t size) {
+  const std::int64_t bits = 8 * size;
+  return value >= -(std::int64_t{1} << (bits - 1)) && value < (std::int64_t{1} << bits);
+}
+
+/// `can.drive_rpdo_timeout_object`: null (the default) or {index, subindex, size}.
+struct OptionalObject {
+  std::optional<drivers::DriveObjectAddress> value;
+};
+struct TimeoutSpec {
+  std::uint16_t timeout_ms = 0;  ///< what will be written there
+};
+bool parse_value(const ValueNode& node, OptionalObject& out, const TimeoutSpec& spec) {
+  if (node.is_null()) {
+    out.value.reset();
+    return true;
+  }
+  if (!node.is_map()) {
+    return node.expected("null or a map {index, subindex, size}");
+  }
+  MapReader m(node);
+  drivers::DriveObjectAddress a;
+  if (!read_object_address(m, a)) {
+    return false;
+  }
+  if (!fits(spec.timeout_ms, a.size)) {
+    return node.error("can.drive_rpdo_timeout_ms (" + std::to_string(spec.timeout_ms) +
+                      ") does not fit " + std::to_string(a.size) + " byte(s)");
+  }
+  out.value = a;
+  return true;
+}
+std::string format_value(const OptionalObject& v, const TimeoutSpec& /*spec*/) {
+  if (!v.value) {
+    return "null";
+  }
+  return "{index: " + hex4(v.value->index) + ", subindex: " + std::to_string(v.value->subindex) +
+         ", size: " + std::to_string(v.value->size) + "}";
+}
+std::string describe_value(const OptionalObject& /*v*/, const TimeoutSpec& /*spec*/) {
+  return "null or a map {index, subindex, size}";
+}
+
+/// `can.drive_objects`: a list of {index, subindex, size, value, nodes}.
+struct DriveObjectList {
+  std::vector<drivers::DriveObject> items;
+};
+struct DriveObjectSpec {
+  const std::vector<std::uint8_t>* node_ids = nullptr;
+};
+bool parse_value(const ValueNode& node, DriveObjectList& out, const DriveObjectSpec& spec) {
+  if (node.is_null()) {
+    out.items.clear();
+    return true;
+  }
+  if (!node.is_sequence()) {
+    return node.expected("a list of {index, subindex, size, value, nodes}");
+  }
+  std::vector<drivers::DriveObject> items(node.size());
+  bool ok = true;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const ValueNode element = node.element(i);
+    if (!element.is_map()) {
+      ok = element.expected("a map {index, subindex, size, value, nodes}");
+      continue;
+    }
+    MapReader m(element);
+    drivers::DriveObject& o = items[i];
+    const bool address_ok = read_object_address(m, o.object);
+    ok = address_ok && ok;
+    if (const std::optional<ValueNode> v =
+            m.value("value", Presence::kRequired, "an integer that fits `size` bytes")) {
+      std::int64_t value = 0;
+      if (!config::parse_value(*v, value, IntRange{-(std::int64_t{1} << 31), 0xFFFFFFFFu})) {
+        ok = false;
+      } else if (address_ok && !fits(value, o.object.size)) {
+        ok = v->expected("an integer that fits " + std::to_string(o.object.size) + " byte(s)");
+      } else {
+        // Two's complement of a negative value, in `size` bytes.
+        const std::uint32_t mask =
+            o.object.size == 4 ? 0xFFFFFFFFu : (1u << (8 * o.object.size)) - 1u;
+        o.value = static_cast<std::uint32_t>(value) & mask;
+      }
+    } else {
+      ok = false;
+    }
+    if (const std::optional<ValueNode> v =
+            m.value("nodes", Presence::kOptional, "a list of node ids")) {
+      if (!config::parse_value(*v, o.nodes, ListOf<IntRange>{1, 16, kNodeIdRange})) {
+        ok = false;
+      } else {
+        for (std::size_t k = 0; k < o.nodes.size(); ++k) {
+          if (spec.node_ids != nullptr && std::find(spec.node_ids->begin(), spec.node_ids->end(),
+                                                    o.nodes[k]) == spec.node_ids->end()) {
+            ok = v->element(k).error("node " + std::to_string(o.nodes[k]) +
+                                     " is not among can.node_ids");
+          }
+        }
+      }
+    }
+  }
+  if (ok) {
+    out.items = std::move(items);
+  }
+  return ok;
+}
+std::string format_value(const DriveObjectList& v, const DriveObjectSpec& /*spec*/) {
+  std::string text = "[";
+  for (const drivers::DriveObject& o : v.items) {
+    if (text.size() > 1) {
+      text += ", ";
+    }
+    text += hex4(o.object.index) + ":" + std::to_string(o.object.subindex) + "=" +
+            std::to_string(o.value);
+  }
+  return text + "]";
+}
+std::string describe_value(const DriveObjectList& /*v*/, const DriveObjectSpec& /*spec*/) {
+  return "a list of {index, subindex, size, value, nodes}";
+}
+
+/// Which timing parameters a PDO of a drive has (none for the IMU's, not configured).
+enum class PdoTiming : std::uint8_t { kNone, kTpdo, kRpdo };
+
+/// A PDO {cob_id_base, per_node, fields} and, for a drive's, its optional timing
+/// (inhibit_time_100us for TPDOs, event_timer_ms); the mapped objects must fit one CAN frame.
+void read_pdo(MapReader r, PdoLayout& pdo, PdoTiming timing) {
   r.optional("cob_id_base", pdo.cob_id_base, kCobIdRange);
   r.optional("per_node", pdo.per_node);
+  if (timing == PdoTiming::kTpdo) {
+    OptionalU16 inhibit{pdo.inhibit_time_100us};
+    if (r.optional("inhibit_time_100us", inhibit, IntRange{0, 0xFFFF})) {
+      pdo.inhibit_time_100us = inhibit.value;
+    }
+  }
+  if (timing != PdoTiming::kNone) {
+    OptionalU16 timer{pdo.event_timer_ms};
+    if (r.optional("event_timer_ms", timer, IntRange{0, 0xFFFF})) {
+      pdo.event_timer_ms = timer.value;
+    }
+  }
   const std::optional<ValueNode> list =
       r.sequence("fields", Presence::kOptional, 1, kCanFramePayloadMax);
   if (!list) {
@@ -175,14 +377,14 @@ void read_can_section(MapReader& r, CanSettings& s) {
   r.optional("sdo_request_cob_id_base", s.sdo_request_cob_id_base, kCobIdRange);
   r.optional("sdo_response_cob_id_base", s.sdo_response_cob_id_base, kCobIdRange);
 
-  read_pdo(r.map("tpdo1", Presence::kOptional), s.tpdo1);
-  read_pdo(r.map("tpdo2", Presence::kOptional), s.tpdo2);
-  read_pdo(r.map("rpdo1", Presence::kOptional), s.rpdo1);
+  read_pdo(r.map("tpdo1", Presence::kOptional), s.tpdo1, PdoTiming::kTpdo);
+  read_pdo(r.map("tpdo2", Presence::kOptional), s.tpdo2, PdoTiming::kTpdo);
+  read_pdo(r.map("rpdo1", Presence::kOptional), s.rpdo1, PdoTiming::kRpdo);
   {
     MapReader imu = r.map("imu", Presence::kOptional);
     imu.optional("enabled", s.imu.enabled);
-    read_pdo(imu.map("accel", Presence::kOptional), s.imu.accel);
-    read_pdo(imu.map("gyro", Presence::kOptional), s.imu.gyro);
+    read_pdo(imu.map("accel", Presence::kOptional), s.imu.accel, PdoTiming::kNone);
+    read_pdo(imu.map("gyro", Presence::kOptional), s.imu.gyro, PdoTiming::kNone);
     imu.optional("accel_range", s.imu.accel_range, RealRange::positive());
     imu.optional("gyro_range", s.imu.gyro_range, RealRange::positive());
   }
@@ -203,6 +405,16 @@ void read_can_section(MapReader& r, CanSettings& s) {
   r.optional("heartbeat_producer_ms", s.heartbeat_producer_ms, IntRange::at_least(1));
   r.optional("heartbeat_consumer_ms", s.heartbeat_consumer_ms, IntRange::at_least(1));
   r.optional("drive_rpdo_timeout_ms", s.drive_rpdo_timeout_ms, IntRange::at_least(1));
+  {
+    OptionalObject object{s.drive_rpdo_timeout_object};
+    if (r.optional("drive_rpdo_timeout_object", object, TimeoutSpec{s.drive_rpdo_timeout_ms})) {
+      s.drive_rpdo_timeout_object = object.value;
+    }
+    DriveObjectList objects{s.drive_objects};
+    if (r.optional("drive_objects", objects, DriveObjectSpec{&s.node_ids})) {
+      s.drive_objects = std::move(objects.items);
+    }
+  }
   r.optional("sdo_timeout_ms", s.sdo_timeout_ms, IntRange::at_least(1));
   r.optional("sdo_retries", s.sdo_retries, IntRange{0, 100});
   r.optional("boot_timeout_ms", s.boot_timeout_ms, IntRange::at_least(1));

@@ -112,6 +112,96 @@ TEST_F(ConfigTest, CanIdentityKeysAreOptionalAndChecked) {
             at("controller.yaml") + ":3:5: can.identity.product: unknown key");
 }
 
+TEST_F(ConfigTest, CanPdoTimingIsOptionalAndNullMeansNotWritten) {
+  const auto none = load("");
+  ASSERT_TRUE(none.ok()) << none.error_text();
+  EXPECT_FALSE(none.value().can.tpdo1.inhibit_time_100us.has_value());
+  EXPECT_FALSE(none.value().can.rpdo1.event_timer_ms.has_value());
+  const auto ok = load(
+      "can:\n  tpdo1: {inhibit_time_100us: 10, event_timer_ms: null}\n"
+      "  rpdo1: {event_timer_ms: 300}\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  EXPECT_EQ(ok.value().can.tpdo1.inhibit_time_100us, std::optional<std::uint16_t>(10));
+  EXPECT_FALSE(ok.value().can.tpdo1.event_timer_ms.has_value());
+  EXPECT_EQ(ok.value().can.rpdo1.event_timer_ms, std::optional<std::uint16_t>(300));
+  EXPECT_FALSE(ok.value().can.tpdo1.fields.empty());  // the default layout is kept
+  EXPECT_EQ(only_error(load("can:\n  tpdo2:\n    event_timer_ms: 70000\n")),
+            at("controller.yaml") +
+                ":3:21: can.tpdo2.event_timer_ms: expected an integer in [0, 65535], got 70000");
+  // An RPDO has no inhibit time.
+  EXPECT_EQ(only_error(load("can:\n  rpdo1:\n    inhibit_time_100us: 1\n")),
+            at("controller.yaml") + ":3:5: can.rpdo1.inhibit_time_100us: unknown key");
+}
+
+TEST_F(ConfigTest, CanDriveRpdoTimeoutObjectIsOptionalAndChecked) {
+  const auto none = load("");
+  ASSERT_TRUE(none.ok()) << none.error_text();
+  EXPECT_FALSE(none.value().can.drive_rpdo_timeout_object.has_value());
+  EXPECT_TRUE(none.value().can.drive_objects.empty());
+  const auto ok =
+      load("can:\n  drive_rpdo_timeout_object: {index: 0x2000, subindex: 1, size: 2}\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  ASSERT_TRUE(ok.value().can.drive_rpdo_timeout_object.has_value());
+  EXPECT_EQ(ok.value().can.drive_rpdo_timeout_object->index, 0x2000);
+  EXPECT_EQ(ok.value().can.drive_rpdo_timeout_object->subindex, 1);
+  EXPECT_EQ(ok.value().can.drive_rpdo_timeout_object->size, 2);
+  EXPECT_EQ(
+      only_error(load("can:\n  drive_rpdo_timeout_object:\n    index: 0x1017\n    size: 2\n")),
+      at("controller.yaml") +
+          ":3:12: can.drive_rpdo_timeout_object.index: expected an index in 0x2000 … "
+          "0x5FFF (manufacturer) or 0x6000 … 0x9FFF (device profile), got 0x1017");
+  EXPECT_EQ(
+      only_error(load("can:\n  drive_rpdo_timeout_object:\n    index: 0x2000\n    size: 3\n")),
+      at("controller.yaml") +
+          ":4:11: can.drive_rpdo_timeout_object.size: expected 1, 2 or 4 (bytes), got 3");
+  // 300 ms does not fit one byte.
+  const std::string small = only_error(
+      load("can:\n  drive_rpdo_timeout_ms: 300\n  drive_rpdo_timeout_object:\n    index: 0x2000\n"
+           "    size: 1\n"));
+  EXPECT_EQ(small, at("controller.yaml") +
+                       ":4:5: can.drive_rpdo_timeout_object: can.drive_rpdo_timeout_ms (300) "
+                       "does not fit 1 byte(s)");
+}
+
+TEST_F(ConfigTest, CanDriveObjectsAreReadInOrderAndChecked) {
+  const auto ok = load(
+      "can:\n  drive_objects:\n"
+      "    - {index: 0x2100, subindex: 1, size: 4, value: 0x12345678}\n"
+      "    - {index: 0x6073, size: 2, value: -1, nodes: [3, 5]}\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  const auto& objects = ok.value().can.drive_objects;
+  ASSERT_EQ(objects.size(), 2u);
+  EXPECT_EQ(objects[0].object.index, 0x2100);
+  EXPECT_EQ(objects[0].object.subindex, 1);
+  EXPECT_EQ(objects[0].value, 0x12345678u);
+  EXPECT_TRUE(objects[0].nodes.empty());
+  EXPECT_TRUE(objects[0].applies_to(8));
+  EXPECT_EQ(objects[1].object.index, 0x6073);
+  EXPECT_EQ(objects[1].object.subindex, 0);
+  EXPECT_EQ(objects[1].value, 0xFFFFu);  // two's complement in 2 bytes
+  EXPECT_EQ(objects[1].nodes, (std::vector<std::uint8_t>{3, 5}));
+  EXPECT_FALSE(objects[1].applies_to(4));
+  const std::string head = "can:\n  drive_objects:\n";
+  EXPECT_EQ(only_error(load(head + "    - {index: 0x1000, size: 2, value: 1}\n")),
+            at("controller.yaml") +
+                ":3:15: can.drive_objects[0].index: expected an index in 0x2000 … 0x5FFF "
+                "(manufacturer) or 0x6000 … 0x9FFF (device profile), got 0x1000");
+  EXPECT_EQ(only_error(load(head + "    - {index: 0x2100, size: 1, value: 256}\n")),
+            at("controller.yaml") +
+                ":3:39: can.drive_objects[0].value: expected an integer that fits 1 byte(s), "
+                "got 256");
+  EXPECT_EQ(only_error(load(head + "    - {index: 0x2100, size: 8, value: 1}\n")),
+            at("controller.yaml") +
+                ":3:29: can.drive_objects[0].size: expected 1, 2 or 4 (bytes), got 8");
+  EXPECT_EQ(only_error(load(head + "    - {index: 0x2100, size: 1, value: 1, nodes: [2, 9]}\n")),
+            at("controller.yaml") +
+                ":3:53: can.drive_objects[0].nodes[1]: node 9 is not among can.node_ids");
+  const auto missing = load(head + "    - {index: 0x2100, size: 1}\n");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error_text().find("can.drive_objects[0].value"), std::string::npos)
+      << missing.error_text();
+}
+
 TEST_F(ConfigTest, UnknownKeyIsAnErrorWithSuggestion) {
   const auto r = load("controller:\n  horizn: 40\n");
   EXPECT_EQ(only_error(r),
