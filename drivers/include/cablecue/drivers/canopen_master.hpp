@@ -151,8 +151,10 @@ class CanopenMaster {
   /// Resets the nodes (if configured), waits for boot-up, then per drive: reads and checks the
   /// identity 0x1018 against `can.identity`, configures TPDO1, TPDO2 and RPDO1 by the CiA 301
   /// procedure (COB-ID bit 31 set, sub 0 = 0, entries, count, COB-ID valid; transmission type 1
-  /// for the TPDOs, 255 for the RPDO; TPDO3/4 and RPDO2 … 4 disabled), the heartbeat producer
-  /// and consumer and the mode of operation, reading back and comparing everything written;
+  /// for the TPDOs, 255 for the RPDO; inhibit time and event timer where the layout gives them;
+  /// TPDO3/4 and RPDO2 … 4 disabled), the drive's RPDO timeout where `drive_rpdo_timeout_object`
+  /// names it, the vendor objects `drive_objects` for this node, the heartbeat producer and
+  /// consumer and the mode of operation, reading back and comparing everything written;
   /// reads the rated torque; starts the nodes and waits for them to be operational.
   StartUpResult start_up();
   SdoStatus sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
