@@ -224,6 +224,16 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
         return;
       }
       if (sdo_node_index_ == static_cast<int>(r.index) && !sdo_answered_) {
+        // An answer that names another object is not this transfer's (a late abort of an
+        // earlier one, a foreign frame): ignored, the wait goes on. Segments name none.
+        const bool names_object = msg.command == SdoCommand::kAbort ||
+                                  msg.command == SdoCommand::kUploadResponse ||
+                                  msg.command == SdoCommand::kDownloadResponse ||
+                                  msg.command == SdoCommand::kUploadSegmented;
+        if (names_object && (msg.index != sdo_pending_index_ || msg.subindex != sdo_pending_sub_)) {
+          ++stats_.sdo_stale_answers;
+          return;
+        }
         sdo_answer_ = msg;
         sdo_answer_frame_ = f;
         sdo_answered_ = true;
@@ -467,6 +477,8 @@ SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& reque
                                       SdoMessage& response, std::uint32_t* abort_code) {
   const int index = index_of(node);
   if (index < 0) return SdoStatus::kUnexpected;
+  sdo_pending_index_ = request.index;
+  sdo_pending_sub_ = request.subindex;
   for (std::uint32_t attempt = 0; attempt <= settings_.sdo_retries; ++attempt) {
     sdo_node_index_ = index;
     sdo_answered_ = false;

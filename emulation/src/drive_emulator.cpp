@@ -326,6 +326,7 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
       ++stats_.malformed;
       return DriveEvent::kNone;
     }
+    if (req.command == SdoCommand::kAbort) return DriveEvent::kNone;  // unconfirmed (CiA 301)
     serve_sdo(req);
     return DriveEvent::kNone;
   }
@@ -816,6 +817,12 @@ void EmulatedDrive::serve_upload_segment(bool toggle) {
 
 void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   ++stats_.sdo_requests;
+  if (key(req.index, req.subindex) == stale_abort_object_) {
+    stale_abort_object_ = 0xFFFFFFFF;
+    send(canopen::make_sdo(settings_.sdo_response_cob_id_base + node_id_,
+                           SdoMessage{SdoCommand::kAbort, canopen::od::kDeviceName, 0, 0,
+                                      canopen::sdo_abort::kUnknownCommand}));
+  }
   SdoMessage resp;
   resp.index = req.index;
   resp.subindex = req.subindex;
@@ -841,6 +848,10 @@ void EmulatedDrive::serve_sdo(const SdoMessage& req) {
     if (ok && key(req.index, req.subindex) == corrupt_object_) corrupt_written_ = true;
     resp.command = SdoCommand::kDownloadResponse;
     resp.value = 0;
+    if (ok && key(req.index, req.subindex) == lost_answer_object_) {
+      lost_answer_object_ = 0xFFFFFFFF;
+      return;  // done, but the answer never arrives
+    }
   }
   if (!ok) {
     resp.command = SdoCommand::kAbort;

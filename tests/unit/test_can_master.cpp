@@ -213,6 +213,38 @@ TEST(CanopenMaster, ReadBackMismatchFailsStartUpNamingNodeObjectExpectedAndGot) 
   EXPECT_EQ(r.got, 0x60770008u);
 }
 
+// An answer lost on the wire after the drive carried the write out: the master's retry meets a
+// drive that may refuse the repeat (a PDO's COB-ID written while the PDO is valid, abort
+// 0x06090030). What the drive holds decides: it is read back, and it is what was written.
+// (Seen in hil_loss under UML with 5 % of the drives' frames lost from power-on.)
+TEST(CanopenMaster, ARetriedWriteRefusedBecauseTheFirstTookEffectIsNotAFailure) {
+  MasterRig rig;
+  rig.drives[7]->lose_write_answer_once(0x1800, 1);  // the first 0x1800:01 write: the disable
+  rig.drives[5]->lose_write_answer_once(0x1801, 1);
+  StartUpResult r = rig.master.start_up();
+  ASSERT_EQ(r.status, StartUpStatus::kOk) << describe(r);
+  // The enable write of TPDO1 (its second 0x1800:01 write), answered late by a refusal.
+  MasterRig rig2;
+  rig2.master.start_up();
+  for (auto& d : rig2.drives) d->lose_write_answer_once(0x1800, 1);
+  r = rig2.master.start_up();  // again: the drives reset to their factory layout
+  ASSERT_EQ(r.status, StartUpStatus::kOk) << describe(r);
+  for (const auto& d : rig2.drives) EXPECT_TRUE(d->tpdo(0).valid());
+}
+
+// An SDO answer that names another object (an abort of an earlier transfer arriving late, a
+// foreign frame) is not the answer to the request in flight: it is counted and the master waits
+// on for the real one.
+TEST(CanopenMaster, AnAnswerForAnotherObjectIsNotTheAnswer) {
+  MasterRig rig;
+  rig.drives[7]->send_stale_abort_once(0x1800, 1);
+  rig.drives[2]->send_stale_abort_once(0x6061, 0);
+  const StartUpResult r = rig.master.start_up();
+  ASSERT_EQ(r.status, StartUpStatus::kOk) << describe(r);
+  EXPECT_EQ(rig.master.statistics().sdo_stale_answers, 2u);
+  EXPECT_EQ(rig.master.statistics().sdo_aborts, 0u);
+}
+
 TEST(CanopenMaster, PdoTimingWhereGivenIsWrittenWhileDisabledAndReadBack) {
   CanSettings s;
   s.tpdo1.inhibit_time_100us = 10;

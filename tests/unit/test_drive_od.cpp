@@ -64,6 +64,26 @@ class DriveRig {
   std::unique_ptr<EmulatedDrive> drive;
 };
 
+// An abort from the client ends the transfer and is not answered (CiA 301: abort is
+// unconfirmed). Answering it with an abort of its own, as the emulator did, put a frame on the
+// wire that the master took for the answer to its next request (hil_loss, 5 % loss in UML).
+TEST(EmulatedDriveOd, AnAbortFromTheClientIsNotAnswered) {
+  DriveRig rig;
+  FakeCanBus& probe = rig.net.add_endpoint();
+  std::array<CanFrame, 16> heard{};
+  while (probe.receive(rig.net.now_ns(), heard) > 0) {
+  }
+  ASSERT_EQ(probe.send(drivers::canopen::make_sdo(
+                0x601, drivers::canopen::SdoMessage{drivers::canopen::SdoCommand::kAbort,
+                                                    0x1008, 0, 0, sdo_abort::kTimeout})),
+            drivers::SendResult::kSent);
+  rig.net.advance_to(rig.net.now_ns() + 10'000'000);
+  std::size_t answers = 0;
+  for (std::size_t n; (n = probe.receive(rig.net.now_ns(), heard)) > 0;)
+    for (std::size_t k = 0; k < n; ++k) answers += heard[k].id == 0x581;
+  EXPECT_EQ(answers, 0u);
+}
+
 TEST(EmulatedDriveOd, FactoryLayoutDiffersFromCanYaml) {
   DriveRig rig;
   const CanSettings& s = DriveRig::settings();

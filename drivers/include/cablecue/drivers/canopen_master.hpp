@@ -96,6 +96,8 @@ struct MasterStatistics {
   std::uint64_t setpoints_clipped = 0;   ///< beyond torque_limit_permille
   std::uint64_t sdo_timeouts = 0;
   std::uint64_t sdo_aborts = 0;
+  /// SDO answers naming another object than the request in flight (ignored).
+  std::uint64_t sdo_stale_answers = 0;
   std::uint64_t emcy_received = 0;
 };
 
@@ -247,6 +249,8 @@ class CanopenMaster {
   std::uint32_t received_ = 0;
   // The one SDO transfer in progress.
   int sdo_node_index_ = -1;
+  std::uint16_t sdo_pending_index_ = 0;  ///< the object of the transfer in flight
+  std::uint8_t sdo_pending_sub_ = 0;
   bool sdo_answered_ = false;
   canopen::SdoMessage sdo_answer_;
   CanFrame sdo_answer_frame_{};

@@ -195,6 +195,16 @@ class EmulatedDrive {
     corrupt_value_ = stored;
     corrupt_written_ = false;
   }
+  /// The next write to `index`:`sub` is carried out but its answer is lost on the wire (the
+  /// master's retry then meets an object that already holds the value).
+  void lose_write_answer_once(std::uint16_t index, std::uint8_t sub) {
+    lost_answer_object_ = (static_cast<std::uint32_t>(index) << 8) | sub;
+  }
+  /// Before it answers the next request for `index`:`sub`, the drive sends an abort of another
+  /// transfer (0x1008:00, "command specifier not valid"): a stale or foreign answer on the wire.
+  void send_stale_abort_once(std::uint16_t index, std::uint8_t sub) {
+    stale_abort_object_ = (static_cast<std::uint32_t>(index) << 8) | sub;
+  }
   /// Drive fault: fault reaction → fault, EMCY with `error_code`.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns);
 
@@ -235,6 +245,8 @@ class EmulatedDrive {
   std::uint32_t not_mappable_ = 0xFFFFFFFF;
   std::uint32_t corrupt_object_ = 0xFFFFFFFF;
   std::uint32_t corrupt_value_ = 0;
+  std::uint32_t lost_answer_object_ = 0xFFFFFFFF;
+  std::uint32_t stale_abort_object_ = 0xFFFFFFFF;
   bool corrupt_written_ = false;  ///< the corrupted object was written since
   // The segmented upload in progress (of the device name).
   bool upload_active_ = false;
