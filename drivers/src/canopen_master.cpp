@@ -479,22 +479,11 @@ SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& reque
   if (index < 0) return SdoStatus::kUnexpected;
   sdo_pending_index_ = request.index;
   sdo_pending_sub_ = request.subindex;
+  const CanFrame frame = canopen::make_sdo(settings_.sdo_request_cob_id_base + node, request);
   for (std::uint32_t attempt = 0; attempt <= settings_.sdo_retries; ++attempt) {
-    sdo_node_index_ = index;
-    sdo_answered_ = false;
-    if (bus_.send(canopen::make_sdo(settings_.sdo_request_cob_id_base + node, request)) !=
-        SendResult::kSent) {
-      sdo_node_index_ = -1;
-      return SdoStatus::kBusError;
-    }
-    const std::int64_t deadline =
-        bus_.now_ns() + static_cast<std::int64_t>(settings_.sdo_timeout_ms) * kMs;
-    while (!sdo_answered_ && bus_.now_ns() < deadline) drain(deadline, false);
-    sdo_node_index_ = -1;
-    if (!sdo_answered_) {
-      ++stats_.sdo_timeouts;
-      continue;
-    }
+    const SdoStatus e = sdo_exchange(index, frame);
+    if (e == SdoStatus::kTimeout) continue;
+    if (e != SdoStatus::kOk) return e;
     response = sdo_answer_;
     if (response.command == SdoCommand::kAbort) {
       ++stats_.sdo_aborts;
