@@ -82,6 +82,9 @@ can:
   # Vendor objects written in order after the PDOs and read back: {index (0x2000 … 0x9FFF),
   # subindex, size (1, 2, 4 bytes), value, nodes (optional, default every drive)}.
   drive_objects: []
+  # The drives' EDS or DCF (CiA 306), relative to this file: at every start, what this file maps
+  # and writes is checked against it (docs/commissioning.md, section 6). "" = not checked.
+  eds_file: ""
   sdo_timeout_ms: 200
   sdo_retries: 2
   boot_timeout_ms: 5000          # start-up: boot-up / operational wait

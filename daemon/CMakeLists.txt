@@ -23,7 +23,9 @@ target_link_libraries(cablecue_daemon PUBLIC cablecue_model cablecue_control cab
   Threads::Threads
   cablecue_options)
 # --- cablecued: the daemon (Daemon object, threads, signals, systemd) ---
-add_library(cablecue_daemon_app STATIC src/daemon.cpp src/cycle_stack.cpp src/journal.cpp)
+add_library(cablecue_daemon_app STATIC src/daemon.cpp src/daemon_status.cpp
+  src/daemon_drive_access.cpp src/cycle_stack.cpp
+  src/journal.cpp)
 target_link_libraries(cablecue_daemon_app PUBLIC cablecue_daemon cablecue_config spdlog::spdlog
   PkgConfig::SYSTEMD cablecue_options)
 add_executable(cablecued src/main.cpp)

@@ -7,6 +7,9 @@ add_library(cablecue_drivers STATIC
   src/canopen.cpp
   src/cia402.cpp
   src/canopen_master.cpp
+  src/canopen_start_up.cpp
+  src/canopen_sdo_client.cpp
+  src/electronic_data_sheet.cpp
 )
 target_include_directories(cablecue_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_drivers PUBLIC cablecue_platform cablecue_options)

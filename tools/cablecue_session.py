@@ -21,7 +21,8 @@ class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
                  estimator_overrides=None, allow_fault_injection=False,
-                 missing_pdo_fault_count=None, sdo_timeout_ms=None):
+                 missing_pdo_fault_count=None, sdo_timeout_ms=None, can_overrides=None):
+        """`can_overrides` {key: value} go into the can section as given (e.g. can.identity)."""
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -41,6 +42,7 @@ class Session:
             can["missing_pdo_fault_count"] = missing_pdo_fault_count
         if sdo_timeout_ms is not None:
             can["sdo_timeout_ms"] = sdo_timeout_ms
+        can.update(can_overrides or {})
         daemon = {"realtime": {"allow_non_realtime": True}}
         if overrun_cycles is not None:
             daemon["safety"] = {"overrun_cycles": overrun_cycles}

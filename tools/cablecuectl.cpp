@@ -6,7 +6,9 @@
 //               set-weights [--output-weight a,b,c,d,e,f] [--state-weight ...13]
 //               [--terminal-state-weight ...13] [--input-weight ...8] |
 //               inject --qp-failures N | --stall-us N [--stall-cycles K] | --bad-setpoints N |
-//                      --iteration-caps N   (test benches only)
+//                      --iteration-caps N   (test benches only) |
+//               sdo read NODE INDEX SUB [TYPE] | sdo write NODE INDEX SUB TYPE VALUE |
+//               nmt NODE start|stop|reset   (drives disabled only; NODE 0: every drive)
 // The global options may also follow the command (`cablecuectl status --json`).
 // Exit status: 0 ok, 1 the daemon refused (its reason is printed), 2 usage (bad arguments,
 // refused locally before anything is sent), 3 the daemon is not reachable or gave no reply.
@@ -124,13 +126,38 @@ bool parse_list(const std::vector<double>& values, const char* option, Vector& o
   return true;
 }
 
+// An integer of a command line in C notation (0x… hexadecimal), within [min, max].
+bool parse_integer(const std::string& text, const char* what, long long min, long long max,
+                   long long& out) {
+  char* end = nullptr;
+  errno = 0;
+  const long long v = std::strtoll(text.c_str(), &end, 0);
+  if (errno != 0 || end == text.c_str() || *end != '\0' || v < min || v > max) {
+    std::fprintf(stderr, "cablecuectl: %s: expected an integer in [%lld, %lld] (0x… for hex), "
+                 "got '%s'\n", what, min, max, text.c_str());
+    return false;
+  }
+  out = v;
+  return true;
+}
+
+// "node 3 0x1018:02" for the human output of sdo replies.
+std::string object_name(const json& data) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "node %d 0x%04X:%02X", data.value("node", 0),
+                static_cast<unsigned>(data.value("index", 0)),
+                static_cast<unsigned>(data.value("subindex", 0)));
+  return buf;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace cablecue::daemon;
   CLI::App app{
       "cablecuectl: operate cablecued (status, home, enable, start, stop, park, disable, "
-      "fault-reset, reload, set-weights, inject) over its command socket."};
+      "quick-stop, fault-reset, reload, set-weights, inject, sdo, nmt) over its command "
+      "socket."};
   const char* env_socket = std::getenv("CABLECUE_SOCKET");
   std::string socket_path = env_socket != nullptr ? env_socket : kDefaultCommandSocket;
   bool raw_json = false;
@@ -195,6 +222,31 @@ int main(int argc, char** argv) {
                          "drive 1's torque is NaN in the next N cycles");
   inject_cmd->add_option("--iteration-caps", iteration_caps,
                          "the next N QPs count as ended at the iteration cap");
+  // Engineers: the drives' objects and NMT states, while the drives are disabled.
+  CLI::App* sdo_cmd = app.add_subcommand(
+      "sdo", "Read or write one object of a drive (SDO; only while the drives are disabled)");
+  sdo_cmd->require_subcommand(1);
+  CLI::App* sdo_read_cmd = sdo_cmd->add_subcommand("read", "Read NODE INDEX SUB [TYPE]");
+  CLI::App* sdo_write_cmd = sdo_cmd->add_subcommand("write", "Write NODE INDEX SUB TYPE VALUE");
+  subcommands.emplace_back(sdo_read_cmd, CommandKind::kSdoRead);
+  subcommands.emplace_back(sdo_write_cmd, CommandKind::kSdoWrite);
+  std::string sdo_node, sdo_index, sdo_sub, sdo_type = "u32", sdo_value;
+  for (CLI::App* c : {sdo_read_cmd, sdo_write_cmd}) {
+    c->add_option("node", sdo_node, "node id (can.node_ids)")->required();
+    c->add_option("index", sdo_index, "object index, e.g. 0x6041")->required();
+    c->add_option("subindex", sdo_sub, "subindex, e.g. 0")->required();
+  }
+  sdo_read_cmd->add_option("type", sdo_type, "u8 i8 u16 i16 u32 i32 string (default u32)");
+  sdo_write_cmd->add_option("type", sdo_type, "u8 i8 u16 i16 u32 i32")->required();
+  sdo_write_cmd->add_option("value", sdo_value, "the value, e.g. 250 or 0xFA")->required();
+  CLI::App* nmt_cmd = app.add_subcommand(
+      "nmt", "Send an NMT command: NODE start|stop|reset (0: every drive; drives disabled only)");
+  subcommands.emplace_back(nmt_cmd, CommandKind::kNmt);
+  std::string nmt_node, nmt_what;
+  nmt_cmd->add_option("node", nmt_node, "node id, 0 = every drive")->required();
+  nmt_cmd->add_option("command", nmt_what, "start, stop or reset")
+      ->required()
+      ->check(CLI::IsMember({"start", "stop", "reset"}));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -213,6 +265,45 @@ int main(int argc, char** argv) {
                     P::kTerminalState) ||
         !parse_list(input_w, "--input-weight", w.values.input, w, P::kInput))
       return kExitUsage;
+  }
+  if (request.kind == CommandKind::kSdoRead || request.kind == CommandKind::kSdoWrite ||
+      request.kind == CommandKind::kNmt) {
+    long long node = 0, index = 0, sub = 0, value = 0;
+    const bool nmt = request.kind == CommandKind::kNmt;
+    if (!parse_integer(nmt ? nmt_node : sdo_node, "NODE", nmt ? 0 : 1, 127, node))
+      return kExitUsage;
+    request.sdo.node = static_cast<std::uint8_t>(node);
+    if (nmt) {
+      request.nmt = nmt_what == "stop"    ? NmtRequest::kStop
+                    : nmt_what == "reset" ? NmtRequest::kReset
+                                          : NmtRequest::kStart;
+    } else {
+      if (!parse_integer(sdo_index, "INDEX", 0, 0xFFFF, index) ||
+          !parse_integer(sdo_sub, "SUB", 0, 0xFF, sub))
+        return kExitUsage;
+      request.sdo.index = static_cast<std::uint16_t>(index);
+      request.sdo.subindex = static_cast<std::uint8_t>(sub);
+      bool known = false;
+      for (const SdoValueType t : {SdoValueType::kU8, SdoValueType::kI8, SdoValueType::kU16,
+                                   SdoValueType::kI16, SdoValueType::kU32, SdoValueType::kI32,
+                                   SdoValueType::kString})
+        if (sdo_type == to_string(t)) {
+          request.sdo.type = t;
+          known = true;
+        }
+      if (!known) {
+        std::fprintf(stderr,
+                     "cablecuectl: TYPE: expected u8, i8, u16, i16, u32, i32 or string, got "
+                     "'%s'\n",
+                     sdo_type.c_str());
+        return kExitUsage;
+      }
+      // The range is checked with the daemon's rules below (parse_command_request).
+      if (request.kind == CommandKind::kSdoWrite &&
+          !parse_integer(sdo_value, "VALUE", -2147483648LL, 4294967295LL, value))
+        return kExitUsage;
+      request.sdo.value = value;
+    }
   }
   request.injection.qp_failures = qp_failures;
   request.injection.stall_us = stall_us;
@@ -253,6 +344,20 @@ int main(int argc, char** argv) {
       if (watch && terminal) std::printf("\033[H\033[2J");  // home, clear: one screen a report
       if (request.kind == CommandKind::kStatus && reply.data.contains("drives"))
         std::printf("%s", cablecue::tools::status_report(reply.data).c_str());
+      else if (request.kind == CommandKind::kSdoRead)
+        std::printf("%s %s = %s%s\n", object_name(reply.data).c_str(),
+                    reply.data.value("type", "").c_str(), reply.data["value"].dump().c_str(),
+                    reply.data.contains("raw")
+                        ? (" (" + reply.data.value("raw", "") + ")").c_str()
+                        : "");
+      else if (request.kind == CommandKind::kSdoWrite)
+        std::printf("%s %s := %s: ok\n", object_name(reply.data).c_str(),
+                    reply.data.value("type", "").c_str(), reply.data["value"].dump().c_str());
+      else if (request.kind == CommandKind::kNmt)
+        std::printf("nmt %s: %s: ok\n", reply.data.value("nmt", "").c_str(),
+                    reply.data.value("node", 0) == 0
+                        ? "every drive"
+                        : ("node " + std::to_string(reply.data.value("node", 0))).c_str());
       else if (reply.data.empty())
         std::printf("%s: ok\n", to_string(request.kind));
       else

@@ -3,9 +3,12 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "cablecue/drivers/electronic_data_sheet.hpp"
 
 namespace cablecue::config {
 
@@ -415,6 +418,10 @@ void read_can_section(MapReader& r, CanSettings& s) {
       s.drive_objects = std::move(objects.items);
     }
   }
+  {
+    std::filesystem::path eds(s.eds_file);
+    if (r.optional("eds_file", eds, ReadableFile{})) s.eds_file = eds.string();
+  }
   r.optional("sdo_timeout_ms", s.sdo_timeout_ms, IntRange::at_least(1));
   r.optional("sdo_retries", s.sdo_retries, IntRange{0, 100});
   r.optional("boot_timeout_ms", s.boot_timeout_ms, IntRange::at_least(1));
@@ -433,6 +440,20 @@ void read_can_section(MapReader& r, CanSettings& s) {
         "removed: the load-cell plausibility range is estimator.force_min / estimator.force_max");
   moved("cable_force_max_N",
         "removed: the load-cell plausibility range is estimator.force_min / estimator.force_max");
+  // Last, with every other key read: what this section maps and writes, against the drives'
+  // data sheet.
+  if (!s.eds_file.empty()) {
+    if (const std::optional<ValueNode> node = r.value("eds_file", Presence::kOptional, "")) {
+      drivers::ElectronicDataSheet sheet;
+      std::string error;
+      if (!drivers::load_electronic_data_sheet(s.eds_file, sheet, error)) {
+        node->error(error);
+      } else {
+        for (const std::string& finding : drivers::check_against_data_sheet(s, sheet))
+          node->error(finding);
+      }
+    }
+  }
 }
 
 void validate_can(const CanSettings& s, const MachineParameters* /*machine: nothing to check*/,

@@ -39,8 +39,6 @@ struct UserId {};
 struct GroupId {};
 /// Empty, or a group name or numeric gid that exists (std::string, kept as written).
 struct OptionalGroup {};
-/// Empty, or a readable file, resolved against the directory of the YAML file (fs::path).
-struct ReadableFile {};
 /// A unix socket path of 1 … kUnixSocketPathMax bytes (fs::path).
 struct SocketPath {};
 /// A non-empty directory path (fs::path).
@@ -259,40 +257,6 @@ std::string describe_value(const std::string&, const OptionalGroup&) {
   return "a group name or gid, or \"\" (unchanged)";
 }
 
-bool parse_value(const ValueNode& node, fs::path& out, const ReadableFile&) {
-  if (!node.is_scalar()) {
-    return node.expected("a file name");
-  }
-  if (node.scalar().empty()) {
-    out.clear();
-    return true;
-  }
-  const fs::path name(node.scalar());
-  const fs::path resolved =
-      (name.is_absolute() ? name : fs::path(node.file()).parent_path() / name).lexically_normal();
-  std::error_code ec;
-  std::string problem;
-  if (fs::is_directory(resolved, ec)) {
-    problem = "is a directory";
-  } else if (::access(resolved.c_str(), R_OK) != 0) {
-    problem = std::generic_category().message(errno);
-  }
-  if (!problem.empty()) {
-    return node.error("expected a readable file, got " + resolved.string() + " (" + problem + ")");
-  }
-  out = fs::absolute(resolved, ec);
-  if (ec) {
-    out = resolved;
-  }
-  return true;
-}
-std::string format_value(const fs::path& value, const ReadableFile&) {
-  return value.string();
-}
-std::string describe_value(const fs::path&, const ReadableFile&) {
-  return "a readable file";
-}
-
 bool parse_value(const ValueNode& node, fs::path& out, const SocketPath& spec) {
   if (!node.is_scalar()) {
     return node.expected(describe_value(out, spec));
@@ -357,9 +321,12 @@ constexpr std::array kEncoderKindNames{
 };
 
 constexpr std::array kLogLevelNames{
-    EnumName<LogLevel>{LogLevel::kTrace, "trace"},     EnumName<LogLevel>{LogLevel::kDebug, "debug"},
-    EnumName<LogLevel>{LogLevel::kInfo, "info"},       EnumName<LogLevel>{LogLevel::kWarning, "warning"},
-    EnumName<LogLevel>{LogLevel::kError, "error"},     EnumName<LogLevel>{LogLevel::kCritical, "critical"},
+    EnumName<LogLevel>{LogLevel::kTrace, "trace"},
+    EnumName<LogLevel>{LogLevel::kDebug, "debug"},
+    EnumName<LogLevel>{LogLevel::kInfo, "info"},
+    EnumName<LogLevel>{LogLevel::kWarning, "warning"},
+    EnumName<LogLevel>{LogLevel::kError, "error"},
+    EnumName<LogLevel>{LogLevel::kCritical, "critical"},
 };
 
 constexpr IntRange kPortRange{0, 65535};
@@ -529,8 +496,7 @@ void validate_daemon(DaemonSettings& s, const MachineParameters* machine,
   const ReferenceBounds& bounds = reference.input.bounds;
   v.at_most("daemon.reference.sample_spacing_min", bounds.sample_spacing_min,
             bounds.sample_spacing_max, "daemon.reference.sample_spacing_max");
-  if (reference.source == ReferenceSourceKind::kPlayback &&
-      reference.playback_file.empty()) {
+  if (reference.source == ReferenceSourceKind::kPlayback && reference.playback_file.empty()) {
     v.expected("daemon.reference.playback_file",
                "a reference CSV file (daemon.reference.source is playback)", "\"\"");
   }

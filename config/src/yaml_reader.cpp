@@ -1,8 +1,12 @@
 #include "cablecue/config/yaml_reader.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <system_error>
 
 namespace cablecue::config {
 
@@ -286,6 +290,41 @@ std::string format_value(const std::string& value) {
 }
 std::string describe_value(const std::string&) {
   return "a string";
+}
+
+bool parse_value(const ValueNode& node, std::filesystem::path& out, const ReadableFile&) {
+  if (!node.is_scalar()) {
+    return node.expected("a file name");
+  }
+  if (node.scalar().empty()) {
+    out.clear();
+    return true;
+  }
+  const std::filesystem::path name(node.scalar());
+  const std::filesystem::path resolved =
+      (name.is_absolute() ? name : std::filesystem::path(node.file()).parent_path() / name)
+          .lexically_normal();
+  std::error_code ec;
+  std::string problem;
+  if (std::filesystem::is_directory(resolved, ec)) {
+    problem = "is a directory";
+  } else if (::access(resolved.c_str(), R_OK) != 0) {
+    problem = std::generic_category().message(errno);
+  }
+  if (!problem.empty()) {
+    return node.error("expected a readable file, got " + resolved.string() + " (" + problem + ")");
+  }
+  out = std::filesystem::absolute(resolved, ec);
+  if (ec) {
+    out = resolved;
+  }
+  return true;
+}
+std::string format_value(const std::filesystem::path& value, const ReadableFile&) {
+  return value.string();
+}
+std::string describe_value(const std::filesystem::path&, const ReadableFile&) {
+  return "a readable file";
 }
 
 bool parse_value(const ValueNode& node, std::string& out, const OneOf& choices) {

@@ -1,6 +1,7 @@
 #include "cablecue/daemon/command_protocol.hpp"
 
 #include <cmath>
+#include <vector>
 
 namespace cablecue::daemon {
 
@@ -9,10 +10,17 @@ namespace {
 using nlohmann::json;
 
 constexpr std::array<CommandKind, kCommandKindCount> kKinds = {
-    CommandKind::kStatus, CommandKind::kEnable,     CommandKind::kStart,
-    CommandKind::kStop,   CommandKind::kPark,       CommandKind::kFaultReset,
-    CommandKind::kReload, CommandKind::kSetWeights, CommandKind::kInject,
-    CommandKind::kHome,   CommandKind::kDisable,    CommandKind::kQuickStop};
+    CommandKind::kStatus,  CommandKind::kEnable,     CommandKind::kStart,
+    CommandKind::kStop,    CommandKind::kPark,       CommandKind::kFaultReset,
+    CommandKind::kReload,  CommandKind::kSetWeights, CommandKind::kInject,
+    CommandKind::kHome,    CommandKind::kDisable,    CommandKind::kQuickStop,
+    CommandKind::kSdoRead, CommandKind::kSdoWrite,   CommandKind::kNmt};
+
+constexpr std::array<SdoValueType, 7> kSdoTypes = {
+    SdoValueType::kU8,  SdoValueType::kI8,  SdoValueType::kU16,   SdoValueType::kI16,
+    SdoValueType::kU32, SdoValueType::kI32, SdoValueType::kString};
+constexpr std::array<NmtRequest, 3> kNmtRequests = {NmtRequest::kStart, NmtRequest::kStop,
+                                                    NmtRequest::kReset};
 
 constexpr std::array<const char*, 5> kInjectKeys = {"qp_failures", "stall_us", "stall_cycles",
                                                     "bad_setpoints", "iteration_caps"};
@@ -86,6 +94,98 @@ bool read_count(const json& value, const char* key, std::uint32_t max, std::uint
   return true;
 }
 
+// Reads an integer in [min, max].
+bool read_integer(const json& value, const char* key, std::int64_t min, std::int64_t max,
+                  std::int64_t& out, std::string& error) {
+  const std::string range =
+      "an integer in [" + std::to_string(min) + ", " + std::to_string(max) + "]";
+  if (!value.is_number_integer()) {
+    error = "key '" + std::string(key) + "': expected " + range + ", got " + got(value);
+    return false;
+  }
+  const bool in_range = value.is_number_unsigned()
+                            ? value.get<std::uint64_t>() <= static_cast<std::uint64_t>(max) &&
+                                  (min <= 0 || value.get<std::uint64_t>() >=
+                                                   static_cast<std::uint64_t>(min))
+                            : value.get<std::int64_t>() >= min && value.get<std::int64_t>() <= max;
+  if (!in_range) {
+    error = "key '" + std::string(key) + "': expected " + range + ", got " + value.dump();
+    return false;
+  }
+  out = value.is_number_unsigned() ? static_cast<std::int64_t>(value.get<std::uint64_t>())
+                                   : value.get<std::int64_t>();
+  return true;
+}
+
+// Reads one of `names` (by to_string) from a string value.
+template <class E, std::size_t N>
+bool read_name(const json& value, const char* key, const std::array<E, N>& names, E& out,
+               std::string& error) {
+  std::string list;
+  for (const E e : names) list += std::string(list.empty() ? "" : ", ") + to_string(e);
+  if (value.is_string())
+    for (const E e : names)
+      if (value.get<std::string>() == to_string(e)) {
+        out = e;
+        return true;
+      }
+  error = "key '" + std::string(key) + "': expected one of " + list + ", got " +
+          (value.is_string() ? "'" + value.get<std::string>() + "'" : std::string(got(value)));
+  return false;
+}
+
+// The range of a value of `type`.
+void value_range(SdoValueType type, std::int64_t& min, std::int64_t& max) {
+  const int bits = 8 * size_of(type);
+  const bool is_signed =
+      type == SdoValueType::kI8 || type == SdoValueType::kI16 || type == SdoValueType::kI32;
+  min = is_signed ? -(std::int64_t{1} << (bits - 1)) : 0;
+  max = is_signed ? (std::int64_t{1} << (bits - 1)) - 1 : (std::int64_t{1} << bits) - 1;
+}
+
+// The keys each sdo/nmt request may carry.
+const std::vector<const char*>& drive_request_keys(CommandKind kind) {
+  static const std::vector<const char*> read = {"node", "index", "subindex", "type"};
+  static const std::vector<const char*> write = {"node", "index", "subindex", "type", "value"};
+  static const std::vector<const char*> nmt = {"node", "nmt"};
+  static const std::vector<const char*> none;
+  return kind == CommandKind::kSdoRead    ? read
+         : kind == CommandKind::kSdoWrite ? write
+         : kind == CommandKind::kNmt      ? nmt
+                                          : none;
+}
+
+// Reads the keys of an sdo-read, sdo-write or nmt request into `r`.
+bool read_drive_request(const json& j, const std::string& name, CommandRequest& r,
+                        std::string& error) {
+  for (const char* key : drive_request_keys(r.kind)) {
+    const std::string k(key);
+    if (j.contains(k) || (k == "type" && r.kind == CommandKind::kSdoRead)) continue;
+    error = "command '" + name + "' needs key '" + k + "'";
+    return false;
+  }
+  std::int64_t v = 0;
+  if (!read_integer(j["node"], "node", r.kind == CommandKind::kNmt ? 0 : 1, 127, v, error))
+    return false;
+  r.sdo.node = static_cast<std::uint8_t>(v);
+  if (r.kind == CommandKind::kNmt) return read_name(j["nmt"], "nmt", kNmtRequests, r.nmt, error);
+  if (!read_integer(j["index"], "index", 0, 0xFFFF, v, error)) return false;
+  r.sdo.index = static_cast<std::uint16_t>(v);
+  if (!read_integer(j["subindex"], "subindex", 0, 0xFF, v, error)) return false;
+  r.sdo.subindex = static_cast<std::uint8_t>(v);
+  if (j.contains("type") && !read_name(j["type"], "type", kSdoTypes, r.sdo.type, error))
+    return false;
+  if (r.kind == CommandKind::kSdoRead) return true;
+  if (r.sdo.type == SdoValueType::kString) {
+    error = "key 'type': sdo-write takes u8, i8, u16, i16, u32 or i32, got 'string'";
+    return false;
+  }
+  std::int64_t min = 0, max = 0;
+  value_range(r.sdo.type, min, max);
+  if (!read_integer(j["value"], "value", min, max, r.sdo.value, error)) return false;
+  return true;
+}
+
 template <class Vector>
 json to_array(const Vector& v) {
   json a = json::array();
@@ -121,8 +221,63 @@ const char* to_string(CommandKind kind) {
       return "disable";
     case CommandKind::kQuickStop:
       return "quick-stop";
+    case CommandKind::kSdoRead:
+      return "sdo-read";
+    case CommandKind::kSdoWrite:
+      return "sdo-write";
+    case CommandKind::kNmt:
+      return "nmt";
   }
   return "unknown";
+}
+
+const char* to_string(SdoValueType type) {
+  switch (type) {
+    case SdoValueType::kU8:
+      return "u8";
+    case SdoValueType::kI8:
+      return "i8";
+    case SdoValueType::kU16:
+      return "u16";
+    case SdoValueType::kI16:
+      return "i16";
+    case SdoValueType::kU32:
+      return "u32";
+    case SdoValueType::kI32:
+      return "i32";
+    case SdoValueType::kString:
+      return "string";
+  }
+  return "?";
+}
+
+std::uint8_t size_of(SdoValueType type) {
+  switch (type) {
+    case SdoValueType::kU8:
+    case SdoValueType::kI8:
+      return 1;
+    case SdoValueType::kU16:
+    case SdoValueType::kI16:
+      return 2;
+    case SdoValueType::kU32:
+    case SdoValueType::kI32:
+      return 4;
+    case SdoValueType::kString:
+      return 0;
+  }
+  return 0;
+}
+
+const char* to_string(NmtRequest request) {
+  switch (request) {
+    case NmtRequest::kStart:
+      return "start";
+    case NmtRequest::kStop:
+      return "stop";
+    case NmtRequest::kReset:
+      return "reset";
+  }
+  return "?";
 }
 
 std::optional<CommandKind> command_kind(std::string_view name) {
@@ -172,12 +327,14 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
     if (r.kind == CommandKind::kInject) {
       for (const char* w : kInjectKeys) known = known || key == w;
     }
+    for (const char* w : drive_request_keys(r.kind)) known = known || key == w;
     if (!known) {
       std::string allowed = "command";
       if (r.kind == CommandKind::kSetWeights)
         for (const char* w : kWeightKeys) allowed += std::string(", ") + w;
       if (r.kind == CommandKind::kInject)
         for (const char* w : kInjectKeys) allowed += std::string(", ") + w;
+      for (const char* w : drive_request_keys(r.kind)) allowed += std::string(", ") + w;
       error = "unknown key '" + key + "' for command '" + name + "'; allowed: " + allowed;
       return false;
     }
@@ -243,12 +400,25 @@ bool parse_command_request(std::string_view line, CommandRequest& out, std::stri
         return false;
     }
   }
+  if (!drive_request_keys(r.kind).empty() && !read_drive_request(request, name, r, error))
+    return false;
   out = r;
   return true;
 }
 
 json command_request_json(const CommandRequest& request) {
   json j = {{"command", to_string(request.kind)}};
+  if (request.kind == CommandKind::kSdoRead || request.kind == CommandKind::kSdoWrite) {
+    j["node"] = request.sdo.node;
+    j["index"] = request.sdo.index;
+    j["subindex"] = request.sdo.subindex;
+    j["type"] = to_string(request.sdo.type);
+    if (request.kind == CommandKind::kSdoWrite) j["value"] = request.sdo.value;
+  }
+  if (request.kind == CommandKind::kNmt) {
+    j["node"] = request.sdo.node;
+    j["nmt"] = to_string(request.nmt);
+  }
   if (request.kind == CommandKind::kSetWeights) {
     const auto& w = request.weights;
     if (w.has(control::CostWeightsUpdate::kOutput)) j["output_weight"] = to_array(w.values.output);

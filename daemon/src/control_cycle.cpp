@@ -326,6 +326,7 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   const std::int64_t b0 = monotonic_ns();
   const std::int64_t window_ns = static_cast<std::int64_t>(drives.settings().tpdo_window_us) * 1000;
   const drivers::DrivesReading& reading = drives.read(drives.now_ns() + window_ns);
+  service_object_access();
   const std::int64_t e0 = monotonic_ns();
   record_.bus_us = static_cast<double>(e0 - b0) * kUs;
   estimate(reading);
@@ -335,6 +336,9 @@ bool ControlCycle::run(std::int64_t release_ns, std::int64_t wakeup_ns) noexcept
   // Update: faults, the supervisor with the operator command of this cycle, the controller.
   const SupervisorInput in = observe(reading, estimate);
   supervise(in);
+  const DaemonState state = supervisor_.state();
+  drives_request_allowed_ = (state == DaemonState::kDisabled || state == DaemonState::kFault) &&
+                            reading.health.powered == 0;
 
   // Write: reference, feedback, set-points; the record; the preparation of the next cycle.
   control_and_write(estimate, reading.data_ready_ns);

@@ -29,6 +29,11 @@ const char* to_string(CycleEvent::Detail detail) {
              "calibration_mismatch; home the platform again";
     case CycleEvent::Detail::kHomingFailed:
       return "homing needs every drive's fresh reading with load cells in range; try again";
+    case CycleEvent::Detail::kDrivesNotDisabled:
+      return "SDO and NMT access only while the drives are disabled (state disabled or fault, "
+             "no drive powered)";
+    case CycleEvent::Detail::kUnknownNode:
+      return "no such node: not one of can.node_ids";
   }
   return "unknown";
 }
@@ -60,10 +65,56 @@ bool ControlCycle::cueing_settings_may_change() const noexcept {
          !disable_after_stop_;
 }
 
+void ControlCycle::apply_drive_request(const CycleRequest& r) noexcept {
+  drivers::WinchDrives& drives = parts_.drives;
+  if (!drives_request_allowed_ || pending_command_ != OperatorCommand::kNone) {
+    acknowledge(r.id, false, CycleEvent::Detail::kDrivesNotDisabled);
+    return;
+  }
+  const std::uint8_t node = r.kind == CycleRequest::Kind::kNmt ? r.nmt_node : r.access.node;
+  bool known = node == 0 && r.kind == CycleRequest::Kind::kNmt;
+  for (const std::uint8_t id : drives.settings().node_ids) known = known || id == node;
+  if (!known) {
+    acknowledge(r.id, false, CycleEvent::Detail::kUnknownNode);
+    return;
+  }
+  if (r.kind == CycleRequest::Kind::kNmt) {
+    drives.send_nmt(r.nmt, node);
+    acknowledge(r.id, true, CycleEvent::Detail::kNone);
+    return;
+  }
+  if (object_access_id_ != 0 || !drives.begin_object_access(r.access)) {
+    acknowledge(r.id, false, CycleEvent::Detail::kBusy);
+    return;
+  }
+  object_access_id_ = r.id;
+}
+
+void ControlCycle::service_object_access() noexcept {
+  drivers::WinchDrives& drives = parts_.drives;
+  if (object_access_id_ == 0 || !drives.service_object_access()) return;
+  CycleEvent e;
+  e.kind = CycleEvent::Kind::kAcknowledge;
+  e.cycle = cycle_;
+  e.id = object_access_id_;
+  e.accepted = true;
+  e.access = drives.object_access_result();
+  emit(e);
+  object_access_id_ = 0;
+}
+
 void ControlCycle::apply_request(const CycleRequest& r) noexcept {
   control::RtiController& mpc = parts_.controller;
   switch (r.kind) {
+    case CycleRequest::Kind::kObjectAccess:
+    case CycleRequest::Kind::kNmt:
+      apply_drive_request(r);
+      break;
     case CycleRequest::Kind::kOperator:
+      if (object_access_id_ != 0 && r.command == OperatorCommand::kEnable) {
+        acknowledge(r.id, false, CycleEvent::Detail::kBusy);  // an SDO transfer is in flight
+        break;
+      }
       if (r.command == OperatorCommand::kQuickStop) {
         // Never busy: it takes the place of a command not yet carried out.
         if (pending_command_ != OperatorCommand::kNone)

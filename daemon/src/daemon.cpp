@@ -27,23 +27,6 @@ class SystemdNotifier final : public Notifier {
   }
 };
 
-json latency_json(const LatencySummary& s) {
-  return {{"mean", s.mean}, {"p99", s.p99}, {"max", s.max}, {"count", s.count}};
-}
-
-json vector_json(const Eigen::Ref<const Eigen::VectorXd>& v) {
-  json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v(i));
-  return a;
-}
-
-json estimator_faults_json(estimator::EstimatorFaults faults) {
-  json a = json::array();
-  for (std::uint32_t bit = 1; bit != 0 && bit <= faults; bit <<= 1)
-    if ((faults & bit) != 0u) a.push_back(to_string(static_cast<estimator::EstimatorFault>(bit)));
-  return a;
-}
-
 std::optional<OperatorCommand> operator_command(CommandKind kind) {
   switch (kind) {
     case CommandKind::kEnable:
@@ -65,23 +48,6 @@ std::optional<OperatorCommand> operator_command(CommandKind kind) {
     default:
       return std::nullopt;
   }
-}
-
-json statistics_json(const CycleStatus& s) {
-  return {{"cycles", s.cycle},
-          {"overruns", s.overruns},
-          {"missed_releases", s.missed_releases},
-          {"realtime", s.realtime},
-          {"wakeup_latency_us", latency_json(s.wakeup_latency)},
-          {"period_jitter_us", latency_json(s.period_jitter)},
-          {"execution_us", latency_json(s.execution)},
-          {"feedback_latency_us", latency_json(s.feedback_latency)},
-          {"preparation_cpu_us", latency_json(s.preparation_cpu)},
-          {"feedback_cpu_us", latency_json(s.feedback_cpu)}};
-}
-
-json tracking_json(const control::TrackingErrors& t) {
-  return {{"samples", t.samples}, {"e_f", t.e_f}, {"e_omega", t.e_omega}, {"e_y", t.e_y}};
 }
 
 }  // namespace
@@ -202,14 +168,16 @@ void Daemon::adopt_stored_calibration() {
                  calibration_file(ds.state_directory).string(), homing);
   } else {
     const State& x = loaded.value.pose;
-    spdlog::info("calibration read from {} (stored at [{:.4f}, {:.4f}, {:.4f}] m); it is checked "
-                 "against the load cells before every enable",
-                 calibration_file(ds.state_directory).string(), x(0), x(1), x(2));
+    spdlog::info(
+        "calibration read from {} (stored at [{:.4f}, {:.4f}, {:.4f}] m); it is checked "
+        "against the load cells before every enable",
+        calibration_file(ds.state_directory).string(), x(0), x(1), x(2));
     return;
   }
   if (ds.calibration.home_at_start)
-    spdlog::warn("daemon.calibration.home_at_start: homing at daemon.calibration_position as soon "
-                 "as the drives answer (test benches only)");
+    spdlog::warn(
+        "daemon.calibration.home_at_start: homing at daemon.calibration_position as soon "
+        "as the drives answer (test benches only)");
 }
 
 void Daemon::store_calibration_later(std::uint64_t cycle) {
@@ -321,20 +289,24 @@ void Daemon::log_event(const CycleEvent& ev) {
         const auto check = static_cast<CalibrationCheck>(ev.code);
         std::string what;
         if (check == CalibrationCheck::kForce)
-          what = fmt::format("the load cells' force is {:.0f} N off the static equilibrium at "
-                             "the believed pose (daemon.calibration.force_tolerance {:.0f} N)",
-                             ev.value, t.force_tolerance);
+          what = fmt::format(
+              "the load cells' force is {:.0f} N off the static equilibrium at "
+              "the believed pose (daemon.calibration.force_tolerance {:.0f} N)",
+              ev.value, t.force_tolerance);
         else if (check == CalibrationCheck::kMoment)
-          what = fmt::format("the load cells' moment is {:.0f} N m off the static equilibrium at "
-                             "the believed pose (daemon.calibration.moment_tolerance {:.0f} N m)",
-                             ev.value, t.moment_tolerance);
+          what = fmt::format(
+              "the load cells' moment is {:.0f} N m off the static equilibrium at "
+              "the believed pose (daemon.calibration.moment_tolerance {:.0f} N m)",
+              ev.value, t.moment_tolerance);
         else
-          what = fmt::format("the cable lengths fit no pose: RMS residual {:.2f} mm, cable {} "
-                             "differs most (daemon.calibration.residual_max {:.2f} mm)",
-                             ev.value * 1e3, ev.source + 1, t.residual_max * 1e3);
-        spdlog::error("cycle {}: {} -> {}: fault calibration_mismatch: {}; drives not enabled, "
-                      "home the platform again (cablecuectl home)",
-                      ev.cycle, to_string(ev.from), to_string(ev.to), what);
+          what = fmt::format(
+              "the cable lengths fit no pose: RMS residual {:.2f} mm, cable {} "
+              "differs most (daemon.calibration.residual_max {:.2f} mm)",
+              ev.value * 1e3, ev.source + 1, t.residual_max * 1e3);
+        spdlog::error(
+            "cycle {}: {} -> {}: fault calibration_mismatch: {}; drives not enabled, "
+            "home the platform again (cablecuectl home)",
+            ev.cycle, to_string(ev.from), to_string(ev.to), what);
       } else if (ev.cause != FaultCause::kNone) {
         spdlog::error("cycle {}: {} -> {}: fault {} (source {}, code 0x{:x}), reaction {}",
                       ev.cycle, to_string(ev.from), to_string(ev.to), to_string(ev.cause),
@@ -350,17 +322,18 @@ void Daemon::log_event(const CycleEvent& ev) {
     case CycleEvent::Kind::kAcknowledge: {
       {
         std::lock_guard lock(ack_mutex_);
-        acks_[ev.id] = Acknowledgement{true, ev.accepted, ev.detail, 0, ev.cycle};
+        acks_[ev.id] = Acknowledgement{true, ev.accepted, ev.detail, 0, ev.cycle, ev.access};
       }
       ack_cv_.notify_all();
       break;
     }
     case CycleEvent::Kind::kCalibrationLost:
       calibrated_ = false;
-      spdlog::warn("cycle {}: the drives start up again and their encoders are incremental "
-                   "(daemon.calibration.encoder): the calibration is lost; home the platform "
-                   "at daemon.calibration_position (cablecuectl home) before enabling",
-                   ev.cycle);
+      spdlog::warn(
+          "cycle {}: the drives start up again and their encoders are incremental "
+          "(daemon.calibration.encoder): the calibration is lost; home the platform "
+          "at daemon.calibration_position (cablecuectl home) before enabling",
+          ev.cycle);
       break;
     case CycleEvent::Kind::kStartUpFailed:
       spdlog::error("cycle {}: drive start-up failed: {} ({})", ev.cycle,
@@ -372,8 +345,8 @@ void Daemon::log_event(const CycleEvent& ev) {
       if (static_cast<CalibrationSource>(ev.code) == CalibrationSource::kStored)
         spdlog::info("encoders calibrated from the stored calibration");
       else
-        spdlog::info("cycle {}: encoders calibrated at daemon.calibration_position ({})",
-                     ev.cycle, to_string(static_cast<CalibrationSource>(ev.code)));
+        spdlog::info("cycle {}: encoders calibrated at daemon.calibration_position ({})", ev.cycle,
+                     to_string(static_cast<CalibrationSource>(ev.code)));
       break;
     case CycleEvent::Kind::kStoreCalibration:
       store_calibration_later(ev.cycle);
@@ -393,8 +366,7 @@ void Daemon::watchdog_thread_main(std::uint64_t watchdog_us) {
                     std::llround(configuration_.controller.sample_time * 1e9),
                     static_cast<std::uint64_t>(configuration_.daemon.safety.overrun_cycles));
   while (!monitor_stop_.load()) {
-    if (dog.poll(monotonic_ns(), cycle_->progress(), cycle_->overrun_streak(),
-                 cycle_ended_.load()))
+    if (dog.poll(monotonic_ns(), cycle_->progress(), cycle_->overrun_streak(), cycle_ended_.load()))
       notifier_->notify("WATCHDOG=1");
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
@@ -417,8 +389,9 @@ void Daemon::monitor_thread_main() {
         !calibration_due) {
       // Nothing to enable with: the service is up, the operator homes and enables.
       enable_requested = true;
-      spdlog::warn("daemon.enable_at_start: not enabled, no trusted calibration (cablecuectl "
-                   "home, then cablecuectl enable)");
+      spdlog::warn(
+          "daemon.enable_at_start: not enabled, no trusted calibration (cablecuectl "
+          "home, then cablecuectl enable)");
       if (!ready_notified_) {
         ready_notified_ = true;
         notifier_->notify("READY=1\nSTATUS=disabled: not calibrated");
@@ -551,6 +524,9 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
     spdlog::info("reload: live settings applied");
     return CommandReply::success();
   }
+  if (request.kind == CommandKind::kSdoRead || request.kind == CommandKind::kSdoWrite ||
+      request.kind == CommandKind::kNmt)
+    return handle_drive_access(request);
   CycleRequest r;
   if (request.kind == CommandKind::kInject) {
     if (!configuration_.daemon.command.allow_fault_injection)
@@ -591,107 +567,6 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
                     : std::string()));
   }
   return CommandReply::success({{"state", status_json()["state"]}});
-}
-
-json Daemon::status_json() {
-  CycleStatus s;
-  {
-    std::lock_guard lock(status_mutex_);
-    s = cycle_->status();
-  }
-  json j;
-  j["state"] = to_string(s.state);
-  j["cycle"] = s.cycle;
-  j["time_s"] = s.time_s;
-  if (s.fault.cause != FaultCause::kNone) {
-    j["fault"] = {{"cause", to_string(s.fault.cause)},
-                  {"source", s.fault.source},
-                  {"code", s.fault.code},
-                  {"cycle", s.fault.cycle},
-                  {"reaction", to_string(s.reaction)},
-                  {"action", fault_action(s.fault.cause)}};
-  } else {
-    j["fault"] = nullptr;
-  }
-  json ref = {{"source", to_string(configuration_.daemon.reference.source)},
-              {"phase", to_string(s.reference_phase)},
-              {"gain", s.reference_gain},
-              {"stale", s.reference_stale},
-              {"sequence", s.reference_sequence},
-              {"prediction", configuration_.controller.prediction}};
-  if (std::isfinite(s.reference_age_s)) ref["age_s"] = s.reference_age_s;
-  if (udp_) ref["input"] = udp_->counters();
-  j["reference"] = ref;
-  j["calibration"] = {
-      {"source", to_string(s.calibration_source)},
-      {"encoder", configuration_.daemon.calibration.encoder == config::EncoderKind::kIncremental
-                      ? "incremental"
-                      : "absolute_multiturn"},
-      {"force_error_N", s.calibration_figures.force_error_N},
-      {"moment_error_Nm", s.calibration_figures.moment_error_Nm},
-      {"residual_m", s.calibration_figures.residual_m}};
-  j["estimator"] = {{"calibrated", s.calibrated},
-                    {"status", to_string(s.estimator_status)},
-                    {"faults", estimator_faults_json(s.estimator_faults)},
-                    {"residual_m", s.estimator_residual},
-                    {"warnings", s.estimator_warnings},
-                    {"state", vector_json(s.estimated_state)}};
-  j["controller"] = {{"qp_status", to_string(s.qp_status)},
-                     {"qp_iterations", s.qp_iterations},
-                     {"qp_solved", s.qp_solved},
-                     {"qp_max_iter", s.qp_max_iterations},
-                     {"fallbacks", s.qp_fallbacks},
-                     {"horizon", configuration_.controller.horizon},
-                     {"neutral_position", vector_json(s.neutral_position)},
-                     {"weights",
-                      {{"output_weight", vector_json(s.weights.output)},
-                       {"state_weight", vector_json(s.weights.state)},
-                       {"terminal_state_weight", vector_json(s.weights.terminal_state)},
-                       {"input_weight", vector_json(s.weights.input)}}}};
-  j["tracking"] = tracking_json(s.tracking);
-  json drives = json::array();
-  for (int i = 0; i < s.drive_count; ++i) {
-    const DriveStatus& d = s.drives[static_cast<std::size_t>(i)];
-    drives.push_back(
-        {{"node", d.node_id},
-         {"nmt", drivers::canopen::to_string(static_cast<drivers::canopen::NmtState>(d.nmt))},
-         {"power", drivers::cia402::to_string(static_cast<drivers::cia402::State>(d.power))},
-         {"heartbeat_lost", d.heartbeat_lost},
-         {"pdo_timeout", d.pdo_timeout},
-         {"emcy_active", d.emcy_active},
-         {"emcy_code", d.emcy_code},
-         {"missing_tpdo1", d.missing_tpdo1},
-         {"cable_force_N", d.cable_force_N},
-         {"torque_setpoint_Nm", d.torque_setpoint_Nm}});
-  }
-  j["drives"] = drives;
-  j["bus"] = {{"state", drivers::to_string(s.bus_state)},
-              {"malformed_frames", s.master.malformed_frames},
-              {"late_frames", s.master.late_frames},
-              {"sync_send_failures", s.master.sync_send_failures},
-              {"rpdo_send_failures", s.master.rpdo_send_failures},
-              {"emcy_received", s.master.emcy_received},
-              {"setpoints_clipped", s.master.setpoints_clipped}};
-  j["statistics"] = statistics_json(s);
-  if (telemetry_) j["telemetry"] = telemetry_->counters();
-  if (server_) j["command"] = server_->counters();
-  j["events_dropped"] = cycle_->events_dropped();
-  return j;
-}
-
-json Daemon::summary_json() const {
-  const CycleStatistics& st = cycle_->statistics();
-  return {{"cycles", st.cycles},
-          {"tracking", tracking_json(cycle_->tracking())},
-          {"overruns", st.overruns},
-          {"missed_releases", st.missed_releases},
-          {"realtime", realtime_},
-          {"wakeup_latency_us", latency_json(summarize(st.wakeup_latency))},
-          {"period_jitter_us", latency_json(summarize(st.period_jitter))},
-          {"execution_us", latency_json(summarize(st.execution))},
-          {"feedback_latency_us", latency_json(summarize(st.feedback_latency))},
-          {"preparation_cpu_us", latency_json(summarize(st.preparation_cpu))},
-          {"feedback_cpu_us", latency_json(summarize(st.feedback_cpu))}};
 }
 
 }  // namespace cablecue::daemon

@@ -154,7 +154,7 @@ CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle) {
   return f;
 }
 
-CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
+CanFrame make_sdo_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
                                  std::size_t n, bool last) {
   CanFrame f;
   f.id = cob_id;
@@ -165,7 +165,7 @@ CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::u
   return f;
 }
 
-bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
+bool decode_sdo_segment(const CanFrame& frame, bool& toggle,
                                std::array<std::uint8_t, 7>& data, std::size_t& n, bool& last) {
   if (frame.len != 8 || (frame.data[0] >> 5) != 0) return false;
   toggle = (frame.data[0] & 0x10) != 0;
@@ -177,6 +177,41 @@ bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
 
 bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle) {
   if (frame.len != 8 || (frame.data[0] & 0xEF) != 0x60) return false;
+  toggle = (frame.data[0] & 0x10) != 0;
+  return true;
+}
+
+CanFrame make_sdo_download_initiate(std::uint32_t cob_id, std::uint16_t index,
+                                    std::uint8_t subindex, std::uint32_t size) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  f.data[0] = 0x21;
+  put_le(f.data, 1, index, 2);
+  f.data[3] = subindex;
+  put_le(f.data, 4, size, 4);
+  return f;
+}
+
+bool decode_sdo_download_initiate(const CanFrame& frame, std::uint16_t& index,
+                                  std::uint8_t& subindex, std::uint32_t& size) {
+  if (frame.len != 8 || (frame.data[0] != 0x20 && frame.data[0] != 0x21)) return false;
+  index = static_cast<std::uint16_t>(get_le(frame.data, 1, 2));
+  subindex = frame.data[3];
+  size = frame.data[0] == 0x21 ? static_cast<std::uint32_t>(get_le(frame.data, 4, 4)) : 0;
+  return true;
+}
+
+CanFrame make_sdo_download_segment_response(std::uint32_t cob_id, bool toggle) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(0x20 | (toggle ? 0x10 : 0x00));
+  return f;
+}
+
+bool decode_sdo_download_segment_response(const CanFrame& frame, bool& toggle) {
+  if (frame.len != 8 || (frame.data[0] & 0xEF) != 0x20) return false;
   toggle = (frame.data[0] & 0x10) != 0;
   return true;
 }

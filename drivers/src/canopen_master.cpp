@@ -1,102 +1,20 @@
+// The master's cycle: frames routed to their drives, SYNC and set-points each cycle, heartbeat
+// and PDO supervision, and the CiA 402 state each drive is stepped to. Start-up and the SDO
+// client are in canopen_start_up.cpp and canopen_sdo_client.cpp.
 #include "cablecue/drivers/canopen_master.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <limits>
 
 namespace cablecue::drivers {
 
-using canopen::NmtCommand;
 using canopen::NmtState;
 using canopen::SdoCommand;
 using canopen::SdoMessage;
 
 namespace {
-constexpr std::uint16_t kTpdoCommunicationBase = canopen::od::kTpdoCommunication;
-}  // namespace
-
-const char* to_string(SdoStatus status) {
-  switch (status) {
-    case SdoStatus::kOk:
-      return "ok";
-    case SdoStatus::kTimeout:
-      return "timeout";
-    case SdoStatus::kAborted:
-      return "aborted";
-    case SdoStatus::kBusError:
-      return "bus error";
-    case SdoStatus::kUnexpected:
-      return "unexpected response";
-  }
-  return "?";
-}
-
-const char* to_string(StartUpStatus status) {
-  switch (status) {
-    case StartUpStatus::kOk:
-      return "ok";
-    case StartUpStatus::kBootTimeout:
-      return "no boot-up";
-    case StartUpStatus::kSdoFailed:
-      return "SDO failed";
-    case StartUpStatus::kModeMismatch:
-      return "mode of operation not accepted";
-    case StartUpStatus::kNotOperational:
-      return "not operational";
-    case StartUpStatus::kIdentityMismatch:
-      return "identity mismatch";
-    case StartUpStatus::kVerifyFailed:
-      return "read-back mismatch";
-  }
-  return "?";
-}
-
-namespace {
 constexpr std::int64_t kMs = 1'000'000;
-constexpr const char* kIdentityNames[] = {"vendor id", "product code", "revision", "serial number"};
 }  // namespace
-
-std::string describe(const StartUpResult& r) {
-  if (r.status == StartUpStatus::kOk) return "ok";
-  char object[16];
-  std::snprintf(object, sizeof object, "0x%04X:%02X", static_cast<unsigned>(r.index),
-                static_cast<unsigned>(r.subindex));
-  char buf[256];
-  switch (r.status) {
-    case StartUpStatus::kSdoFailed:
-      if (r.sdo == SdoStatus::kAborted)
-        std::snprintf(buf, sizeof buf, "node %u: SDO %s %s aborted 0x%08X (%s)",
-                      static_cast<unsigned>(r.node_id), r.write ? "write" : "read", object,
-                      static_cast<unsigned>(r.abort_code), canopen::sdo_abort_text(r.abort_code));
-      else
-        std::snprintf(buf, sizeof buf, "node %u: SDO %s %s failed: %s",
-                      static_cast<unsigned>(r.node_id), r.write ? "write" : "read", object,
-                      to_string(r.sdo));
-      break;
-    case StartUpStatus::kIdentityMismatch:
-      std::snprintf(buf, sizeof buf, "node %u: identity %s (%s) expected 0x%08X, got 0x%08X",
-                    static_cast<unsigned>(r.node_id), object,
-                    r.subindex >= 1 && r.subindex <= 4 ? kIdentityNames[r.subindex - 1] : "?",
-                    static_cast<unsigned>(r.expected), static_cast<unsigned>(r.got));
-      break;
-    case StartUpStatus::kVerifyFailed:
-      std::snprintf(buf, sizeof buf, "node %u: %s read back 0x%08X, written 0x%08X",
-                    static_cast<unsigned>(r.node_id), object, static_cast<unsigned>(r.got),
-                    static_cast<unsigned>(r.expected));
-      break;
-    case StartUpStatus::kModeMismatch:
-      std::snprintf(buf, sizeof buf, "node %u: %s mode of operation expected %d, got %d",
-                    static_cast<unsigned>(r.node_id), object,
-                    static_cast<int>(static_cast<std::int8_t>(r.expected & 0xFF)),
-                    static_cast<int>(static_cast<std::int8_t>(r.got & 0xFF)));
-      break;
-    default:
-      std::snprintf(buf, sizeof buf, "node %u: %s", static_cast<unsigned>(r.node_id),
-                    to_string(r.status));
-      break;
-  }
-  return buf;
-}
 
 CanopenMaster::CanopenMaster(CanBus& bus, const CanSettings& settings)
     : bus_(bus), settings_(settings) {
@@ -211,6 +129,10 @@ void CanopenMaster::dispatch(const CanFrame& f, bool in_window) {
       if (state == NmtState::kBootUp) {
         node.boot_up_seen = true;
         if (started_) node.rebooted = true;
+        // A drive that has restarted has reported no power state yet: its last statusword is
+        // not its state any more.
+        feedback_[r.index].state = cia402::State::kUnknown;
+        feedback_[r.index].statusword = 0;
       }
       node.nmt = state == NmtState::kBootUp ? NmtState::kPreOperational : state;
       node.last_heartbeat_ns = f.timestamp_ns;
@@ -289,6 +211,11 @@ void CanopenMaster::check_heartbeats(std::int64_t now) {
       node.heartbeat_lost = true;
       ++node.heartbeat_timeouts;
     }
+  }
+}
+
+void CanopenMaster::receive() {
+  while (drain(0, false) == rx_.size()) {
   }
 }
 
@@ -396,8 +323,8 @@ void CanopenMaster::send_setpoints(std::span<const double> torque_permille) {
     // The RPDO that enables operation (from switched on) already carries the torque, so that
     // the winch is held while the drive's brake opens.
     double torque = 0.0;
-    const bool operating = fb.state == cia402::State::kOperationEnabled ||
-                           fb.state == cia402::State::kSwitchedOn;
+    const bool operating =
+        fb.state == cia402::State::kOperationEnabled || fb.state == cia402::State::kSwitchedOn;
     if (operating && node.target == cia402::Target::kEnabled &&
         cw == cia402::controlword::kEnableOperation) {
       torque = sizes_ok ? torque_permille[i] : 0.0;
@@ -465,357 +392,6 @@ std::uint32_t CanopenMaster::fault_mask() const {
     if (fault) mask |= 1u << i;
   }
   return mask;
-}
-
-// --- start-up ---
-
-void CanopenMaster::send_nmt(NmtCommand command, std::uint8_t node) {
-  (void)bus_.send(canopen::make_nmt(settings_.nmt_cob_id, command, node));
-}
-
-SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& request,
-                                      SdoMessage& response, std::uint32_t* abort_code) {
-  const int index = index_of(node);
-  if (index < 0) return SdoStatus::kUnexpected;
-  sdo_pending_index_ = request.index;
-  sdo_pending_sub_ = request.subindex;
-  const CanFrame frame = canopen::make_sdo(settings_.sdo_request_cob_id_base + node, request);
-  for (std::uint32_t attempt = 0; attempt <= settings_.sdo_retries; ++attempt) {
-    const SdoStatus e = sdo_exchange(index, frame);
-    if (e == SdoStatus::kTimeout) continue;
-    if (e != SdoStatus::kOk) return e;
-    response = sdo_answer_;
-    if (response.command == SdoCommand::kAbort) {
-      ++stats_.sdo_aborts;
-      if (abort_code) *abort_code = response.value;
-      return SdoStatus::kAborted;
-    }
-    if (response.index != request.index || response.subindex != request.subindex)
-      return SdoStatus::kUnexpected;
-    return SdoStatus::kOk;
-  }
-  return SdoStatus::kTimeout;
-}
-
-SdoStatus CanopenMaster::sdo_exchange(int index, const CanFrame& request) {
-  sdo_node_index_ = index;
-  sdo_answered_ = false;
-  if (bus_.send(request) != SendResult::kSent) {
-    sdo_node_index_ = -1;
-    return SdoStatus::kBusError;
-  }
-  const std::int64_t deadline =
-      bus_.now_ns() + static_cast<std::int64_t>(settings_.sdo_timeout_ms) * kMs;
-  while (!sdo_answered_ && bus_.now_ns() < deadline) drain(deadline, false);
-  sdo_node_index_ = -1;
-  if (!sdo_answered_) {
-    ++stats_.sdo_timeouts;
-    return SdoStatus::kTimeout;
-  }
-  return SdoStatus::kOk;
-}
-
-SdoStatus CanopenMaster::sdo_read_string(std::uint8_t node, std::uint16_t index,
-                                         std::uint8_t subindex, std::string& value,
-                                         std::uint32_t* abort_code) {
-  const int i = index_of(node);
-  if (i < 0) return SdoStatus::kUnexpected;
-  SdoMessage req{SdoCommand::kUploadRequest, index, subindex, 0, 0};
-  SdoMessage resp;
-  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
-  if (s != SdoStatus::kOk) return s;
-  value.clear();
-  if (resp.command == SdoCommand::kUploadResponse) {
-    const std::size_t n = resp.size != 0 ? resp.size : 4;
-    for (std::size_t k = 0; k < n; ++k) {
-      const char c = static_cast<char>((resp.value >> (8 * k)) & 0xFF);
-      if (resp.size == 0 && c == '\0') break;
-      value.push_back(c);
-    }
-    return SdoStatus::kOk;
-  }
-  if (resp.command != SdoCommand::kUploadSegmented) return SdoStatus::kUnexpected;
-  const std::uint32_t request_id = settings_.sdo_request_cob_id_base + node;
-  const auto abort_transfer = [&](std::uint32_t code) {
-    (void)bus_.send(
-        canopen::make_sdo(request_id, SdoMessage{SdoCommand::kAbort, index, subindex, 0, code}));
-  };
-  const std::size_t size = resp.value;
-  bool toggle = false;
-  // At most size / 7 + 1 segments; a server sending more is cut off.
-  for (std::size_t segments = 0; segments <= size / 7 + 1; ++segments) {
-    const SdoStatus e =
-        sdo_exchange(i, canopen::make_sdo_upload_segment_request(request_id, toggle));
-    if (e == SdoStatus::kTimeout) abort_transfer(canopen::sdo_abort::kTimeout);
-    if (e != SdoStatus::kOk) return e;
-    if (sdo_answer_.command == SdoCommand::kAbort) {
-      ++stats_.sdo_aborts;
-      if (abort_code) *abort_code = sdo_answer_.value;
-      return SdoStatus::kAborted;
-    }
-    bool t = false;
-    bool last = false;
-    std::size_t n = 0;
-    std::array<std::uint8_t, 7> data{};
-    if (!canopen::decode_sdo_upload_segment(sdo_answer_frame_, t, data, n, last)) {
-      abort_transfer(canopen::sdo_abort::kUnknownCommand);
-      return SdoStatus::kUnexpected;
-    }
-    if (t != toggle) {
-      abort_transfer(canopen::sdo_abort::kToggleBit);
-      return SdoStatus::kUnexpected;
-    }
-    value.append(reinterpret_cast<const char*>(data.data()), n);
-    toggle = !toggle;
-    if (last) return value.size() == size || size == 0 ? SdoStatus::kOk : SdoStatus::kUnexpected;
-  }
-  abort_transfer(canopen::sdo_abort::kGeneral);
-  return SdoStatus::kUnexpected;
-}
-
-SdoStatus CanopenMaster::sdo_write(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
-                                   std::uint32_t value, std::uint8_t size,
-                                   std::uint32_t* abort_code) {
-  SdoMessage req{SdoCommand::kDownloadRequest, index, subindex, size, value};
-  SdoMessage resp;
-  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
-  if (s == SdoStatus::kOk && resp.command != SdoCommand::kDownloadResponse)
-    return SdoStatus::kUnexpected;
-  return s;
-}
-
-SdoStatus CanopenMaster::sdo_read(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
-                                  std::uint32_t& value, std::uint32_t* abort_code) {
-  SdoMessage req{SdoCommand::kUploadRequest, index, subindex, 0, 0};
-  SdoMessage resp;
-  const SdoStatus s = sdo_transfer(node, req, resp, abort_code);
-  if (s != SdoStatus::kOk) return s;
-  if (resp.command != SdoCommand::kUploadResponse) return SdoStatus::kUnexpected;
-  value = resp.value;
-  return SdoStatus::kOk;
-}
-
-bool CanopenMaster::all_booted() const {
-  // State was cleared and stale frames dropped at the reset: any heartbeat since proves life
-  // (the boot-up message itself may have been lost).
-  for (const auto& n : nodes_)
-    if (!n.boot_up_seen && n.last_heartbeat_ns == 0) return false;
-  return true;
-}
-
-bool CanopenMaster::all_operational() const {
-  for (const auto& n : nodes_)
-    if (n.nmt != NmtState::kOperational) return false;
-  return true;
-}
-
-bool CanopenMaster::wait_for(std::int64_t deadline_ns, bool (CanopenMaster::*done)() const) {
-  while (!(this->*done)()) {
-    if (bus_.now_ns() >= deadline_ns) return false;
-    drain(deadline_ns, false);
-  }
-  return true;
-}
-
-bool CanopenMaster::configure_drive(NodeStatus& n, StartUpResult& result) {
-  const std::uint8_t id = n.node_id;
-  const auto sdo_failed = [&](std::uint16_t index, std::uint8_t sub, bool write, SdoStatus s,
-                              std::uint32_t abort) {
-    result.status = StartUpStatus::kSdoFailed;
-    result.node_id = id;
-    result.index = index;
-    result.subindex = sub;
-    result.write = write;
-    result.sdo = s;
-    result.abort_code = s == SdoStatus::kAborted ? abort : 0;
-    return false;
-  };
-  const auto mismatch = [&](StartUpStatus status, std::uint16_t index, std::uint8_t sub,
-                            std::uint32_t expected, std::uint32_t got) {
-    result.status = status;
-    result.node_id = id;
-    result.index = index;
-    result.subindex = sub;
-    result.expected = expected;
-    result.got = got;
-    return false;
-  };
-  const auto mask_of = [](std::uint8_t size) {
-    return size >= 4 ? 0xFFFFFFFFu : (1u << (8 * size)) - 1u;
-  };
-  const auto read = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t& value) {
-    std::uint32_t abort = 0;
-    const SdoStatus s = sdo_read(id, index, sub, value, &abort);
-    return s == SdoStatus::kOk || sdo_failed(index, sub, false, s, abort);
-  };
-  const auto write = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t value,
-                         std::uint8_t size) {
-    std::uint32_t abort = 0;
-    const SdoStatus s = sdo_write(id, index, sub, value & mask_of(size), size, &abort);
-    return s == SdoStatus::kOk || sdo_failed(index, sub, true, s, abort);
-  };
-  const auto verify = [&](std::uint16_t index, std::uint8_t sub, std::uint32_t expected,
-                          std::uint8_t size) {
-    std::uint32_t got = 0;
-    if (!read(index, sub, got)) return false;
-    const std::uint32_t m = mask_of(size);
-    return (got & m) == (expected & m) ||
-           mismatch(StartUpStatus::kVerifyFailed, index, sub, expected & m, got & m);
-  };
-
-  // Identity first: a wrong drive is not configured at all.
-  const std::optional<std::uint32_t>* expected_identity[] = {&settings_.identity.vendor_id,
-                                                             &settings_.identity.product_code,
-                                                             &settings_.identity.revision, nullptr};
-  for (std::uint8_t sub = 1; sub <= 4; ++sub) {
-    std::uint32_t& v = n.identity[sub - 1];
-    if (!read(canopen::od::kIdentity, sub, v)) return false;
-    const auto* e = expected_identity[sub - 1];
-    if (e && e->has_value() && **e != v)
-      return mismatch(StartUpStatus::kIdentityMismatch, canopen::od::kIdentity, sub, **e, v);
-  }
-
-  // The device name (optional in CiA 301): kept for diagnostics, never a reason to fail.
-  {
-    std::string name;
-    std::uint32_t abort = 0;
-    device_names_[static_cast<std::size_t>(&n - nodes_.data())] =
-        sdo_read_string(id, canopen::od::kDeviceName, 0, name, &abort) == SdoStatus::kOk ? name
-                                                                                         : "";
-  }
-
-  // PDOs by the CiA 301 procedure.
-  const auto configure_pdo = [&](std::uint16_t comm, std::uint16_t map, const PdoLayout* layout,
-                                 std::uint8_t type) {
-    std::uint32_t cob = 0;
-    if (layout == nullptr) {  // unused: disabled where the drive has it
-      std::uint32_t abort = 0;
-      const SdoStatus s = sdo_read(id, comm, 1, cob, &abort);
-      if (s == SdoStatus::kAborted &&
-          (abort == canopen::sdo_abort::kNoObject || abort == canopen::sdo_abort::kNoSubindex))
-        return true;
-      if (s != SdoStatus::kOk) return sdo_failed(comm, 1, false, s, abort);
-      if ((cob & canopen::od::kCobIdNotValid) != 0) return true;
-      return write(comm, 1, cob | canopen::od::kCobIdNotValid, 4) &&
-             verify(comm, 1, cob | canopen::od::kCobIdNotValid, 4);
-    }
-    if (!read(comm, 1, cob)) return false;
-    if ((cob & canopen::od::kCobIdNotValid) == 0 &&
-        !write(comm, 1, cob | canopen::od::kCobIdNotValid, 4))
-      return false;
-    if (!write(comm, 2, type, 1)) return false;
-    // Timing where given, while the PDO is disabled (sub 3 exists for TPDOs only).
-    const bool tpdo = comm >= kTpdoCommunicationBase;
-    if (tpdo && layout->inhibit_time_100us && !write(comm, 3, *layout->inhibit_time_100us, 2))
-      return false;
-    if (layout->event_timer_ms && !write(comm, 5, *layout->event_timer_ms, 2)) return false;
-    if (!write(map, 0, 0, 1)) return false;
-    std::array<std::uint32_t, 8> entries{};
-    std::uint8_t count = 0;
-    for (const PdoField& f : layout->fields) {
-      if (count == entries.size()) break;
-      std::uint16_t index = f.index;
-      if (f.signal == PdoSignal::kPadding && index == 0)  // CiA 301 dummy entry
-        index = f.size_bytes == 1 ? 0x0005 : (f.size_bytes == 2 ? 0x0006 : 0x0007);
-      entries[count] = canopen::od::mapping_entry(index, f.subindex,
-                                                  static_cast<std::uint8_t>(f.size_bytes * 8));
-      if (!write(map, static_cast<std::uint8_t>(count + 1), entries[count], 4)) return false;
-      ++count;
-    }
-    const std::uint32_t target =
-        layout->cob_id(id) | (count == 0 ? canopen::od::kCobIdNotValid : 0u);
-    if (!write(map, 0, count, 1) || !write(comm, 1, target, 4)) return false;
-    if (!verify(comm, 1, target, 4) || !verify(comm, 2, type, 1) || !verify(map, 0, count, 1))
-      return false;
-    if (tpdo && layout->inhibit_time_100us && !verify(comm, 3, *layout->inhibit_time_100us, 2))
-      return false;
-    if (layout->event_timer_ms && !verify(comm, 5, *layout->event_timer_ms, 2)) return false;
-    for (std::uint8_t k = 0; k < count; ++k)
-      if (!verify(map, static_cast<std::uint8_t>(k + 1), entries[k], 4)) return false;
-    return true;
-  };
-  using canopen::od::kRpdoCommunication;
-  using canopen::od::kRpdoMapping;
-  using canopen::od::kTpdoCommunication;
-  using canopen::od::kTpdoMapping;
-  if (!configure_pdo(kTpdoCommunication, kTpdoMapping, &settings_.tpdo1, 1) ||
-      !configure_pdo(kTpdoCommunication + 1, kTpdoMapping + 1, &settings_.tpdo2, 1) ||
-      !configure_pdo(kRpdoCommunication, kRpdoMapping, &settings_.rpdo1, 255))
-    return false;
-  for (std::uint16_t k = 2; k < 4; ++k)
-    if (!configure_pdo(kTpdoCommunication + k, kTpdoMapping + k, nullptr, 0)) return false;
-  for (std::uint16_t k = 1; k < 4; ++k)
-    if (!configure_pdo(kRpdoCommunication + k, kRpdoMapping + k, nullptr, 0)) return false;
-
-  // The drive's own RPDO timeout where the configuration names its object, then the vendor
-  // objects in order.
-  if (const auto& o = settings_.drive_rpdo_timeout_object) {
-    if (!write(o->index, o->subindex, settings_.drive_rpdo_timeout_ms, o->size) ||
-        !verify(o->index, o->subindex, settings_.drive_rpdo_timeout_ms, o->size))
-      return false;
-  }
-  for (const DriveObject& o : settings_.drive_objects) {
-    if (!o.applies_to(id)) continue;
-    if (!write(o.object.index, o.object.subindex, o.value, o.object.size) ||
-        !verify(o.object.index, o.object.subindex, o.value, o.object.size))
-      return false;
-  }
-
-  // Heartbeats and mode.
-  const std::uint32_t consumer = (static_cast<std::uint32_t>(settings_.master_node_id) << 16) |
-                                 settings_.heartbeat_consumer_ms;
-  const auto mode = static_cast<std::uint8_t>(settings_.operation_mode);
-  if (!write(canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2) ||
-      !verify(canopen::od::kProducerHeartbeatTime, 0, settings_.heartbeat_producer_ms, 2) ||
-      !write(canopen::od::kConsumerHeartbeatTime, 1, consumer, 4) ||
-      !verify(canopen::od::kConsumerHeartbeatTime, 1, consumer, 4) ||
-      !write(canopen::od::kModesOfOperation, 0, mode, 1) ||
-      !verify(canopen::od::kModesOfOperation, 0, mode, 1))
-    return false;
-  std::uint32_t display = 0;
-  if (!read(canopen::od::kModesOfOperationDisplay, 0, display)) return false;
-  if ((display & 0xFF) != mode)
-    return mismatch(StartUpStatus::kModeMismatch, canopen::od::kModesOfOperationDisplay, 0, mode,
-                    display & 0xFF);
-  return read(canopen::od::kMotorRatedTorque, 0, n.rated_torque_mNm);
-}
-
-StartUpResult CanopenMaster::start_up() {
-  StartUpResult result;
-  started_ = false;
-  while (drain(bus_.now_ns(), false) == rx_.size()) {
-  }  // whatever was said before the reset is stale
-  const std::int64_t boot_timeout = static_cast<std::int64_t>(settings_.boot_timeout_ms) * kMs;
-  for (auto& n : nodes_) {
-    const std::uint8_t id = n.node_id;
-    n = NodeStatus{};
-    n.node_id = id;
-  }
-  for (auto& fb : feedback_) fb = DriveFeedback{};
-  if (settings_.reset_nodes_on_start) send_nmt(NmtCommand::kResetNode, 0);
-  if (!wait_for(bus_.now_ns() + boot_timeout, &CanopenMaster::all_booted)) {
-    // Without a reset, a node already running shows up by its heartbeat instead.
-    for (auto& n : nodes_) {
-      if (n.boot_up_seen || n.last_heartbeat_ns != 0) continue;
-      result.status = StartUpStatus::kBootTimeout;
-      result.node_id = n.node_id;
-      return result;
-    }
-  }
-  for (auto& n : nodes_)
-    if (!configure_drive(n, result)) return result;
-  send_nmt(NmtCommand::kStart, 0);
-  if (!wait_for(bus_.now_ns() + boot_timeout, &CanopenMaster::all_operational)) {
-    for (const auto& n : nodes_) {
-      if (n.nmt == NmtState::kOperational) continue;
-      result.status = StartUpStatus::kNotOperational;
-      result.node_id = n.node_id;
-      return result;
-    }
-  }
-  next_heartbeat_ns_ = 0;
-  started_ = true;
-  return result;
 }
 
 }  // namespace cablecue::drivers

@@ -73,6 +73,8 @@ const DrivesReading& WinchDrives::read(std::int64_t deadline_ns) noexcept {
   WinchMeasurements& m = r.winches;
   m.fresh = 0;
   if (!configured_) {
+    // No SYNC to drives not started up; an engineer's SDO transfer still needs its answers.
+    if (master_.object_access_active()) master_.receive();
     r.complete = false;
     r.sync_ns = r.data_ready_ns = 0;
     r.imu.valid = false;
@@ -128,6 +130,9 @@ void WinchDrives::fill_health() noexcept {
     const cia402::State s = master_.feedback(j).state;
     if (s == cia402::State::kOperationEnabled) ++h.enabled;
     if (power_stage_off(s)) ++h.disabled;
+    if (s == cia402::State::kOperationEnabled || s == cia402::State::kQuickStopActive ||
+        s == cia402::State::kFaultReactionActive)
+      ++h.powered;
     if (n.consecutive_missing_tpdo1 < stale_limit && n.consecutive_missing_tpdo2 < stale_limit)
       h.recent = static_cast<CableMask>(h.recent | (1u << i));
     if (n.pdo_timeout) {

@@ -212,6 +212,9 @@ void EmulatedDrive::reset_application() {
   rpdo_timeout_ms_ = settings_.drive_rpdo_timeout_ms;
   vendor_.fill(0);
   vendor_size_.fill(0);
+  label_.clear();
+  download_active_ = false;
+  upload_active_ = false;
   safety_stop_ = SafetyStop::kNone;
   pending_error_ = 0;
 }
@@ -322,6 +325,21 @@ DriveEvent EmulatedDrive::handle(const CanFrame& f, std::int64_t now_ns) {
       return DriveEvent::kNone;
     }
     upload_active_ = false;  // any other request ends the segmented upload
+    std::array<std::uint8_t, 7> data{};
+    std::size_t n = 0;
+    bool last = false;
+    if (download_active_ && canopen::decode_sdo_segment(f, toggle, data, n, last)) {
+      serve_download_segment(toggle, data, n, last);
+      return DriveEvent::kNone;
+    }
+    download_active_ = false;  // and the segmented download
+    std::uint16_t index = 0;
+    std::uint8_t sub = 0;
+    std::uint32_t size = 0;
+    if (canopen::decode_sdo_download_initiate(f, index, sub, size)) {
+      serve_download_initiate(index, sub, size);
+      return DriveEvent::kNone;
+    }
     if (!canopen::decode_sdo(f, req)) {
       ++stats_.malformed;
       return DriveEvent::kNone;
@@ -463,9 +481,10 @@ bool EmulatedDrive::read_object(std::uint16_t index, std::uint8_t sub, std::uint
     return true;
   }
   switch (index) {
-    case canopen::od::kDeviceName: {
-      const std::string& name = options_.identity.device_name;
+    case canopen::od::kDeviceName:
+    case kLabelIndex: {
       if (sub != 0) break;
+      const std::string& name = *text_object(index, sub);
       if (name.size() > 4) {  // serve_sdo answers with a segmented upload
         value = static_cast<std::uint32_t>(name.size());
         size = 0;
@@ -597,6 +616,19 @@ bool EmulatedDrive::write_object(std::uint16_t index, std::uint8_t sub, std::uin
     const std::size_t k = vendor_slot(index, sub);
     vendor_[k] = value;
     vendor_size_[k] = size;
+    return true;
+  }
+  if (!load_cell && index == kLabelIndex) {  // expedited: up to 4 characters
+    if (sub != 0) {
+      abort = canopen::sdo_abort::kNoSubindex;
+      return false;
+    }
+    label_.clear();
+    for (std::size_t k = 0; k < (size != 0 ? size : 4u); ++k) {
+      const char c = static_cast<char>((value >> (8 * k)) & 0xFF);
+      if (size == 0 && c == '\0') break;
+      label_.push_back(c);
+    }
     return true;
   }
   switch (index) {
@@ -794,13 +826,68 @@ bool EmulatedDrive::write_pdo_object(std::uint16_t index, std::uint8_t sub, std:
   return true;
 }
 
+const std::string* EmulatedDrive::text_object(std::uint16_t index, std::uint8_t sub) const {
+  if (sub != 0) return nullptr;
+  if (index == canopen::od::kDeviceName) return &options_.identity.device_name;
+  if (index == kLabelIndex) return &label_;
+  return nullptr;
+}
+
+void EmulatedDrive::serve_download_initiate(std::uint16_t index, std::uint8_t sub,
+                                            std::uint32_t size) {
+  ++stats_.sdo_requests;
+  const std::uint32_t cob = settings_.sdo_response_cob_id_base + node_id_;
+  std::uint32_t abort = 0;
+  if (index == kLabelIndex && sub == 0) {
+    if (size > kLabelMax) abort = canopen::sdo_abort::kLengthTooHigh;
+  } else if (text_object(index, sub) != nullptr) {
+    abort = canopen::sdo_abort::kReadOnly;  // the device name
+  } else {
+    // Every other object takes at most 4 bytes: expedited only.
+    std::uint32_t value = 0;
+    std::uint8_t object_size = 0;
+    abort = read_object(index, sub, value, object_size, abort) ? canopen::sdo_abort::kLengthMismatch
+                                                                : abort;
+  }
+  if (abort != 0) {
+    send(canopen::make_sdo(cob, SdoMessage{SdoCommand::kAbort, index, sub, 0, abort}));
+    ++stats_.sdo_aborts;
+    return;
+  }
+  download_active_ = true;
+  download_toggle_ = false;
+  download_size_ = size;
+  download_text_.clear();
+  send(canopen::make_sdo(cob, SdoMessage{SdoCommand::kDownloadResponse, index, sub, 0, 0}));
+}
+
+void EmulatedDrive::serve_download_segment(bool toggle, const std::array<std::uint8_t, 7>& data,
+                                           std::size_t n, bool last) {
+  ++stats_.sdo_requests;
+  const std::uint32_t cob = settings_.sdo_response_cob_id_base + node_id_;
+  const auto refuse = [&](std::uint32_t code) {
+    send(canopen::make_sdo(cob, SdoMessage{SdoCommand::kAbort, kLabelIndex, 0, 0, code}));
+    ++stats_.sdo_aborts;
+    download_active_ = false;
+  };
+  if (toggle != download_toggle_) return refuse(canopen::sdo_abort::kToggleBit);
+  download_text_.append(reinterpret_cast<const char*>(data.data()), n);
+  if (download_text_.size() > kLabelMax) return refuse(canopen::sdo_abort::kLengthTooHigh);
+  if (last && download_size_ != 0 && download_text_.size() != download_size_)
+    return refuse(canopen::sdo_abort::kLengthMismatch);
+  send(canopen::make_sdo_download_segment_response(cob, toggle));
+  download_toggle_ = !download_toggle_;
+  if (!last) return;
+  download_active_ = false;
+  label_ = download_text_;
+}
+
 void EmulatedDrive::serve_upload_segment(bool toggle) {
   ++stats_.sdo_requests;
-  const std::string& name = options_.identity.device_name;
+  const std::string& name = upload_text_;
   const std::uint32_t cob = settings_.sdo_response_cob_id_base + node_id_;
   if (toggle != upload_toggle_) {
-    SdoMessage abort{SdoCommand::kAbort, canopen::od::kDeviceName, 0, 0,
-                     canopen::sdo_abort::kToggleBit};
+    SdoMessage abort{SdoCommand::kAbort, upload_index_, 0, 0, canopen::sdo_abort::kToggleBit};
     send(canopen::make_sdo(cob, abort));
     ++stats_.sdo_aborts;
     upload_active_ = false;
@@ -808,7 +895,7 @@ void EmulatedDrive::serve_upload_segment(bool toggle) {
   }
   const std::size_t n = std::min<std::size_t>(7, name.size() - upload_offset_);
   const bool last = upload_offset_ + n >= name.size();
-  send(canopen::make_sdo_upload_segment(
+  send(canopen::make_sdo_segment(
       cob, toggle, reinterpret_cast<const std::uint8_t*>(name.data()) + upload_offset_, n, last));
   upload_offset_ += n;
   upload_toggle_ = !upload_toggle_;
@@ -828,10 +915,12 @@ void EmulatedDrive::serve_sdo(const SdoMessage& req) {
   resp.subindex = req.subindex;
   std::uint32_t abort = canopen::sdo_abort::kUnknownCommand;
   bool ok = false;
-  if (req.command == SdoCommand::kUploadRequest && req.index == canopen::od::kDeviceName &&
-      req.subindex == 0 && options_.identity.device_name.size() > 4) {
+  const std::string* text = text_object(req.index, req.subindex);
+  if (req.command == SdoCommand::kUploadRequest && text != nullptr && text->size() > 4) {
     resp.command = SdoCommand::kUploadSegmented;
-    resp.value = static_cast<std::uint32_t>(options_.identity.device_name.size());
+    resp.value = static_cast<std::uint32_t>(text->size());
+    upload_text_ = *text;
+    upload_index_ = req.index;
     upload_active_ = true;
     upload_toggle_ = false;
     upload_offset_ = 0;

@@ -4,7 +4,7 @@
 _cablecuectl() {
   local cur prev words cword
   _init_completion || return
-  local commands="status home enable start stop park disable quick-stop fault-reset reload set-weights inject"
+  local commands="status home enable start stop park disable quick-stop fault-reset reload set-weights inject sdo nmt"
   local globals="--socket --json --timeout --version --help"
   case "$prev" in
     --socket) _filedir; return ;;
@@ -20,6 +20,19 @@ _cablecuectl() {
     status) options+=" --watch --interval" ;;
     set-weights) options+=" --output-weight --state-weight --terminal-state-weight --input-weight" ;;
     inject) options+=" --qp-failures --stall-us --stall-cycles --bad-setpoints --iteration-caps" ;;
+    sdo)  # sdo read|write NODE INDEX SUB TYPE [VALUE]
+      if [[ "$cur" != -* ]]; then
+        case $((cword - i - 1)) in
+          0) COMPREPLY=($(compgen -W "read write" -- "$cur")) ;;
+          4) COMPREPLY=($(compgen -W "u8 i8 u16 i16 u32 i32 string" -- "$cur")) ;;
+        esac
+        return
+      fi ;;
+    nmt)  # nmt NODE start|stop|reset
+      if [[ "$cur" != -* ]]; then
+        if ((cword - i - 1 == 1)); then COMPREPLY=($(compgen -W "start stop reset" -- "$cur")); fi
+        return
+      fi ;;
   esac
   if [[ -z "$command" && "$cur" != -* ]]; then
     COMPREPLY=($(compgen -W "$commands" -- "$cur"))

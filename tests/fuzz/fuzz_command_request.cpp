@@ -74,6 +74,22 @@ int fuzz_command_request(const std::uint8_t* data, std::size_t size) {
     FUZZ_CHECK(again.injection.qp_failures == f.qp_failures &&
                again.injection.stall_us == f.stall_us &&
                again.injection.stall_cycles == f.stall_cycles);
+    // sdo / nmt: what was validated comes back the same; a write's value fits its type.
+    const SdoRequest& q = request.sdo;
+    FUZZ_CHECK(again.sdo.node == q.node && again.sdo.index == q.index &&
+               again.sdo.subindex == q.subindex && again.sdo.type == q.type &&
+               again.sdo.value == q.value && again.nmt == request.nmt);
+    if (request.kind == CommandKind::kSdoRead || request.kind == CommandKind::kSdoWrite)
+      FUZZ_CHECK(q.node >= 1 && q.node <= 127);
+    if (request.kind == CommandKind::kSdoWrite) {
+      FUZZ_CHECK(q.type != SdoValueType::kString);
+      const int bits = 8 * size_of(q.type);
+      const bool is_signed = q.type == SdoValueType::kI8 || q.type == SdoValueType::kI16 ||
+                             q.type == SdoValueType::kI32;
+      FUZZ_CHECK(is_signed ? q.value >= -(std::int64_t{1} << (bits - 1)) &&
+                                 q.value < (std::int64_t{1} << (bits - 1))
+                           : q.value >= 0 && q.value < (std::int64_t{1} << bits));
+    }
     check_reply(CommandReply::success(), &request.kind);
   }
   // cablecuectl parses the daemon's replies with parse_command_reply: any line there too.

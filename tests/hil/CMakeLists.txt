@@ -32,6 +32,17 @@ add_test(NAME hil_daemon_vcan
 set_tests_properties(hil_daemon_vcan PROPERTIES LABELS "hil;vcan" RESOURCE_LOCK vcan TIMEOUT 600
                      ENVIRONMENT CABLECUE_UML_TIMEOUT=500)
 
+# The drives' start-up against factory drives with a wrong identity, then an SDO abort, then
+# mended (docs/commissioning.md), on the unix link on the host.
+add_test(NAME hil_commissioning_unix_link
+         COMMAND env PYTHONPATH=${CMAKE_SOURCE_DIR}/tests:${CMAKE_SOURCE_DIR}/tools
+                 /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/commissioning.py
+                 --bindir ${CMAKE_BINARY_DIR}/bin --out ${CMAKE_CURRENT_BINARY_DIR}/commissioning
+                 --config-dir ${CMAKE_SOURCE_DIR}/config
+                 --maneuver ${CMAKE_SOURCE_DIR}/data/maneuvers/car_double-lane-change.csv
+                 --port 47814)
+set_tests_properties(hil_commissioning_unix_link PROPERTIES LABELS hil TIMEOUT 180)
+
 # Fault injection (issue 8): each fault injected into cablecued mid-maneuver against
 # cablecue-sim; the named fault, the reaction, the end state, the recovery and the plant's own
 # record of forces, workspace and rest are checked (tests/hil/fault_injection.py).

@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 """Independent check of a HIL run from the candump log alone (plus what the master logged).
 
-Decodes the bus with its own code (not the C++ decoders): per cycle one SYNC, then the 16 TPDOs,
+Decodes the bus with its own code (not the C++ decoders): before the first SYNC, each factory
+drive's PDO configuration by the CiA 301 procedure, every written object read back (strict and
+loss modes); per cycle one SYNC, then the 16 TPDOs,
 the 8 RPDOs with the controlword/torque the master logged, only the configured ids with the
 configured payload sizes; optionally frame loss, EMCY, heartbeat gaps and the drives' quick stop
 after the master dies. Measures bits per cycle (exact, with stuff bits and CRC) and the time from
@@ -75,6 +77,60 @@ def i16(d, at):
     return v - 0x10000 if v & 0x8000 else v
 
 
+# The PDO layouts of config/can.yaml as mapping entries (index << 16 | sub << 8 | bits), and the
+# COB-ID base of each: what the start-up must configure into the factory drives.
+PDO_LAYOUTS = [  # (communication, mapping, COB-ID base, entries)
+    (0x1800, 0x1A00, 0x180, [0x60410010, 0x60640020, 0x60770010]),
+    (0x1801, 0x1A01, 0x280, [0x606C0020, 0x20000020]),
+    (0x1400, 0x1600, 0x200, [0x60400010, 0x60710010]),
+]
+EXPEDITED_SIZE = {0x2F: 1, 0x2B: 2, 0x27: 3, 0x23: 4, 0x4F: 1, 0x4B: 2, 0x47: 3, 0x43: 4}
+
+
+def configuration_errors(frames, n, until):
+    """The CiA 301 PDO configuration of node n on the bus before `until` (the first SYNC): for each
+    PDO of PDO_LAYOUTS, disabled (a write with COB-ID bit 31, or the drive already reporting it),
+    mapping count 0, the entries in order, the count, then the COB-ID valid; every object written
+    is read back afterwards."""
+    writes, reads, answers = [], [], {}
+    for t, cid, d in frames:
+        if t >= until:
+            break
+        if len(d) != 8:
+            continue
+        index, sub = d[1] | d[2] << 8, d[3]
+        if cid == 0x600 + n and d[0] in EXPEDITED_SIZE:
+            writes.append((index, sub, int.from_bytes(d[4:4 + EXPEDITED_SIZE[d[0]]], "little"),
+                           len(reads)))
+        elif cid == 0x600 + n and d[0] == 0x40:
+            reads.append((index, sub))
+        elif cid == 0x580 + n and d[0] in EXPEDITED_SIZE:
+            answers.setdefault((index, sub), int.from_bytes(d[4:4 + EXPEDITED_SIZE[d[0]]], "little"))
+    errors = []
+    for comm, mapping, base, entries in PDO_LAYOUTS:
+        steps = [(mapping, 0, 0)] + [(mapping, k + 1, e) for k, e in enumerate(entries)] + \
+                [(mapping, 0, len(entries)), (comm, 1, base + n)]
+        pos, found = 0, []
+        for index, sub, value in steps:
+            while pos < len(writes) and writes[pos][:3] != (index, sub, value):
+                pos += 1
+            if pos == len(writes):
+                errors.append(f"node {n}: 0x{index:04X}:{sub:02X} = 0x{value:X} never written "
+                              f"(in order) before the first SYNC")
+                break
+            found.append(pos)
+            pos += 1
+        else:
+            first = found[0]
+            disabled = any(w[0] == comm and w[1] == 1 and w[2] & 0x80000000 for w in writes[:first])
+            if not disabled and not answers.get((comm, 1), 0) & 0x80000000:
+                errors.append(f"node {n}: 0x{mapping:04X} mapped while 0x{comm:04X}:01 was valid")
+    for index, sub, value, reads_before in writes:
+        if (index, sub) not in reads[reads_before:]:
+            errors.append(f"node {n}: 0x{index:04X}:{sub:02X} written, never read back")
+    return errors
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--candump", required=True)
@@ -101,6 +157,9 @@ def main():
             errors.append(f"id 0x{cid:03X}: {len(d)} bytes, expected {SIZES[cid]}")
 
     syncs = [i for i, (_, cid, _) in enumerate(frames) if cid == SYNC]
+    if a.mode in ("strict", "loss") and syncs:
+        for n in NODES:  # the start-up: factory drives configured as can.yaml says
+            errors += configuration_errors(frames, n, frames[syncs[0]][0])
     if len(syncs) != len(rows) and not (a.mode == "kill" and abs(len(syncs) - len(rows)) <= 1):
         errors.append(f"{len(syncs)} SYNCs on the bus, master logged {len(rows)} sent")
     cycles = min(len(syncs), len(rows))

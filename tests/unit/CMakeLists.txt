@@ -27,6 +27,8 @@ cablecue_add_test(test_can_master unit
 cablecue_add_test(test_drive_emulator unit SOURCES test_drive_emulator.cpp
   LIBS cablecue_emulation cablecue_plant)
 cablecue_add_test(test_drive_od unit SOURCES test_drive_od.cpp LIBS cablecue_emulation)
+cablecue_add_test(test_electronic_data_sheet unit SOURCES test_electronic_data_sheet.cpp
+  LIBS cablecue_config cablecue_emulation)
 cablecue_add_test(test_can_unix_link unit SOURCES test_can_unix_link.cpp LIBS cablecue_drivers)
 cablecue_add_test(test_winch_drives unit SOURCES test_winch_drives.cpp
   LIBS cablecue_winch_drives cablecue_emulation)

@@ -32,5 +32,8 @@ for cmd in status set-weights inject; do
   check "options of $cmd" "$expected" "$got"
 done
 check "a command from a prefix" "quick-stop" "$(complete_line cablecuectl qu)"
+check "sdo's verbs" "read write" "$(complete_line cablecuectl sdo '')"
+check "sdo read's types" "u16 u32 u8" "$(complete_line cablecuectl sdo read 3 0x6041 0 u)"
+check "nmt's commands" "reset start stop" "$(complete_line cablecuectl nmt 3 '')"
 check "after --socket PATH" "start status" "$(complete_line cablecuectl --socket /tmp/s sta)"
 exit $fail

@@ -331,18 +331,18 @@ TEST(CanCodec, SegmentedUploadFrames) {
   EXPECT_FALSE(canopen::decode_sdo_upload_segment_request(f, toggle));
 
   const std::uint8_t text[] = {'d', 'r', 'i', 'v', 'e', 'X'};
-  const CanFrame seg = canopen::make_sdo_upload_segment(0x583, true, text, 5, true);
+  const CanFrame seg = canopen::make_sdo_segment(0x583, true, text, 5, true);
   EXPECT_EQ(seg.data[0], 0x10 | (2 << 1) | 1);
   std::array<std::uint8_t, 7> data{};
   std::size_t n = 0;
   bool last = false;
-  ASSERT_TRUE(canopen::decode_sdo_upload_segment(seg, toggle, data, n, last));
+  ASSERT_TRUE(canopen::decode_sdo_segment(seg, toggle, data, n, last));
   EXPECT_TRUE(toggle);
   EXPECT_TRUE(last);
   ASSERT_EQ(n, 5u);
   EXPECT_EQ(data[4], 'e');
   EXPECT_EQ(data[5], 0);
-  EXPECT_FALSE(canopen::decode_sdo_upload_segment(f, toggle, data, n, last));
+  EXPECT_FALSE(canopen::decode_sdo_segment(f, toggle, data, n, last));
 }
 
 }  // namespace

@@ -366,6 +366,8 @@ TEST(CanopenMaster, ARebootedDriveNeedsTheConfigurationAgain) {
   EXPECT_TRUE(rig.master.any_rebooted());
   EXPECT_NE(rig.master.fault_mask() & (1u << 3), 0u);
   EXPECT_FALSE(rig.master.feedback(3).tpdo2_fresh);
+  // Restarted, it has reported no power state since: not its old "operation enabled".
+  EXPECT_EQ(rig.master.feedback(3).state, cia402::State::kUnknown);
   rig.master.request_disable();
   for (int k = 0; k < 4; ++k) rig.cycle(rig.zeros);
   ASSERT_EQ(rig.master.start_up().status, StartUpStatus::kOk);

@@ -27,7 +27,10 @@ CommandRequest parsed(const std::string& line) {
 TEST(CommandProtocol, ParsesEveryCommand) {
   for (int i = 0; i < kCommandKindCount; ++i) {
     const auto kind = static_cast<CommandKind>(i);
-    if (kind == CommandKind::kSetWeights || kind == CommandKind::kInject) continue;
+    if (kind == CommandKind::kSetWeights || kind == CommandKind::kInject ||
+        kind == CommandKind::kSdoRead || kind == CommandKind::kSdoWrite ||
+        kind == CommandKind::kNmt)
+      continue;  // they need keys: below
     const std::string name = to_string(kind);
     EXPECT_EQ(parsed(R"({"command":")" + name + R"("})").kind, kind);
     EXPECT_EQ(command_kind(name), kind);
@@ -72,7 +75,8 @@ TEST(CommandProtocol, RefusesMalformedRequestsWithExactMessages) {
   EXPECT_EQ(error_of(R"({"command":null})"), "key 'command': expected a string, got null");
   EXPECT_EQ(error_of(R"({"command":"launch"})"),
             "unknown command 'launch'; expected one of: status, enable, start, stop, park, "
-            "fault-reset, reload, set-weights, inject, home, disable, quick-stop");
+            "fault-reset, reload, set-weights, inject, home, disable, quick-stop, sdo-read, "
+            "sdo-write, nmt");
   EXPECT_EQ(error_of(R"({"command":"status","verbose":true})"),
             "unknown key 'verbose' for command 'status'; allowed: command");
   EXPECT_EQ(error_of(R"({"command":"set-weights","outputweight":[1]})"),
@@ -154,6 +158,48 @@ TEST(CommandProtocol, InjectTakesExactlyOneCountInRange) {
             "iteration_caps");
   EXPECT_EQ(error_of(R"({"command":"inject","iteration_caps":0})"),
             "key 'iteration_caps': expected an integer in [1, 10000], got 0");
+}
+
+TEST(CommandProtocol, SdoAndNmtRequestsAreCheckedKeyByKey) {
+  const auto r = parsed(R"({"command":"sdo-read","node":3,"index":24641,"subindex":0,"type":"u16"})");
+  EXPECT_EQ(r.kind, CommandKind::kSdoRead);
+  EXPECT_EQ(r.sdo.node, 3);
+  EXPECT_EQ(r.sdo.index, 0x6041);
+  EXPECT_EQ(r.sdo.type, SdoValueType::kU16);
+  EXPECT_EQ(parsed(R"({"command":"sdo-read","node":1,"index":4120,"subindex":2})").sdo.type,
+            SdoValueType::kU32);  // the default
+  const auto w =
+      parsed(R"({"command":"sdo-write","node":8,"index":8448,"subindex":1,"type":"i16","value":-5})");
+  EXPECT_EQ(w.sdo.value, -5);
+  EXPECT_EQ(w.sdo.type, SdoValueType::kI16);
+  const auto n = parsed(R"({"command":"nmt","node":0,"nmt":"reset"})");
+  EXPECT_EQ(n.nmt, NmtRequest::kReset);
+  EXPECT_EQ(n.sdo.node, 0);
+
+  EXPECT_EQ(error_of(R"({"command":"sdo-read","index":1,"subindex":0})"),
+            "command 'sdo-read' needs key 'node'");
+  EXPECT_EQ(error_of(R"({"command":"sdo-read","node":0,"index":1,"subindex":0})"),
+            "key 'node': expected an integer in [1, 127], got 0");
+  EXPECT_EQ(error_of(R"({"command":"sdo-read","node":1,"index":65536,"subindex":0})"),
+            "key 'index': expected an integer in [0, 65535], got 65536");
+  EXPECT_EQ(error_of(R"({"command":"sdo-read","node":1,"index":1,"subindex":"0"})"),
+            "key 'subindex': expected an integer in [0, 255], got string");
+  EXPECT_EQ(error_of(R"({"command":"sdo-read","node":1,"index":1,"subindex":0,"type":"u64"})"),
+            "key 'type': expected one of u8, i8, u16, i16, u32, i32, string, got 'u64'");
+  EXPECT_EQ(error_of(R"({"command":"sdo-write","node":1,"index":1,"subindex":0,"type":"u8","value":256})"),
+            "key 'value': expected an integer in [0, 255], got 256");
+  EXPECT_EQ(error_of(R"({"command":"sdo-write","node":1,"index":1,"subindex":0,"type":"i8","value":-129})"),
+            "key 'value': expected an integer in [-128, 127], got -129");
+  EXPECT_EQ(error_of(R"({"command":"sdo-write","node":1,"index":1,"subindex":0,"type":"u32","value":-1})"),
+            "key 'value': expected an integer in [0, 4294967295], got -1");
+  EXPECT_EQ(error_of(R"({"command":"sdo-write","node":1,"index":1,"subindex":0,"type":"string","value":1})"),
+            "key 'type': sdo-write takes u8, i8, u16, i16, u32 or i32, got 'string'");
+  EXPECT_EQ(error_of(R"({"command":"sdo-write","node":1,"index":1,"subindex":0,"value":1})"),
+            "command 'sdo-write' needs key 'type'");
+  EXPECT_EQ(error_of(R"({"command":"nmt","node":3,"nmt":"halt"})"),
+            "key 'nmt': expected one of start, stop, reset, got 'halt'");
+  EXPECT_EQ(error_of(R"({"command":"nmt","node":3,"nmt":"start","index":1})"),
+            "unknown key 'index' for command 'nmt'; allowed: command, node, nmt");
 }
 
 TEST(CommandProtocol, RequestJsonRoundTrips) {

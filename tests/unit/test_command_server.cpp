@@ -160,7 +160,7 @@ TEST_F(CommandServerTest, KeepsTheConnectionAfterAnInvalidRequestAndHandlesPipel
   send_text(fd, "{\"command\":\"fly\"}\n{\"command\":\"enable\"}\r\n\n{\"command\":\"stop\"}\n");
   EXPECT_EQ(
       read_line(fd),
-      R"({"error":"unknown command 'fly'; expected one of: status, enable, start, stop, park, fault-reset, reload, set-weights, inject, home, disable, quick-stop","ok":false})");
+      R"({"error":"unknown command 'fly'; expected one of: status, enable, start, stop, park, fault-reset, reload, set-weights, inject, home, disable, quick-stop, sdo-read, sdo-write, nmt","ok":false})");
   EXPECT_EQ(read_line(fd), R"({"command":"enable","ok":true})");
   EXPECT_EQ(read_line(fd), R"({"command":"stop","ok":true})");
   // A request split over several writes.

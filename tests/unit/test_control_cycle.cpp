@@ -163,7 +163,7 @@ TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
   for (int i = 0; i < 5; ++i) rig.step();
   std::vector<DaemonState> states;
   std::vector<std::pair<std::uint64_t, bool>> acks;
-  std::array<std::size_t, 12> allocations{};
+  std::array<std::size_t, 14> allocations{};
   std::size_t phase = 0;
   const auto drain = [&] {
     testing::AllocationPause pause;  // the logger's side
@@ -213,19 +213,30 @@ TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
   ASSERT_TRUE(phase_until(DaemonState::kHolding, fade + 100));  // 4: MPC stop
   rig.post(OperatorCommand::kPark, 6);
   ASSERT_TRUE(phase_until(DaemonState::kDisabled, 600));  // 5: park
+  for (int i = 0; i < 3; ++i) rig.step();  // the drives report their power stages off
+  CycleRequest sdo;
+  sdo.kind = CycleRequest::Kind::kObjectAccess;
+  sdo.id = 20;
+  sdo.access = drivers::ObjectAccess{1, 0x1008, 0, false, 4, 0, true};
+  ASSERT_TRUE(rig.cycle->post(sdo));
+  phase_steps(8);  // 6: an engineer's SDO read of a string (segmented upload)
+  sdo.id = 21;
+  sdo.access = drivers::ObjectAccess{2, 0x2100, 1, true, 4, 0xCAFE, false};
+  ASSERT_TRUE(rig.cycle->post(sdo));
+  phase_steps(3);  // 7: an engineer's SDO write
   rig.post(OperatorCommand::kEnable, 7);
-  ASSERT_TRUE(phase_until(DaemonState::kHolding, 100));  // 6: enabling again, from park
+  ASSERT_TRUE(phase_until(DaemonState::kHolding, 100));  // 8: enabling again, from park
   rig.post(OperatorCommand::kStart, 8);
-  phase_steps(fade + 40);  // 7: running
+  phase_steps(fade + 40);  // 9: running
   CycleRequest inject;
   inject.kind = CycleRequest::Kind::kInjectQpFailures;
   inject.id = 9;
   inject.count = 1000;
   ASSERT_TRUE(rig.cycle->post(inject));
-  ASSERT_TRUE(phase_until(DaemonState::kFault, 100));  // 8: controlled stop
+  ASSERT_TRUE(phase_until(DaemonState::kFault, 100));  // 10: controlled stop
   EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kQpFailure);
   rig.post(OperatorCommand::kFaultReset, 10);
-  phase_steps(5);  // 9: fault-reset
+  phase_steps(5);  // 11: fault-reset
   rig.post(OperatorCommand::kEnable, 11);
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
   rig.post(OperatorCommand::kStart, 12);
@@ -235,7 +246,7 @@ TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
     testing::AllocationPause pause;
     ASSERT_EQ(rig.command("silent 3").rfind("ok", 0), 0u);
   }
-  ASSERT_TRUE(phase_until(DaemonState::kFault, 20));  // 10: quick stop
+  ASSERT_TRUE(phase_until(DaemonState::kFault, 20));  // 12: quick stop
   EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kPdoMissing);
   EXPECT_EQ(rig.cycle->supervisor().reaction(), FaultReaction::kQuickStop);
   CycleRequest shutdown;
@@ -243,17 +254,17 @@ TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
   shutdown.id = 13;
   ASSERT_TRUE(rig.cycle->post(shutdown));
   {
-    testing::AllocationCounter counter;  // 11: shutdown from a fault
+    testing::AllocationCounter counter;  // 13: shutdown from a fault
     bool ended = false;
     for (int i = 0; i < 600 && !ended; ++i) ended = !rig.step();
     allocations.at(phase++) = counter.count();
     EXPECT_TRUE(ended);
   }
   drain();
-  EXPECT_EQ(allocations, (std::array<std::size_t, 12>{}))
+  EXPECT_EQ(allocations, (std::array<std::size_t, 14>{}))
       << "heap allocations on the cycle's thread, per phase: enabling, reload, running, "
-         "set-weights, MPC stop, park, enabling, running, controlled stop, fault-reset, quick "
-         "stop, shutdown";
+         "set-weights, MPC stop, park, SDO read, SDO write, enabling, running, controlled stop, "
+         "fault-reset, quick stop, shutdown";
   EXPECT_EQ(states, (std::vector<DaemonState>{
                         DaemonState::kEnabling, DaemonState::kHolding, DaemonState::kRunning,
                         DaemonState::kStopping, DaemonState::kHolding, DaemonState::kParking,
@@ -262,7 +273,7 @@ TEST(ControlCycle, NoStateAfterStartUpAllocatesOnTheCyclesThread) {
                         DaemonState::kDisabled, DaemonState::kEnabling, DaemonState::kHolding,
                         DaemonState::kRunning, DaemonState::kFault}));
   for (const auto& [id, accepted] : acks) EXPECT_TRUE(accepted) << "request " << id;
-  EXPECT_EQ(acks.size(), 13u);
+  EXPECT_EQ(acks.size(), 15u);
 }
 
 // Weights and live settings change only in holding and running: in disabled, in a fault stop
@@ -563,6 +574,77 @@ TEST(ControlCycle, AnOperatorQuickStopBrakesNowAndIsNeverBusy) {
   rig.step();
   for (std::size_t i = 0; i < rig.master->drives(); ++i)
     EXPECT_EQ(rig.master->feedback(i).state, drivers::cia402::State::kQuickStopActive) << i;
+}
+
+// An engineer's SDO access (cablecuectl sdo) is carried out by the cycle a step each period,
+// while the drives are disabled, and is refused while they hold the platform. An NMT reset
+// reboots the drive: a drive_rebooted fault, and fault-reset configures it again.
+TEST(ControlCycle, AnEngineersObjectAccessRunsAlongTheCycleWhileTheDrivesAreDisabled) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
+  std::map<std::uint64_t, CycleEvent> acks;
+  const auto access = [&](std::uint64_t id, std::uint8_t node, std::uint16_t index,
+                          std::uint8_t sub, bool write = false, std::uint32_t value = 0,
+                          bool text = false) {
+    CycleRequest r;
+    r.kind = CycleRequest::Kind::kObjectAccess;
+    r.id = id;
+    r.access = drivers::ObjectAccess{node, index, sub, write, 4, value, text};
+    EXPECT_TRUE(rig.cycle->post(r));
+    const std::uint64_t before = rig.cycle->progress();
+    for (int i = 0; i < 20 && !acks.count(id); ++i) {
+      rig.step();
+      CycleEvent ev;
+      while (rig.cycle->next_event(ev))
+        if (ev.kind == CycleEvent::Kind::kAcknowledge) acks[ev.id] = ev;
+    }
+    EXPECT_TRUE(acks.count(id)) << id;
+    return rig.cycle->progress() - before;  // cycles it took: the cycle went on meanwhile
+  };
+  EXPECT_LE(access(1, 3, 0x1018, 2), 2u);
+  EXPECT_TRUE(acks[1].accepted);
+  EXPECT_EQ(acks[1].access.status, drivers::SdoStatus::kOk);
+  EXPECT_EQ(acks[1].access.value, 0x00001802u);  // the emulated drive's product code
+  access(2, 2, 0x2100, 1, true, 0xCAFE);
+  EXPECT_EQ(acks[2].access.status, drivers::SdoStatus::kOk);
+  access(3, 2, 0x2100, 1);
+  EXPECT_EQ(acks[3].access.value, 0xCAFEu);
+  EXPECT_LE(access(4, 1, 0x1008, 0, false, 0, true), 6u);  // a segmented upload: 3 segments
+  EXPECT_EQ(std::string(acks[4].access.text.data(), acks[4].access.text_size),
+            "cablecue winch drive");
+  access(5, 1, 0x6078, 0);
+  EXPECT_EQ(acks[5].access.status, drivers::SdoStatus::kAborted);
+  EXPECT_EQ(acks[5].access.abort_code, 0x06020000u);
+  access(6, 9, 0x1018, 1);
+  EXPECT_FALSE(acks[6].accepted);
+  EXPECT_EQ(acks[6].detail, CycleEvent::Detail::kUnknownNode);
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kDisabled);  // nothing else changed
+  // Holding: refused.
+  rig.post(OperatorCommand::kEnable, 7);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  access(8, 3, 0x1018, 2);
+  EXPECT_FALSE(acks[8].accepted);
+  EXPECT_EQ(acks[8].detail, CycleEvent::Detail::kDrivesNotDisabled);
+  // Disabled again, an NMT reset of node 4: it reboots, which is a fault until fault-reset,
+  // and fault-reset starts the drives up again.
+  rig.post(OperatorCommand::kDisable, 9);
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 200));
+  // Disabled, but until the drives report their power stages off, still refused.
+  access(12, 3, 0x1018, 2);
+  EXPECT_FALSE(acks[12].accepted);
+  for (int i = 0; i < 3; ++i) rig.step();
+  CycleRequest nmt;
+  nmt.kind = CycleRequest::Kind::kNmt;
+  nmt.id = 10;
+  nmt.nmt = drivers::canopen::NmtCommand::kResetNode;
+  nmt.nmt_node = 4;
+  ASSERT_TRUE(rig.cycle->post(nmt));
+  ASSERT_TRUE(rig.run_until(DaemonState::kFault, 20));
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().cause, FaultCause::kDriveRebooted);
+  EXPECT_EQ(rig.cycle->supervisor().active_fault().source, 4);
+  for (int i = 0; i < 10; ++i) rig.step();  // the brakes' delay
+  rig.post(OperatorCommand::kFaultReset, 11);
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100));
 }
 
 // A start while that disable waits cancels it: the ride goes on with the cueing weights.

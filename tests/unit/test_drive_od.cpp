@@ -5,6 +5,7 @@
 
 #include <array>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -263,7 +264,7 @@ TEST(EmulatedDriveOd, ManufacturerAreaIsWritableAndNothingElse) {
   EXPECT_EQ(rig.drive->vendor_object(0x2100, 8), 0xCAFEu);
   EXPECT_EQ(rig.write(0x21FF, 0, 1, 1), 0u);
   EXPECT_EQ(rig.write(0x21FF, 9, 1, 1), sdo_abort::kNoSubindex);
-  EXPECT_EQ(rig.write(0x2200, 0, 1, 1), sdo_abort::kNoObject);
+  EXPECT_EQ(rig.write(0x2201, 0, 1, 1), sdo_abort::kNoObject);  // 0x2200 is the label
   EXPECT_EQ(rig.write(0x5FFF, 0, 1, 1), sdo_abort::kNoObject);
   EXPECT_EQ(sdo_abort::kNoObject, 0x06020000u);
 }
@@ -291,7 +292,7 @@ TEST(EmulatedDriveOd, SegmentedUploadChecksTheToggleBit) {
   bool last = true;
   std::size_t n = 0;
   std::array<std::uint8_t, 7> data{};
-  ASSERT_TRUE(drivers::canopen::decode_sdo_upload_segment(answers[1], toggle, data, n, last));
+  ASSERT_TRUE(drivers::canopen::decode_sdo_segment(answers[1], toggle, data, n, last));
   EXPECT_FALSE(toggle);
   EXPECT_FALSE(last);
   EXPECT_EQ(n, 7u);
@@ -303,6 +304,86 @@ TEST(EmulatedDriveOd, SegmentedUploadChecksTheToggleBit) {
   ASSERT_TRUE(drivers::canopen::decode_sdo(answers[2], m));
   EXPECT_EQ(m.command, drivers::canopen::SdoCommand::kAbort);
   EXPECT_EQ(m.value, sdo_abort::kToggleBit);
+}
+
+// Segmented download (CiA 301): the master writes a text longer than 4 bytes in segments of 7;
+// the drive confirms each with the toggle bit, and an upload reads the text back.
+TEST(EmulatedDriveOd, ASegmentedDownloadWritesTheLabelAndAnUploadReadsItBack) {
+  DriveRig rig;
+  const std::string label = "winch 3, left rear, serviced 2026-12";  // 36 bytes: too long
+  const std::string fits = "winch 3, left rear (ok)";                 // 23 bytes: 4 segments
+  const auto bytes = [](const std::string& t) {
+    return std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(t.data()),
+                                         t.size());
+  };
+  std::uint32_t abort = 0;
+  EXPECT_EQ(rig.master.sdo_write_bytes(kNode, EmulatedDrive::kLabelIndex, 0, bytes(fits), &abort),
+            SdoStatus::kOk);
+  EXPECT_EQ(rig.drive->label(), fits);
+  std::string back;
+  EXPECT_EQ(rig.master.sdo_read_string(kNode, EmulatedDrive::kLabelIndex, 0, back),
+            SdoStatus::kOk);
+  EXPECT_EQ(back, fits);
+  // Longer than the object: the drive refuses at the initiation; the label stays.
+  EXPECT_EQ(rig.master.sdo_write_bytes(kNode, EmulatedDrive::kLabelIndex, 0, bytes(label), &abort),
+            SdoStatus::kAborted);
+  EXPECT_EQ(abort, sdo_abort::kLengthTooHigh);
+  EXPECT_EQ(rig.drive->label(), fits);
+  // Up to 4 bytes the write is expedited.
+  EXPECT_EQ(rig.master.sdo_write_bytes(kNode, EmulatedDrive::kLabelIndex, 0, bytes("w3")),
+            SdoStatus::kOk);
+  EXPECT_EQ(rig.drive->label(), "w3");
+  // The device name is read-only; a 4-byte object takes no segmented download.
+  EXPECT_EQ(rig.master.sdo_write_bytes(kNode, od::kDeviceName, 0, bytes(fits), &abort),
+            SdoStatus::kAborted);
+  EXPECT_EQ(abort, sdo_abort::kReadOnly);
+  EXPECT_EQ(rig.master.sdo_write_bytes(kNode, od::kProducerHeartbeatTime, 0, bytes(fits), &abort),
+            SdoStatus::kAborted);
+  EXPECT_EQ(abort, sdo_abort::kLengthMismatch);
+}
+
+TEST(EmulatedDriveOd, SegmentedDownloadChecksTheToggleBitAndTheSize) {
+  DriveRig rig;
+  std::vector<CanFrame> answers;
+  FakeCanBus& client = rig.net.add_endpoint();
+  client.set_handler([&](const CanFrame& f) {
+    if (f.id == 0x580u + kNode) answers.push_back(f);
+  });
+  const auto exchange = [&](const CanFrame& request) {
+    answers.clear();
+    (void)client.send(request);
+    rig.net.advance_to(rig.net.now_ns() + 1'000'000);
+    return answers.size() == 1 ? answers[0] : CanFrame{};
+  };
+  const auto abort_code = [](const CanFrame& f) {
+    drivers::canopen::SdoMessage m;
+    return drivers::canopen::decode_sdo(f, m) && m.command == drivers::canopen::SdoCommand::kAbort
+               ? m.value
+               : 0u;
+  };
+  namespace canopen = drivers::canopen;
+  const std::uint8_t text[7] = {'a', 'b', 'c', 'd', 'e', 'f', 'g'};
+  // Initiation answered with 0x60; the first segment must carry toggle 0.
+  CanFrame a = exchange(canopen::make_sdo_download_initiate(0x600 + kNode, 0x2200, 0, 10));
+  EXPECT_EQ(a.data[0], 0x60);
+  a = exchange(canopen::make_sdo_segment(0x600 + kNode, true, text, 7, false));
+  EXPECT_EQ(abort_code(a), sdo_abort::kToggleBit);
+  // Again, and this time the segments bring 12 bytes where 10 were announced.
+  (void)exchange(canopen::make_sdo_download_initiate(0x600 + kNode, 0x2200, 0, 10));
+  a = exchange(canopen::make_sdo_segment(0x600 + kNode, false, text, 7, false));
+  bool toggle = true;
+  ASSERT_TRUE(canopen::decode_sdo_download_segment_response(a, toggle));
+  EXPECT_FALSE(toggle);
+  a = exchange(canopen::make_sdo_segment(0x600 + kNode, true, text, 5, true));
+  EXPECT_EQ(abort_code(a), sdo_abort::kLengthMismatch);
+  EXPECT_EQ(rig.drive->label(), "");
+  // Announced and brought alike: stored.
+  (void)exchange(canopen::make_sdo_download_initiate(0x600 + kNode, 0x2200, 0, 10));
+  (void)exchange(canopen::make_sdo_segment(0x600 + kNode, false, text, 7, false));
+  a = exchange(canopen::make_sdo_segment(0x600 + kNode, true, text, 3, true));
+  ASSERT_TRUE(canopen::decode_sdo_download_segment_response(a, toggle));
+  EXPECT_TRUE(toggle);
+  EXPECT_EQ(rig.drive->label(), "abcdefgabc");
 }
 
 }  // namespace

@@ -196,8 +196,7 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   if (cmd == "status") {
     std::ostringstream out;
     out << "ok t=" << static_cast<double>(now_ns - start_ns_) * kNsToS
-        << " loss=" << impaired_.loss_probability()
-        << " loss_max_run=" << impaired_.loss_max_run()
+        << " loss=" << impaired_.loss_probability() << " loss_max_run=" << impaired_.loss_max_run()
         << " delay_ms=" << static_cast<double>(impaired_.delay_ns()) * 1e-6;
     for (const auto& d : drives_)
       out << " node" << int(d->node_id()) << '=' << drivers::cia402::to_string(d->state());
@@ -264,6 +263,41 @@ std::string DriveSimulator::command(const std::string& line, std::int64_t now_ns
   }
   if (cmd == "reboot") {  // the drive restarts: boot-up, pre-operational, configuration lost
     d.power_on(now_ns);
+    return "ok";
+  }
+  if (cmd == "identity" || cmd == "not-mappable" || cmd == "od") {
+    // Numbers in C notation (0x… hexadecimal), each within its object's range.
+    const auto number = [&in](unsigned long max, unsigned long& value) {
+      std::string text;
+      if (!(in >> text)) return false;
+      char* end = nullptr;
+      errno = 0;
+      value = std::strtoul(text.c_str(), &end, 0);
+      return errno == 0 && end != text.c_str() && *end == '\0' && text[0] != '-' && value <= max;
+    };
+    unsigned long a = 0, b = 0, c = 0;
+    if (cmd == "identity") {
+      if (!number(0xFFFFFFFFul, a) || !number(0xFFFFFFFFul, b) || !number(0xFFFFFFFFul, c))
+        return "error identity NODE VENDOR PRODUCT REVISION (each a u32)";
+      d.set_identity(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b),
+                     static_cast<std::uint32_t>(c));
+      return "ok";
+    }
+    if (!number(0xFFFFul, a) || !number(0xFFul, b))
+      return "error " + cmd + " NODE INDEX SUB (INDEX a u16, SUB a u8)";
+    if (cmd == "od") {  // read an object as a drive tool would
+      std::uint32_t value = 0, abort = 0;
+      std::uint8_t size = 0;
+      char buf[40];
+      if (!d.read(static_cast<std::uint16_t>(a), static_cast<std::uint8_t>(b), value, size,
+                  abort)) {
+        std::snprintf(buf, sizeof buf, "error abort 0x%08X", static_cast<unsigned>(abort));
+        return buf;
+      }
+      std::snprintf(buf, sizeof buf, "ok 0x%08X", static_cast<unsigned>(value));
+      return buf;
+    }
+    d.set_not_mappable(static_cast<std::uint16_t>(a), static_cast<std::uint8_t>(b));
     return "ok";
   }
   if (cmd == "fault") {

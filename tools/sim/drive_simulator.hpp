@@ -57,7 +57,11 @@ class DriveSimulator {
   /// `loss P [max-run N]`, `delay MS`, `silent NODE [on|off]`, `mute-pdos NODE [on|off]`,
   /// `mute-heartbeat NODE [on|off]`, `mute-tpdo2 NODE [on|off]`, `ignore-rpdos NODE [on|off]`,
   /// `local-stop NODE` (power off without EMCY), `reboot NODE`, `fault NODE CODE`, `force-stuck NODE N`,
-  /// `force-bias NODE N`, `encoder-jump NODE COUNTS`, `clear`, `status`.
+  /// `force-bias NODE N`, `encoder-jump NODE COUNTS`, `clear`, `status`; for commissioning,
+  /// `identity NODE VENDOR PRODUCT REVISION` (0x1018:1 … 3 of another product) and
+  /// `not-mappable NODE INDEX SUB` (the object cannot be mapped into a PDO; INDEX 0: every
+  /// object can again). Both last until changed: over NMT resets and reboots, like hardware.
+  /// `od NODE INDEX SUB` reads an object as an SDO upload would ("ok 0x…" or "error abort 0x…").
   std::string command(const std::string& line, std::int64_t now_ns);
 
   /// Opens the CSV of the plant's true state (t, r, q, v, ω, tensions, torques, drive states).

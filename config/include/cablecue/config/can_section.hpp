@@ -9,7 +9,9 @@
 /// Checked at load: value ranges, every PDO payload fits one classical CAN frame (8 bytes, the
 /// error names the PDO and its byte count), then drivers::validate() (ids unique, COB-IDs within
 /// 11 bits and distinct, required signals mapped, timing) with each of its findings located at
-/// the key it names, and the settings against the machine and the controller.
+/// the key it names, and the settings against the machine and the controller. With
+/// `eds_file`, every object the section maps or writes is checked against the drives' EDS/DCF,
+/// each finding reported at that key.
 
 #include <array>
 #include <string_view>

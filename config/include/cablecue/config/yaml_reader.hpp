@@ -52,6 +52,7 @@
 #include <concepts>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <limits>
 #include <optional>
 #include <span>
@@ -254,6 +255,13 @@ std::string describe_value(const std::string& value);
 bool parse_value(const ValueNode& node, std::string& out, const OneOf& choices);
 std::string format_value(const std::string& value, const OneOf& choices);
 std::string describe_value(const std::string& value, const OneOf& choices);
+
+// Files: empty, or a readable file, resolved against the directory of the YAML file that names
+// it (an absolute path).
+struct ReadableFile {};
+bool parse_value(const ValueNode& node, std::filesystem::path& out, const ReadableFile&);
+std::string format_value(const std::filesystem::path& value, const ReadableFile&);
+std::string describe_value(const std::filesystem::path& value, const ReadableFile&);
 
 // Enums by name.
 template <class E>

@@ -4,7 +4,10 @@
 /// socket): one JSON object per line each way.
 ///
 /// Requests: `{"command":"status"}`, `enable`, `start`, `stop`, `park`, `fault-reset`, `reload`,
-/// `home` (calibrate the encoders at the homing pose), `disable` (brakes),
+/// `home` (calibrate the encoders at the homing pose), `disable` (brakes), `quick-stop`;
+/// `{"command":"sdo-read","node":N,"index":I,"subindex":S,"type":T}` (type optional, default
+/// u32), `{"command":"sdo-write","node":N,"index":I,"subindex":S,"type":T,"value":V}` (T not
+/// string), `{"command":"nmt","node":N,"nmt":"start"|"stop"|"reset"}` (node 0: every drive);
 /// and `{"command":"set-weights","output_weight":[6],"state_weight":[13],
 /// "terminal_state_weight":[13],"input_weight":[8]}` (at least one of the four; the diagonals of
 /// W_y, W_x, W_xN, W_u; finite, ≥ 0, input weights > 0; integers accepted as reals), and for
@@ -50,8 +53,11 @@ enum class CommandKind : std::uint8_t {
   kHome,     ///< calibrate the encoders at the homing pose (disabled only)
   kDisable,  ///< disable the drives, brakes closed (at once at rest, else after a stop)
   kQuickStop,  ///< brake now (fault operator_quick_stop); never refused
+  kSdoRead,    ///< read one object of one drive (drives disabled only)
+  kSdoWrite,   ///< write one object of one drive (drives disabled only)
+  kNmt,        ///< an NMT command to one drive or all (drives disabled only)
 };
-inline constexpr int kCommandKindCount = 12;
+inline constexpr int kCommandKindCount = 15;
 
 /// The wire name ("status", "fault-reset", ...).
 const char* to_string(CommandKind kind);
@@ -72,6 +78,26 @@ struct FaultInjection {
   std::uint32_t iteration_caps = 0;  ///< the next N QPs count as ended at the iteration cap
 };
 
+/// How `sdo-read` / `sdo-write` read and write an object's data (`type`): 1, 2 or 4 bytes,
+/// unsigned or two's complement, or a string (read only; up to drivers::kObjectTextMax bytes).
+enum class SdoValueType : std::uint8_t { kU8, kI8, kU16, kI16, kU32, kI32, kString };
+/// "u8", "i8", "u16", "i16", "u32", "i32", "string".
+const char* to_string(SdoValueType type);
+/// Bytes of the type (0 for a string).
+std::uint8_t size_of(SdoValueType type);
+/// An `sdo-read` / `sdo-write` request: node 1 … 127, index 0 … 0xFFFF, subindex 0 … 255;
+/// `value` (sdo-write) within the type's range.
+struct SdoRequest {
+  std::uint8_t node = 0;
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  SdoValueType type = SdoValueType::kU32;
+  std::int64_t value = 0;
+};
+/// The NMT command of an `nmt` request; node 0 = every drive.
+enum class NmtRequest : std::uint8_t { kStart, kStop, kReset };
+const char* to_string(NmtRequest request);
+
 /// A validated request.
 struct CommandRequest {
   CommandKind kind = CommandKind::kStatus;
@@ -80,6 +106,8 @@ struct CommandRequest {
   /// (`SpscRing<CommandRequest>` of telemetry.hpp) without allocating.
   control::CostWeightsUpdate weights;
   FaultInjection injection;  ///< inject only
+  SdoRequest sdo;            ///< sdo-read, sdo-write
+  NmtRequest nmt = NmtRequest::kStart;  ///< nmt (node in sdo.node, 0 = every drive)
 };
 
 /// Parses and validates one request line (without its newline). On failure returns false and

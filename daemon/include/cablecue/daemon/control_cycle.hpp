@@ -52,6 +52,12 @@ struct CycleRequest {
     kInjectStall,       ///< test hook: busy-wait `count` µs in each of the next `repeat` cycles
     kInjectBadSetpoints,   ///< test hook: drive 1's torque is NaN in the next `count` cycles
     kInjectIterationCaps,  ///< test hook: the next `count` QPs count as ended at the cap
+    /// An engineer's SDO access `access` (cablecuectl sdo), only while the drives are disabled;
+    /// acknowledged when it has ended, with its result.
+    kObjectAccess,
+    /// An engineer's NMT command `nmt` to `nmt_node` (0: every drive), only while the drives
+    /// are disabled.
+    kNmt,
   };
   Kind kind = Kind::kOperator;
   std::uint64_t id = 0;  ///< echoed in the acknowledgement
@@ -62,6 +68,9 @@ struct CycleRequest {
   double uniform_input_reference_kN = 5.0;
   std::uint32_t count = 0;
   std::uint32_t repeat = 1;
+  drivers::ObjectAccess access{};
+  drivers::canopen::NmtCommand nmt = drivers::canopen::NmtCommand::kStart;
+  std::uint8_t nmt_node = 0;
 };
 
 /// What the cycle tells the non-real-time side (logged there).
@@ -91,6 +100,8 @@ struct CycleEvent {
     kCalibrationMismatch,  ///< enable: the plausibility check failed (fault calibration_mismatch)
     kHomingFailed,         ///< home: the readings of this cycle cannot calibrate (not all fresh,
                            ///< a load cell out of range)
+    kDrivesNotDisabled,    ///< sdo/nmt: only in disabled or fault, with no drive powered
+    kUnknownNode,          ///< sdo/nmt: the node is not one of can.node_ids
   };
   Kind kind = Kind::kTransition;
   std::uint64_t cycle = 0;
@@ -108,6 +119,8 @@ struct CycleEvent {
   double value = 0.0;
   /// kStartUpFailed: what failed (node, object, abort, expected and got), for the log.
   drivers::StartUpResult start_up{};
+  /// kAcknowledge of a kObjectAccess request: its result.
+  drivers::ObjectAccessResult access{};
 };
 const char* to_string(CycleEvent::Detail detail);
 
@@ -281,6 +294,10 @@ class ControlCycle {
   void apply_request(const CycleRequest& r) noexcept;
   bool cueing_settings_may_change() const noexcept;
   void acknowledge(std::uint64_t id, bool accepted, CycleEvent::Detail detail) noexcept;
+  /// sdo/nmt requests: refused unless the drives are disabled; an access in flight is advanced
+  /// once a cycle after read() and acknowledged with its result when it ends.
+  void apply_drive_request(const CycleRequest& r) noexcept;
+  void service_object_access() noexcept;
   void emit(const CycleEvent& event) noexcept { (void)events_.push(event); }
   void emit(CycleEvent::Kind kind) noexcept;
   /// The operator command of this cycle from a shutdown or the end of a playback; a shutdown
@@ -348,6 +365,8 @@ class ControlCycle {
   estimator::EstimatorMeasurements measurements_;
   OperatorCommand pending_command_ = OperatorCommand::kNone;
   std::uint64_t pending_command_id_ = 0;
+  std::uint64_t object_access_id_ = 0;  // the engineer's SDO access in flight (0: none)
+  bool drives_request_allowed_ = false;  // last cycle: disabled or fault, no drive powered
   bool shutdown_requested_ = false;
   bool shutdown_done_ = false;
   int shutdown_wait_cycles_ = 0;     // in holding, waiting for rest

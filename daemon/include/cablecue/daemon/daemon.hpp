@@ -63,6 +63,7 @@ struct Acknowledgement {
   CycleEvent::Detail detail = CycleEvent::Detail::kNone;
   std::uint64_t posted_after_cycle = 0;  ///< cycles completed when the request was posted
   std::uint64_t applied_in_cycle = 0;    ///< the cycle that took it
+  drivers::ObjectAccessResult access{};  ///< an sdo request's result
 };
 
 class Daemon final : public CommandHandler {
@@ -120,6 +121,9 @@ class Daemon final : public CommandHandler {
   /// that sends WATCHDOG=1); errors logged.
   void store_thread_main();
   Acknowledgement post_and_wait(CycleRequest request, double timeout_s);
+  /// sdo-read, sdo-write, nmt (daemon_drive_access.cpp): carried out by the cycle while the
+  /// drives are disabled; the reply has the value or the drive's abort and its meaning.
+  CommandReply handle_drive_access(const CommandRequest& request);
 
   config::Configuration configuration_;
   std::filesystem::path config_path_;

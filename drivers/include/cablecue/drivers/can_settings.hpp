@@ -136,6 +136,9 @@ struct CanSettings {
   std::optional<DriveObjectAddress> drive_rpdo_timeout_object;
   /// Vendor objects, written in order after the PDOs (config key `can.drive_objects`).
   std::vector<DriveObject> drive_objects;
+  /// The drives' EDS or DCF (CiA 306), absolute; given: config load checks every object this
+  /// configuration maps or writes against it (electronic_data_sheet.hpp). Empty: not checked.
+  std::string eds_file;
   std::uint32_t sdo_timeout_ms = 200;
   std::uint32_t sdo_retries = 2;
   std::uint32_t boot_timeout_ms = 5000;       ///< start-up: boot-up / operational wait

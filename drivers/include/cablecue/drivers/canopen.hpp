@@ -84,6 +84,7 @@ inline constexpr std::uint32_t kReadOnly = 0x06010002;
 inline constexpr std::uint32_t kWriteOnly = 0x06010001;
 inline constexpr std::uint32_t kNoObject = 0x06020000;
 inline constexpr std::uint32_t kLengthMismatch = 0x06070010;
+inline constexpr std::uint32_t kLengthTooHigh = 0x06070012;
 inline constexpr std::uint32_t kValueRange = 0x06090030;
 inline constexpr std::uint32_t kNoSubindex = 0x06090011;
 }  // namespace sdo_abort
@@ -103,8 +104,9 @@ enum class SdoCommand : std::uint8_t {
   kUploadResponse,    ///< server answers (scs 2)
   kAbort,             ///< either side (cs 4)
   kUnsupported,       ///< block transfers, segmented download, and the segments themselves
+                      ///< (make/decode_sdo_segment, make/decode_sdo_download_*)
   /// Server's initiate upload response of a segmented upload (scs 2, e = 0, s = 1): `value` is
-  /// the size in bytes; the data follow in segments (make/decode_sdo_upload_segment).
+  /// the size in bytes; the data follow in segments (make/decode_sdo_segment).
   kUploadSegmented,
 };
 
@@ -125,14 +127,27 @@ bool decode_sdo(const CanFrame& frame, SdoMessage& msg);
 /// Segmented upload, client side: upload segment request (ccs 3, toggle bit 4). Its command
 /// byte is that of a download response (0x60/0x70): only the server, expecting it, decodes it so.
 CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle);
-/// Segmented upload, server side: one segment of 1 … 7 bytes (scs 0).
-CanFrame make_sdo_upload_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
-                                 std::size_t n, bool last);
-/// Parses an upload segment (scs 0); false when the frame is not one. `data` gets 7 bytes.
-bool decode_sdo_upload_segment(const CanFrame& frame, bool& toggle,
-                               std::array<std::uint8_t, 7>& data, std::size_t& n, bool& last);
 /// Parses an upload segment request (ccs 3, only the toggle bit set); false when not one.
 bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle);
+/// One segment of 1 … 7 bytes: the server's in a segmented upload (scs 0), the client's in a
+/// segmented download (ccs 0); both have the same layout (toggle, unused bytes, last).
+CanFrame make_sdo_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
+                          std::size_t n, bool last);
+/// Parses a segment (command specifier 0); false when the frame is not one. `data` gets 7 bytes.
+bool decode_sdo_segment(const CanFrame& frame, bool& toggle, std::array<std::uint8_t, 7>& data,
+                        std::size_t& n, bool& last);
+/// Segmented download, client side: initiate download (ccs 1, e = 0, s = 1) of `size` bytes
+/// into index:subindex; the server answers with an initiate download response (0x60).
+CanFrame make_sdo_download_initiate(std::uint32_t cob_id, std::uint16_t index,
+                                    std::uint8_t subindex, std::uint32_t size);
+/// Parses an initiate segmented download (0x21, or 0x20 with the size not indicated: 0); false
+/// when the frame is not one.
+bool decode_sdo_download_initiate(const CanFrame& frame, std::uint16_t& index,
+                                  std::uint8_t& subindex, std::uint32_t& size);
+/// Segmented download, server side: the confirmation of one segment (scs 1, toggle bit 4).
+CanFrame make_sdo_download_segment_response(std::uint32_t cob_id, bool toggle);
+/// Parses a download segment response; false when the frame is not one.
+bool decode_sdo_download_segment_response(const CanFrame& frame, bool& toggle);
 
 /// Emergency message (0x080 + node).
 struct EmcyMessage {

@@ -116,6 +116,29 @@ struct CollectResult {
 enum class SdoStatus : std::uint8_t { kOk, kTimeout, kAborted, kBusError, kUnexpected };
 const char* to_string(SdoStatus status);
 
+/// An operator's access to one object of one drive (cablecuectl sdo), carried out by the cycle
+/// a step each cycle: expedited up- and download, segmented upload of a string.
+struct ObjectAccess {
+  std::uint8_t node = 0;
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  bool write = false;
+  std::uint8_t size = 4;    ///< a write's size, 1, 2 or 4 bytes
+  std::uint32_t value = 0;  ///< a write's value (little-endian data, two's complement)
+  bool text = false;        ///< a read of a string: a segmented upload is followed
+};
+/// Longest string an ObjectAccess reads; a longer one is cut off and aborted.
+inline constexpr std::size_t kObjectTextMax = 64;
+/// What an ObjectAccess ended with.
+struct ObjectAccessResult {
+  SdoStatus status = SdoStatus::kOk;
+  std::uint32_t value = 0;  ///< a read's data (expedited)
+  std::uint8_t size = 0;    ///< bytes the drive indicated (0: not indicated)
+  std::uint32_t abort_code = 0;
+  std::array<char, kObjectTextMax> text{};  ///< a string read, `text_size` bytes
+  std::uint8_t text_size = 0;
+};
+
 /// Outcome of `start_up`.
 enum class StartUpStatus : std::uint8_t {
   kOk,
@@ -166,7 +189,30 @@ class CanopenMaster {
   /// Reads a string object (expedited or segmented upload), e.g. 0x1008 device name. Allocates.
   SdoStatus sdo_read_string(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
                             std::string& value, std::uint32_t* abort_code = nullptr);
+  /// Writes `data` into an object: expedited up to 4 bytes, else a segmented download (7 bytes
+  /// a segment, the toggle bit checked; a timed-out or wrong answer is answered with an abort).
+  /// The initiation is tried like every SDO request, the segments once (a segment cannot be
+  /// repeated without breaking the toggle sequence).
+  SdoStatus sdo_write_bytes(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                            std::span<const std::uint8_t> data,
+                            std::uint32_t* abort_code = nullptr);
   void send_nmt(canopen::NmtCommand command, std::uint8_t node /* 0 = all */);
+
+  // --- operator object access (non-blocking: the cycle drives it) ---
+  /// Sends the first request of `access`; false when one is in flight or `access.node` is not
+  /// one of node_ids. The answer is collected by begin_cycle/collect like every frame.
+  bool begin_object_access(const ObjectAccess& access);
+  /// Advances the access in flight: a timed-out request is sent again (`sdo_retries`), a
+  /// segmented upload asks for its next segment. True once it has ended (see
+  /// object_access_result()), false while it goes on or when none is in flight. Never waits,
+  /// never allocates. start_up() ends one in flight with kUnexpected.
+  bool service_object_access();
+  bool object_access_active() const { return access_active_; }
+  const ObjectAccessResult& object_access_result() const { return access_result_; }
+
+  /// Processes the frames queued now (SDO answers, heartbeats, EMCY) without a SYNC: the
+  /// cycle of drives that are not started up.
+  void receive();
 
   // --- per cycle ---
   /// Processes frames that arrived since the last window (late TPDOs are counted, not used),
@@ -256,6 +302,23 @@ class CanopenMaster {
   CanFrame sdo_answer_frame_{};
   /// Sends `request` and waits for the answer (no retry); false on timeout or bus error.
   SdoStatus sdo_exchange(int node_index, const CanFrame& request);
+  // The operator's object access in flight (begin_object_access).
+  void send_access_request(const CanFrame& request);
+  void end_object_access(SdoStatus status);
+  bool access_active_ = false;
+  bool access_ended_ = false;  ///< ended since the last service_object_access
+  bool access_segmented_ = false;
+  bool access_toggle_ = false;
+  std::uint32_t access_attempt_ = 0;
+  std::uint32_t access_text_expected_ = 0;
+  std::int64_t access_deadline_ns_ = 0;
+  int access_node_index_ = -1;
+  ObjectAccess access_;
+  ObjectAccessResult access_result_;
+  CanFrame access_frame_{};
+  /// Ends the transfer of index:subindex with an abort (unconfirmed, CiA 301).
+  void send_sdo_abort(std::uint8_t node, std::uint16_t index, std::uint8_t subindex,
+                      std::uint32_t code);
 };
 
 }  // namespace cablecue::drivers

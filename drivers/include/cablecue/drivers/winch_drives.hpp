@@ -52,6 +52,7 @@ struct DrivesHealth {
   int drives = 0;     ///< how many drives there are
   int enabled = 0;    ///< in operation enabled (last statusword)
   int disabled = 0;   ///< power stage off: not ready, switch on disabled, ready, switched on
+  int powered = 0;    ///< power stage on: operation enabled, quick stop or fault reaction active
   int silent = 0;     ///< TPDOs timed out (pdo_missing)
   int answering = 0;  ///< TPDOs not timed out and in operation enabled
   /// Bit i: drive i's readings are recent — each of its TPDOs missed fewer than
@@ -119,6 +120,19 @@ class WinchDrives {
   void disable_now() noexcept;
   /// Fault reset of every drive in fault, at the next write.
   void reset_faults() noexcept { master_.request_fault_reset(); }
+  /// An engineer's access to one object of one drive (cablecuectl sdo): started here, advanced
+  /// by service_object_access() each cycle after read(); never blocks (CanopenMaster).
+  bool begin_object_access(const ObjectAccess& access) noexcept {
+    return master_.begin_object_access(access);
+  }
+  bool service_object_access() noexcept { return master_.service_object_access(); }
+  bool object_access_active() const { return master_.object_access_active(); }
+  const ObjectAccessResult& object_access_result() const { return master_.object_access_result(); }
+  /// An engineer's NMT command (cablecuectl nmt) to `node`, 0 = every drive. A drive reset
+  /// boots again and must be started up (drive_rebooted until fault-reset).
+  void send_nmt(canopen::NmtCommand command, std::uint8_t node) noexcept {
+    master_.send_nmt(command, node);
+  }
 
   /// The command in effect (the last one applied).
   DriveCommand command() const { return command_; }

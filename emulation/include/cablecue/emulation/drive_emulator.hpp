@@ -94,11 +94,11 @@ struct DriveOptions {
 
 /// One PDO's communication and mapping parameters as the drive holds them.
 struct PdoParameters {
-  std::uint32_t cob_id = 0x80000000;   ///< sub 1, bit 31 = not valid
-  std::uint8_t transmission_type = 1;  ///< sub 2
+  std::uint32_t cob_id = 0x80000000;     ///< sub 1, bit 31 = not valid
+  std::uint8_t transmission_type = 1;    ///< sub 2
   std::uint16_t inhibit_time_100us = 0;  ///< sub 3 (TPDOs only)
   std::uint16_t event_timer_ms = 0;      ///< sub 5 (held, not acted on)
-  std::uint8_t count = 0;              ///< mapping sub 0
+  std::uint8_t count = 0;                ///< mapping sub 0
   std::array<std::uint32_t, 8> entries{};
   bool valid() const { return (cob_id & 0x80000000u) == 0; }
 };
@@ -161,6 +161,18 @@ class EmulatedDrive {
   std::uint16_t heartbeat_producer_ms() const { return heartbeat_producer_ms_; }
   std::uint32_t heartbeat_consumer() const { return heartbeat_consumer_; }
   std::uint16_t rpdo_timeout_ms() const { return rpdo_timeout_ms_; }
+  /// Object `index`:`sub` as an SDO upload would read it (expedited objects): false with the
+  /// CiA 301 abort code where the drive would abort. What a drive tool shows an engineer.
+  bool read(std::uint16_t index, std::uint8_t sub, std::uint32_t& value, std::uint8_t& size,
+            std::uint32_t& abort) const {
+    return read_object(index, sub, value, size, abort);
+  }
+  /// 0x2200:00, VISIBLE_STRING rw: a label the engineer gives the drive, at most this many
+  /// bytes (longer: abort 0x06070012), "" after a reset. Written by a segmented download when
+  /// longer than 4 bytes, read by a segmented upload.
+  static constexpr std::uint16_t kLabelIndex = 0x2200;
+  static constexpr std::size_t kLabelMax = 32;
+  const std::string& label() const { return label_; }
   /// A vendor object of the manufacturer area as last written (0 if never).
   std::uint32_t vendor_object(std::uint16_t index, std::uint8_t sub) const;
   /// The target torque of the RPDO that last moved the drive into operation enabled, ‰ (what
@@ -185,7 +197,15 @@ class EmulatedDrive {
   void local_stop() { state_ = drivers::cia402::State::kSwitchOnDisabled; }
   /// A muted heartbeat producer works on but sends no heartbeat.
   void set_heartbeat_muted(bool muted) { heartbeat_muted_ = muted; }
-  /// Object `index`:`sub` can no longer be mapped into a PDO (a vendor's drive that lacks it).
+  /// The identity 0x1018:1 … 3 becomes another product's (a drive swapped for another model or
+  /// firmware); the serial number and the device name stay.
+  void set_identity(std::uint32_t vendor_id, std::uint32_t product_code, std::uint32_t revision) {
+    options_.identity.vendor_id = vendor_id;
+    options_.identity.product_code = product_code;
+    options_.identity.revision = revision;
+  }
+  /// Object `index`:`sub` can no longer be mapped into a PDO (a vendor's drive that lacks it);
+  /// index 0 makes every object mappable again.
   void set_not_mappable(std::uint16_t index, std::uint8_t sub) {
     not_mappable_ = (static_cast<std::uint32_t>(index) << 8) | sub;
   }
@@ -227,6 +247,11 @@ class EmulatedDrive {
   void safety_quick_stop(SafetyStop why, std::uint16_t emcy_code, std::int64_t now_ns);
   void serve_sdo(const drivers::canopen::SdoMessage& request);
   void serve_upload_segment(bool toggle);
+  void serve_download_initiate(std::uint16_t index, std::uint8_t sub, std::uint32_t size);
+  void serve_download_segment(bool toggle, const std::array<std::uint8_t, 7>& data,
+                              std::size_t n, bool last);
+  /// The text object at index:sub (0x1008 device name, 0x2200 label), or null.
+  const std::string* text_object(std::uint16_t index, std::uint8_t sub) const;
   bool read_object(std::uint16_t index, std::uint8_t sub, std::uint32_t& value, std::uint8_t& size,
                    std::uint32_t& abort) const;
   bool write_object(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
@@ -248,10 +273,17 @@ class EmulatedDrive {
   std::uint32_t lost_answer_object_ = 0xFFFFFFFF;
   std::uint32_t stale_abort_object_ = 0xFFFFFFFF;
   bool corrupt_written_ = false;  ///< the corrupted object was written since
-  // The segmented upload in progress (of the device name).
+  std::string label_;  ///< 0x2200:00
+  // The segmented upload in progress (of a text object), and the segmented download.
   bool upload_active_ = false;
   bool upload_toggle_ = false;
   std::size_t upload_offset_ = 0;
+  std::uint16_t upload_index_ = 0;
+  std::string upload_text_;
+  bool download_active_ = false;
+  bool download_toggle_ = false;
+  std::uint32_t download_size_ = 0;  ///< as the initiation indicated it (0: not indicated)
+  std::string download_text_;
   std::uint32_t sync_count_ = 0;
   double angle_per_count_;  ///< rad
   double rated_torque_;     ///< N m
