@@ -74,26 +74,6 @@ bool read_weights(const json& value, const char* key, bool positive, Vector& out
   return true;
 }
 
-// Reads an integer count in [1, max].
-bool read_count(const json& value, const char* key, std::uint32_t max, std::uint32_t& out,
-                std::string& error) {
-  const std::string range = "an integer in [1, " + std::to_string(max) + "]";
-  if (!value.is_number_integer()) {
-    error = "key '" + std::string(key) + "': expected " + range + ", got " + got(value);
-    return false;
-  }
-  // Unsigned and signed separately: a huge unsigned value must not wrap into range.
-  const bool in_range = value.is_number_unsigned()
-                            ? value.get<std::uint64_t>() >= 1 && value.get<std::uint64_t>() <= max
-                            : value.get<std::int64_t>() >= 1 && value.get<std::int64_t>() <= max;
-  if (!in_range) {
-    error = "key '" + std::string(key) + "': expected " + range + ", got " + value.dump();
-    return false;
-  }
-  out = static_cast<std::uint32_t>(value.get<std::uint64_t>());
-  return true;
-}
-
 // Reads an integer in [min, max].
 bool read_integer(const json& value, const char* key, std::int64_t min, std::int64_t max,
                   std::int64_t& out, std::string& error) {
@@ -114,6 +94,15 @@ bool read_integer(const json& value, const char* key, std::int64_t min, std::int
   }
   out = value.is_number_unsigned() ? static_cast<std::int64_t>(value.get<std::uint64_t>())
                                    : value.get<std::int64_t>();
+  return true;
+}
+
+// Reads an integer count in [1, max].
+bool read_count(const json& value, const char* key, std::uint32_t max, std::uint32_t& out,
+                std::string& error) {
+  std::int64_t v = 0;
+  if (!read_integer(value, key, 1, max, v, error)) return false;
+  out = static_cast<std::uint32_t>(v);
   return true;
 }
 

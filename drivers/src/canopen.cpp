@@ -33,6 +33,22 @@ std::uint32_t get_le(const std::array<std::uint8_t, 8>& d, std::size_t at, std::
   return v;
 }
 
+// An SDO frame that carries nothing but its command specifier and the toggle bit (bit 4): the
+// upload segment request (0x60) and the download segment response (0x20).
+CanFrame make_toggle_frame(std::uint32_t cob_id, std::uint8_t command, bool toggle) {
+  CanFrame f;
+  f.id = cob_id;
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(command | (toggle ? 0x10 : 0x00));
+  return f;
+}
+
+bool decode_toggle_frame(const CanFrame& frame, std::uint8_t command, bool& toggle) {
+  if (frame.len != 8 || (frame.data[0] & 0xEF) != command) return false;
+  toggle = (frame.data[0] & 0x10) != 0;
+  return true;
+}
+
 }  // namespace
 
 CanFrame make_nmt(std::uint16_t cob_id, NmtCommand command, std::uint8_t node) {
@@ -147,11 +163,7 @@ bool decode_sdo(const CanFrame& frame, SdoMessage& msg) {
 }
 
 CanFrame make_sdo_upload_segment_request(std::uint32_t cob_id, bool toggle) {
-  CanFrame f;
-  f.id = cob_id;
-  f.len = 8;
-  f.data[0] = static_cast<std::uint8_t>(0x60 | (toggle ? 0x10 : 0x00));
-  return f;
+  return make_toggle_frame(cob_id, 0x60, toggle);
 }
 
 CanFrame make_sdo_segment(std::uint32_t cob_id, bool toggle, const std::uint8_t* data,
@@ -176,9 +188,7 @@ bool decode_sdo_segment(const CanFrame& frame, bool& toggle,
 }
 
 bool decode_sdo_upload_segment_request(const CanFrame& frame, bool& toggle) {
-  if (frame.len != 8 || (frame.data[0] & 0xEF) != 0x60) return false;
-  toggle = (frame.data[0] & 0x10) != 0;
-  return true;
+  return decode_toggle_frame(frame, 0x60, toggle);
 }
 
 CanFrame make_sdo_download_initiate(std::uint32_t cob_id, std::uint16_t index,
@@ -203,17 +213,11 @@ bool decode_sdo_download_initiate(const CanFrame& frame, std::uint16_t& index,
 }
 
 CanFrame make_sdo_download_segment_response(std::uint32_t cob_id, bool toggle) {
-  CanFrame f;
-  f.id = cob_id;
-  f.len = 8;
-  f.data[0] = static_cast<std::uint8_t>(0x20 | (toggle ? 0x10 : 0x00));
-  return f;
+  return make_toggle_frame(cob_id, 0x20, toggle);
 }
 
 bool decode_sdo_download_segment_response(const CanFrame& frame, bool& toggle) {
-  if (frame.len != 8 || (frame.data[0] & 0xEF) != 0x20) return false;
-  toggle = (frame.data[0] & 0x10) != 0;
-  return true;
+  return decode_toggle_frame(frame, 0x20, toggle);
 }
 
 CanFrame make_emcy(std::uint16_t cob_id_base, std::uint8_t node, const EmcyMessage& emcy) {

@@ -11,6 +11,13 @@ using canopen::SdoMessage;
 
 namespace {
 constexpr std::int64_t kMs = 1'000'000;
+
+// The drive aborted the transfer: counted, and its code handed out where asked for.
+SdoStatus aborted(MasterStatistics& stats, std::uint32_t code, std::uint32_t* abort_code) {
+  ++stats.sdo_aborts;
+  if (abort_code) *abort_code = code;
+  return SdoStatus::kAborted;
+}
 }  // namespace
 
 const char* to_string(SdoStatus status) {
@@ -41,11 +48,8 @@ SdoStatus CanopenMaster::sdo_transfer(std::uint8_t node, const SdoMessage& reque
     if (e == SdoStatus::kTimeout) continue;
     if (e != SdoStatus::kOk) return e;
     response = sdo_answer_;
-    if (response.command == SdoCommand::kAbort) {
-      ++stats_.sdo_aborts;
-      if (abort_code) *abort_code = response.value;
-      return SdoStatus::kAborted;
-    }
+    if (response.command == SdoCommand::kAbort)
+      return aborted(stats_, response.value, abort_code);
     if (response.index != request.index || response.subindex != request.subindex)
       return SdoStatus::kUnexpected;
     return SdoStatus::kOk;
@@ -101,11 +105,8 @@ SdoStatus CanopenMaster::sdo_read_string(std::uint8_t node, std::uint16_t index,
         sdo_exchange(i, canopen::make_sdo_upload_segment_request(request_id, toggle));
     if (e == SdoStatus::kTimeout) abort_transfer(canopen::sdo_abort::kTimeout);
     if (e != SdoStatus::kOk) return e;
-    if (sdo_answer_.command == SdoCommand::kAbort) {
-      ++stats_.sdo_aborts;
-      if (abort_code) *abort_code = sdo_answer_.value;
-      return SdoStatus::kAborted;
-    }
+    if (sdo_answer_.command == SdoCommand::kAbort)
+      return aborted(stats_, sdo_answer_.value, abort_code);
     bool t = false;
     bool last = false;
     std::size_t n = 0;
@@ -188,11 +189,8 @@ bool CanopenMaster::service_object_access() {
     return ended(SdoStatus::kTimeout);
   }
   const SdoMessage& m = sdo_answer_;
-  if (m.command == SdoCommand::kAbort) {
-    ++stats_.sdo_aborts;
-    access_result_.abort_code = m.value;
-    return ended(SdoStatus::kAborted);
-  }
+  if (m.command == SdoCommand::kAbort)
+    return ended(aborted(stats_, m.value, &access_result_.abort_code));
   if (access_segmented_) {
     bool toggle = false;
     bool last = false;
@@ -271,11 +269,6 @@ SdoStatus CanopenMaster::sdo_write_bytes(std::uint8_t node, std::uint16_t index,
   const std::uint32_t request_id = settings_.sdo_request_cob_id_base + node;
   sdo_pending_index_ = index;
   sdo_pending_sub_ = subindex;
-  const auto aborted = [&] {
-    ++stats_.sdo_aborts;
-    if (abort_code) *abort_code = sdo_answer_.value;
-    return SdoStatus::kAborted;
-  };
   SdoStatus e = SdoStatus::kTimeout;
   const CanFrame initiate = canopen::make_sdo_download_initiate(
       request_id, index, subindex, static_cast<std::uint32_t>(data.size()));
@@ -283,7 +276,7 @@ SdoStatus CanopenMaster::sdo_write_bytes(std::uint8_t node, std::uint16_t index,
        ++attempt)
     e = sdo_exchange(i, initiate);
   if (e != SdoStatus::kOk) return e;
-  if (sdo_answer_.command == SdoCommand::kAbort) return aborted();
+  if (sdo_answer_.command == SdoCommand::kAbort) return aborted(stats_, sdo_answer_.value, abort_code);
   if (sdo_answer_.command != SdoCommand::kDownloadResponse) {
     send_sdo_abort(node, index, subindex, canopen::sdo_abort::kUnknownCommand);
     return SdoStatus::kUnexpected;
@@ -295,7 +288,7 @@ SdoStatus CanopenMaster::sdo_write_bytes(std::uint8_t node, std::uint16_t index,
     e = sdo_exchange(i, canopen::make_sdo_segment(request_id, toggle, data.data() + offset, n, last));
     if (e == SdoStatus::kTimeout) send_sdo_abort(node, index, subindex, canopen::sdo_abort::kTimeout);
     if (e != SdoStatus::kOk) return e;
-    if (sdo_answer_.command == SdoCommand::kAbort) return aborted();
+    if (sdo_answer_.command == SdoCommand::kAbort) return aborted(stats_, sdo_answer_.value, abort_code);
     bool t = false;
     if (!canopen::decode_sdo_download_segment_response(sdo_answer_frame_, t)) {
       send_sdo_abort(node, index, subindex, canopen::sdo_abort::kUnknownCommand);
