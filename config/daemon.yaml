@@ -55,10 +55,12 @@ daemon:
     address: 127.0.0.1             # IPv4 address the UDP input binds
     port: 47800                    # UDP port, 0 … 65535 (0: any free port)
     allowed_senders: [127.0.0.1]   # addresses or networks (a.b.c.d/prefix) allowed to send
-    rate_limit_hz: 200.0           # datagrams/s accepted on average (token bucket)
+    rate_limit_hz: 200.0           # datagrams/s accepted on average, per sender (token bucket)
     rate_burst: 20.0               # datagrams accepted at once above the average, >= 1
     stale_timeout: 0.2             # s: an older reference is stale (fade to neutral)
     sequence_forget_after: 1.0     # s: a sender silent this long may restart its sequence
+    session_sender: ""             # "": a run's first valid sender owns it; or a.b.c.d:port
+    session_timeout: 1.0           # s, >= stale_timeout: a run's sender silent this long loses it
     receive_buffer_bytes: 1048576  # SO_RCVBUF, 4096 … 64 MiB
     specific_force_max: 50.0       # m/s²: datagrams with a larger |f_i| are rejected
     angular_velocity_max: 10.0     # rad/s: datagrams with a larger |ω_i| are rejected

@@ -3,6 +3,7 @@
 add_library(cablecue_daemon_io STATIC
   src/reference_datagram.cpp
   src/reference_input.cpp
+  src/reference_senders.cpp
   src/telemetry.cpp
   src/command_protocol.cpp
   src/command_server.cpp

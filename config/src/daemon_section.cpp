@@ -30,6 +30,8 @@ namespace fs = std::filesystem;
 struct Ipv4Address {};
 /// An IPv4 address or network "a.b.c.d[/prefix]" (std::string).
 struct Ipv4Network {};
+/// Empty, or an IPv4 address and port "a.b.c.d:port" (std::string).
+struct OptionalIpv4Endpoint {};
 /// A file mode (std::uint32_t): an octal text ("0660", "0o660") or an integer; never
 /// world-accessible.
 struct SocketMode {};
@@ -149,6 +151,23 @@ std::string format_value(const std::string& value, const Ipv4Network&) {
 }
 std::string describe_value(const std::string&, const Ipv4Network&) {
   return "an IPv4 address or network (a.b.c.d or a.b.c.d/prefix, prefix 0 … 32)";
+}
+
+bool parse_value(const ValueNode& node, std::string& out, const OptionalIpv4Endpoint&) {
+  std::uint32_t address = 0;
+  std::uint16_t port = 0;
+  if (!node.is_scalar() ||
+      !(node.scalar().empty() || parse_ipv4_endpoint(node.scalar(), address, port))) {
+    return node.expected("\"\" or an IPv4 address and port (a.b.c.d:port, port 1 … 65535)");
+  }
+  out = node.scalar();
+  return true;
+}
+std::string format_value(const std::string& value, const OptionalIpv4Endpoint&) {
+  return value;
+}
+std::string describe_value(const std::string&, const OptionalIpv4Endpoint&) {
+  return "\"\" or an IPv4 address and port (a.b.c.d:port, port 1 … 65535)";
 }
 
 bool parse_value(const ValueNode& node, std::uint32_t& out, const SocketMode& spec) {
@@ -343,6 +362,8 @@ void read_reference(MapReader& r, ReferenceSettings& s) {
   r.optional("rate_burst", in.rate_burst, RealRange::at_least(1.0));
   r.optional("stale_timeout", in.stale_timeout, RealRange::positive());
   r.optional("sequence_forget_after", in.sequence_forget_after, RealRange::positive());
+  r.optional("session_sender", in.session_sender, OptionalIpv4Endpoint{});
+  r.optional("session_timeout", in.session_timeout, RealRange::positive());
   r.optional("receive_buffer_bytes", in.receive_buffer_bytes, IntRange{4096, 64u << 20});
   r.optional("specific_force_max", in.bounds.specific_force_max, RealRange::positive());
   r.optional("angular_velocity_max", in.bounds.angular_velocity_max, RealRange::positive());
@@ -496,6 +517,8 @@ void validate_daemon(DaemonSettings& s, const MachineParameters* machine,
   const ReferenceBounds& bounds = reference.input.bounds;
   v.at_most("daemon.reference.sample_spacing_min", bounds.sample_spacing_min,
             bounds.sample_spacing_max, "daemon.reference.sample_spacing_max");
+  v.at_least("daemon.reference.session_timeout", reference.input.session_timeout,
+             reference.input.stale_timeout, "daemon.reference.stale_timeout");
   if (reference.source == ReferenceSourceKind::kPlayback && reference.playback_file.empty()) {
     v.expected("daemon.reference.playback_file",
                "a reference CSV file (daemon.reference.source is playback)", "\"\"");

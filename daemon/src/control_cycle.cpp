@@ -195,7 +195,11 @@ void ControlCycle::supervise(const SupervisorInput& in) noexcept {
 }
 
 ReferenceView ControlCycle::reference_view() noexcept {
-  if (parts_.udp != nullptr) return parts_.udp->latest(monotonic_ns());
+  if (parts_.udp != nullptr) {
+    // A run is on while tracking: its reference session is the first valid sender's.
+    parts_.udp->run_session(mode_ == ControlMode::kTrack);
+    return parts_.udp->latest(monotonic_ns());
+  }
   const bool playing = mode_ == ControlMode::kTrack || mode_ == ControlMode::kStop;
   if (!playing || parts_.playback->finished(playback_step_)) return ReferenceView{};
   return parts_.playback->at(playback_step_);

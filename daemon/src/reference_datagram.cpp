@@ -55,6 +55,8 @@ const char* to_string(DatagramStatus status) {
       return "bad_spacing";
     case DatagramStatus::kOldSequence:
       return "old_sequence";
+    case DatagramStatus::kForeignSender:
+      return "foreign_sender";
   }
   return "unknown";
 }

@@ -45,10 +45,27 @@ void to_json(nlohmann::json& j, const ReferenceInputCounters& c) {
        {"receive_errors", c.receive_errors},
        {"stale_events", c.stale_events},
        {"rejected", rejected}};
+  nlohmann::json senders = nlohmann::json::array();
+  for (int i = 0; i < c.sender_count; ++i) {
+    const SenderCounts& s = c.senders[static_cast<std::size_t>(i)];
+    senders.push_back({{"sender", format_sender(s.sender)},
+                       {"received", s.received},
+                       {"accepted", s.accepted},
+                       {"rate_limited", s.rate_limited},
+                       {"rejected", s.rejected}});
+  }
+  j["senders"] = std::move(senders);
+  j["session"] = {{"open", c.session_open},
+                  {"sender", c.session_sender != 0 ? nlohmann::json(format_sender(c.session_sender))
+                                                   : nlohmann::json(nullptr)},
+                  {"sessions", c.sessions},
+                  {"timeouts", c.session_timeouts}};
 }
 
 ReferenceInput::ReferenceInput(ReferenceInputSettings settings)
-    : settings_(std::move(settings)), frames_(std::make_unique<TripleBuffer<ReferenceFrame>>()) {}
+    : settings_(std::move(settings)),
+      senders_(settings_.rate_limit_hz, settings_.rate_burst),
+      frames_(std::make_unique<TripleBuffer<ReferenceFrame>>()) {}
 
 ReferenceInput::~ReferenceInput() {
   stop();
@@ -66,6 +83,13 @@ bool ReferenceInput::start(std::string& error) {
     AllowedNetwork n{};
     config::parse_ipv4_network(sender, n.address, n.mask);
     allowed_.push_back(n);
+  }
+  fixed_owner_ = 0;
+  if (!settings_.session_sender.empty()) {
+    std::uint32_t address = 0;
+    std::uint16_t port = 0;
+    config::parse_ipv4_endpoint(settings_.session_sender, address, port);
+    fixed_owner_ = sender_key(address, port);
   }
   auto fail = [&](const std::string& what) {
     error = what + ": " + std::strerror(errno);
@@ -96,8 +120,6 @@ bool ReferenceInput::start(std::string& error) {
   if (!receive_buffer_) receive_buffer_ = std::make_unique<std::byte[]>(kDatagramMaxBytes + 1);
   if (!datagram_) datagram_ = std::make_unique<ReferenceDatagram>();
   sequences_ = SequenceTracker(static_cast<std::int64_t>(settings_.sequence_forget_after * 1e9));
-  tokens_ = settings_.rate_burst;
-  tokens_time_ns_ = platform::monotonic_ns();
   thread_ = std::thread([this] { receive_loop(); });
   pthread_setname_np(thread_.native_handle(), "cc-refinput");
   return true;
@@ -151,14 +173,22 @@ bool ReferenceInput::sender_allowed(std::uint32_t address) const {
                      [&](const AllowedNetwork& n) { return (address & n.mask) == n.address; });
 }
 
-bool ReferenceInput::take_token(std::int64_t now_ns) {
-  tokens_ = std::min(
-      settings_.rate_burst,
-      tokens_ + 1e-9 * static_cast<double>(now_ns - tokens_time_ns_) * settings_.rate_limit_hz);
-  tokens_time_ns_ = now_ns;
-  if (tokens_ < 1.0) return false;
-  tokens_ -= 1.0;
-  return true;
+void ReferenceInput::follow_session(std::int64_t now_ns) noexcept {
+  const std::uint64_t word = session_word_.load(std::memory_order_acquire);
+  if (word != seen_session_) {  // a run started or ended: its sender is not known yet
+    seen_session_ = word;
+    owner_ = (word & 1) != 0 ? fixed_owner_ : 0;
+    owner_entry_ = -1;
+    owner_heard_ns_ = now_ns;
+    counters_.session_sender.store(owner_, std::memory_order_relaxed);
+  } else if ((word & 1) != 0 && owner_ != 0 && fixed_owner_ == 0 &&
+             now_ns - owner_heard_ns_ >
+                 static_cast<std::int64_t>(settings_.session_timeout * 1e9)) {
+    owner_ = 0;  // silent too long: the next valid sender takes the run's reference
+    owner_entry_ = -1;
+    bump(counters_.session_timeouts);
+    counters_.session_sender.store(0, std::memory_order_relaxed);
+  }
 }
 
 void ReferenceInput::handle_datagram(std::size_t size, std::uint32_t address, std::uint16_t port,
@@ -168,21 +198,40 @@ void ReferenceInput::handle_datagram(std::size_t size, std::uint32_t address, st
     bump(counters_.refused_sender);
     return;
   }
-  if (!take_token(now_ns)) {
+  const SenderKey sender = sender_key(address, port);
+  follow_session(now_ns);
+  const int entry = senders_.find(sender, now_ns, owner_entry_);
+  if (!senders_.take_token(entry)) {
     bump(counters_.rate_limited);
     return;
   }
+  const bool in_session = (seen_session_ & 1) != 0;
   ReferenceDatagram& d = *datagram_;
-  DatagramStatus status =
-      parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds, d);
-  if (status == DatagramStatus::kAccepted && !sequences_.accept(address, port, d.sequence, now_ns))
-    status = DatagramStatus::kOldSequence;
+  DatagramStatus status = DatagramStatus::kForeignSender;
+  if (!in_session || owner_ == 0 || owner_ == sender) {
+    status = parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds, d);
+    if (status == DatagramStatus::kAccepted &&
+        !sequences_.accept(address, port, d.sequence, now_ns))
+      status = DatagramStatus::kOldSequence;
+  }
   if (status != DatagramStatus::kAccepted) {
     bump(counters_.rejected[static_cast<std::size_t>(status)]);
+    senders_.count_rejected(entry);
     return;
   }
+  if (in_session) {
+    if (owner_ == 0) {
+      owner_ = sender;
+      bump(counters_.sessions);
+      counters_.session_sender.store(owner_, std::memory_order_relaxed);
+    }
+    owner_entry_ = entry;
+    owner_heard_ns_ = now_ns;
+  }
+  senders_.count_accepted(entry);
   ReferenceFrame& frame = frames_->write_buffer();
   frame.received_ns = now_ns;
+  frame.session = seen_session_;
   frame.sequence = d.sequence;
   frame.sender_t0 = d.t0;
   frame.columns =
@@ -191,12 +240,23 @@ void ReferenceInput::handle_datagram(std::size_t size, std::uint32_t address, st
   bump(counters_.accepted);
 }
 
+void ReferenceInput::run_session(bool running) noexcept {
+  if (running == session_open_) return;
+  session_open_ = running;
+  if (running) {
+    ++session_epoch_;
+    was_fresh_ = false;  // what came before the run is not the run's reference going stale
+  }
+  session_word_.store(session_epoch_ << 1 | (running ? 1u : 0u), std::memory_order_release);
+}
+
 ReferenceView ReferenceInput::latest(std::int64_t now_ns) noexcept {
   frames_->update();
   const ReferenceFrame& f = frames_->read_buffer();
   ReferenceView view;
   view.source = ReferenceSource::kUdp;
-  if (f.columns > 0) {
+  const bool of_this_run = !session_open_ || f.session == (session_epoch_ << 1 | 1u);
+  if (f.columns > 0 && of_this_run) {
     view.age_s = std::max(0.0, 1e-9 * static_cast<double>(now_ns - f.received_ns));
     const int offset = f.columns > 1
                            ? static_cast<int>(std::min<double>(
@@ -224,6 +284,11 @@ ReferenceInputCounters ReferenceInput::counters() const noexcept {
   c.rate_limited = counters_.rate_limited.load(r);
   c.receive_errors = counters_.receive_errors.load(r);
   c.stale_events = counters_.stale_events.load(r);
+  c.session_open = (session_word_.load(r) & 1) != 0;
+  c.session_sender = counters_.session_sender.load(r);
+  c.sessions = counters_.sessions.load(r);
+  c.session_timeouts = counters_.session_timeouts.load(r);
+  c.sender_count = senders_.snapshot(c.senders);
   for (std::size_t i = 0; i < c.rejected.size(); ++i) c.rejected[i] = counters_.rejected[i].load(r);
   return c;
 }

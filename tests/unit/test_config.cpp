@@ -382,14 +382,26 @@ TEST_F(ConfigTest, ControlledStopKeysAreReadAndChecked) {
                 "(daemon.safety.controlled_stop.deceleration), got 5 (default)");
 }
 
+TEST_F(ConfigTest, TheReferenceSessionKeysAreReadAndChecked) {
+  const auto ok = load(
+      "daemon:\n  reference:\n    session_sender: 127.0.0.1:47900\n    session_timeout: 0.5\n");
+  ASSERT_TRUE(ok.ok()) << ok.error_text();
+  EXPECT_EQ(ok.value().daemon.reference.input.session_sender, "127.0.0.1:47900");
+  EXPECT_EQ(ok.value().daemon.reference.input.session_timeout, 0.5);
+  EXPECT_EQ(only_error(load("daemon:\n  reference:\n    session_timeout: 0.1\n")),
+            at("controller.yaml") +
+                ":3:22: daemon.reference.session_timeout: expected at least 0.2 "
+                "(daemon.reference.stale_timeout), got 0.1");
+}
+
 TEST_F(ConfigTest, ControlledStopDecelerationsAboveTheMachineLimitsAreRefused) {
   // Table 1 (kMachine): 100 °/s² angular, 14 m/s² linear.
-  EXPECT_EQ(only_error(load(
-                "daemon:\n  safety:\n    controlled_stop:\n      angular_deceleration: 3\n")),
-            at("controller.yaml") +
-                ":4:29: daemon.safety.controlled_stop.angular_deceleration: expected at most "
-                "1.7453292519943295 (machine.max_angular_acceleration_deg_s2 = 100 °/s² in rad/s²), "
-                "got 3");
+  EXPECT_EQ(
+      only_error(load("daemon:\n  safety:\n    controlled_stop:\n      angular_deceleration: 3\n")),
+      at("controller.yaml") +
+          ":4:29: daemon.safety.controlled_stop.angular_deceleration: expected at most "
+          "1.7453292519943295 (machine.max_angular_acceleration_deg_s2 = 100 °/s² in rad/s²), "
+          "got 3");
   EXPECT_EQ(only_error(load("daemon:\n  safety:\n    controlled_stop:\n      deceleration: 2\n"
                             "      deceleration_max: 15\n")),
             at("controller.yaml") +
@@ -676,12 +688,11 @@ void expect_daemon_equal(const config::DaemonSettings& a, const config::DaemonSe
                      t.controlled_stop.angular_deceleration));
   EXPECT_TRUE(a.calibration_position == b.calibration_position);
   EXPECT_EQ(a.enable_at_start, b.enable_at_start);
-  EXPECT_EQ(std::tie(a.calibration.encoder, a.calibration.home_at_start,
-                     a.calibration.force_tolerance, a.calibration.moment_tolerance,
-                     a.calibration.residual_max, a.state_directory),
-            std::tie(b.calibration.encoder, b.calibration.home_at_start,
-                     b.calibration.force_tolerance, b.calibration.moment_tolerance,
-                     b.calibration.residual_max, b.state_directory));
+  EXPECT_EQ(
+      std::tie(a.calibration.encoder, a.calibration.home_at_start, a.calibration.force_tolerance,
+               a.calibration.moment_tolerance, a.calibration.residual_max, a.state_directory),
+      std::tie(b.calibration.encoder, b.calibration.home_at_start, b.calibration.force_tolerance,
+               b.calibration.moment_tolerance, b.calibration.residual_max, b.state_directory));
 
   const config::ReferenceSettings& r = a.reference;
   const config::ReferenceSettings& q = b.reference;

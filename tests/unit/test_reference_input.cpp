@@ -274,6 +274,188 @@ TEST(ReferenceInput, LatestIsAllocationFreeAndAdvancesThroughAnAgingHorizon) {
   EXPECT_EQ(input->counters().stale_events, 1u);  // counted once per transition
 }
 
+// Issue 19: every local process is an allowed sender; a second one, from another port and with
+// higher sequence numbers, must not interleave its reference with the run's sender's.
+TEST(ReferenceInput, ASecondSenderCannotInterleaveWithTheRunsSender) {
+  auto s = loopback();
+  s.rate_burst = 100.0;  // each sender sends its 20 at once
+  auto input = started(s);
+  Sender run_sender(input->port());
+  Sender intruder(input->port());
+  input->run_session(true);
+  run_sender.send(datagram(1, 1.0));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 1; }));
+  for (std::uint64_t seq = 1; seq <= 20; ++seq) {
+    intruder.send(datagram(1000 + seq, 7.0));
+    run_sender.send(datagram(1 + seq, 1.0 + 0.01 * static_cast<double>(seq)));
+  }
+  ASSERT_TRUE(wait_for([&] { return input->counters().received == 41; }));
+  auto c = input->counters();
+  EXPECT_EQ(c.accepted, 21u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kForeignSender), 20u);
+  EXPECT_TRUE(c.session_open);
+  EXPECT_NE(c.session_sender, 0u);
+  EXPECT_EQ(c.sessions, 1u);
+  const auto view = input->latest(platform::monotonic_ns());
+  ASSERT_EQ(view.columns, 1);
+  EXPECT_EQ(view.sequence, 21u);  // the run's sender's newest, never the intruder's
+  EXPECT_DOUBLE_EQ(view.samples[0], 1.2);
+
+  // The run ends: the session is closed, any allowed sender is heard again.
+  input->run_session(false);
+  intruder.send(datagram(2000, 7.0));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 22; }));
+  c = input->counters();
+  EXPECT_FALSE(c.session_open);
+  EXPECT_EQ(c.session_sender, 0u);
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).sequence, 2000u);
+
+  // The next run is taken by whoever sends the first valid datagram after it started.
+  input->run_session(true);
+  input->latest(platform::monotonic_ns());
+  intruder.send(datagram(2001, 7.0));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 23; }));
+  run_sender.send(datagram(100, 1.0));
+  ASSERT_TRUE(wait_for([&] { return input->counters().received == 44; }));
+  c = input->counters();
+  EXPECT_EQ(c.sessions, 2u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kForeignSender), 21u);
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).sequence, 2001u);
+}
+
+TEST(ReferenceInput, NothingReceivedBeforeTheRunStartedIsTracked) {
+  auto input = started(loopback());
+  Sender before(input->port());
+  before.send(datagram(5, 3.0));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 1; }));
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).columns, 1);  // no run: the newest is shown
+  input->run_session(true);
+  const auto view = input->latest(platform::monotonic_ns());
+  EXPECT_EQ(view.columns, 0);
+  EXPECT_TRUE(view.stale);
+  EXPECT_EQ(input->counters().stale_events, 0u);  // not the run's reference going stale
+  Sender run_sender(input->port());
+  run_sender.send(datagram(1, 1.0));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 2; }));
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).sequence, 1u);
+}
+
+TEST(ReferenceInput, ARunsSessionEndsWhenItsSenderFallsSilent) {
+  auto s = loopback();
+  s.stale_timeout = 0.05;
+  s.session_timeout = 0.1;
+  auto input = started(s);
+  Sender first(input->port());
+  Sender second(input->port());
+  input->run_session(true);
+  first.send(datagram(1));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 1; }));
+  second.send(datagram(50));
+  ASSERT_TRUE(
+      wait_for([&] { return input->counters().rejected_by(DatagramStatus::kForeignSender) == 1; }));
+  std::this_thread::sleep_for(150ms);  // first silent beyond session_timeout
+  second.send(datagram(51));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 2; }));
+  const auto c = input->counters();
+  EXPECT_EQ(c.session_timeouts, 1u);
+  EXPECT_EQ(c.sessions, 2u);
+  first.send(datagram(2));  // now the first one is the foreign sender
+  ASSERT_TRUE(
+      wait_for([&] { return input->counters().rejected_by(DatagramStatus::kForeignSender) == 2; }));
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).sequence, 51u);
+}
+
+TEST(ReferenceInput, AFixedSessionSenderIsTheOnlyOneHeardDuringARun) {
+  // The fixed sender's port: bind a socket to a free port first.
+  const int fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  sockaddr_in self{};
+  self.sin_family = AF_INET;
+  self.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(fd, reinterpret_cast<const sockaddr*>(&self), sizeof(self)), 0);
+  socklen_t len = sizeof(self);
+  ASSERT_EQ(getsockname(fd, reinterpret_cast<sockaddr*>(&self), &len), 0);
+  auto s = loopback();
+  s.session_sender = "127.0.0.1:" + std::to_string(ntohs(self.sin_port));
+  auto input = started(s);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(input->port());
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  auto send_fixed = [&](std::uint64_t seq) {
+    const auto bytes = datagram(seq);
+    sendto(fd, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&to), sizeof(to));
+  };
+  Sender other(input->port());
+  input->run_session(true);
+  other.send(datagram(1));  // first valid sender, but not the configured one
+  ASSERT_TRUE(
+      wait_for([&] { return input->counters().rejected_by(DatagramStatus::kForeignSender) == 1; }));
+  send_fixed(1);
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 1; }));
+  std::this_thread::sleep_for(1100ms);  // silent beyond session_timeout (1 s): still its session
+  other.send(datagram(2));
+  ASSERT_TRUE(
+      wait_for([&] { return input->counters().rejected_by(DatagramStatus::kForeignSender) == 2; }));
+  EXPECT_EQ(input->counters().session_timeouts, 0u);
+  close(fd);
+}
+
+// Issue 19: one token bucket for all, spent before parsing, let a local garbage flood starve
+// the real sender. Each sender has its own.
+TEST(ReferenceInput, AFloodFromOneSenderLeavesAnotherItsOwnRateBudget) {
+  auto s = loopback();
+  s.rate_limit_hz = 10.0;
+  s.rate_burst = 5.0;
+  auto input = started(s);
+  Sender flood(input->port());
+  Sender real(input->port());
+  const std::vector<std::byte> garbage(40, std::byte{0x5a});
+  for (int k = 0; k < 200; ++k) flood.send(garbage);
+  ASSERT_TRUE(wait_for([&] { return input->counters().received == 200; }));
+  for (std::uint64_t seq = 1; seq <= 5; ++seq) real.send(datagram(seq));
+  ASSERT_TRUE(wait_for([&] { return input->counters().received == 205; }));
+  const auto c = input->counters();
+  EXPECT_EQ(c.accepted, 5u);  // the real sender's burst, all of it
+  EXPECT_GE(c.rate_limited, 190u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kBadMagic), c.received - c.accepted - c.rate_limited);
+  ASSERT_EQ(c.sender_count, 2);
+  const auto& a = c.senders[0].received == 200 ? c.senders[0] : c.senders[1];
+  const auto& b = c.senders[0].received == 200 ? c.senders[1] : c.senders[0];
+  EXPECT_EQ(a.received, 200u);
+  EXPECT_EQ(a.rate_limited, c.rate_limited);
+  EXPECT_EQ(a.accepted, 0u);
+  EXPECT_EQ(b.received, 5u);
+  EXPECT_EQ(b.accepted, 5u);
+  EXPECT_EQ(b.rate_limited, 0u);
+  const nlohmann::json j = c;
+  ASSERT_EQ(j["senders"].size(), 2u);
+  EXPECT_TRUE(j["senders"][0]["sender"].get<std::string>().starts_with("127.0.0.1:"));
+  EXPECT_EQ(j["session"]["open"], false);
+  EXPECT_TRUE(j["session"]["sender"].is_null());
+}
+
+TEST(ReferenceInput, TheRunsSenderKeepsItsEntryWhenManyPortsFlood) {
+  auto input = started(loopback());
+  Sender run_sender(input->port());
+  input->run_session(true);
+  run_sender.send(datagram(1));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 1; }));
+  for (int k = 0; k < 3 * ReferenceSenders::kMaxSenders; ++k) {
+    Sender other(input->port());  // a new port each time
+    other.send(datagram(10));
+  }
+  ASSERT_TRUE(wait_for(
+      [&] { return input->counters().received == 1 + 3 * ReferenceSenders::kMaxSenders; }));
+  run_sender.send(datagram(1));  // a replay: its sequence is still known
+  run_sender.send(datagram(2));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 2; }));
+  const auto c = input->counters();
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kOldSequence), 1u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kForeignSender),
+            static_cast<std::uint64_t>(3 * ReferenceSenders::kMaxSenders));
+  EXPECT_EQ(c.sender_count, ReferenceSenders::kMaxSenders);
+}
+
 TEST(ReferenceInput, RejectsInvalidSettingsAtStart) {
   auto s = loopback();
   s.address = "localhost";
@@ -291,6 +473,15 @@ TEST(ReferenceInput, RejectsInvalidSettingsAtStart) {
   s = loopback();
   s.bounds.sample_spacing_min = 2.0;
   EXPECT_FALSE(validate(s).empty());
+  s = loopback();
+  s.session_sender = "127.0.0.1";
+  EXPECT_EQ(validate(s), "session_sender: expected \"\" or a.b.c.d:port, got '127.0.0.1'");
+  s.session_sender = "127.0.0.1:0";
+  EXPECT_FALSE(validate(s).empty());
+  s.session_sender = "10.0.0.2:47900";
+  EXPECT_TRUE(validate(s).empty());
+  s.session_timeout = 0.1;  // below stale_timeout 0.2
+  EXPECT_EQ(validate(s).rfind("session_timeout: expected a finite number >= stale_timeout", 0), 0u);
   EXPECT_TRUE(validate(loopback()).empty());
 }
 

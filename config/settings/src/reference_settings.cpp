@@ -43,6 +43,22 @@ bool parse_ipv4_network(const std::string& text, std::uint32_t& address, std::ui
   return true;
 }
 
+bool parse_ipv4_endpoint(const std::string& text, std::uint32_t& address, std::uint16_t& port) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos) return false;
+  const std::string p = text.substr(colon + 1);
+  if (p.empty() || p.size() > 5 ||
+      !std::all_of(p.begin(), p.end(), [](char c) { return c >= '0' && c <= '9'; }))
+    return false;
+  const int number = std::stoi(p);
+  if (number < 1 || number > 65535) return false;
+  in_addr a{};
+  if (inet_pton(AF_INET, text.substr(0, colon).c_str(), &a) != 1) return false;
+  address = ntohl(a.s_addr);
+  port = static_cast<std::uint16_t>(number);
+  return true;
+}
+
 std::string validate(const ReferenceInputSettings& s) {
   in_addr a{};
   if (inet_pton(AF_INET, s.address.c_str(), &a) != 1)
@@ -61,6 +77,15 @@ std::string validate(const ReferenceInputSettings& s) {
   if (!(std::isfinite(s.sequence_forget_after) && s.sequence_forget_after >= 0.0))
     return "sequence_forget_after: expected a finite number >= 0, got " +
            std::to_string(s.sequence_forget_after);
+  if (!s.session_sender.empty()) {
+    std::uint32_t address = 0;
+    std::uint16_t port = 0;
+    if (!parse_ipv4_endpoint(s.session_sender, address, port))
+      return "session_sender: expected \"\" or a.b.c.d:port, got '" + s.session_sender + "'";
+  }
+  if (!(std::isfinite(s.session_timeout) && s.session_timeout >= s.stale_timeout))
+    return "session_timeout: expected a finite number >= stale_timeout (" +
+           std::to_string(s.stale_timeout) + "), got " + std::to_string(s.session_timeout);
   if (s.receive_buffer_bytes < 0)
     return "receive_buffer_bytes: expected >= 0, got " + std::to_string(s.receive_buffer_bytes);
   if (!s.bounds.is_valid())

@@ -48,8 +48,9 @@ enum class DatagramStatus : std::uint8_t {
   kOutOfRange,       ///< |f_i| or |ω_i| beyond the configured bounds
   kBadSpacing,       ///< n > 1 and dt outside the configured range
   kOldSequence,      ///< sequence number not greater than the sender's last accepted one
+  kForeignSender,    ///< a run's session is open and another sender owns it
 };
-inline constexpr int kDatagramStatusCount = 10;
+inline constexpr int kDatagramStatusCount = 11;
 
 /// Short stable name of a status ("accepted", "too_short", ...), used in counters and logs.
 const char* to_string(DatagramStatus status);

@@ -4,10 +4,16 @@
 /// thread gets the (f, ω) reference it tracks.
 ///
 /// - `ReferenceInput`: a UDP socket (loopback by default) read on its own thread; datagrams from
-///   senders on the allow-list, within the rate limit, that pass `parse_reference_datagram` and
-///   the per-sender sequence check are resampled onto the controller grid T and published
-///   through a wait-free triple buffer. The cycle thread calls `latest(now)`: never blocks, never
-///   allocates, and gets the newest reference with its age and a stale flag.
+///   senders on the allow-list, within their own sender's rate limit, from the run's session
+///   sender while a run is on, that pass `parse_reference_datagram` and the per-sender sequence
+///   check are resampled onto the controller grid T and published through a wait-free triple
+///   buffer. The cycle thread calls `run_session(running)` and `latest(now)`: never blocks, never
+///   allocates, and gets the newest reference of the run's sender with its age and a stale flag.
+///
+///   **The run's session**: when a run starts (`run_session(true)`), the first sender of a valid
+///   datagram — or the configured `session_sender` — owns the reference until the run ends or
+///   that sender has been silent for `session_timeout`; datagrams of every other sender are
+///   rejected (`foreign_sender`), and nothing received before the run started is tracked.
 /// - `ReferencePlayback`: a reference CSV file played back by the daemon itself; it knows the
 ///   true future, so the `oracle` predictor can be used.
 /// - `ReferenceShaper` (cycle thread, pure computation): turns a `ReferenceView` into the
@@ -34,6 +40,7 @@
 #include "cablecue/config/reference_settings.hpp"
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
+#include "cablecue/daemon/reference_senders.hpp"
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/model/types.hpp"
@@ -93,6 +100,7 @@ struct ReferenceView {
 /// One published reference (UDP), resampled onto the grid T at reception.
 struct ReferenceFrame {
   std::int64_t received_ns = 0;
+  std::uint64_t session = 0;  ///< the session word it was received in (ReferenceInput)
   std::uint64_t sequence = 0;
   double sender_t0 = 0.0;
   int columns = 0;
@@ -114,6 +122,13 @@ struct ReferenceInputCounters {
   std::uint64_t stale_events = 0;    ///< fresh → stale transitions seen by latest()
   /// Rejections by DatagramStatus (index 0, kAccepted, stays 0).
   std::array<std::uint64_t, kDatagramStatusCount> rejected{};
+  bool session_open = false;           ///< a run is on
+  SenderKey session_sender = 0;        ///< who owns the run's reference (0: nobody yet)
+  std::uint64_t sessions = 0;          ///< runs' sessions a sender took
+  std::uint64_t session_timeouts = 0;  ///< sessions ended by their sender's silence
+  /// The senders heard (the first `sender_count` entries).
+  std::array<SenderCounts, ReferenceSenders::kMaxSenders> senders{};
+  int sender_count = 0;
 
   std::uint64_t rejected_total() const;
   std::uint64_t rejected_by(DatagramStatus status) const {
@@ -143,7 +158,12 @@ class ReferenceInput {
   std::uint16_t port() const { return bound_port_; }
   const ReferenceInputSettings& settings() const { return settings_; }
 
-  /// Cycle thread only: the newest accepted reference as of `now_ns` (CLOCK_MONOTONIC). For a
+  /// Cycle thread only, before latest(): whether a run is on (the daemon tracks its reference).
+  /// A rising edge opens a new session, a falling one closes it. Wait-free.
+  void run_session(bool running) noexcept;
+
+  /// Cycle thread only: the newest accepted reference as of `now_ns` (CLOCK_MONOTONIC) — while
+  /// a session is open, the newest of that session's sender only. For a
   /// horizon older than T the view starts at the column of the current control instant
   /// (floor(age / T), the last column held). Wait-free, allocation-free.
   ReferenceView latest(std::int64_t now_ns) noexcept;
@@ -154,7 +174,8 @@ class ReferenceInput {
  private:
   struct Counters {
     std::atomic<std::uint64_t> received{0}, accepted{0}, refused_sender{0}, rate_limited{0},
-        receive_errors{0}, stale_events{0};
+        receive_errors{0}, stale_events{0}, sessions{0}, session_timeouts{0};
+    std::atomic<SenderKey> session_sender{0};
     std::array<std::atomic<std::uint64_t>, kDatagramStatusCount> rejected{};
   };
   struct AllowedNetwork {
@@ -166,7 +187,8 @@ class ReferenceInput {
   void handle_datagram(std::size_t size, std::uint32_t address, std::uint16_t port,
                        std::int64_t now_ns);
   bool sender_allowed(std::uint32_t address) const;
-  bool take_token(std::int64_t now_ns);
+  /// Follows the cycle's session word; ends a session whose sender fell silent.
+  void follow_session(std::int64_t now_ns) noexcept;
 
   ReferenceInputSettings settings_;
   std::vector<AllowedNetwork> allowed_;
@@ -179,12 +201,21 @@ class ReferenceInput {
   std::unique_ptr<std::byte[]> receive_buffer_;
   std::unique_ptr<ReferenceDatagram> datagram_;
   SequenceTracker sequences_;
-  double tokens_ = 0.0;
-  std::int64_t tokens_time_ns_ = 0;
+  ReferenceSenders senders_;
+  SenderKey fixed_owner_ = 0;       // session_sender, 0: the first valid sender
+  std::uint64_t seen_session_ = 0;  // the session word last acted on
+  SenderKey owner_ = 0;             // the session's sender, 0: none yet (or no session)
+  int owner_entry_ = -1;
+  std::int64_t owner_heard_ns_ = 0;
+
+  /// (epoch << 1) | open, written by the cycle thread, read by the receiver.
+  std::atomic<std::uint64_t> session_word_{0};
 
   std::unique_ptr<TripleBuffer<ReferenceFrame>> frames_;
   // Cycle thread only.
   bool was_fresh_ = false;
+  bool session_open_ = false;
+  std::uint64_t session_epoch_ = 0;
 
   Counters counters_;
 };

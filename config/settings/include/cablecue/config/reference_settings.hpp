@@ -40,11 +40,19 @@ struct ReferenceInputSettings {
   std::uint16_t port = kDefaultReferencePort;  ///< 0: any free port (tests)
   /// Senders allowed: IPv4 addresses, optionally with a prefix ("10.0.0.0/24"). Empty: none.
   std::vector<std::string> allowed_senders{"127.0.0.1"};
-  double rate_limit_hz = 200.0;        ///< datagrams/s accepted on average (token bucket)
-  double rate_burst = 20.0;            ///< datagrams accepted at once above the average
+  /// Per sender (IPv4 address and port): datagrams/s accepted on average (token bucket), so a
+  /// flood from one sender never starves another.
+  double rate_limit_hz = 200.0;
+  double rate_burst = 20.0;            ///< per sender: datagrams accepted at once above the average
   double sample_time = 0.05;           ///< controller grid T, s
   double stale_timeout = 0.2;          ///< reference older than this is stale, s
   double sequence_forget_after = 1.0;  ///< a sender silent this long may restart its sequence, s
+  /// The sender that owns a run's reference session: "" (the first sender of a valid datagram
+  /// after the run starts) or "a.b.c.d:port" (only this one, for every run).
+  std::string session_sender;
+  /// A run's session ends when its sender has been silent this long (≥ stale_timeout), s; the
+  /// next valid sender then takes it. Not with a fixed `session_sender`.
+  double session_timeout = 1.0;
   int receive_buffer_bytes = 1 << 20;  ///< SO_RCVBUF
   ReferenceBounds bounds;
 };
@@ -56,6 +64,10 @@ std::string validate(const ReferenceInputSettings& settings);
 /// Parses an IPv4 address with an optional prefix ("10.0.0.0/24"; none: /32) into the network
 /// address and mask (host byte order, the address masked). False when it is not one.
 bool parse_ipv4_network(const std::string& text, std::uint32_t& address, std::uint32_t& mask);
+
+/// Parses "a.b.c.d:port" (port 1 … 65535) into the address and port (host byte order). False
+/// when it is not one.
+bool parse_ipv4_endpoint(const std::string& text, std::uint32_t& address, std::uint16_t& port);
 
 /// Settings of the reference shaper (config: `daemon.reference`).
 struct ReferenceShaperSettings {
