@@ -205,15 +205,18 @@ void ReferenceInput::handle_datagram(std::size_t size, std::uint32_t address, st
     bump(counters_.rate_limited);
     return;
   }
+  // Form and values, the sequence, then the run's session: a bad datagram is named for what is
+  // wrong with it, whoever sent it; the sequence is remembered only for what is accepted.
   const bool in_session = (seen_session_ & 1) != 0;
   ReferenceDatagram& d = *datagram_;
-  DatagramStatus status = DatagramStatus::kForeignSender;
-  if (!in_session || owner_ == 0 || owner_ == sender) {
-    status = parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds, d);
-    if (status == DatagramStatus::kAccepted &&
-        !sequences_.accept(address, port, d.sequence, now_ns))
-      status = DatagramStatus::kOldSequence;
-  }
+  DatagramStatus status =
+      parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds, d);
+  if (status == DatagramStatus::kAccepted &&
+      !sequences_.would_accept(address, port, d.sequence, now_ns))
+    status = DatagramStatus::kOldSequence;
+  if (status == DatagramStatus::kAccepted && in_session && owner_ != 0 && owner_ != sender)
+    status = DatagramStatus::kForeignSender;
+  if (status == DatagramStatus::kAccepted) sequences_.accept(address, port, d.sequence, now_ns);
   if (status != DatagramStatus::kAccepted) {
     bump(counters_.rejected[static_cast<std::size_t>(status)]);
     senders_.count_rejected(entry);
