@@ -21,8 +21,10 @@ class Session:
     def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
                  estimator_overrides=None, allow_fault_injection=False,
-                 missing_pdo_fault_count=None, sdo_timeout_ms=None, can_overrides=None):
-        """`can_overrides` {key: value} go into the can section as given (e.g. can.identity)."""
+                 missing_pdo_fault_count=None, sdo_timeout_ms=None, can_overrides=None,
+                 reference_overrides=None):
+        """`can_overrides` {key: value} go into the can section as given (e.g. can.identity),
+        `reference_overrides` into daemon.reference (e.g. session_sender)."""
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
         self.config_dir = os.path.abspath(config_dir)
@@ -49,6 +51,7 @@ class Session:
         daemon["reference"] = {"port": port}
         if fade_time is not None:
             daemon["reference"]["fade_time"] = float(fade_time)
+        daemon["reference"].update(reference_overrides or {})
         daemon["telemetry"] = {"directory": os.path.join(self.out, "telemetry")}
         # The emulated platform starts at the homing pose (daemon.calibration_position): the
         # bench homes there at start; the calibration is kept in the session's directory.

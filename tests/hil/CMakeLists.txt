@@ -43,6 +43,17 @@ add_test(NAME hil_commissioning_unix_link
                  --port 47814)
 set_tests_properties(hil_commissioning_unix_link PROPERTIES LABELS hil TIMEOUT 180)
 
+# The reference input against other local processes (issue 19, docs/security.md): the same ride
+# undisturbed, then with a second sender and a 10 000/s garbage flood, on the unix link.
+add_test(NAME hil_reference_session_unix_link
+         COMMAND env PYTHONPATH=${CMAKE_SOURCE_DIR}/tests:${CMAKE_SOURCE_DIR}/tools
+                 /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/reference_session.py
+                 --bindir ${CMAKE_BINARY_DIR}/bin --out ${CMAKE_CURRENT_BINARY_DIR}/reference-session
+                 --config-dir ${CMAKE_SOURCE_DIR}/config
+                 --maneuver ${CMAKE_SOURCE_DIR}/data/maneuvers/car_double-lane-change.csv
+                 --port 47816)
+set_tests_properties(hil_reference_session_unix_link PROPERTIES LABELS hil TIMEOUT 300)
+
 # Fault injection (issue 8): each fault injected into cablecued mid-maneuver against
 # cablecue-sim; the named fault, the reaction, the end state, the recovery and the plant's own
 # record of forces, workspace and rest are checked (tests/hil/fault_injection.py).

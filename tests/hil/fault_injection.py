@@ -195,11 +195,13 @@ def scenarios(a):
                                    fault="sensor_out_of_range", reaction="controlled_stop",
                                    clear="clear"),
         "reference-stops": dict(inject="stop-sender", fault=None),
+        # From a second sender during the ride: the bad ones named by their class, the valid
+        # ones (another sender's reference) refused as foreign_sender, not tracked.
         "reference-bad": dict(
             inject=lambda d, ride: send_datagrams(
                 d, [datagram(1 << 40, [bad_f]), datagram((1 << 40) + 1, [huge_f]),
                     datagram(1, [REST]), datagram(2, [REST])] * 5),
-            fault=None, rejected=("non_finite", "out_of_range", "old_sequence")),
+            fault=None, rejected=("non_finite", "out_of_range", "foreign_sender")),
         "qp-failure": dict(inject=inject_ctl("--qp-failures", "10"), fault="qp_failure",
                            reaction="controlled_stop", clear=None,
                            before=inject_ctl("--qp-failures", "2")),

@@ -1,0 +1,220 @@
+#!/usr/bin/python3
+"""HIL test of the reference input's defences against other local processes (docs/security.md,
+docs/interfaces.md "Senders and the run's session"): cablecued against cablecue-sim on the unix
+link, the same maneuver ridden in separate sessions (a fresh emulator and daemon each), streamed
+by cablecue-send as a vehicle simulation would:
+
+1. undisturbed: the baseline;
+2. disturbed: during the ride a second local sender (another port, higher sequence numbers, a
+   valid reference of its own) and a flood of garbage datagrams at 10 000/s from a third. Checked:
+   the run's reference stays fresh and tracked (no stale transition, the shaper tracking
+   throughout), the second sender refused as foreign_sender and the flood rate-limited on its own
+   budget, both counted in status per sender, and the ride's e_y within --tolerance (2 %) of
+   the undisturbed ride's.
+
+Writes OUT/reference-session-check.json with every figure; exits 1 when a check failed."""
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+from cablecue_test.checks import Checks
+from cablecue_test.datagram import datagram
+from cablecue_test.session import add_hil_arguments, hil_session
+
+check = Checks()
+
+
+class Disturbance:
+    """The second sender and the flood, each on its own socket and thread."""
+
+    def __init__(self, port, flood_hz):
+        self.dest = ("127.0.0.1", port)
+        self.flood_hz = flood_hz
+        self.stop_event = threading.Event()
+        self.sent = {"second_sender": 0, "flood": 0}
+        self.threads = [threading.Thread(target=self._second_sender, daemon=True),
+                        threading.Thread(target=self._flood, daemon=True)]
+
+    def start(self):
+        for t in self.threads:
+            t.start()
+
+    def stop(self):
+        self.stop_event.set()
+        for t in self.threads:
+            t.join(5)
+
+    def _second_sender(self):
+        # A valid reference far from the maneuver's (2 m/s² sideways, a slow yaw), sequence
+        # numbers far above the run's sender's, at the controller's rate.
+        u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        seq = 10 ** 9
+        while not self.stop_event.wait(0.05):
+            seq += 1
+            u.sendto(datagram(seq, [(0.0, 2.0, -9.81, 0.0, 0.0, 0.2)]), self.dest)
+            self.sent["second_sender"] += 1
+
+    def _flood(self):
+        # Garbage (no magic) paced in batches of 100 to flood_hz.
+        u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        junk = bytes(range(64))
+        t0 = time.monotonic()
+        n = 0
+        while not self.stop_event.is_set():
+            for _ in range(100):
+                try:
+                    u.sendto(junk, self.dest)
+                except OSError:  # a full socket buffer: the kernel drops, we go on
+                    pass
+            n += 100
+            self.sent["flood"] = n
+            ahead = t0 + n / self.flood_hz - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
+        self.elapsed = time.monotonic() - t0
+
+
+def ride(a, name, disturb):
+    """One ride in a fresh session; its figures."""
+    a.out = os.path.join(a.base_out, name)
+    d = hil_session(a)
+    figures = {"name": name}
+    check(d.start_simulator(), "%s: cablecue-sim started" % name)
+    d.start_daemon()
+    disturbance = None
+    try:
+        s = d.wait_state({"holding", "fault"}, 30)
+        if not check(s.get("state") == "holding", "%s: holding (%s)" % (name, s.get("state"))):
+            return None
+        check(d.ctl("start").get("ok"), "%s: start accepted" % name)
+        t_start = time.monotonic()
+        sender = subprocess.Popen(
+            [os.path.join(a.bindir, "cablecue-send"), "--port", str(a.port), "--start",
+             str(a.start), a.maneuver], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True)
+        # The run's sender is the first valid one after start: cablecue-send's.
+        s = {}
+        while time.monotonic() - t_start < 5.0:
+            s = d.status()
+            if s["reference"]["input"]["session"]["sender"] is not None:
+                break
+            time.sleep(0.02)
+        owner = s["reference"]["input"]["session"]["sender"]
+        figures["session_sender"] = owner
+        check(owner is not None, "%s: the run's reference is cablecue-send's (%s)" % (name, owner))
+        before = s["reference"]["input"]
+        if disturb:
+            disturbance = Disturbance(a.port, a.flood_hz)
+            disturbance.start()
+        # Status while the maneuver streams: the reference phase and the stale count.
+        samples = []
+        while sender.poll() is None:
+            s = d.status()
+            if "reference" in s:
+                samples.append((time.monotonic() - t_start, s["reference"]["phase"],
+                                s["reference"]["input"]["stale_events"], s.get("state")))
+            time.sleep(0.25)
+        t_end = time.monotonic() - t_start
+        err = sender.stderr.read()
+        check(sender.returncode == 0, "%s: cablecue-send streamed the maneuver (%s)"
+              % (name, err.strip()))
+        during = d.status()["reference"]["input"]
+        if disturbance is not None:
+            disturbance.stop()
+        # After the fade-in (fade_time 2 s shipped) and before the stream's end.
+        steady = [x for x in samples if 3.0 <= x[0] <= t_end - 0.5]
+        figures["status_samples"] = len(steady)
+        check(len(steady) >= 10, "%s: %d status samples during the ride" % (name, len(steady)))
+        check(all(x[1] == "tracking" and x[3] == "running" for x in steady),
+              "%s: running and tracking throughout (phases seen: %s)"
+              % (name, sorted({x[1] for x in steady})))
+        stale = steady[-1][2] - steady[0][2] if steady else -1
+        figures["stale_events_during"] = stale
+        check(stale == 0, "%s: no stale transition during the ride (%d)" % (name, stale))
+        check(d.ctl("stop").get("ok"), "%s: stop accepted" % name)
+        s = d.wait_state({"holding", "fault"}, 20)
+        check(s.get("state") == "holding" and s.get("fault") is None,
+              "%s: stop -> holding, no fault (%s)" % (name, s.get("state")))
+        figures["tracking"] = s["tracking"]
+        inputs = s["reference"]["input"]
+        figures["input"] = {k: inputs[k] for k in ("received", "accepted", "rate_limited",
+                                                   "stale_events", "rejected", "senders")}
+        figures["overruns"] = s["statistics"]["overruns"]
+        check(s["statistics"]["overruns"] == 0, "%s: no overrun" % name)
+        if disturbance is not None:
+            sent = disturbance.sent
+            figures["sent"] = dict(sent)
+            figures["flood_rate_hz"] = sent["flood"] / disturbance.elapsed
+            check(figures["flood_rate_hz"] >= 0.9 * a.flood_hz,
+                  "%s: the flood at %.0f datagrams/s" % (name, figures["flood_rate_hz"]))
+            foreign = during["rejected"]["foreign_sender"] - before["rejected"]["foreign_sender"]
+            figures["foreign_sender"] = foreign
+            check(foreign >= 0.9 * sent["second_sender"],
+                  "%s: the second sender refused as foreign_sender: %d of %d sent"
+                  % (name, foreign, sent["second_sender"]))
+            limited = during["rate_limited"] - before["rate_limited"]
+            garbage = during["rejected"]["bad_magic"] - before["rejected"]["bad_magic"]
+            figures["flood_counted"] = {"rate_limited": limited, "bad_magic": garbage}
+            check(limited > 0.8 * sent["flood"],
+                  "%s: the flood rate-limited on its own budget: %d of %d (%d parsed: bad_magic)"
+                  % (name, limited, sent["flood"], garbage))
+            rows = {r["sender"]: r for r in during["senders"]}
+            check(during["session"]["sender"] == owner and owner in rows and
+                  rows[owner]["rate_limited"] == 0 and rows[owner]["rejected"] == 0,
+                  "%s: the run's sender %s kept the session, never rate-limited or rejected (%s)"
+                  % (name, owner, rows.get(owner)))
+            flooder = max(during["senders"], key=lambda r: r["rate_limited"])
+            check(flooder["sender"] != owner and flooder["rate_limited"] == limited,
+                  "%s: status names the flood's sender %s with its %d rate-limited"
+                  % (name, flooder["sender"], flooder["rate_limited"]))
+        rc = d.terminate_daemon()
+        check(rc == 0, "%s: SIGTERM -> exit 0 (%s)" % (name, rc))
+        return figures
+    finally:
+        if disturbance is not None:
+            disturbance.stop()
+        d.close()
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    add_hil_arguments(ap)
+    ap.add_argument("--start", type=float, default=10.0, help="seconds into the maneuver")
+    ap.add_argument("--flood-hz", type=float, default=10000.0)
+    ap.add_argument("--tolerance", type=float, default=0.02)
+    ap.add_argument("--rides", default="undisturbed,disturbed")
+    a = ap.parse_args()
+    a.base_out = os.path.abspath(a.out)
+    os.makedirs(a.base_out, exist_ok=True)
+    figures = {}
+    for name in a.rides.split(","):
+        figures[name] = ride(a, name, disturb=name.startswith("disturbed"))
+    base = figures.get("undisturbed")
+    for name, f in figures.items():
+        if name == "undisturbed" or f is None or base is None:
+            continue
+        ratio = f["tracking"]["e_y"] / base["tracking"]["e_y"]
+        f["e_y_ratio"] = ratio
+        check(abs(ratio - 1.0) <= a.tolerance,
+              "%s: e_y %.4f within %.0f %% of the undisturbed ride's %.4f (ratio %.4f)"
+              % (name, f["tracking"]["e_y"], 100 * a.tolerance, base["tracking"]["e_y"], ratio))
+    with open(os.path.join(a.base_out, "reference-session-check.json"), "w") as out:
+        json.dump({"figures": figures, "failures": check.failures}, out, indent=1)
+    print("figures:", json.dumps({n: {k: v for k, v in (f or {}).items()
+                                      if k in ("tracking", "e_y_ratio", "foreign_sender",
+                                               "flood_counted", "flood_rate_hz", "sent")}
+                                  for n, f in figures.items()}, indent=1))
+    if check.failures:
+        print("FAILED: %d checks" % len(check.failures))
+        return 1
+    print("all checks passed")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
