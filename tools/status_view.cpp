@@ -61,6 +61,18 @@ std::string status_report(const json& s) {
     line(out, "reference",
          text(r, "source") + ", " + text(r, "phase") + format(", gain %.2f", number(r, "gain")) +
              (flag(r, "stale") ? ", stale" : ""));
+    const json input = r.value("input", json());
+    if (input.is_object() && input.contains("session")) {
+      const json& session = input["session"];
+      std::string v = !flag(session, "open")          ? "no run"
+                      : session["sender"].is_string() ? session["sender"].get<std::string>()
+                                                      : "none yet";
+      const double foreign = number(input.value("rejected", json()), "foreign_sender");
+      const double limited = number(input, "rate_limited");
+      if (foreign > 0 || limited > 0)
+        v += format(" (refused: %.0f foreign,", foreign) + format(" %.0f rate-limited)", limited);
+      line(out, "sender", v);
+    }
   }
   if (s.contains("estimator")) {
     const json& e = s["estimator"];
