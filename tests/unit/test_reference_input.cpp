@@ -259,6 +259,8 @@ TEST(ReferenceInput, LatestIsAllocationFreeAndAdvancesThroughAnAgingHorizon) {
     older = input->latest(now + 120'000'000);   // 0.12 s later: column 2 is now
     oldest = input->latest(now + 450'000'000);  // beyond the horizon: last column held
     stale = input->latest(now + 600'000'000);
+    input->run_session(true);  // the cycle's edges: one atomic store each
+    input->run_session(false);
     EXPECT_EQ(allocations.count(), 0u);
   }
   ASSERT_EQ(fresh.columns, 5);
