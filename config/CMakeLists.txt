@@ -11,6 +11,7 @@ add_library(cablecue_config STATIC
   src/estimator_section.cpp
   src/can_section.cpp
   src/daemon_section.cpp
+  src/command_section.cpp
   src/configuration.cpp
   src/live_settings.cpp
   src/config_path.cpp

@@ -83,11 +83,11 @@ bool read_integer(const json& value, const char* key, std::int64_t min, std::int
     error = "key '" + std::string(key) + "': expected " + range + ", got " + got(value);
     return false;
   }
-  const bool in_range = value.is_number_unsigned()
-                            ? value.get<std::uint64_t>() <= static_cast<std::uint64_t>(max) &&
-                                  (min <= 0 || value.get<std::uint64_t>() >=
-                                                   static_cast<std::uint64_t>(min))
-                            : value.get<std::int64_t>() >= min && value.get<std::int64_t>() <= max;
+  const bool in_range =
+      value.is_number_unsigned()
+          ? value.get<std::uint64_t>() <= static_cast<std::uint64_t>(max) &&
+                (min <= 0 || value.get<std::uint64_t>() >= static_cast<std::uint64_t>(min))
+          : value.get<std::int64_t>() >= min && value.get<std::int64_t>() <= max;
   if (!in_range) {
     error = "key '" + std::string(key) + "': expected " + range + ", got " + value.dump();
     return false;
@@ -267,6 +267,31 @@ const char* to_string(NmtRequest request) {
       return "reset";
   }
   return "?";
+}
+
+CommandRole required_role(CommandKind kind) {
+  switch (kind) {  // no default: a new kind is a -Wswitch warning here
+    case CommandKind::kStatus:
+    case CommandKind::kQuickStop:
+      return CommandRole::kObserver;
+    case CommandKind::kEnable:
+    case CommandKind::kStart:
+    case CommandKind::kStop:
+    case CommandKind::kPark:
+    case CommandKind::kFaultReset:
+    case CommandKind::kHome:
+    case CommandKind::kDisable:
+      return CommandRole::kOperator;
+    case CommandKind::kReload:
+    case CommandKind::kSetWeights:
+    case CommandKind::kSdoRead:
+    case CommandKind::kSdoWrite:
+    case CommandKind::kNmt:
+      return CommandRole::kEngineer;
+    case CommandKind::kInject:
+      return CommandRole::kTestBench;
+  }
+  return CommandRole::kTestBench;  // not a kind: the most restricted role
 }
 
 std::optional<CommandKind> command_kind(std::string_view name) {

@@ -429,6 +429,98 @@ TEST_F(SectionTest, CommandSocketNobodyMayUseWarns) {
                 "allowed_groups: nobody may use the command socket");
 }
 
+TEST_F(SectionTest, CommandRolesResolveUsersAndGroupsPerRole) {
+  const auto r = load_with("daemon.yaml",
+                           "daemon:\n  command:\n    allowed_users: [root, 1000, 1001]\n"
+                           "    roles:\n      operator: {users: [1000], groups: [root, 27]}\n"
+                           "      engineer: {users: [root, 1001]}\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  EXPECT_TRUE(r.value().warnings.empty());
+  const CommandRoles& roles = r.value().daemon.command.roles;
+  EXPECT_TRUE(roles.configured);
+  EXPECT_EQ(roles[CommandRole::kOperator].uids, (std::vector<uid_t>{1000}));
+  EXPECT_EQ(roles[CommandRole::kOperator].gids, (std::vector<gid_t>{0, 27}));
+  EXPECT_EQ(roles[CommandRole::kEngineer].uids, (std::vector<uid_t>{0, 1001}));
+  EXPECT_TRUE(roles[CommandRole::kTestBench].uids.empty());
+  const KeyRecord* present = r.value().keys.find("daemon.command.roles");
+  ASSERT_NE(present, nullptr);
+  EXPECT_EQ(present->value, "present");
+  const KeyRecord* groups = r.value().keys.find("daemon.command.roles.operator.groups");
+  ASSERT_NE(groups, nullptr);
+  EXPECT_EQ(groups->value, "[0, 27]");
+  // Without the map: not configured (every admitted peer holds every role), recorded absent.
+  const auto shipped = load_configuration(dir_ / "cablecue.yaml");
+  std::ofstream(dir_ / "daemon.yaml") << "daemon: {}\n";
+  const auto none = load_configuration(dir_ / "cablecue.yaml");
+  ASSERT_TRUE(none.ok()) << none.error_text();
+  EXPECT_FALSE(none.value().daemon.command.roles.configured);
+  ASSERT_NE(none.value().keys.find("daemon.command.roles"), nullptr);
+  EXPECT_EQ(none.value().keys.find("daemon.command.roles")->value, "absent");
+  ASSERT_NE(none.value().keys.find("daemon.command.roles.test_bench.users"), nullptr);
+}
+
+TEST_F(SectionTest, CommandRolesErrorsNameTheKeyWhatWasExpectedAndGot) {
+  EXPECT_EQ(only_error(load_with(
+                "daemon.yaml", "daemon:\n  command:\n    roles:\n      admin: {users: [root]}\n")),
+            at("daemon.yaml") +
+                ":4:7: daemon.command.roles.admin: expected a role (observer, operator, engineer "
+                "or test_bench), got admin");
+  EXPECT_EQ(
+      only_error(load_with(
+          "daemon.yaml",
+          "daemon:\n  command:\n    roles:\n      operator: {users: [cablecue_no_such_user]}\n")),
+      at("daemon.yaml") +
+          ":4:26: daemon.command.roles.operator.users[0]: expected a user name or uid, got "
+          "cablecue_no_such_user (no such user)");
+  EXPECT_EQ(
+      only_error(load_with(
+          "daemon.yaml",
+          "daemon:\n  command:\n    roles:\n      engineer: {groups: [cablecue_no_such_group]}\n")),
+      at("daemon.yaml") +
+          ":4:27: daemon.command.roles.engineer.groups[0]: expected a group name or gid, got "
+          "cablecue_no_such_group (no such group)");
+  EXPECT_EQ(only_error(load_with("daemon.yaml",
+                                 "daemon:\n  command:\n    roles:\n      operator: [root]\n")),
+            at("daemon.yaml") +
+                ":4:17: daemon.command.roles.operator: expected a map, got a list "
+                "of 1 element");
+  EXPECT_EQ(only_error(load_with("daemon.yaml", "daemon:\n  command:\n    roles: [operator]\n")),
+            at("daemon.yaml") +
+                ":3:12: daemon.command.roles: expected a map of roles (observer, operator, "
+                "engineer or test_bench) to {users, groups}, got a list of 1 element");
+  EXPECT_EQ(
+      only_error(load_with("daemon.yaml",
+                           "daemon:\n  command:\n    roles:\n      operator: {user: [root]}\n")),
+      at("daemon.yaml") +
+          ":4:18: daemon.command.roles.operator.user: unknown key (did you mean users?)");
+}
+
+TEST_F(SectionTest, ARoleForAUserWhoMayNotConnectWarns) {
+  const auto r = load_with("daemon.yaml",
+                           "daemon:\n  command:\n    roles:\n      operator: {users: [4000123]}\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  ASSERT_EQ(r.value().warnings.size(), 1u);
+  EXPECT_EQ(format_diagnostic(r.value().warnings[0]),
+            at("daemon.yaml") +
+                ":4:25: warning: daemon.command.roles.operator.users: uid 4000123 holds the "
+                "operator role but may not connect: admit it with daemon.command.allowed_users "
+                "or allowed_groups");
+}
+
+TEST_F(SectionTest, CommandRolesAreNotLive) {
+  const auto running = load_configuration(dir_ / "cablecue.yaml");
+  ASSERT_TRUE(running.ok()) << running.error_text();
+  ASSERT_FALSE(running.value().daemon.command.roles.configured);
+  // Even roles that list nobody change who may do what: a reload refuses them.
+  std::ofstream(dir_ / "daemon.yaml") << "daemon:\n  command:\n    roles: {}\n";
+  const auto reloaded = load_live_settings(dir_ / "cablecue.yaml", running.value());
+  ASSERT_EQ(reloaded.errors().size(), 1u) << reloaded.error_text();
+  EXPECT_EQ(format_diagnostic(reloaded.errors()[0]),
+            at("daemon.yaml") +
+                ":3:12: daemon.command.roles: cannot change while running (restart to apply): "
+                "running absent, file present");
+}
+
 TEST_F(SectionTest, NewSectionsAreNotLive) {
   const auto running = load_configuration(dir_ / "cablecue.yaml");
   ASSERT_TRUE(running.ok()) << running.error_text();

@@ -8,14 +8,62 @@
 
 namespace cablecue::config {
 
+namespace {
+
+/// The peer's uid is in `uids`, or its primary or a supplementary group in `gids`.
+bool listed(const std::vector<uid_t>& uids, const std::vector<gid_t>& gids,
+            const PeerCredentials& peer) {
+  if (std::find(uids.begin(), uids.end(), peer.uid) != uids.end()) return true;
+  auto in_gids = [&](gid_t g) { return std::find(gids.begin(), gids.end(), g) != gids.end(); };
+  return in_gids(peer.gid) || std::any_of(peer.groups.begin(), peer.groups.end(), in_gids);
+}
+
+}  // namespace
+
 bool PeerCredentialPolicy::allows(const PeerCredentials& peer) const {
   if (allow_root && peer.uid == 0) return true;
-  if (std::find(allowed_uids.begin(), allowed_uids.end(), peer.uid) != allowed_uids.end())
-    return true;
-  auto listed = [&](gid_t g) {
-    return std::find(allowed_gids.begin(), allowed_gids.end(), g) != allowed_gids.end();
-  };
-  return listed(peer.gid) || std::any_of(peer.groups.begin(), peer.groups.end(), listed);
+  return listed(allowed_uids, allowed_gids, peer);
+}
+
+const char* to_string(CommandRole role) {
+  switch (role) {
+    case CommandRole::kObserver:
+      return "observer";
+    case CommandRole::kOperator:
+      return "operator";
+    case CommandRole::kEngineer:
+      return "engineer";
+    case CommandRole::kTestBench:
+      return "test_bench";
+  }
+  return "?";
+}
+
+std::string RoleSet::names() const {
+  std::string text;
+  for (int i = 0; i < kCommandRoleCount; ++i) {
+    const auto role = static_cast<CommandRole>(i);
+    if (!has(role)) continue;
+    if (!text.empty()) text += ", ";
+    text += to_string(role);
+  }
+  return text.empty() ? "no role" : text;
+}
+
+bool RoleGrant::matches(const PeerCredentials& peer) const {
+  return listed(uids, gids, peer);
+}
+
+RoleSet roles_of(const CommandServerSettings& settings, const PeerCredentials& peer) {
+  if (!settings.roles.configured || (settings.policy.allow_root && peer.uid == 0))
+    return RoleSet::all();
+  RoleSet roles;
+  roles.add(CommandRole::kObserver);
+  for (int i = 0; i < kCommandRoleCount; ++i) {
+    const auto role = static_cast<CommandRole>(i);
+    if (settings.roles[role].matches(peer)) roles.add(role);
+  }
+  return roles;
 }
 
 std::string validate(const CommandServerSettings& s) {

@@ -50,8 +50,8 @@ enum class CommandKind : std::uint8_t {
   kReload,
   kSetWeights,
   kInject,
-  kHome,     ///< calibrate the encoders at the homing pose (disabled only)
-  kDisable,  ///< disable the drives, brakes closed (at once at rest, else after a stop)
+  kHome,       ///< calibrate the encoders at the homing pose (disabled only)
+  kDisable,    ///< disable the drives, brakes closed (at once at rest, else after a stop)
   kQuickStop,  ///< brake now (fault operator_quick_stop); never refused
   kSdoRead,    ///< read one object of one drive (drives disabled only)
   kSdoWrite,   ///< write one object of one drive (drives disabled only)
@@ -61,6 +61,16 @@ inline constexpr int kCommandKindCount = 15;
 
 /// The wire name ("status", "fault-reset", ...).
 const char* to_string(CommandKind kind);
+
+using config::CommandRole;
+/// The role a peer needs for `kind` (docs/operating.md, "Command roles"), checked by the command
+/// server before the daemon sees the request:
+///  - observer: status, and quick-stop — an emergency brake must never be refused for want of a
+///    role, and braking at once is the safe direction, so every admitted peer may pull it;
+///  - operator: enable, start, stop, park, disable, fault-reset, home (running the ride);
+///  - engineer: reload, set-weights, sdo-read, sdo-write, nmt (changing how it runs);
+///  - test_bench: inject (and daemon.command.allow_fault_injection must be true).
+CommandRole required_role(CommandKind kind);
 /// The kind for a wire name; nullopt when unknown.
 std::optional<CommandKind> command_kind(std::string_view name);
 
@@ -105,8 +115,8 @@ struct CommandRequest {
   /// request can be handed to the cycle thread by value through a lock-free queue
   /// (`SpscRing<CommandRequest>` of telemetry.hpp) without allocating.
   control::CostWeightsUpdate weights;
-  FaultInjection injection;  ///< inject only
-  SdoRequest sdo;            ///< sdo-read, sdo-write
+  FaultInjection injection;             ///< inject only
+  SdoRequest sdo;                       ///< sdo-read, sdo-write
   NmtRequest nmt = NmtRequest::kStart;  ///< nmt (node in sdo.node, 0 = every drive)
 };
 
