@@ -16,6 +16,8 @@
 #include <cstring>
 #include <exception>
 
+#include <spdlog/spdlog.h>
+
 #include "cablecue/platform/clock.hpp"
 
 namespace cablecue::daemon {
@@ -57,6 +59,23 @@ void send_line_now(int fd, const std::string& line) {
       send(fd, text.data(), text.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 }
 
+/// The journal line of a valid request other than status: one per request, after its outcome.
+void journal(const CommandRequest& request, const PeerCredentials& peer, const CommandReply& reply,
+             bool refused_for_role) {
+  nlohmann::json arguments = command_request_json(request);
+  arguments.erase("command");
+  const std::string shown = arguments.empty() ? std::string() : " " + arguments.dump();
+  const std::string outcome = reply.ok           ? std::string("accepted")
+                              : refused_for_role ? "refused for its role: " + reply.error
+                                                 : "refused: " + reply.error;
+  // Engineers' and test benches' commands change the drives or the controller: warnings.
+  const bool notable = !reply.ok || required_role(request.kind) == CommandRole::kEngineer ||
+                       required_role(request.kind) == CommandRole::kTestBench;
+  spdlog::log(notable ? spdlog::level::warn : spdlog::level::info,
+              "command {}{} from uid {} pid {}: {}", to_string(request.kind), shown, peer.uid,
+              peer.pid, outcome);
+}
+
 }  // namespace
 
 bool read_peer_credentials(int fd, PeerCredentials& out) {
@@ -83,9 +102,13 @@ bool read_peer_credentials(int fd, PeerCredentials& out) {
 }
 
 void to_json(nlohmann::json& j, const CommandServerCounters& c) {
-  j = {{"connections", c.connections},           {"refused_peers", c.refused_peers},
-       {"refused_busy", c.refused_busy},         {"requests", c.requests},
-       {"invalid_requests", c.invalid_requests}, {"oversized_requests", c.oversized_requests},
+  j = {{"connections", c.connections},
+       {"refused_peers", c.refused_peers},
+       {"refused_busy", c.refused_busy},
+       {"refused_role", c.refused_role},
+       {"requests", c.requests},
+       {"invalid_requests", c.invalid_requests},
+       {"oversized_requests", c.oversized_requests},
        {"idle_disconnects", c.idle_disconnects}};
 }
 
@@ -232,6 +255,7 @@ void CommandServer::accept_clients() {
     bump(connections_);
     Client c;
     c.fd = fd;
+    c.roles = roles_of(settings_, peer);
     c.peer = std::move(peer);
     c.last_active_ns = platform::monotonic_ns();
     clients_.push_back(std::move(c));
@@ -290,12 +314,22 @@ void CommandServer::handle_line(Client& c, std::string_view line) {
     queue_reply(c, CommandReply::failure(error), nullptr);
     return;
   }
+  const CommandRole needed = required_role(request.kind);
+  const bool allowed = c.roles.has(needed);
   CommandReply reply;
-  try {
-    reply = handler_.handle(request, c.peer);
-  } catch (const std::exception& e) {
-    reply = CommandReply::failure(std::string("internal error: ") + e.what());
+  if (!allowed) {
+    bump(refused_role_);
+    reply = CommandReply::failure(std::string(to_string(request.kind)) + " refused: needs the " +
+                                  to_string(needed) + " role (uid " + std::to_string(c.peer.uid) +
+                                  " has " + c.roles.names() + ")");
+  } else {
+    try {
+      reply = handler_.handle(request, c.peer);
+    } catch (const std::exception& e) {
+      reply = CommandReply::failure(std::string("internal error: ") + e.what());
+    }
   }
+  if (request.kind != CommandKind::kStatus) journal(request, c.peer, reply, !allowed);
   queue_reply(c, reply, &request.kind);
 }
 
@@ -330,6 +364,7 @@ CommandServerCounters CommandServer::counters() const noexcept {
   c.connections = connections_.load(r);
   c.refused_peers = refused_peers_.load(r);
   c.refused_busy = refused_busy_.load(r);
+  c.refused_role = refused_role_.load(r);
   c.requests = requests_.load(r);
   c.invalid_requests = invalid_requests_.load(r);
   c.oversized_requests = oversized_requests_.load(r);

@@ -510,18 +510,15 @@ Acknowledgement Daemon::last_reload() const {
 }
 
 CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials& peer) {
+  // The command server checked the peer's role and journals the outcome (command_server.hpp).
+  (void)peer;
   if (request.kind == CommandKind::kStatus) return CommandReply::success(status_json());
-  spdlog::info("command {} from uid {} pid {}", to_string(request.kind), peer.uid, peer.pid);
   if (request.kind == CommandKind::kReload) {
     std::string error;
     notifier_->notify("RELOADING=1");
     const bool ok = reload(error);
     notifier_->notify("READY=1");
-    if (!ok) {
-      spdlog::error("reload rejected, running settings kept:\n{}", error);
-      return CommandReply::failure("reload rejected: " + error);
-    }
-    spdlog::info("reload: live settings applied");
+    if (!ok) return CommandReply::failure("reload rejected: " + error);
     return CommandReply::success();
   }
   if (request.kind == CommandKind::kSdoRead || request.kind == CommandKind::kSdoWrite ||
@@ -547,7 +544,6 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
       r.count = f.stall_us;
       r.repeat = f.stall_cycles;
     }
-    spdlog::warn("fault injection: {}", command_request_json(request).dump());
   } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;
     r.weights = request.weights;

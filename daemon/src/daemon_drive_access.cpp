@@ -2,8 +2,6 @@
 #include <cstdio>
 #include <string>
 
-#include <spdlog/spdlog.h>
-
 #include "cablecue/daemon/daemon.hpp"
 
 namespace cablecue::daemon {
@@ -21,11 +19,10 @@ std::string hex(std::uint32_t value, int digits) {
 /// "node 3: SDO read 0x6041:00" (what the request did, for replies and the log).
 std::string what(const CommandRequest& request) {
   char buf[48];
-  std::snprintf(buf, sizeof buf, "node %u: SDO %s 0x%04X:%02X",
-                static_cast<unsigned>(request.sdo.node),
-                request.kind == CommandKind::kSdoWrite ? "write" : "read",
-                static_cast<unsigned>(request.sdo.index),
-                static_cast<unsigned>(request.sdo.subindex));
+  std::snprintf(
+      buf, sizeof buf, "node %u: SDO %s 0x%04X:%02X", static_cast<unsigned>(request.sdo.node),
+      request.kind == CommandKind::kSdoWrite ? "write" : "read",
+      static_cast<unsigned>(request.sdo.index), static_cast<unsigned>(request.sdo.subindex));
   return buf;
 }
 
@@ -80,9 +77,8 @@ CommandReply Daemon::handle_drive_access(const CommandRequest& request) {
   const Acknowledgement a = post_and_wait(r, timeout_s);
   if (!a.received) return CommandReply::failure("the control cycle did not answer");
   if (!a.accepted) return CommandReply::failure(to_string(a.detail));
+  // The command server journals each request with its arguments and outcome.
   if (request.kind == CommandKind::kNmt) {
-    spdlog::warn("nmt {} sent to {}", to_string(request.nmt),
-                 q.node == 0 ? std::string("every drive") : "node " + std::to_string(q.node));
     return CommandReply::success({{"node", q.node}, {"nmt", to_string(request.nmt)}});
   }
   const drivers::ObjectAccessResult& res = a.access;
@@ -95,12 +91,9 @@ CommandReply Daemon::handle_drive_access(const CommandRequest& request) {
       error += " failed: " + std::string(drivers::to_string(res.status));
     return CommandReply::failure(error);
   }
-  json data = {{"node", q.node},
-               {"index", q.index},
-               {"subindex", q.subindex},
-               {"type", to_string(q.type)}};
+  json data = {
+      {"node", q.node}, {"index", q.index}, {"subindex", q.subindex}, {"type", to_string(q.type)}};
   if (request.kind == CommandKind::kSdoWrite) {
-    spdlog::warn("{} = {} ({})", what(request), q.value, to_string(q.type));
     data["value"] = q.value;
   } else {
     data["value"] = typed_value(q.type, res);

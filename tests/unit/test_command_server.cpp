@@ -1,25 +1,31 @@
 // Command server over a real Unix socket in a temporary directory: socket mode and group,
-// request/reply lines, validation, limits, and the peer-credential check (allowed and refused,
-// through the kernel's SO_PEERCRED with a child process of another uid, and through an injected
-// credential reader).
+// request/reply lines, validation, limits, the peer-credential check (allowed and refused,
+// through the kernel's SO_PEERCRED with child processes of other uids, and through an injected
+// credential reader), the command roles and the journal line of each command.
 #include <grp.h>
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <cstdlib>
 
 #include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <spdlog/sinks/base_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "cablecue/daemon/command_server.hpp"
 
@@ -214,9 +220,10 @@ TEST_F(CommandServerTest, InjectedCredentialsAreCheckedAgainstThePolicy) {
   EXPECT_EQ(server->counters().refused_peers, 1u);
 }
 
-// Runs `connect_and_ask` in a child process as uid/gid `id` (root only) and returns what the
-// child saw: the reply line, or "connect: <errno text>".
-std::string ask_as(uid_t id, const fs::path& socket_path) {
+// Sends `request` from a child process as uid/gid `id` (root only) and returns what the child
+// saw: the reply line, or "connect: <errno text>".
+std::string ask_as(uid_t id, const fs::path& socket_path,
+                   const std::string& request = R"({"command":"status"})") {
   int pipe_fd[2];
   if (pipe(pipe_fd) != 0) return "pipe";
   const pid_t child = fork();
@@ -230,8 +237,8 @@ std::string ask_as(uid_t id, const fs::path& socket_path) {
       if (fd < 0) {
         out = std::string("connect: ") + std::strerror(errno);
       } else {
-        const char req[] = "{\"command\":\"status\"}\n";
-        send(fd, req, sizeof(req) - 1, MSG_NOSIGNAL);
+        const std::string line = request + "\n";
+        send(fd, line.data(), line.size(), MSG_NOSIGNAL);
         out = read_line(fd);
       }
     }
@@ -278,6 +285,196 @@ TEST_F(CommandServerTest, TheKernelsPeerCredentialsRefuseAUserOffTheAllowList) {
     server = start();
     EXPECT_NE(request(R"({"command":"status"})").find(R"("ok":true)"), std::string::npos);
   }
+}
+
+// The role table, kind by kind: a new CommandKind fails here until it is given a role.
+TEST(CommandRoles, EveryCommandKindNeedsTheDocumentedRole) {
+  const std::map<std::string, CommandRole> expected = {
+      {"status", CommandRole::kObserver},      {"quick-stop", CommandRole::kObserver},
+      {"enable", CommandRole::kOperator},      {"start", CommandRole::kOperator},
+      {"stop", CommandRole::kOperator},        {"park", CommandRole::kOperator},
+      {"disable", CommandRole::kOperator},     {"fault-reset", CommandRole::kOperator},
+      {"home", CommandRole::kOperator},        {"reload", CommandRole::kEngineer},
+      {"set-weights", CommandRole::kEngineer}, {"sdo-read", CommandRole::kEngineer},
+      {"sdo-write", CommandRole::kEngineer},   {"nmt", CommandRole::kEngineer},
+      {"inject", CommandRole::kTestBench}};
+  std::set<std::string> seen;
+  for (int i = 0; i < kCommandKindCount; ++i) {
+    const auto kind = static_cast<CommandKind>(i);
+    const std::string name = to_string(kind);
+    SCOPED_TRACE(name);
+    ASSERT_EQ(command_kind(name), kind);  // a real kind, not the "?" of a gap
+    ASSERT_TRUE(expected.contains(name)) << "no role decided for " << name;
+    EXPECT_EQ(required_role(kind), expected.at(name));
+    seen.insert(name);
+  }
+  EXPECT_EQ(seen.size(), expected.size());
+}
+
+TEST(CommandRoles, AConfiguredPeerHoldsObserverAndItsGrantsRootAndTheDefaultHoldAll) {
+  CommandServerSettings s;
+  s.policy.allowed_uids = {1000, 1001};
+  s.policy.allowed_gids = {3000};
+  EXPECT_EQ(roles_of(s, {1, 1000, 1000, {}}), RoleSet::all());  // no roles: as before
+  s.roles.configured = true;
+  s.roles[CommandRole::kOperator].uids = {1001};
+  s.roles[CommandRole::kEngineer].gids = {3000};
+  RoleSet observer;
+  observer.add(CommandRole::kObserver);
+  EXPECT_EQ(roles_of(s, {1, 1000, 1000, {}}), observer);
+  EXPECT_EQ(roles_of(s, {1, 1000, 1000, {}}).names(), "observer");
+  EXPECT_EQ(roles_of(s, {1, 1001, 1001, {}}).names(), "observer, operator");  // not engineer
+  EXPECT_EQ(roles_of(s, {1, 1002, 3000, {}}).names(), "observer, engineer");  // primary group
+  EXPECT_EQ(roles_of(s, {1, 1001, 5, {7, 3000}}).names(), "observer, operator, engineer");
+  EXPECT_EQ(roles_of(s, {1, 0, 0, {}}), RoleSet::all());
+  s.policy.allow_root = false;
+  s.roles[CommandRole::kOperator].uids = {0};
+  EXPECT_EQ(roles_of(s, {1, 0, 0, {}}).names(), "observer, operator");  // root only as listed
+  EXPECT_EQ(RoleSet().names(), "no role");
+}
+
+TEST_F(CommandServerTest, ARequestOutsideThePeersRolesIsRefusedNamingTheRole) {
+  settings_.policy.allowed_uids = {1000, 1001, 1002, 1003};
+  settings_.roles.configured = true;
+  settings_.roles[CommandRole::kOperator].uids = {1001};
+  settings_.roles[CommandRole::kEngineer].uids = {1002};
+  settings_.roles[CommandRole::kTestBench].uids = {1003};
+  PeerCredentials fake;
+  CredentialReader reader = [&](int, PeerCredentials& out) {
+    out = fake;
+    return true;
+  };
+  auto server = start(reader);
+  fake = {10, 1000, 1000, {}};  // observer only
+  EXPECT_EQ(request(R"({"command":"status"})"),
+            R"({"command":"status","cycles":42,"ok":true,"state":"holding"})");
+  EXPECT_EQ(
+      request(R"({"command":"start"})"),
+      R"j({"command":"start","error":"start refused: needs the operator role (uid 1000 has observer)","ok":false})j");
+  EXPECT_EQ(request(R"({"command":"quick-stop"})"), R"({"command":"quick-stop","ok":true})");
+  EXPECT_EQ(handler_.last().kind, CommandKind::kQuickStop);  // an observer may brake
+  fake = {11, 1001, 1001, {}};                               // operator
+  EXPECT_EQ(request(R"({"command":"enable"})"), R"({"command":"enable","ok":true})");
+  EXPECT_EQ(
+      request(R"({"command":"reload"})"),
+      R"j({"command":"reload","error":"reload refused: needs the engineer role (uid 1001 has observer, operator)","ok":false})j");
+  fake = {12, 1002, 1002, {}};  // engineer: not an operator
+  EXPECT_EQ(request(R"({"command":"reload"})"), R"({"command":"reload","ok":true})");
+  EXPECT_EQ(handler_.last().kind, CommandKind::kReload);
+  EXPECT_EQ(
+      request(R"({"command":"park"})"),
+      R"j({"command":"park","error":"park refused: needs the operator role (uid 1002 has observer, engineer)","ok":false})j");
+  EXPECT_EQ(
+      request(R"({"command":"inject","qp_failures":3})"),
+      R"j({"command":"inject","error":"inject refused: needs the test_bench role (uid 1002 has observer, engineer)","ok":false})j");
+  fake = {13, 1003, 1003, {}};  // test bench
+  EXPECT_EQ(request(R"({"command":"inject","qp_failures":3})"),
+            R"({"command":"inject","ok":true})");
+  EXPECT_EQ(handler_.last().injection.qp_failures, 3u);
+  fake = {14, 0, 0, {}};  // root holds every role
+  EXPECT_EQ(request(R"({"command":"sdo-read","node":1,"index":24641,"subindex":0})"),
+            R"({"command":"sdo-read","ok":true})");
+  // Status, quick-stop, enable, reload, inject, sdo-read reached the handler; four did not.
+  EXPECT_EQ(handler_.count(), 6u);
+  EXPECT_EQ(server->counters().refused_role, 4u);
+  const nlohmann::json j = server->counters();
+  EXPECT_EQ(j["refused_role"], 4);
+}
+
+TEST_F(CommandServerTest, WithoutRolesEveryAdmittedPeerMayDoEverything) {
+  settings_.policy.allowed_uids = {1000};
+  CredentialReader reader = [](int, PeerCredentials& out) {
+    out = {10, 1000, 1000, {}};
+    return true;
+  };
+  auto server = start(reader);
+  EXPECT_EQ(request(R"({"command":"reload"})"), R"({"command":"reload","ok":true})");
+  EXPECT_EQ(request(R"({"command":"inject","qp_failures":1})"),
+            R"({"command":"inject","ok":true})");
+  EXPECT_EQ(handler_.count(), 2u);
+  EXPECT_EQ(server->counters().refused_role, 0u);
+}
+
+// Every message logged, as "level: text".
+class CapturingSink final : public spdlog::sinks::base_sink<std::mutex> {
+ public:
+  std::vector<std::string> lines() {
+    std::lock_guard lock(mutex_);
+    return lines_;
+  }
+
+ protected:
+  void sink_it_(const spdlog::details::log_msg& msg) override {
+    lines_.push_back(std::string(spdlog::level::to_string_view(msg.level).data()) + ": " +
+                     std::string(msg.payload.data(), msg.payload.size()));
+  }
+  void flush_() override {}
+
+ private:
+  std::vector<std::string> lines_;
+};
+
+TEST_F(CommandServerTest, EachCommandButStatusIsJournalledOnceWithPeerAndOutcome) {
+  settings_.policy.allowed_uids = {1000};
+  settings_.roles.configured = true;
+  PeerCredentials fake{4242, 1000, 1000, {}};
+  CredentialReader reader = [&](int, PeerCredentials& out) {
+    out = fake;
+    return true;
+  };
+  auto sink = std::make_shared<CapturingSink>();
+  const auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>("test", sink));
+  auto server = start(reader);
+  request(R"({"command":"status"})");
+  request(R"({"command":"start"})");       // refused for its role
+  request(R"({"command":"quick-stop"})");  // accepted
+  fake = {77, 0, 0, {}};
+  request(R"({"command":"start"})");  // the handler refuses it
+  request(R"({"command":"inject","qp_failures":2})");
+  server->stop();  // joins the server thread: every line is in
+  spdlog::set_default_logger(previous);
+  EXPECT_EQ(sink->lines(),
+            (std::vector<std::string>{
+                "warning: command start from uid 1000 pid 4242: refused for its role: start "
+                "refused: needs the operator role (uid 1000 has observer)",
+                "info: command quick-stop from uid 1000 pid 4242: accepted",
+                "warning: command start from uid 0 pid 77: refused: not enabled",
+                "warning: command inject {\"qp_failures\":2} from uid 0 pid 77: accepted"}));
+}
+
+TEST_F(CommandServerTest, TheKernelsPeerCredentialsCarryTheRolesOfEachUid) {
+  if (geteuid() != 0) GTEST_SKIP() << "needs root to run children as other uids";
+  constexpr uid_t kOperator = 64001, kEngineer = 64002, kTestBench = 64003;
+  settings_.policy.allowed_uids = {kNobody, kOperator, kEngineer, kTestBench};
+  settings_.roles.configured = true;
+  settings_.roles[CommandRole::kOperator].uids = {kOperator};
+  settings_.roles[CommandRole::kEngineer].uids = {kEngineer};
+  settings_.roles[CommandRole::kTestBench].uids = {kTestBench};
+  auto server = start();
+  chmod(settings_.socket_path.c_str(), 0666);  // the roles, not the file mode, decide here
+  const fs::path& path = settings_.socket_path;
+  EXPECT_EQ(
+      ask_as(kNobody, path, R"({"command":"start"})"),
+      R"j({"command":"start","error":"start refused: needs the operator role (uid 65534 has observer)","ok":false})j");
+  EXPECT_EQ(
+      ask_as(kOperator, path, R"({"command":"reload"})"),
+      R"j({"command":"reload","error":"reload refused: needs the engineer role (uid 64001 has observer, operator)","ok":false})j");
+  EXPECT_EQ(handler_.count(), 0u);
+  EXPECT_EQ(ask_as(kEngineer, path, R"({"command":"reload"})"),
+            R"({"command":"reload","ok":true})");
+  ASSERT_EQ(handler_.count(), 1u);
+  EXPECT_EQ(handler_.last().kind, CommandKind::kReload);
+  EXPECT_EQ(handler_.peers.back().uid, kEngineer);
+  EXPECT_EQ(
+      ask_as(kEngineer, path, R"({"command":"inject","qp_failures":1})"),
+      R"j({"command":"inject","error":"inject refused: needs the test_bench role (uid 64002 has observer, engineer)","ok":false})j");
+  EXPECT_EQ(ask_as(kTestBench, path, R"({"command":"inject","qp_failures":1})"),
+            R"({"command":"inject","ok":true})");
+  ASSERT_EQ(handler_.count(), 2u);
+  EXPECT_EQ(handler_.last().kind, CommandKind::kInject);
+  EXPECT_EQ(handler_.peers.back().uid, kTestBench);
+  EXPECT_EQ(server->counters().refused_role, 3u);
 }
 
 TEST_F(CommandServerTest, RefusesClientsAboveTheLimitAndDropsIdleOnes) {
@@ -384,8 +581,8 @@ TEST_F(CommandServerTest, CablecuectlTalksToTheServer) {
   EXPECT_EQ(handler_.count(), sent);
   // --watch repeats the report until interrupted.
   {
-    const std::string cmd = "timeout --preserve-status -s INT 0.5 " + std::string(CABLECUECTL_EXE) + " " + socket +
-                            "status --watch --interval 0.1 >/dev/null 2>&1";
+    const std::string cmd = "timeout --preserve-status -s INT 0.5 " + std::string(CABLECUECTL_EXE) +
+                            " " + socket + "status --watch --interval 0.1 >/dev/null 2>&1";
     EXPECT_EQ(std::system(cmd.c_str()), 0);  // interrupted by Ctrl-C: exits 0
   }
   EXPECT_GE(handler_.count(), sent + 3);

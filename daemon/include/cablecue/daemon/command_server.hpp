@@ -3,9 +3,14 @@
 /// The operator command socket (docs/architecture.md): a Unix stream socket (mode 0660, group
 /// configurable) served on its own thread. Each connecting peer's credentials (SO_PEERCRED) are
 /// checked by a `PeerCredentialPolicy` (root always allowed, else an allow-list of uids and
-/// gids) before anything is read; a refused peer gets one error reply and is disconnected.
-/// Requests (one JSON line each, command_protocol.hpp) are validated and handed to the daemon's
-/// `CommandHandler` on the server thread, whose reply goes back as one line.
+/// gids) before anything is read; a refused peer gets one error reply and is disconnected. An
+/// admitted peer's roles (`roles_of`, config `daemon.command.roles`) are computed once at
+/// connect. Requests (one JSON line each, command_protocol.hpp) are validated; one the peer's
+/// roles do not cover (`required_role`) is refused with a reply naming the role it needs,
+/// anything else is handed to the daemon's `CommandHandler` on the server thread, whose reply
+/// goes back as one line. Every valid request but status is journalled in one line (spdlog, on
+/// the server thread): the command and its arguments, the peer's uid and pid, and the outcome —
+/// accepted, refused (the handler's error, e.g. the cycle's refusal) or refused for its role.
 ///
 /// The server never touches the cycle thread: the handler is the daemon's, and must hand
 /// commands over without blocking the cycle (e.g. a lock-free queue the cycle polls).
@@ -28,6 +33,9 @@ namespace cablecue::daemon {
 /// Credentials of a connected peer and who may use the socket (config: `daemon.command`).
 using config::PeerCredentialPolicy;
 using config::PeerCredentials;
+/// What an admitted peer may do (config: `daemon.command.roles`).
+using config::roles_of;
+using config::RoleSet;
 
 /// Reads the peer's credentials of a connected socket; false when they cannot be read.
 using CredentialReader = std::function<bool(int fd, PeerCredentials& out)>;
@@ -52,6 +60,7 @@ struct CommandServerCounters {
   std::uint64_t connections = 0;    ///< accepted and allowed
   std::uint64_t refused_peers = 0;  ///< refused by the credential policy
   std::uint64_t refused_busy = 0;   ///< refused above max_clients
+  std::uint64_t refused_role = 0;   ///< requests refused: the peer lacks the role they need
   std::uint64_t requests = 0;       ///< lines received
   std::uint64_t invalid_requests = 0;
   std::uint64_t oversized_requests = 0;
@@ -85,6 +94,7 @@ class CommandServer {
   struct Client {
     int fd = -1;
     PeerCredentials peer;
+    RoleSet roles;  // of `peer`, at connect
     std::string in;
     std::string out;
     bool closing = false;  // close once `out` is sent
@@ -106,8 +116,8 @@ class CommandServer {
   std::thread thread_;
   std::vector<Client> clients_;  // server thread only
 
-  std::atomic<std::uint64_t> connections_{0}, refused_peers_{0}, refused_busy_{0}, requests_{0},
-      invalid_requests_{0}, oversized_requests_{0}, idle_disconnects_{0};
+  std::atomic<std::uint64_t> connections_{0}, refused_peers_{0}, refused_busy_{0}, refused_role_{0},
+      requests_{0}, invalid_requests_{0}, oversized_requests_{0}, idle_disconnects_{0};
 };
 
 }  // namespace cablecue::daemon
