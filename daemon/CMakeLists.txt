@@ -25,7 +25,7 @@ target_link_libraries(cablecue_daemon PUBLIC cablecue_model cablecue_control cab
 # --- cablecued: the daemon (Daemon object, threads, signals, systemd) ---
 add_library(cablecue_daemon_app STATIC src/daemon.cpp src/daemon_status.cpp
   src/daemon_drive_access.cpp src/cycle_stack.cpp
-  src/journal.cpp)
+  src/journal.cpp src/live_reload.cpp)
 target_link_libraries(cablecue_daemon_app PUBLIC cablecue_daemon cablecue_config spdlog::spdlog
   PkgConfig::SYSTEMD cablecue_options)
 add_executable(cablecued src/main.cpp)

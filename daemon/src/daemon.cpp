@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "cablecue/daemon/cycle_watchdog.hpp"
+#include "cablecue/daemon/live_reload.hpp"
 #include "cablecue/drivers/socketcan_bus.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"
 
@@ -473,32 +474,23 @@ void Daemon::stop() {
 }
 
 bool Daemon::reload(std::string& error) {
-  const auto loaded = config::load_live_settings(config_path_, configuration_);
-  if (!loaded) {
-    error = loaded.error_text();
-    return false;
-  }
-  const config::LiveSettings& live = loaded.value();
-  CycleRequest r;
-  r.kind = CycleRequest::Kind::kLiveSettings;
-  r.weights = control::CostWeightsUpdate::all(live.weights);
-  r.neutral_position = live.neutral_position;
-  r.input_reference = live.input_reference;
-  r.uniform_input_reference_kN = live.uniform_input_reference_kN;
-  const Acknowledgement a = post_and_wait(r, 2.0);
-  if (!a.received) {
-    error = "the cycle did not take the new settings (not running?)";
-    return false;
-  }
-  if (!a.accepted) {
-    error = to_string(a.detail);
-    return false;
-  }
-  config::apply_live_settings(live, configuration_.controller);
-  {
+  Acknowledgement a;
+  const auto hand_over = [&](const config::LiveSettings& live) -> std::string {
+    CycleRequest r;
+    r.kind = CycleRequest::Kind::kLiveSettings;
+    r.weights = control::CostWeightsUpdate::all(live.weights);
+    r.neutral_position = live.neutral_position;
+    r.input_reference = live.input_reference;
+    r.uniform_input_reference_kN = live.uniform_input_reference_kN;
+    a = post_and_wait(r, 2.0);
+    if (!a.received) return "the cycle did not take the new settings (not running?)";
+    if (!a.accepted) return to_string(a.detail);
     std::lock_guard lock(ack_mutex_);
     last_reload_ = a;
-  }
+    return {};
+  };
+  if (!reload_live_settings(config_path_, configuration_, reload_mutex_, hand_over, error))
+    return false;
   spdlog::info("reload: live settings applied in cycle {} (posted after cycle {})",
                a.applied_in_cycle, a.posted_after_cycle);
   return true;

@@ -73,6 +73,8 @@ cablecue_add_test(test_allocation_counter unit
 cablecue_add_test(test_control_cycle unit
   SOURCES test_control_cycle.cpp ../support/cycle_bench.cpp ../support/allocation_counter.cpp
   LIBS cablecue_daemon_app cablecue_sim cablecue_config)
+cablecue_add_test(test_live_reload unit SOURCES test_live_reload.cpp
+  LIBS cablecue_daemon_app cablecue_config)
 cablecue_add_test(test_calibration unit
   SOURCES test_calibration.cpp ../support/cycle_bench.cpp ../support/allocation_counter.cpp
   LIBS cablecue_daemon_app cablecue_sim cablecue_config)

@@ -89,7 +89,8 @@ class Daemon final : public CommandHandler {
 
   /// Re-reads the configuration file and hands the live settings to the cycle (SIGHUP and the
   /// `reload` command). Rejected whole, with the errors in `error`, when the file is invalid
-  /// or changes a key that cannot change live; the running settings stay.
+  /// or changes a key that cannot change live; the running settings stay. One at a time
+  /// (live_reload.hpp): a second caller waits for the first to finish.
   bool reload(std::string& error);
   /// The acknowledgement of the last successful reload (which cycle applied it).
   Acknowledgement last_reload() const;
@@ -103,6 +104,8 @@ class Daemon final : public CommandHandler {
   /// status_json's "statistics" and "tracking", read from the joined cycle.
   nlohmann::json summary_json() const;
 
+  /// The running configuration. Its live keys (controller weights, neutral position, input
+  /// reference) change on a reload: read them only on a thread that cannot reload meanwhile.
   const config::Configuration& configuration() const { return configuration_; }
   /// The UDP port bound (with port 0 in the settings), 0 without UDP.
   std::uint16_t reference_port() const;
@@ -125,7 +128,11 @@ class Daemon final : public CommandHandler {
   /// drives are disabled; the reply has the value or the drive's abort and its meaning.
   CommandReply handle_drive_access(const CommandRequest& request);
 
+  /// Written after start only by reload(), and only its live keys, under reload_mutex_; the
+  /// other threads (status_json on the command server's, the monitor, the store) read only keys
+  /// that cannot change live, so they need no lock.
   config::Configuration configuration_;
+  std::mutex reload_mutex_;  // one reload at a time (main thread's SIGHUP, command server)
   std::filesystem::path config_path_;
   std::unique_ptr<Notifier> notifier_;
 
