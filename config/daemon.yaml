@@ -89,14 +89,15 @@ daemon:
     allow_root: true               # uid 0 may always connect
     allowed_users: []              # user names or uids that may connect
     allowed_groups: []             # group names or gids whose members may connect
-    # roles: what each admitted peer may do (docs/operating.md, "Command roles"). Absent:
-    # every admitted peer may do everything. Present: every admitted peer observes (status,
-    # quick-stop) and holds the roles granted here; root every role. Roles do not admit: list
-    # the users and groups above too. The groups below are examples (an unknown one is an error).
-    # roles:
-    #   operator: {users: [], groups: [cablecue-operators]}  # enable start stop park disable fault-reset home
-    #   engineer: {users: [], groups: [cablecue-engineers]}  # reload set-weights sdo nmt
-    #   test_bench: {users: [], groups: []}                  # inject (with allow_fault_injection)
+    # roles: what each admitted peer may do (docs/operating.md, "Command roles"). Every admitted
+    # peer observes (status, quick-stop); root holds every role; the others hold what is granted
+    # here. Roles do not admit: list the users and groups above too. Without this map (older
+    # files) every admitted peer holds every role. E.g. operator: {groups: [cablecue]}.
+    roles:
+      observer: {users: [], groups: []}    # status, quick-stop: every admitted peer anyway
+      operator: {users: [], groups: []}    # enable start stop park disable fault-reset home
+      engineer: {users: [], groups: []}    # reload set-weights sdo nmt
+      test_bench: {users: [], groups: []}  # inject (and allow_fault_injection: true)
     max_clients: 8                 # further connections are refused, 1 … 64
     client_idle_timeout_s: 60.0    # s: idle clients are disconnected
     max_request_bytes: 8192        # longest request line, 256 … 1 MiB

@@ -508,23 +508,33 @@ TEST_F(SectionTest, ARoleForAUserWhoMayNotConnectWarns) {
 }
 
 TEST_F(SectionTest, CommandRolesAreNotLive) {
+  // The shipped file has the map (empty grants: only root beyond observer); without it every
+  // admitted peer would hold every role: a reload that drops it is refused.
   const auto running = load_configuration(dir_ / "cablecue.yaml");
   ASSERT_TRUE(running.ok()) << running.error_text();
-  ASSERT_FALSE(running.value().daemon.command.roles.configured);
-  // Even roles that list nobody change who may do what: a reload refuses them.
-  std::ofstream(dir_ / "daemon.yaml") << "daemon:\n  command:\n    roles: {}\n";
-  const auto reloaded = load_live_settings(dir_ / "cablecue.yaml", running.value());
+  ASSERT_TRUE(running.value().daemon.command.roles.configured);
+  std::ofstream(dir_ / "daemon.yaml") << "daemon:\n  command:\n    allow_root: true\n";
+  auto reloaded = load_live_settings(dir_ / "cablecue.yaml", running.value());
   ASSERT_EQ(reloaded.errors().size(), 1u) << reloaded.error_text();
   EXPECT_EQ(format_diagnostic(reloaded.errors()[0]),
             at("daemon.yaml") +
-                ":3:12: daemon.command.roles: cannot change while running (restart to apply): "
-                "running absent, file present");
+                ":2:3: daemon.command.roles: cannot change while running (restart to apply): "
+                "running present, file absent");
+  std::ofstream(dir_ / "daemon.yaml")
+      << "daemon:\n  command:\n    roles: {operator: {users: [0]}}\n";
+  reloaded = load_live_settings(dir_ / "cablecue.yaml", running.value());
+  ASSERT_EQ(reloaded.errors().size(), 1u) << reloaded.error_text();
+  EXPECT_EQ(format_diagnostic(reloaded.errors()[0]),
+            at("daemon.yaml") +
+                ":3:31: daemon.command.roles.operator.users: cannot change while running "
+                "(restart to apply): running [], file [0]");
 }
 
 TEST_F(SectionTest, NewSectionsAreNotLive) {
   const auto running = load_configuration(dir_ / "cablecue.yaml");
   ASSERT_TRUE(running.ok()) << running.error_text();
-  std::ofstream(dir_ / "daemon.yaml") << "daemon:\n  realtime: {priority: 90}\n";
+  std::ofstream(dir_ / "daemon.yaml")
+      << "daemon:\n  realtime: {priority: 90}\n  command: {roles: {}}\n";
   const auto reloaded = load_live_settings(dir_ / "cablecue.yaml", running.value());
   ASSERT_EQ(reloaded.errors().size(), 1u) << reloaded.error_text();
   EXPECT_EQ(format_diagnostic(reloaded.errors()[0]),
