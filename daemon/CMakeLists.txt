@@ -12,7 +12,7 @@ add_library(cablecue_daemon_io STATIC
 target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon_io PUBLIC cablecue_model cablecue_platform cablecue_formats
   cablecue_settings
-  nlohmann_json::nlohmann_json Threads::Threads cablecue_options)
+  nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads cablecue_options)
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp
   src/cycle_requests.cpp src/cycle_modes.cpp src/cycle_status.cpp src/cycle_record.cpp
@@ -26,7 +26,7 @@ target_link_libraries(cablecue_daemon PUBLIC cablecue_model cablecue_control cab
 # --- cablecued: the daemon (Daemon object, threads, signals, systemd) ---
 add_library(cablecue_daemon_app STATIC src/daemon.cpp src/daemon_status.cpp
   src/daemon_drive_access.cpp src/cycle_stack.cpp
-  src/journal.cpp)
+  src/journal.cpp src/live_reload.cpp)
 target_link_libraries(cablecue_daemon_app PUBLIC cablecue_daemon cablecue_config spdlog::spdlog
   PkgConfig::SYSTEMD cablecue_options)
 add_executable(cablecued src/main.cpp)

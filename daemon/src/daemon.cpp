@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "cablecue/daemon/cycle_watchdog.hpp"
+#include "cablecue/daemon/live_reload.hpp"
 #include "cablecue/drivers/socketcan_bus.hpp"
 #include "cablecue/drivers/unix_link_bus.hpp"
 
@@ -473,32 +474,23 @@ void Daemon::stop() {
 }
 
 bool Daemon::reload(std::string& error) {
-  const auto loaded = config::load_live_settings(config_path_, configuration_);
-  if (!loaded) {
-    error = loaded.error_text();
-    return false;
-  }
-  const config::LiveSettings& live = loaded.value();
-  CycleRequest r;
-  r.kind = CycleRequest::Kind::kLiveSettings;
-  r.weights = control::CostWeightsUpdate::all(live.weights);
-  r.neutral_position = live.neutral_position;
-  r.input_reference = live.input_reference;
-  r.uniform_input_reference_kN = live.uniform_input_reference_kN;
-  const Acknowledgement a = post_and_wait(r, 2.0);
-  if (!a.received) {
-    error = "the cycle did not take the new settings (not running?)";
-    return false;
-  }
-  if (!a.accepted) {
-    error = to_string(a.detail);
-    return false;
-  }
-  config::apply_live_settings(live, configuration_.controller);
-  {
+  Acknowledgement a;
+  const auto hand_over = [&](const config::LiveSettings& live) -> std::string {
+    CycleRequest r;
+    r.kind = CycleRequest::Kind::kLiveSettings;
+    r.weights = control::CostWeightsUpdate::all(live.weights);
+    r.neutral_position = live.neutral_position;
+    r.input_reference = live.input_reference;
+    r.uniform_input_reference_kN = live.uniform_input_reference_kN;
+    a = post_and_wait(r, 2.0);
+    if (!a.received) return "the cycle did not take the new settings (not running?)";
+    if (!a.accepted) return to_string(a.detail);
     std::lock_guard lock(ack_mutex_);
     last_reload_ = a;
-  }
+    return {};
+  };
+  if (!reload_live_settings(config_path_, configuration_, reload_mutex_, hand_over, error))
+    return false;
   spdlog::info("reload: live settings applied in cycle {} (posted after cycle {})",
                a.applied_in_cycle, a.posted_after_cycle);
   return true;
@@ -510,18 +502,15 @@ Acknowledgement Daemon::last_reload() const {
 }
 
 CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials& peer) {
+  // The command server checked the peer's role and journals the outcome (command_server.hpp).
+  (void)peer;
   if (request.kind == CommandKind::kStatus) return CommandReply::success(status_json());
-  spdlog::info("command {} from uid {} pid {}", to_string(request.kind), peer.uid, peer.pid);
   if (request.kind == CommandKind::kReload) {
     std::string error;
     notifier_->notify("RELOADING=1");
     const bool ok = reload(error);
     notifier_->notify("READY=1");
-    if (!ok) {
-      spdlog::error("reload rejected, running settings kept:\n{}", error);
-      return CommandReply::failure("reload rejected: " + error);
-    }
-    spdlog::info("reload: live settings applied");
+    if (!ok) return CommandReply::failure("reload rejected: " + error);
     return CommandReply::success();
   }
   if (request.kind == CommandKind::kSdoRead || request.kind == CommandKind::kSdoWrite ||
@@ -547,7 +536,6 @@ CommandReply Daemon::handle(const CommandRequest& request, const PeerCredentials
       r.count = f.stall_us;
       r.repeat = f.stall_cycles;
     }
-    spdlog::warn("fault injection: {}", command_request_json(request).dump());
   } else if (request.kind == CommandKind::kSetWeights) {
     r.kind = CycleRequest::Kind::kWeights;
     r.weights = request.weights;
