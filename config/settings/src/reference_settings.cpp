@@ -1,10 +1,16 @@
 #include "cablecue/config/reference_settings.hpp"
 
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 
 namespace cablecue::config {
 
@@ -15,7 +21,93 @@ std::string positive_error(const char* key, double value) {
   return std::string(key) + ": expected a finite number > 0, got " + std::to_string(value);
 }
 
+int hex_digit(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+/// Reads until `capacity` bytes or the end of the file; -1 (errno set) on a read error.
+ssize_t read_at_most(int fd, char* out, std::size_t capacity) {
+  std::size_t got = 0;
+  while (got < capacity) {
+    const ssize_t n = ::read(fd, out + got, capacity - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return -1;
+    if (n == 0) break;
+    got += static_cast<std::size_t>(n);
+  }
+  return static_cast<ssize_t>(got);
+}
+
+std::string octal_mode(unsigned mode) {
+  char text[16];
+  std::snprintf(text, sizeof text, "%04o", mode);
+  return text;
+}
+
 }  // namespace
+
+bool read_reference_key_file(const std::filesystem::path& path,
+                             std::array<unsigned char, kReferenceKeyBytes>& key,
+                             std::string& error) {
+  constexpr std::size_t kDigits = 2 * kReferenceKeyBytes;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | O_NONBLOCK);
+  if (fd < 0) {
+    error =
+        "expected a readable key file, got " + path.string() + " (" + std::strerror(errno) + ")";
+    return false;
+  }
+  // The checks and the read on the one open file (no race with a rename in between).
+  struct stat st {};
+  std::array<char, kDigits + 2> text{};  // one byte more than the longest valid file
+  ssize_t size = -1;
+  if (::fstat(fd, &st) != 0) {
+    error =
+        "expected a readable key file, got " + path.string() + " (" + std::strerror(errno) + ")";
+  } else if (!S_ISREG(st.st_mode)) {
+    error = "expected a regular key file, got " + path.string() + " (not a regular file)";
+  } else if ((st.st_mode & 077) != 0) {
+    error = "expected a key file readable only by its owner (mode 0600 or 0400), got " +
+            octal_mode(st.st_mode & 07777) + " (" + path.string() + ")";
+  } else {
+    size = read_at_most(fd, text.data(), text.size());
+    if (size < 0)
+      error =
+          "expected a readable key file, got " + path.string() + " (" + std::strerror(errno) + ")";
+  }
+  ::close(fd);
+  if (size < 0) return false;
+
+  // Never quote the content: it is (close to) the key.
+  const auto bytes = static_cast<std::size_t>(size);
+  const std::string what =
+      "expected 64 hexadecimal digits (a 32-byte key) and an optional newline in " + path.string() +
+      ", got ";
+  const bool newline = bytes == kDigits + 1 && text[kDigits] == '\n';
+  if (bytes != kDigits && !newline) {
+    error = what + (bytes > kDigits + 1 ? "more than 65 bytes" : std::to_string(bytes) + " bytes");
+    return false;
+  }
+  std::array<unsigned char, kReferenceKeyBytes> parsed{};
+  unsigned any = 0;
+  for (std::size_t i = 0; i < kDigits; ++i) {
+    const int d = hex_digit(text[i]);
+    if (d < 0) {
+      error = what + "a character that is not a hexadecimal digit at offset " + std::to_string(i);
+      return false;
+    }
+    parsed[i / 2] = static_cast<unsigned char>(parsed[i / 2] | (d << (i % 2 == 0 ? 4 : 0)));
+    any |= static_cast<unsigned>(d);
+  }
+  if (any == 0) {
+    error = what + "a key of zeros (make a random one: openssl rand -hex 32)";
+    return false;
+  }
+  key = parsed;
+  return true;
+}
 
 bool ReferenceBounds::is_valid() const {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
@@ -65,6 +157,14 @@ std::string validate(const ReferenceInputSettings& s) {
     return "receive_buffer_bytes: expected >= 0, got " + std::to_string(s.receive_buffer_bytes);
   if (!s.bounds.is_valid())
     return "bounds: expected finite positive bounds with sample_spacing_min <= sample_spacing_max";
+  const ReferenceAuthentication& auth = s.authentication;
+  if (auth.enabled && !(auth.time_window_s >= kReferenceTimeWindowMin &&
+                        auth.time_window_s <= kReferenceTimeWindowMax))
+    return "authentication.time_window_s: expected a number in [0.05, 10], got " +
+           std::to_string(auth.time_window_s);
+  if (auth.enabled &&
+      std::all_of(auth.key.begin(), auth.key.end(), [](unsigned char b) { return b == 0; }))
+    return "authentication: expected a key (from key_file), got none";
   return {};
 }
 

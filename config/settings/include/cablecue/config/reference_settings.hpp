@@ -7,6 +7,8 @@
 /// loader depends on nothing of the daemon. `read_reference_file` is the one check of a playback
 /// file's content, used by the loader (at --check-config) and by the daemon's playback.
 
+#include <array>
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -34,6 +36,23 @@ struct ReferenceBounds {
   bool is_valid() const;
 };
 
+/// Bytes of the shared key of authenticated datagrams (HMAC-SHA-256, docs/interfaces.md).
+inline constexpr std::size_t kReferenceKeyBytes = 32;
+/// Allowed `time_window_s` of ReferenceAuthentication, s.
+inline constexpr double kReferenceTimeWindowMin = 0.05;
+inline constexpr double kReferenceTimeWindowMax = 10.0;
+
+/// Authentication of reference datagrams (config: `daemon.reference.authentication`; restart
+/// only). With `enabled`, only version-2 datagrams signed with `key` under `key_id`, sent within
+/// `time_window_s` of the receiver's CLOCK_REALTIME, are accepted. The loader reads `key` from
+/// the key file; it is never logged, formatted or reported.
+struct ReferenceAuthentication {
+  bool enabled = false;
+  std::uint32_t key_id = 0;  ///< the one key id accepted
+  std::array<unsigned char, kReferenceKeyBytes> key{};
+  double time_window_s = 1.0;  ///< |receiver's realtime − sent_unix_ns| ≤ this, s
+};
+
 /// Settings of the UDP reference input (config: `daemon.reference`).
 struct ReferenceInputSettings {
   std::string address = "127.0.0.1";           ///< IPv4 address to bind
@@ -47,6 +66,7 @@ struct ReferenceInputSettings {
   double sequence_forget_after = 1.0;  ///< a sender silent this long may restart its sequence, s
   int receive_buffer_bytes = 1 << 20;  ///< SO_RCVBUF
   ReferenceBounds bounds;
+  ReferenceAuthentication authentication;
 };
 
 /// Empty when valid, else what is wrong ("rate_limit_hz: expected a finite number > 0, got
@@ -98,7 +118,18 @@ struct ReferenceSettings {
   /// against the directory of the file that sets it and checks that it is readable.
   std::filesystem::path playback_file;
   bool playback_loop = false;  ///< start again at the end instead of holding the last sample
+  /// The file `input.authentication.key` was read from (absolute; empty: none). The loader
+  /// requires it when authentication is enabled.
+  std::filesystem::path authentication_key_file;
 };
+
+/// Reads a key file: exactly 64 hexadecimal digits (the 32-byte key), optionally followed by one
+/// newline, in a regular file that gives no access to group or others (mode & 077 = 0). False
+/// with `error` ("expected ..., got ...", never the key's digits) on failure; `key` is written
+/// only on success.
+bool read_reference_key_file(const std::filesystem::path& path,
+                             std::array<unsigned char, kReferenceKeyBytes>& key,
+                             std::string& error);
 
 /// Reads the reference CSV `path` into `signal` and checks every sample against `bounds`
 /// (|f_i| ≤ specific_force_max, |ω_i| ≤ angular_velocity_max). False with `error`
