@@ -11,6 +11,9 @@ if(CABLECUE_BUILD_BENCH)
 endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+# HMAC-SHA-256 of authenticated reference datagrams (libsodium-dev; at run time libsodium23,
+# found by the package's shlibdeps).
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
 
 # SUNDIALS: Debian's SUNDIALSConfig.cmake drags in PETSc/MPI/OpenMP targets we do
 # not use, so the four libraries CVODES needs are located directly.

@@ -11,7 +11,8 @@ add_library(cablecue_daemon_io STATIC
 target_include_directories(cablecue_daemon_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cablecue_daemon_io PUBLIC cablecue_model cablecue_platform cablecue_formats
   cablecue_settings
-  nlohmann_json::nlohmann_json Threads::Threads cablecue_options)
+  nlohmann_json::nlohmann_json Threads::Threads cablecue_options
+  PRIVATE PkgConfig::SODIUM)
 # --- cablecue_daemon: the cycle's state machine and safety supervisor, real-time plumbing ---
 add_library(cablecue_daemon STATIC src/supervisor.cpp src/realtime.cpp src/control_cycle.cpp
   src/cycle_requests.cpp src/cycle_modes.cpp src/cycle_status.cpp src/cycle_record.cpp

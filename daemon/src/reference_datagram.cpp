@@ -1,5 +1,7 @@
 #include "cablecue/daemon/reference_datagram.hpp"
 
+#include <sodium.h>
+
 #include <bit>
 #include <cmath>
 
@@ -31,6 +33,45 @@ void store_f64(std::byte* p, double v) {
   store_le(p, std::bit_cast<std::uint64_t>(v));
 }
 
+static_assert(crypto_auth_hmacsha256_BYTES == kDatagramMacBytes);
+static_assert(crypto_auth_hmacsha256_KEYBYTES == config::kReferenceKeyBytes);
+
+// libsodium wants sodium_init() before use; once per process (thread-safe static, no allocation).
+bool sodium_ready() noexcept {
+  static const bool ready = sodium_init() >= 0;
+  return ready;
+}
+
+const unsigned char* as_uchar(const std::byte* p) {
+  return reinterpret_cast<const unsigned char*>(p);
+}
+
+// |a − b| without overflow for any two int64 values.
+std::uint64_t distance(std::int64_t a, std::int64_t b) {
+  const auto ua = static_cast<std::uint64_t>(a);
+  const auto ub = static_cast<std::uint64_t>(b);
+  return a >= b ? ua - ub : ub - ua;
+}
+
+// The trailer's checks with authentication on (the form is checked): key id, then the MAC over
+// every byte before it, then — now that sent_unix_ns is the sender's — the time window.
+DatagramStatus check_authentication(std::span<const std::byte> bytes,
+                                    const ReferenceAuthentication& auth, std::int64_t realtime_ns,
+                                    std::uint32_t key_id, std::int64_t sent_unix_ns) noexcept {
+  if (key_id != auth.key_id) return DatagramStatus::kUnknownKey;
+  const std::size_t signed_bytes = bytes.size() - kDatagramMacBytes;
+  // crypto_auth_hmacsha256_verify compares in constant time (crypto_verify_32).
+  if (!sodium_ready() ||
+      crypto_auth_hmacsha256_verify(as_uchar(bytes.data() + signed_bytes), as_uchar(bytes.data()),
+                                    signed_bytes, auth.key.data()) != 0)
+    return DatagramStatus::kBadMac;
+  // NaN or a negative window accepts nothing.
+  const double window_ns = auth.time_window_s * 1e9;
+  if (!(static_cast<double>(distance(realtime_ns, sent_unix_ns)) <= window_ns))
+    return DatagramStatus::kOutsideTimeWindow;
+  return DatagramStatus::kAccepted;
+}
+
 }  // namespace
 
 const char* to_string(DatagramStatus status) {
@@ -47,6 +88,16 @@ const char* to_string(DatagramStatus status) {
       return "count_out_of_range";
     case DatagramStatus::kSizeMismatch:
       return "size_mismatch";
+    case DatagramStatus::kBadReserved:
+      return "bad_reserved";
+    case DatagramStatus::kUnauthenticated:
+      return "unauthenticated";
+    case DatagramStatus::kUnknownKey:
+      return "unknown_key";
+    case DatagramStatus::kBadMac:
+      return "bad_mac";
+    case DatagramStatus::kOutsideTimeWindow:
+      return "outside_time_window";
     case DatagramStatus::kNonFinite:
       return "non_finite";
     case DatagramStatus::kOutOfRange:
@@ -60,15 +111,42 @@ const char* to_string(DatagramStatus status) {
 }
 
 DatagramStatus parse_reference_datagram(std::span<const std::byte> bytes,
-                                        const ReferenceBounds& bounds, ReferenceDatagram& out) {
+                                        const ReferenceBounds& bounds, ReferenceDatagram& out,
+                                        const ReferenceAuthentication* auth,
+                                        std::int64_t realtime_ns) noexcept {
+  // Form.
   if (bytes.size() < kDatagramHeaderBytes) return DatagramStatus::kTooShort;
   const std::byte* p = bytes.data();
   if (load_le<std::uint32_t>(p) != kDatagramMagic) return DatagramStatus::kBadMagic;
-  if (load_le<std::uint16_t>(p + 4) != kDatagramVersion) return DatagramStatus::kBadVersion;
+  const std::uint16_t version = load_le<std::uint16_t>(p + 4);
+  if (version != kDatagramVersion && version != kDatagramVersionAuthenticated)
+    return DatagramStatus::kBadVersion;
+  const bool has_trailer = version == kDatagramVersionAuthenticated;
   const int count = load_le<std::uint16_t>(p + 6);
   if (count < 1 || count > kDatagramMaxSamples) return DatagramStatus::kCountOutOfRange;
-  if (bytes.size() != datagram_size(count)) return DatagramStatus::kSizeMismatch;
+  if (bytes.size() != (has_trailer ? authenticated_datagram_size(count) : datagram_size(count)))
+    return DatagramStatus::kSizeMismatch;
+  out.version = version;
+  out.key_id = 0;
+  out.sent_unix_ns = 0;
+  out.authenticated = false;
+  if (has_trailer) {
+    const std::byte* trailer = p + datagram_size(count);
+    if (load_le<std::uint32_t>(trailer + 4) != 0) return DatagramStatus::kBadReserved;
+    out.key_id = load_le<std::uint32_t>(trailer);
+    out.sent_unix_ns = static_cast<std::int64_t>(load_le<std::uint64_t>(trailer + 8));
+  }
 
+  // Authentication, before anything of the content is trusted.
+  if (auth != nullptr && auth->enabled) {
+    if (!has_trailer) return DatagramStatus::kUnauthenticated;
+    const DatagramStatus status =
+        check_authentication(bytes, *auth, realtime_ns, out.key_id, out.sent_unix_ns);
+    if (status != DatagramStatus::kAccepted) return status;
+    out.authenticated = true;
+  }
+
+  // Values.
   out.sequence = load_le<std::uint64_t>(p + 8);
   out.t0 = load_f64(p + 16);
   out.dt = count > 1 ? load_f64(p + 24) : 0.0;
@@ -118,6 +196,38 @@ std::vector<std::byte> encode_reference_datagram(std::uint64_t sequence, double 
   if (count < 1 || count > kDatagramMaxSamples) return {};
   std::vector<std::byte> out(datagram_size(count));
   if (encode_reference_datagram(sequence, t0, dt, samples, count, out) == 0) return {};
+  return out;
+}
+
+std::size_t encode_reference_datagram(std::uint64_t sequence, double t0, double dt,
+                                      std::span<const double> samples, int count,
+                                      const ReferenceKey& key, std::uint32_t key_id,
+                                      std::int64_t sent_unix_ns, std::span<std::byte> out) {
+  if (count < 1 || count > kDatagramMaxSamples) return 0;
+  const std::size_t size = authenticated_datagram_size(count);
+  if (out.size() < size || !sodium_ready()) return 0;
+  if (encode_reference_datagram(sequence, t0, dt, samples, count, out) == 0) return 0;
+  std::byte* p = out.data();
+  store_le<std::uint16_t>(p + 4, kDatagramVersionAuthenticated);
+  std::byte* trailer = p + datagram_size(count);
+  store_le<std::uint32_t>(trailer, key_id);
+  store_le<std::uint32_t>(trailer + 4, 0);
+  store_le<std::uint64_t>(trailer + 8, static_cast<std::uint64_t>(sent_unix_ns));
+  const std::size_t signed_bytes = size - kDatagramMacBytes;
+  crypto_auth_hmacsha256(reinterpret_cast<unsigned char*>(p + signed_bytes), as_uchar(p),
+                         signed_bytes, key.data());
+  return size;
+}
+
+std::vector<std::byte> encode_reference_datagram(std::uint64_t sequence, double t0, double dt,
+                                                 std::span<const double> samples, int count,
+                                                 const ReferenceKey& key, std::uint32_t key_id,
+                                                 std::int64_t sent_unix_ns) {
+  if (count < 1 || count > kDatagramMaxSamples) return {};
+  std::vector<std::byte> out(authenticated_datagram_size(count));
+  if (encode_reference_datagram(sequence, t0, dt, samples, count, key, key_id, sent_unix_ns, out) ==
+      0)
+    return {};
   return out;
 }
 

@@ -45,6 +45,8 @@ cablecue_add_test(test_state_estimator unit
 # (estimator tests)
 cablecue_add_test(test_reference_datagram unit SOURCES test_reference_datagram.cpp
   LIBS cablecue_daemon_io)
+cablecue_add_test(test_reference_datagram_auth unit
+  SOURCES test_reference_datagram_auth.cpp ../support/allocation_counter.cpp LIBS cablecue_daemon_io)
 cablecue_add_test(test_reference_input unit
   SOURCES test_reference_input.cpp ../support/allocation_counter.cpp LIBS cablecue_daemon_io)
 cablecue_add_test(test_telemetry unit

@@ -1,5 +1,5 @@
-// Reference datagram (docs/interfaces.md): parser rejection classes on hand-built bytes, encoder round
-// trip, the contract checks, and the per-sender sequence check.
+// Reference datagram (docs/interfaces.md): parser rejection classes on hand-built bytes, encoder
+// round trip, the contract checks, and the per-sender sequence check.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -90,7 +90,7 @@ TEST(ReferenceDatagram, RejectsTooShort) {
 
 TEST(ReferenceDatagram, RejectsBadMagicAndVersion) {
   EXPECT_EQ(parse(hand_built(0x52464343, 1, 1, 1, 0, 0, samples(1))), DatagramStatus::kBadMagic);
-  EXPECT_EQ(parse(hand_built(kDatagramMagic, 2, 1, 1, 0, 0, samples(1))),
+  EXPECT_EQ(parse(hand_built(kDatagramMagic, 3, 1, 1, 0, 0, samples(1))),
             DatagramStatus::kBadVersion);
   EXPECT_EQ(parse(hand_built(kDatagramMagic, 0, 1, 1, 0, 0, samples(1))),
             DatagramStatus::kBadVersion);
@@ -190,8 +190,7 @@ TEST(ReferenceDatagram, StatusNamesAreDistinct) {
 }
 
 TEST(ReferenceDatagram, EncodedFilesPassTheContractChecks) {
-  const std::string checker =
-      std::string(CABLECUE_SOURCE_DIR) + "/tests/cablecue_test/contract.py";
+  const std::string checker = std::string(CABLECUE_SOURCE_DIR) + "/tests/cablecue_test/contract.py";
   ASSERT_TRUE(std::filesystem::exists(checker)) << checker;
   const auto dir =
       std::filesystem::temp_directory_path() / ("cablecue-datagram-" + std::to_string(getpid()));
