@@ -45,6 +45,11 @@ struct SocketPath {};
 struct DirectoryPath {};
 /// A non-empty file name prefix without '/' (std::string).
 struct FileNamePrefix {};
+/// The key file of authenticated reference datagrams (fs::path): resolved like ReadableFile and
+/// read at once (read_reference_key_file) into `*key`; its value text is the path only.
+struct KeyFile {
+  std::array<unsigned char, kReferenceKeyBytes>* key = nullptr;
+};
 
 std::string describe_value(const std::string& value, const Ipv4Network& spec);
 std::string describe_value(const std::uint32_t& value, const SocketMode& spec);
@@ -304,6 +309,35 @@ std::string describe_value(const std::string&, const FileNamePrefix&) {
   return "a file name prefix without '/'";
 }
 
+bool parse_value(const ValueNode& node, fs::path& out, const KeyFile& spec) {
+  if (!node.is_scalar() || node.scalar().empty()) {
+    return node.expected("a key file");
+  }
+  const fs::path name(node.scalar());
+  const fs::path resolved =
+      (name.is_absolute() ? name : fs::path(node.file()).parent_path() / name).lexically_normal();
+  std::array<unsigned char, kReferenceKeyBytes> key{};
+  std::string problem;
+  if (!read_reference_key_file(resolved, key, problem)) {
+    return node.error(std::move(problem));
+  }
+  if (spec.key != nullptr) {
+    *spec.key = key;
+  }
+  std::error_code ec;
+  out = fs::absolute(resolved, ec);
+  if (ec) {
+    out = resolved;
+  }
+  return true;
+}
+std::string format_value(const fs::path& value, const KeyFile&) {
+  return value.string();
+}
+std::string describe_value(const fs::path&, const KeyFile&) {
+  return "a key file";
+}
+
 // --- Sub-sections -------------------------------------------------------------------------------
 
 constexpr std::array kReferenceSourceNames{
@@ -351,6 +385,13 @@ void read_reference(MapReader& r, ReferenceSettings& s) {
   r.optional("fade_time", s.fade_time, RealRange::non_negative());
   r.optional("playback_file", s.playback_file, ReadableFile{});
   r.optional("playback_loop", s.playback_loop);
+  MapReader a = r.map("authentication", Presence::kOptional);
+  ReferenceAuthentication& auth = in.authentication;
+  a.optional("enabled", auth.enabled);
+  a.optional("key_file", s.authentication_key_file, KeyFile{&auth.key});
+  a.optional("key_id", auth.key_id);
+  a.optional("time_window_s", auth.time_window_s,
+             RealRange::closed(kReferenceTimeWindowMin, kReferenceTimeWindowMax));
 }
 
 void read_telemetry(MapReader& r, TelemetrySettings& s) {
@@ -499,6 +540,10 @@ void validate_daemon(DaemonSettings& s, const MachineParameters* machine,
   if (reference.source == ReferenceSourceKind::kPlayback && reference.playback_file.empty()) {
     v.expected("daemon.reference.playback_file",
                "a reference CSV file (daemon.reference.source is playback)", "\"\"");
+  }
+  if (reference.input.authentication.enabled && reference.authentication_key_file.empty()) {
+    v.expected("daemon.reference.authentication.key_file",
+               "a key file (daemon.reference.authentication.enabled is true)", "\"\"");
   }
   const PeerCredentialPolicy& policy = s.command.policy;
   if (!policy.allow_root && policy.allowed_uids.empty() && policy.allowed_gids.empty()) {

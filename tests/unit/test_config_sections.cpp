@@ -404,6 +404,145 @@ TEST_F(SectionTest, DaemonPlaybackFile) {
                 ": sample at t = 0.000000: expected |value| <= 5.000000, got -9.810000");
 }
 
+constexpr const char* kKeyHex = "000102030405060708090a0b0c0d0e0f101112131415161718191a1B1C1D1E1F";
+
+/// Writes `text` to `path` with `mode`.
+void write_file(const fs::path& path, const std::string& text, fs::perms mode) {
+  std::ofstream(path) << text;
+  fs::permissions(path, mode);
+}
+
+TEST_F(SectionTest, ReferenceAuthenticationIsReadWithItsKey) {
+  write_file(dir_ / "reference.key", std::string(kKeyHex) + "\n",
+             fs::perms::owner_read | fs::perms::owner_write);
+  const auto r = load_with("daemon.yaml",
+                           "daemon:\n  reference:\n    authentication:\n      enabled: true\n"
+                           "      key_file: reference.key\n      key_id: 4000000000\n"
+                           "      time_window_s: 0.5\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  const ReferenceSettings& reference = r.value().daemon.reference;
+  const ReferenceAuthentication& auth = reference.input.authentication;
+  EXPECT_TRUE(auth.enabled);
+  EXPECT_EQ(auth.key_id, 4000000000u);
+  EXPECT_EQ(auth.time_window_s, 0.5);
+  for (std::size_t i = 0; i < auth.key.size(); ++i) EXPECT_EQ(auth.key[i], i) << i;
+  EXPECT_EQ(reference.authentication_key_file, fs::absolute(dir_ / "reference.key"));
+  // The key is in no recorded value (what --check-config and reload show).
+  for (const auto& [path, record] : r.value().keys.records())
+    EXPECT_EQ(record.value.find("0a0b0c"), std::string::npos) << path;
+  EXPECT_EQ(r.value().keys.find("daemon.reference.authentication.key_file")->value,
+            fs::absolute(dir_ / "reference.key").string());
+
+  // Without a newline, read-only: also a key file.
+  write_file(dir_ / "reference.key", kKeyHex, fs::perms::owner_read);
+  EXPECT_TRUE(load_configuration(dir_ / "cablecue.yaml").ok());
+}
+
+TEST_F(SectionTest, ReferenceAuthenticationIsOffByDefault) {
+  const auto r = load_configuration(dir_ / "cablecue.yaml");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  EXPECT_FALSE(r.value().daemon.reference.input.authentication.enabled);
+  EXPECT_TRUE(r.value().daemon.reference.authentication_key_file.empty());
+}
+
+TEST_F(SectionTest, ReferenceKeyFileMustBeTheOwnersOnly) {
+  write_file(dir_ / "reference.key", std::string(kKeyHex) + "\n",
+             fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read |
+                 fs::perms::others_read);
+  const std::string yaml =
+      "daemon:\n  reference:\n    authentication:\n      key_file: reference.key\n";
+  EXPECT_EQ(only_error(load_with("daemon.yaml", yaml)),
+            at("daemon.yaml") +
+                ":4:17: daemon.reference.authentication.key_file: expected a key file readable "
+                "only by its owner (mode 0600 or 0400), got 0644 (" +
+                at("reference.key") + ")");
+  fs::permissions(dir_ / "reference.key", fs::perms::owner_read | fs::perms::group_write);
+  EXPECT_NE(only_error(load_with("daemon.yaml", yaml)).find("got 0420 ("), std::string::npos);
+}
+
+TEST_F(SectionTest, ReferenceKeyFileMustHoldSixtyFourHexDigits) {
+  const std::string yaml =
+      "daemon:\n  reference:\n    authentication:\n      key_file: reference.key\n";
+  const std::string prefix = at("daemon.yaml") +
+                             ":4:17: daemon.reference.authentication.key_file: expected 64 "
+                             "hexadecimal digits (a 32-byte key) and an optional newline in " +
+                             at("reference.key") + ", got ";
+  const struct {
+    std::string content;
+    std::string got;
+  } cases[] = {
+      {std::string(kKeyHex).substr(0, 63) + "g",
+       "a character that is not a hexadecimal digit at offset 63"},
+      {std::string(kKeyHex).substr(0, 62), "62 bytes"},
+      {"", "0 bytes"},
+      {std::string(kKeyHex) + "\n\n", "more than 65 bytes"},
+      {std::string(kKeyHex) + " ", "65 bytes"},
+      {std::string(kKeyHex) + "\r\n", "more than 65 bytes"},
+      {" " + std::string(kKeyHex).substr(1),
+       "a character that is not a hexadecimal digit at offset 0"},
+      {std::string(kKeyHex) + std::string(kKeyHex), "more than 65 bytes"},
+      {std::string(64, '0') + "\n", "a key of zeros (make a random one: openssl rand -hex 32)"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.got);
+    write_file(dir_ / "reference.key", c.content, fs::perms::owner_read | fs::perms::owner_write);
+    const std::string error = only_error(load_with("daemon.yaml", yaml));
+    EXPECT_EQ(error, prefix + c.got);
+    EXPECT_EQ(error.find("0a0b0c"), std::string::npos);  // never the key's digits
+  }
+}
+
+TEST_F(SectionTest, ReferenceKeyFileMustExistWhenAuthenticationIsOn) {
+  const auto absent = load_with("daemon.yaml",
+                                "daemon:\n  reference:\n    authentication:\n"
+                                "      key_file: /nonexistent/reference.key\n");
+  EXPECT_EQ(only_error(absent), at("daemon.yaml") +
+                                    ":4:17: daemon.reference.authentication.key_file: expected a "
+                                    "readable key file, got /nonexistent/reference.key (No such "
+                                    "file or directory)");
+  const auto none =
+      load_with("daemon.yaml", "daemon:\n  reference:\n    authentication:\n      enabled: true\n");
+  EXPECT_EQ(only_error(none), at("daemon.yaml") +
+                                  ":3:5: daemon.reference.authentication.key_file: expected a key "
+                                  "file (daemon.reference.authentication.enabled is true), got "
+                                  "\"\" (default)");
+  fs::create_directories(dir_ / "keys");
+  const auto directory = load_with(
+      "daemon.yaml", "daemon:\n  reference:\n    authentication:\n      key_file: keys\n");
+  EXPECT_NE(only_error(directory).find("expected a regular key file, got "), std::string::npos);
+}
+
+TEST_F(SectionTest, ReferenceAuthenticationKeysAreRangeChecked) {
+  const struct {
+    const char* line;
+    const char* error;
+  } cases[] = {
+      {"enabled: yes",
+       ":4:16: daemon.reference.authentication.enabled: expected true or false, "
+       "got yes"},
+      {"key_id: -1",
+       ":4:15: daemon.reference.authentication.key_id: expected an integer in [0, "
+       "4294967295], got -1"},
+      {"key_id: 4294967296",
+       ":4:15: daemon.reference.authentication.key_id: expected an integer "
+       "in [0, 4294967295], got 4294967296"},
+      {"time_window_s: 0.01",
+       ":4:22: daemon.reference.authentication.time_window_s: expected a "
+       "real number in [0.05, 10], got 0.01"},
+      {"time_window_s: 11",
+       ":4:22: daemon.reference.authentication.time_window_s: expected a "
+       "real number in [0.05, 10], got 11"},
+      {"key: 00", ":4:7: daemon.reference.authentication.key: unknown key"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.line);
+    const auto r = load_with("daemon.yaml", std::string("daemon:\n  reference:\n    "
+                                                        "authentication:\n      ") +
+                                                c.line + "\n");
+    EXPECT_EQ(only_error(r), at("daemon.yaml") + c.error);
+  }
+}
+
 TEST_F(SectionTest, DaemonReferenceRunsOnTheControllerGrid) {
   for (const char* file : {"controller.yaml", "estimator.yaml"}) {
     std::ostringstream buffer;
