@@ -43,6 +43,8 @@ REFERENCE_HEADER = ["t", "f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z"]
 
 DATAGRAM_MAGIC = 0x43434652
 DATAGRAM_VERSION = 1
+DATAGRAM_VERSION_AUTHENTICATED = 2  # followed by the trailer
+DATAGRAM_TRAILER = struct.Struct("<IIq32s")  # key_id, reserved, sent_unix_ns, MAC: 48 bytes
 DATAGRAM_HEADER = struct.Struct("<IHHQdd")  # magic, version, n, sequence, t0, dt: 32 bytes
 DATAGRAM_SAMPLE = struct.Struct("<6d")  # f_x, f_y, f_z, omega_x, omega_y, omega_z: 48 bytes
 DATAGRAM_MAX_SAMPLES = 1000
@@ -296,8 +298,9 @@ def check_reference(text):
 
 
 def check_datagram(data):
-    """One reference datagram: magic, version, n in 1 ... 1000, size 32 + 48 n, every value
-    finite (dt only when n > 1, where it must also be positive)."""
+    """One reference datagram: magic, version 1 or 2, n in 1 ... 1000, size 32 + 48 n (+ 48 for
+    version 2's trailer, whose reserved field is 0), every value finite (dt only when n > 1, where
+    it must also be positive). The MAC of version 2 is not checked (no key here)."""
     if len(data) < DATAGRAM_HEADER.size:
         return ["size: %d bytes, shorter than the %d-byte header" % (len(data),
                                                                      DATAGRAM_HEADER.size)]
@@ -305,15 +308,22 @@ def check_datagram(data):
     errors = []
     if magic != DATAGRAM_MAGIC:
         errors.append("magic (offset 0): 0x%08X, expected 0x%08X" % (magic, DATAGRAM_MAGIC))
-    if version != DATAGRAM_VERSION:
-        errors.append("version (offset 4): %d, expected %d" % (version, DATAGRAM_VERSION))
+    if version not in (DATAGRAM_VERSION, DATAGRAM_VERSION_AUTHENTICATED):
+        errors.append("version (offset 4): %d, expected %d or %d"
+                      % (version, DATAGRAM_VERSION, DATAGRAM_VERSION_AUTHENTICATED))
     if not 1 <= n <= DATAGRAM_MAX_SAMPLES:
         errors.append("n (offset 6): %d, expected 1 ... %d" % (n, DATAGRAM_MAX_SAMPLES))
         return errors
     size = DATAGRAM_HEADER.size + n * DATAGRAM_SAMPLE.size
-    if len(data) != size:
-        errors.append("size: %d bytes, expected %d for n = %d" % (len(data), size, n))
+    trailer = DATAGRAM_TRAILER.size if version == DATAGRAM_VERSION_AUTHENTICATED else 0
+    if len(data) != size + trailer:
+        errors.append("size: %d bytes, expected %d for n = %d%s"
+                      % (len(data), size + trailer, n, " and the trailer" if trailer else ""))
         return errors
+    if trailer:
+        _key_id, reserved, _sent, _mac = DATAGRAM_TRAILER.unpack_from(data, size)
+        if reserved != 0:
+            errors.append("reserved (offset %d): %d, expected 0" % (size + 4, reserved))
     if not math.isfinite(t0):
         errors.append("t0 (offset 16): %r not finite" % t0)
     if n > 1 and not (math.isfinite(dt) and dt > 0):

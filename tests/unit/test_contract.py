@@ -12,7 +12,7 @@ import tempfile
 import unittest
 
 from cablecue_test import contract
-from send_reference import pack_datagram
+from send_reference import pack_datagram, sign_datagram
 
 REST = (0.0, 0.0, -9.81, 0.0, 0.0, 0.0)
 
@@ -173,6 +173,9 @@ class ContractTest(unittest.TestCase):
     def test_datagram_valid(self):
         self.assertEqual(contract.check_datagram(pack_datagram(1, 0.0, 0.0, [REST])), [])
         self.assertEqual(contract.check_datagram(pack_datagram(2, 1.0, 0.05, [REST] * 41)), [])
+        signed = sign_datagram(pack_datagram(3, 1.0, 0.05, [REST] * 2), bytes(range(32)), 7)
+        self.assertEqual(len(signed), 32 + 2 * 48 + 48)
+        self.assertEqual(contract.check_datagram(signed), [])
 
     def test_datagram_broken(self):
         good = pack_datagram(5, 0.0, 0.05, [REST, REST])
@@ -181,7 +184,9 @@ class ContractTest(unittest.TestCase):
         body = good[header.size:]
         cases = {
             "magic": header.pack(0xDEADBEEF, 1, n, seq, t0, dt) + body,
-            "version": header.pack(contract.DATAGRAM_MAGIC, 2, n, seq, t0, dt) + body,
+            "version": header.pack(contract.DATAGRAM_MAGIC, 3, n, seq, t0, dt) + body,
+            "trailer": header.pack(contract.DATAGRAM_MAGIC, 2, n, seq, t0, dt) + body,
+            "reserved (offset 132)": sign_datagram(good, bytes(32), 1, 0, reserved=1),
             "n (offset 6)": header.pack(contract.DATAGRAM_MAGIC, 1, 0, seq, t0, dt),
             "size": good[:-1],
             "dt": header.pack(contract.DATAGRAM_MAGIC, 1, n, seq, t0, 0.0) + body,

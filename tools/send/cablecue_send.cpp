@@ -1,6 +1,7 @@
 // cablecue-send: streams a reference CSV (docs/interfaces.md) to cablecued's UDP reference input in
 // real time, as a vehicle simulation would: one sample per datagram, or with --horizon N the next N
-// samples spaced --dt apart (the predicted horizon), at --rate-hz.
+// samples spaced --dt apart (the predicted horizon), at --rate-hz. With --key-file and --key-id
+// every datagram is version 2, signed (HMAC-SHA-256) with the time it is sent (CLOCK_REALTIME).
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -42,6 +43,8 @@ int main(int argc, char** argv) {
   int horizon = 1;
   double rate_hz = 20.0, dt = 0.05, start_s = 0.0;
   bool loop = false, quiet = false;
+  std::string key_file;
+  std::uint32_t key_id = 0;
   app.add_option("file", file, "Reference CSV (t,f_x,f_y,f_z,omega_x,omega_y,omega_z)")
       ->required()
       ->check(CLI::ExistingFile);
@@ -59,6 +62,14 @@ int main(int argc, char** argv) {
   app.add_option("--start", start_s, "Start this many seconds into the file")
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--loop", loop, "Start over at the end of the file");
+  auto* key_option = app.add_option("--key-file", key_file,
+                                    "Sign with the key of this file (64 hex digits, mode 0600): "
+                                    "version 2 datagrams (docs/interfaces.md)");
+  app.add_option("--key-id", key_id,
+                 "Key id of the signed datagrams (daemon.reference."
+                 "authentication.key_id)")
+      ->needs(key_option);
+  key_option->needs("--key-id");
   app.add_flag("--quiet", quiet, "No summary on stderr");
   CLI11_PARSE(app, argc, argv);
 
@@ -66,6 +77,12 @@ int main(int argc, char** argv) {
   std::string error;
   if (!formats::read_reference_csv(file, signal, error)) {
     std::fprintf(stderr, "cablecue-send: %s\n", error.c_str());
+    return 1;
+  }
+  const bool sign = !key_file.empty();
+  daemon::ReferenceKey key{};
+  if (sign && !config::read_reference_key_file(key_file, key, error)) {
+    std::fprintf(stderr, "cablecue-send: --key-file: %s\n", error.c_str());
     return 1;
   }
   sockaddr_in to{};
@@ -87,7 +104,7 @@ int main(int argc, char** argv) {
   const double t_first = signal.t.front(), t_last = signal.t.back();
   const double duration = t_last - t_first;
   const auto period_ns = static_cast<std::int64_t>(1e9 / rate_hz);
-  std::vector<std::byte> bytes(daemon::datagram_size(horizon));
+  std::vector<std::byte> bytes(daemon::authenticated_datagram_size(horizon));
   std::vector<double> values(static_cast<std::size_t>(6 * horizon));
   std::uint64_t sequence = 0, errors = 0;
   const std::int64_t start_ns = platform::monotonic_ns();
@@ -99,8 +116,13 @@ int main(int argc, char** argv) {
     }
     const control::ReferenceHorizon h = formats::resample(signal, t_first + t, dt, horizon);
     std::copy(h.data(), h.data() + h.size(), values.begin());
-    const std::size_t size = daemon::encode_reference_datagram(
-        ++sequence, t_first + t, horizon > 1 ? dt : 0.0, values, horizon, bytes);
+    const double spacing = horizon > 1 ? dt : 0.0;
+    ++sequence;
+    const std::size_t size =
+        sign ? daemon::encode_reference_datagram(sequence, t_first + t, spacing, values, horizon,
+                                                 key, key_id, platform::realtime_ns(), bytes)
+             : daemon::encode_reference_datagram(sequence, t_first + t, spacing, values, horizon,
+                                                 bytes);
     if (sendto(fd, bytes.data(), size, 0, reinterpret_cast<const sockaddr*>(&to), sizeof(to)) !=
         static_cast<ssize_t>(size))
       ++errors;
@@ -111,8 +133,8 @@ int main(int argc, char** argv) {
   }
   close(fd);
   if (!quiet)
-    std::fprintf(stderr, "cablecue-send: %llu datagrams of %d sample(s) to %s:%d, %llu failed\n",
-                 static_cast<unsigned long long>(sequence), horizon, address.c_str(), port,
-                 static_cast<unsigned long long>(errors));
+    std::fprintf(stderr, "cablecue-send: %llu %sdatagrams of %d sample(s) to %s:%d, %llu failed\n",
+                 static_cast<unsigned long long>(sequence), sign ? "signed " : "", horizon,
+                 address.c_str(), port, static_cast<unsigned long long>(errors));
   return errors == 0 ? 0 : 1;
 }
