@@ -15,8 +15,8 @@ namespace cablecue::fuzz {
 /// The CANopen master's receive path on a fake bus (frames, cycles, SDO transfers, commands)
 /// and the raw CANopen / CiA 402 / SocketCAN decoders.
 int fuzz_can_frames(const std::uint8_t* data, std::size_t size);
-/// parse_reference_datagram on one or more concatenated datagrams, the per-sender sequence
-/// check and resample_onto_grid of what is accepted.
+/// parse_reference_datagram on one or more concatenated datagrams, with authentication off and
+/// on, the per-sender sequence check and resample_onto_grid of what is accepted.
 int fuzz_reference_datagram(const std::uint8_t* data, std::size_t size);
 /// load_configuration on the input written as one YAML file (beside copies of the shipped
 /// configuration files, which it may include).
