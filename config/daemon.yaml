@@ -68,12 +68,12 @@ daemon:
     playback_file: ""              # reference CSV (required with source: playback), relative
                                    # to this file's directory
     playback_loop: false           # start the file again at its end (else hold the last sample)
-    # Authenticated datagrams only (version 2, HMAC-SHA-256; docs/interfaces.md). Restart only.
-    # authentication:
-    #   enabled: true
-    #   key_file: /etc/cablecue/reference.key  # 64 hex digits, mode 0600 (openssl rand -hex 32)
-    #   key_id: 1                      # the key id the senders put in their datagrams
-    #   time_window_s: 1.0             # s: |daemon's CLOCK_REALTIME - sent time| allowed, 0.05 … 10
+    authentication:                # signed datagrams (version 2, HMAC-SHA-256; docs/interfaces.md)
+      enabled: false               # true: accept only datagrams signed with the key (restart)
+      key_file: ""                 # 64 hex digits, mode 0600 (openssl rand -hex 32), relative to
+                                   # this file's directory; e.g. /etc/cablecue/reference.key
+      key_id: 0                    # the key id the senders put in their datagrams
+      time_window_s: 1.0           # s: |daemon's CLOCK_REALTIME - sent time| allowed, 0.05 … 10
   telemetry:                       # one record per cycle (docs/architecture.md)
     log_enabled: true              # write log files
     directory: /var/log/cablecue   # where (created 0750 if missing)

@@ -45,8 +45,9 @@ struct SocketPath {};
 struct DirectoryPath {};
 /// A non-empty file name prefix without '/' (std::string).
 struct FileNamePrefix {};
-/// The key file of authenticated reference datagrams (fs::path): resolved like ReadableFile and
-/// read at once (read_reference_key_file) into `*key`; its value text is the path only.
+/// The key file of authenticated reference datagrams (fs::path): empty (none), or resolved like
+/// ReadableFile and read at once (read_reference_key_file) into `*key`; its value text is the
+/// path only.
 struct KeyFile {
   std::array<unsigned char, kReferenceKeyBytes>* key = nullptr;
 };
@@ -310,8 +311,12 @@ std::string describe_value(const std::string&, const FileNamePrefix&) {
 }
 
 bool parse_value(const ValueNode& node, fs::path& out, const KeyFile& spec) {
-  if (!node.is_scalar() || node.scalar().empty()) {
-    return node.expected("a key file");
+  if (!node.is_scalar()) {
+    return node.expected("a key file, or \"\" (none)");
+  }
+  if (node.scalar().empty()) {
+    out.clear();
+    return true;
   }
   const fs::path name(node.scalar());
   const fs::path resolved =
@@ -335,7 +340,7 @@ std::string format_value(const fs::path& value, const KeyFile&) {
   return value.string();
 }
 std::string describe_value(const fs::path&, const KeyFile&) {
-  return "a key file";
+  return "a key file, or \"\" (none)";
 }
 
 // --- Sub-sections -------------------------------------------------------------------------------

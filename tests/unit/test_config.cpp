@@ -698,6 +698,10 @@ void expect_daemon_equal(const config::DaemonSettings& a, const config::DaemonSe
                      q.input.bounds.sample_spacing_min, q.input.bounds.sample_spacing_max));
   EXPECT_EQ(std::tie(r.fade_time, r.playback_file, r.playback_loop),
             std::tie(q.fade_time, q.playback_file, q.playback_loop));
+  const config::ReferenceAuthentication& ra = r.input.authentication;
+  const config::ReferenceAuthentication& qa = q.input.authentication;
+  EXPECT_EQ(std::tie(ra.enabled, ra.key_id, ra.key, ra.time_window_s, r.authentication_key_file),
+            std::tie(qa.enabled, qa.key_id, qa.key, qa.time_window_s, q.authentication_key_file));
 
   const config::TelemetrySettings& m = a.telemetry;
   const config::TelemetrySettings& n = b.telemetry;
