@@ -120,6 +120,10 @@ bool ReferenceInput::start(std::string& error) {
   if (!receive_buffer_) receive_buffer_ = std::make_unique<std::byte[]>(kDatagramMaxBytes + 1);
   if (!datagram_) datagram_ = std::make_unique<ReferenceDatagram>();
   sequences_ = SequenceTracker(static_cast<std::int64_t>(settings_.sequence_forget_after * 1e9));
+  // A key's sequence outlives the time window: a datagram still inside it is never forgotten.
+  key_sequences_ = SequenceTracker(static_cast<std::int64_t>(
+      (std::max(settings_.sequence_forget_after, settings_.authentication.time_window_s) + 0.1) *
+      1e9));
   thread_ = std::thread([this] { receive_loop(); });
   pthread_setname_np(thread_.native_handle(), "cc-refinput");
   return true;
@@ -209,14 +213,22 @@ void ReferenceInput::handle_datagram(std::size_t size, std::uint32_t address, st
   // wrong with it, whoever sent it; the sequence is remembered only for what is accepted.
   const bool in_session = (seen_session_ & 1) != 0;
   ReferenceDatagram& d = *datagram_;
-  DatagramStatus status =
-      parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds, d);
+  const ReferenceAuthentication& auth = settings_.authentication;
+  DatagramStatus status = parse_reference_datagram({receive_buffer_.get(), size}, settings_.bounds,
+                                                   d, auth.enabled ? &auth : nullptr,
+                                                   auth.enabled ? platform::realtime_ns() : 0);
+  // Authenticated: one sequence per key, whatever the port it comes from, so a captured
+  // datagram replayed from another socket is old; else one per (address, port).
+  SequenceTracker& sequences = auth.enabled ? key_sequences_ : sequences_;
+  const std::uint32_t seq_address = auth.enabled ? d.key_id : address;
+  const std::uint16_t seq_port = auth.enabled ? 0 : port;
   if (status == DatagramStatus::kAccepted &&
-      !sequences_.would_accept(address, port, d.sequence, now_ns))
+      !sequences.would_accept(seq_address, seq_port, d.sequence, now_ns))
     status = DatagramStatus::kOldSequence;
   if (status == DatagramStatus::kAccepted && in_session && owner_ != 0 && owner_ != sender)
     status = DatagramStatus::kForeignSender;
-  if (status == DatagramStatus::kAccepted) sequences_.accept(address, port, d.sequence, now_ns);
+  if (status == DatagramStatus::kAccepted)
+    sequences.accept(seq_address, seq_port, d.sequence, now_ns);
   if (status != DatagramStatus::kAccepted) {
     bump(counters_.rejected[static_cast<std::size_t>(status)]);
     senders_.count_rejected(entry);

@@ -458,6 +458,62 @@ TEST(ReferenceInput, TheRunsSenderKeepsItsEntryWhenManyPortsFlood) {
   EXPECT_EQ(c.sender_count, ReferenceSenders::kMaxSenders);
 }
 
+ReferenceKey test_key() {
+  ReferenceKey key{};
+  for (std::size_t i = 0; i < key.size(); ++i) key[i] = static_cast<unsigned char>(0xa0 + i);
+  return key;
+}
+
+std::vector<std::byte> signed_datagram(std::uint64_t seq, std::int64_t sent_unix_ns,
+                                       const ReferenceKey& key = test_key()) {
+  return encode_reference_datagram(seq, 0.1 * static_cast<double>(seq), 0.05,
+                                   constant_samples(1, 1.0), 1, key, 7, sent_unix_ns);
+}
+
+// Issue 19, item 3: with authentication on, unauthenticated, tampered and replayed datagrams —
+// also from another port, by the key's sequence and by the time window — are rejected, counted.
+TEST(ReferenceInput, WithAuthenticationOnlySignedFreshNewDatagramsAreAccepted) {
+  auto s = loopback();
+  s.authentication.enabled = true;
+  s.authentication.key_id = 7;
+  s.authentication.key = test_key();
+  s.authentication.time_window_s = 1.0;
+  auto input = started(s);
+  Sender tx(input->port());
+  Sender attacker(input->port());
+  const std::int64_t now = platform::realtime_ns();
+  const auto first = signed_datagram(1, now);
+  tx.send(first);
+  tx.send(signed_datagram(2, now));
+  ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 2; }));
+
+  attacker.send(datagram(100));  // version 1
+  auto tampered = signed_datagram(3, now);
+  tampered[40] ^= std::byte{0x01};  // a sample's byte
+  attacker.send(tampered);
+  attacker.send(first);                                     // a replay from another port
+  tx.send(first);                                           // and from the sender's own
+  attacker.send(signed_datagram(50, now - 3'000'000'000));  // signed 3 s ago
+  ReferenceKey other = test_key();
+  other[0] ^= 0xff;
+  attacker.send(signed_datagram(51, now, other));  // signed with another key
+  ASSERT_TRUE(wait_for([&] { return input->counters().received == 8; }));
+  const auto c = input->counters();
+  EXPECT_EQ(c.accepted, 2u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kUnauthenticated), 1u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kBadMac), 2u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kOldSequence), 2u);
+  EXPECT_EQ(c.rejected_by(DatagramStatus::kOutsideTimeWindow), 1u);
+  EXPECT_EQ(input->latest(platform::monotonic_ns()).sequence, 2u);
+  // The sender goes on from another socket (a restarted simulation): its key's sequence holds.
+  Sender restarted(input->port());
+  restarted.send(signed_datagram(2, platform::realtime_ns()));
+  restarted.send(signed_datagram(3, platform::realtime_ns()));
+  ASSERT_TRUE(wait_for([&] { return input->counters().received == 10; }));
+  EXPECT_EQ(input->counters().accepted, 3u);
+  EXPECT_EQ(input->counters().rejected_by(DatagramStatus::kOldSequence), 3u);
+}
+
 TEST(ReferenceInput, RejectsInvalidSettingsAtStart) {
   auto s = loopback();
   s.address = "localhost";

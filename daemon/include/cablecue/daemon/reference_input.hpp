@@ -200,7 +200,8 @@ class ReferenceInput {
   // Receiver thread only.
   std::unique_ptr<std::byte[]> receive_buffer_;
   std::unique_ptr<ReferenceDatagram> datagram_;
-  SequenceTracker sequences_;
+  SequenceTracker sequences_;      // per (address, port); authentication off
+  SequenceTracker key_sequences_;  // per key id (as address, port 0); authentication on
   ReferenceSenders senders_;
   SenderKey fixed_owner_ = 0;       // session_sender, 0: the first valid sender
   std::uint64_t seen_session_ = 0;  // the session word last acted on
