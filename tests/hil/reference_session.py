@@ -10,10 +10,19 @@ by cablecue-send as a vehicle simulation would:
    the run's reference stays fresh and tracked (no stale transition, the shaper tracking
    throughout), the second sender refused as foreign_sender and the flood rate-limited on its own
    budget, both counted in status per sender, and the ride's e_y within --tolerance (2 %) of
-   the undisturbed ride's.
+   the undisturbed ride's;
+3. authenticated: `daemon.reference.authentication` on, cablecue-send signing (version 2), its
+   datagrams relayed to the daemon through a socket of this script, which keeps copies as an
+   eavesdropper on the loopback would; from another socket the script sends, throughout the ride,
+   unsigned (version 1) datagrams, captured ones with one byte changed, captured ones replayed
+   at once (their sequence is old) and captured ones replayed 1.5 s later (outside the 1 s
+   window). Checked: each kind rejected and counted under its class (unauthenticated, bad_mac,
+   old_sequence, outside_time_window), the ride as fresh and tracked as ever, e_y within
+   --tolerance of the undisturbed ride's.
 
 Writes OUT/reference-session-check.json with every figure; exits 1 when a check failed."""
 import argparse
+import collections
 import json
 import os
 import socket
@@ -25,6 +34,9 @@ import time
 from cablecue_test.checks import Checks
 from cablecue_test.datagram import datagram
 from cablecue_test.session import add_hil_arguments, hil_session
+from send_reference import sign_datagram
+
+KEY_ID = 7
 
 check = Checks()
 
@@ -79,24 +91,102 @@ class Disturbance:
         self.elapsed = time.monotonic() - t0
 
 
-def ride(a, name, disturb):
+class Eavesdropper:
+    """Relays the run's sender's datagrams to the daemon from one socket (so the relay is the
+    run's sender) and keeps copies; from another socket, every 50 ms, sends one bad datagram of
+    each kind in turn: unsigned, a copy with one byte changed, the newest copy again, a copy
+    older than 1.5 s again."""
+    KINDS = ("unauthenticated", "bad_mac", "old_sequence", "outside_time_window")
+
+    def __init__(self, daemon_port):
+        self.dest = ("127.0.0.1", daemon_port)
+        self.inbound = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.inbound.bind(("127.0.0.1", 0))
+        self.inbound.settimeout(0.05)
+        self.port = self.inbound.getsockname()[1]
+        self.outbound = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.copies = collections.deque(maxlen=200)  # (time received, bytes)
+        self.sent = {k: 0 for k in self.KINDS}
+        self.relayed = 0
+        self.stop_event = threading.Event()
+        self.threads = [threading.Thread(target=self._relay, daemon=True),
+                        threading.Thread(target=self._attack, daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def stop(self):
+        self.stop_event.set()
+        for t in self.threads:
+            t.join(5)
+
+    def _relay(self):
+        while not self.stop_event.is_set():
+            try:
+                data = self.inbound.recv(65536)
+            except socket.timeout:
+                continue
+            self.outbound.sendto(data, self.dest)
+            self.relayed += 1
+            self.copies.append((time.monotonic(), data))
+
+    def _attack(self):
+        u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        k = 0
+        while not self.stop_event.wait(0.05):
+            if not self.copies:
+                continue
+            kind = self.KINDS[k % len(self.KINDS)]
+            now, newest = time.monotonic(), self.copies[-1][1]
+            if kind == "unauthenticated":
+                data = datagram(10 ** 9 + k, [(0.0, 2.0, -9.81, 0.0, 0.0, 0.2)])
+            elif kind == "bad_mac":
+                data = bytearray(newest)
+                data[40] ^= 0x10  # f_x of the first sample
+                data = bytes(data)
+            elif kind == "old_sequence":
+                data = newest
+            else:
+                old = [c for t, c in self.copies if now - t >= 1.5]
+                if not old:
+                    k += 1
+                    continue
+                data = old[-1]
+            u.sendto(data, self.dest)
+            self.sent[kind] += 1
+            k += 1
+
+
+def ride(a, name, disturb, authenticated=False):
     """One ride in a fresh session; its figures."""
     a.out = os.path.join(a.base_out, name)
-    d = hil_session(a)
+    overrides = {}
+    key_file = os.path.join(a.out, "reference.key")
+    if authenticated:
+        os.makedirs(a.out, exist_ok=True)
+        fd = os.open(key_file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        os.write(fd, (os.urandom(32).hex() + "\n").encode())
+        os.close(fd)
+        overrides = {"authentication": {"enabled": True, "key_file": key_file,
+                                        "key_id": KEY_ID, "time_window_s": 1.0}}
+    d = hil_session(a, reference_overrides=overrides)
     figures = {"name": name}
     check(d.start_simulator(), "%s: cablecue-sim started" % name)
     d.start_daemon()
     disturbance = None
+    eavesdropper = None
     try:
         s = d.wait_state({"holding", "fault"}, 30)
         if not check(s.get("state") == "holding", "%s: holding (%s)" % (name, s.get("state"))):
             return None
         check(d.ctl("start").get("ok"), "%s: start accepted" % name)
         t_start = time.monotonic()
-        sender = subprocess.Popen(
-            [os.path.join(a.bindir, "cablecue-send"), "--port", str(a.port), "--start",
-             str(a.start), a.maneuver], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            text=True)
+        send = [os.path.join(a.bindir, "cablecue-send"), "--port", str(a.port)]
+        if authenticated:
+            eavesdropper = Eavesdropper(a.port)
+            send = [os.path.join(a.bindir, "cablecue-send"), "--port", str(eavesdropper.port),
+                    "--key-file", key_file, "--key-id", str(KEY_ID)]
+        sender = subprocess.Popen(send + ["--start", str(a.start), a.maneuver],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         # The run's sender is the first valid one after start: cablecue-send's.
         s = {}
         while time.monotonic() - t_start < 5.0:
@@ -126,6 +216,19 @@ def ride(a, name, disturb):
         during = d.status()["reference"]["input"]
         if disturbance is not None:
             disturbance.stop()
+        if eavesdropper is not None:
+            eavesdropper.stop()
+            figures["relayed"] = eavesdropper.relayed
+            figures["bad_sent"] = dict(eavesdropper.sent)
+            figures["bad_counted"] = {}
+            for kind, n in eavesdropper.sent.items():
+                counted = during["rejected"][kind] - before["rejected"][kind]
+                figures["bad_counted"][kind] = counted
+                check(n >= 20 and counted == n, "%s: %d of %d %s datagrams rejected as %s"
+                      % (name, counted, n, kind, kind))
+            check(during["accepted"] - before["accepted"] >= 0.95 * eavesdropper.relayed - 5,
+                  "%s: the relayed signed stream accepted (%d of %d)"
+                  % (name, during["accepted"] - before["accepted"], eavesdropper.relayed))
         # After the fade-in (fade_time 2 s shipped) and before the stream's end.
         steady = [x for x in samples if 3.0 <= x[0] <= t_end - 0.5]
         figures["status_samples"] = len(steady)
@@ -178,6 +281,8 @@ def ride(a, name, disturb):
     finally:
         if disturbance is not None:
             disturbance.stop()
+        if eavesdropper is not None:
+            eavesdropper.stop()
         d.close()
 
 
@@ -187,13 +292,14 @@ def main():
     ap.add_argument("--start", type=float, default=10.0, help="seconds into the maneuver")
     ap.add_argument("--flood-hz", type=float, default=10000.0)
     ap.add_argument("--tolerance", type=float, default=0.02)
-    ap.add_argument("--rides", default="undisturbed,disturbed")
+    ap.add_argument("--rides", default="undisturbed,disturbed,authenticated")
     a = ap.parse_args()
     a.base_out = os.path.abspath(a.out)
     os.makedirs(a.base_out, exist_ok=True)
     figures = {}
     for name in a.rides.split(","):
-        figures[name] = ride(a, name, disturb=name.startswith("disturbed"))
+        figures[name] = ride(a, name, disturb=name.startswith("disturbed"),
+                             authenticated=name.startswith("authenticated"))
     base = figures.get("undisturbed")
     for name, f in figures.items():
         if name == "undisturbed" or f is None or base is None:
@@ -207,7 +313,8 @@ def main():
         json.dump({"figures": figures, "failures": check.failures}, out, indent=1)
     print("figures:", json.dumps({n: {k: v for k, v in (f or {}).items()
                                       if k in ("tracking", "e_y_ratio", "foreign_sender",
-                                               "flood_counted", "flood_rate_hz", "sent")}
+                                               "flood_counted", "flood_rate_hz", "sent",
+                                               "bad_counted")}
                                   for n, f in figures.items()}, indent=1))
     if check.failures:
         print("FAILED: %d checks" % len(check.failures))
