@@ -178,6 +178,11 @@ def ride(a, name, disturb, authenticated=False):
         s = d.wait_state({"holding", "fault"}, 30)
         if not check(s.get("state") == "holding", "%s: holding (%s)" % (name, s.get("state"))):
             return None
+        if name == "undisturbed":
+            # Root holds every role, but fault injection is off (the shipped default).
+            r = d.ctl("inject", "--qp-failures", "1")
+            check(not r.get("ok") and "fault injection is off" in r.get("error", ""),
+                  "%s: inject refused with fault injection off: %s" % (name, r.get("error")))
         check(d.ctl("start").get("ok"), "%s: start accepted" % name)
         t_start = time.monotonic()
         send = [os.path.join(a.bindir, "cablecue-send"), "--port", str(a.port)]
