@@ -20,6 +20,11 @@ by cablecue-send as a vehicle simulation would:
    old_sequence, outside_time_window), the ride as fresh and tracked as ever, e_y within
    --tolerance of the undisturbed ride's.
 
+Under CABLECUE_HIL_SANITIZED=1 (tools/run-tests' ASan+UBSan stage) the daemon and the emulator
+run several times slower: the disturbed and authenticated rides only, with the wider TPDO window
+and watchdogs of daemon-test, every check but e_y and overruns (timing and tracking are measured
+in the Release build).
+
 Writes OUT/reference-session-check.json with every figure; exits 1 when a check failed."""
 import argparse
 import collections
@@ -253,7 +258,8 @@ def ride(a, name, disturb, authenticated=False):
         figures["input"] = {k: inputs[k] for k in ("received", "accepted", "rate_limited",
                                                    "stale_events", "rejected", "senders")}
         figures["overruns"] = s["statistics"]["overruns"]
-        check(s["statistics"]["overruns"] == 0, "%s: no overrun" % name)
+        if not a.sanitized:
+            check(s["statistics"]["overruns"] == 0, "%s: no overrun" % name)
         if disturbance is not None:
             sent = disturbance.sent
             figures["sent"] = dict(sent)
@@ -299,6 +305,11 @@ def main():
     ap.add_argument("--tolerance", type=float, default=0.02)
     ap.add_argument("--rides", default="undisturbed,disturbed,authenticated")
     a = ap.parse_args()
+    a.sanitized = os.environ.get("CABLECUE_HIL_SANITIZED", "0") == "1"
+    if a.sanitized:
+        a.rides = ",".join(r for r in a.rides.split(",") if r != "undisturbed")
+        a.window_us, a.missing_pdo_cycles, a.overrun_cycles = 35000, 10, 10
+        print("sanitized build: no undisturbed ride, e_y and overruns in the Release build only")
     a.base_out = os.path.abspath(a.out)
     os.makedirs(a.base_out, exist_ok=True)
     figures = {}
