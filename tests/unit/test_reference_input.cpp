@@ -69,6 +69,13 @@ bool wait_for(Pred pred, std::chrono::milliseconds timeout = 3000ms) {
   return pred();
 }
 
+/// Datagrams whose outcome is counted. `received` is counted first, the outcome after the
+/// checks: waiting on it alone raced with the receiver thread (seen under ASan).
+std::uint64_t handled(const ReferenceInput& input) {
+  const auto c = input.counters();
+  return c.accepted + c.rejected_total() + c.rate_limited + c.refused_sender;
+}
+
 ReferenceInputSettings loopback() {
   ReferenceInputSettings s;
   s.port = 0;
@@ -132,7 +139,7 @@ TEST(ReferenceInput, CountsEachRejectionClassAndKeepsTheLastValidReference) {
   for (const auto* d :
        {&too_short, &magic, &version, &count, &size, &nan, &range, &spacing, &old, &huge})
     tx.send(*d);
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 11; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 11; }));
   const auto c = input->counters();
   EXPECT_EQ(c.rejected_by(DatagramStatus::kTooShort), 1u);
   EXPECT_EQ(c.rejected_by(DatagramStatus::kBadMagic), 1u);
@@ -161,7 +168,7 @@ TEST(ReferenceInput, RefusesSendersOffTheAllowList) {
   auto input = started(s);
   Sender tx(input->port());
   for (std::uint64_t seq = 1; seq <= 5; ++seq) tx.send(datagram(seq));
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 5; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 5; }));
   EXPECT_EQ(input->counters().refused_sender, 5u);
   EXPECT_EQ(input->counters().accepted, 0u);
   EXPECT_EQ(input->latest(platform::monotonic_ns()).columns, 0);
@@ -182,7 +189,7 @@ TEST(ReferenceInput, DropsAndCountsDatagramsAboveTheRateLimit) {
   auto input = started(s);
   Sender tx(input->port());
   for (std::uint64_t seq = 1; seq <= 50; ++seq) tx.send(datagram(seq));
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 50; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 50; }));
   const auto c = input->counters();
   EXPECT_EQ(c.accepted + c.rate_limited, 50u);
   EXPECT_GE(c.accepted, 5u);   // the burst
@@ -291,7 +298,7 @@ TEST(ReferenceInput, ASecondSenderCannotInterleaveWithTheRunsSender) {
     intruder.send(datagram(1000 + seq, 7.0));
     run_sender.send(datagram(1 + seq, 1.0 + 0.01 * static_cast<double>(seq)));
   }
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 41; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 41; }));
   auto c = input->counters();
   EXPECT_EQ(c.accepted, 21u);
   EXPECT_EQ(c.rejected_by(DatagramStatus::kForeignSender), 20u);
@@ -318,7 +325,7 @@ TEST(ReferenceInput, ASecondSenderCannotInterleaveWithTheRunsSender) {
   intruder.send(datagram(2001, 7.0));
   ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 23; }));
   run_sender.send(datagram(100, 1.0));
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 44; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 44; }));
   c = input->counters();
   EXPECT_EQ(c.sessions, 2u);
   EXPECT_EQ(c.rejected_by(DatagramStatus::kForeignSender), 21u);
@@ -413,9 +420,9 @@ TEST(ReferenceInput, AFloodFromOneSenderLeavesAnotherItsOwnRateBudget) {
   Sender real(input->port());
   const std::vector<std::byte> garbage(40, std::byte{0x5a});
   for (int k = 0; k < 200; ++k) flood.send(garbage);
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 200; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 200; }));
   for (std::uint64_t seq = 1; seq <= 5; ++seq) real.send(datagram(seq));
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 205; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 205; }));
   const auto c = input->counters();
   EXPECT_EQ(c.accepted, 5u);  // the real sender's burst, all of it
   EXPECT_GE(c.rate_limited, 190u);
@@ -447,7 +454,7 @@ TEST(ReferenceInput, TheRunsSenderKeepsItsEntryWhenManyPortsFlood) {
     other.send(datagram(10));
   }
   ASSERT_TRUE(wait_for(
-      [&] { return input->counters().received == 1 + 3 * ReferenceSenders::kMaxSenders; }));
+      [&] { return handled(*input) == 1 + 3 * ReferenceSenders::kMaxSenders; }));
   run_sender.send(datagram(1));  // a replay: its sequence is still known
   run_sender.send(datagram(2));
   ASSERT_TRUE(wait_for([&] { return input->counters().accepted == 2; }));
@@ -497,7 +504,7 @@ TEST(ReferenceInput, WithAuthenticationOnlySignedFreshNewDatagramsAreAccepted) {
   ReferenceKey other = test_key();
   other[0] ^= 0xff;
   attacker.send(signed_datagram(51, now, other));  // signed with another key
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 8; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 8; }));
   const auto c = input->counters();
   EXPECT_EQ(c.accepted, 2u);
   EXPECT_EQ(c.rejected_by(DatagramStatus::kUnauthenticated), 1u);
@@ -509,7 +516,7 @@ TEST(ReferenceInput, WithAuthenticationOnlySignedFreshNewDatagramsAreAccepted) {
   Sender restarted(input->port());
   restarted.send(signed_datagram(2, platform::realtime_ns()));
   restarted.send(signed_datagram(3, platform::realtime_ns()));
-  ASSERT_TRUE(wait_for([&] { return input->counters().received == 10; }));
+  ASSERT_TRUE(wait_for([&] { return handled(*input) == 10; }));
   EXPECT_EQ(input->counters().accepted, 3u);
   EXPECT_EQ(input->counters().rejected_by(DatagramStatus::kOldSequence), 3u);
 }
