@@ -223,11 +223,14 @@ def ride(a, name, disturb, authenticated=False):
         err = sender.stderr.read()
         check(sender.returncode == 0, "%s: cablecue-send streamed the maneuver (%s)"
               % (name, err.strip()))
-        during = d.status()["reference"]["input"]
+        # Stop sending first, let the receiver count what is queued, then read the counts.
         if disturbance is not None:
             disturbance.stop()
         if eavesdropper is not None:
             eavesdropper.stop()
+        time.sleep(0.3)
+        during = d.status()["reference"]["input"]
+        if eavesdropper is not None:
             figures["relayed"] = eavesdropper.relayed
             figures["bad_sent"] = dict(eavesdropper.sent)
             figures["bad_counted"] = {}
