@@ -56,6 +56,15 @@ class RecordingHandler final : public CommandHandler {
     std::lock_guard lock(mutex);
     return requests.back();
   }
+  /// The peer of request i, under the lock: the server thread may be pushing the next one.
+  PeerCredentials peer(std::size_t i) {
+    std::lock_guard lock(mutex);
+    return peers.at(i);
+  }
+  PeerCredentials last_peer() {
+    std::lock_guard lock(mutex);
+    return peers.back();
+  }
   std::mutex mutex;
   std::vector<CommandRequest> requests;
   std::vector<PeerCredentials> peers;
@@ -155,8 +164,8 @@ TEST_F(CommandServerTest, AnswersOneJsonLinePerRequest) {
   ASSERT_EQ(handler_.count(), 3u);
   EXPECT_EQ(handler_.requests[2].kind, CommandKind::kSetWeights);
   EXPECT_EQ(handler_.requests[2].weights.values.output(5), 6.0);
-  EXPECT_EQ(handler_.peers[0].uid, geteuid());
-  EXPECT_EQ(handler_.peers[0].pid, getpid());
+  EXPECT_EQ(handler_.peer(0).uid, geteuid());
+  EXPECT_EQ(handler_.peer(0).pid, getpid());
 }
 
 TEST_F(CommandServerTest, KeepsTheConnectionAfterAnInvalidRequestAndHandlesPipelinedLines) {
@@ -274,7 +283,7 @@ TEST_F(CommandServerTest, TheKernelsPeerCredentialsRefuseAUserOffTheAllowList) {
     EXPECT_EQ(ask_as(kNobody, settings_.socket_path),
               R"({"command":"status","cycles":42,"ok":true,"state":"holding"})");
     ASSERT_EQ(handler_.count(), 1u);
-    EXPECT_EQ(handler_.peers[0].uid, kNobody);
+    EXPECT_EQ(handler_.peer(0).uid, kNobody);
   } else {
     // Not root: this process itself is not on the (empty) allow-list.
     EXPECT_EQ(request(R"({"command":"status"})"),
@@ -465,7 +474,7 @@ TEST_F(CommandServerTest, TheKernelsPeerCredentialsCarryTheRolesOfEachUid) {
             R"({"command":"reload","ok":true})");
   ASSERT_EQ(handler_.count(), 1u);
   EXPECT_EQ(handler_.last().kind, CommandKind::kReload);
-  EXPECT_EQ(handler_.peers.back().uid, kEngineer);
+  EXPECT_EQ(handler_.last_peer().uid, kEngineer);
   EXPECT_EQ(
       ask_as(kEngineer, path, R"({"command":"inject","qp_failures":1})"),
       R"j({"command":"inject","error":"inject refused: needs the test_bench role (uid 64002 has observer, engineer)","ok":false})j");
@@ -473,7 +482,7 @@ TEST_F(CommandServerTest, TheKernelsPeerCredentialsCarryTheRolesOfEachUid) {
             R"({"command":"inject","ok":true})");
   ASSERT_EQ(handler_.count(), 2u);
   EXPECT_EQ(handler_.last().kind, CommandKind::kInject);
-  EXPECT_EQ(handler_.peers.back().uid, kTestBench);
+  EXPECT_EQ(handler_.last_peer().uid, kTestBench);
   EXPECT_EQ(server->counters().refused_role, 3u);
 }
 
