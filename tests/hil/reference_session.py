@@ -46,16 +46,12 @@ KEY_ID = 7
 check = Checks()
 
 
-class Disturbance:
-    """The second sender and the flood, each on its own socket and thread."""
+class Senders:
+    """Threads that send until stop()."""
 
-    def __init__(self, port, flood_hz):
-        self.dest = ("127.0.0.1", port)
-        self.flood_hz = flood_hz
+    def __init__(self, *targets):
         self.stop_event = threading.Event()
-        self.sent = {"second_sender": 0, "flood": 0}
-        self.threads = [threading.Thread(target=self._second_sender, daemon=True),
-                        threading.Thread(target=self._flood, daemon=True)]
+        self.threads = [threading.Thread(target=t, daemon=True) for t in targets]
 
     def start(self):
         for t in self.threads:
@@ -65,6 +61,16 @@ class Disturbance:
         self.stop_event.set()
         for t in self.threads:
             t.join(5)
+
+
+class Disturbance(Senders):
+    """The second sender and the flood, each on its own socket and thread."""
+
+    def __init__(self, port, flood_hz):
+        self.dest = ("127.0.0.1", port)
+        self.flood_hz = flood_hz
+        self.sent = {"second_sender": 0, "flood": 0}
+        Senders.__init__(self, self._second_sender, self._flood)
 
     def _second_sender(self):
         # A valid reference far from the maneuver's (2 m/s² sideways, a slow yaw), sequence
@@ -96,7 +102,7 @@ class Disturbance:
         self.elapsed = time.monotonic() - t0
 
 
-class Eavesdropper:
+class Eavesdropper(Senders):
     """Relays the run's sender's datagrams to the daemon from one socket (so the relay is the
     run's sender) and keeps copies; from another socket, every 50 ms, sends one bad datagram of
     each kind in turn: unsigned, a copy with one byte changed, the newest copy again, a copy
@@ -113,16 +119,8 @@ class Eavesdropper:
         self.copies = collections.deque(maxlen=200)  # (time received, bytes)
         self.sent = {k: 0 for k in self.KINDS}
         self.relayed = 0
-        self.stop_event = threading.Event()
-        self.threads = [threading.Thread(target=self._relay, daemon=True),
-                        threading.Thread(target=self._attack, daemon=True)]
-        for t in self.threads:
-            t.start()
-
-    def stop(self):
-        self.stop_event.set()
-        for t in self.threads:
-            t.join(5)
+        Senders.__init__(self, self._relay, self._attack)
+        self.start()
 
     def _relay(self):
         while not self.stop_event.is_set():

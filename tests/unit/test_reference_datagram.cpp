@@ -15,23 +15,13 @@
 #include <string>
 #include <vector>
 
+#include "../support/little_endian_bytes.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {
 namespace {
 
-// Little-endian bytes written field by field, independent of the encoder under test.
-struct Bytes {
-  std::vector<std::byte> b;
-  void u(std::uint64_t v, int n) {
-    for (int i = 0; i < n; ++i) b.push_back(static_cast<std::byte>((v >> (8 * i)) & 0xFF));
-  }
-  void f64(double v) {
-    std::uint64_t bits;
-    std::memcpy(&bits, &v, 8);
-    u(bits, 8);
-  }
-};
+using Bytes = testing::LittleEndianBytes;
 
 std::vector<double> samples(int n) {
   std::vector<double> s;

@@ -12,27 +12,13 @@
 #include <vector>
 
 #include "../support/allocation_counter.hpp"
+#include "../support/little_endian_bytes.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {
 namespace {
 
-// Little-endian bytes written field by field, independent of the encoder under test.
-struct Bytes {
-  std::vector<std::byte> b;
-  void u(std::uint64_t v, int n) {
-    for (int i = 0; i < n; ++i) b.push_back(static_cast<std::byte>((v >> (8 * i)) & 0xFF));
-  }
-  void f64(double v) {
-    std::uint64_t bits;
-    std::memcpy(&bits, &v, 8);
-    u(bits, 8);
-  }
-  void hex(const char* text) {
-    for (std::size_t i = 0; text[i] != '\0'; i += 2)
-      b.push_back(static_cast<std::byte>(std::stoul(std::string(text + i, 2), nullptr, 16)));
-  }
-};
+using Bytes = testing::LittleEndianBytes;
 
 ReferenceKey counting_key() {  // 00 01 02 … 1f
   ReferenceKey key{};
