@@ -119,6 +119,7 @@ class Eavesdropper(Senders):
         self.copies = collections.deque(maxlen=200)  # (time received, bytes)
         self.sent = {k: 0 for k in self.KINDS}
         self.relayed = 0
+        self.armed = threading.Event()  # set once the ride's counts before the attack are read
         Senders.__init__(self, self._relay, self._attack)
         self.start()
 
@@ -135,6 +136,9 @@ class Eavesdropper(Senders):
     def _attack(self):
         u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         k = 0
+        while not self.armed.is_set():
+            if self.stop_event.wait(0.01):
+                return
         while not self.stop_event.wait(0.05):
             if not self.copies:
                 continue
@@ -206,6 +210,8 @@ def ride(a, name, disturb, authenticated=False):
         figures["session_sender"] = owner
         check(owner is not None, "%s: the run's reference is cablecue-send's (%s)" % (name, owner))
         before = s["reference"]["input"]
+        if eavesdropper is not None:
+            eavesdropper.armed.set()
         if disturb:
             disturbance = Disturbance(a.port, a.flood_hz)
             disturbance.start()
