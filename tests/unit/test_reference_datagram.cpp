@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "../support/little_endian_bytes.hpp"
+#include "../support/reference_test_samples.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {
@@ -24,11 +25,7 @@ namespace {
 using Bytes = testing::LittleEndianBytes;
 
 std::vector<double> samples(int n) {
-  std::vector<double> s;
-  for (int k = 0; k < n; ++k)
-    for (double v : {0.01 * k, -0.02 * k, -9.81 + 0.001 * k, 0.001 * k, -0.002 * k, 0.003 * k})
-      s.push_back(v);
-  return s;
+  return testing::distinct_samples(n);
 }
 
 std::vector<std::byte> hand_built(std::uint32_t magic, std::uint16_t version, std::uint16_t n,

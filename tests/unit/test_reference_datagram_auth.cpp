@@ -13,6 +13,7 @@
 
 #include "../support/allocation_counter.hpp"
 #include "../support/little_endian_bytes.hpp"
+#include "../support/reference_test_samples.hpp"
 #include "cablecue/daemon/reference_datagram.hpp"
 
 namespace cablecue::daemon {
@@ -36,11 +37,7 @@ ReferenceAuthentication auth_on(std::uint32_t key_id = 7, double window_s = 1.0)
 }
 
 std::vector<double> samples(int n) {
-  std::vector<double> s;
-  for (int k = 0; k < n; ++k)
-    for (double v : {0.01 * k, -0.02 * k, -9.81 + 0.001 * k, 0.001 * k, -0.002 * k, 0.003 * k})
-      s.push_back(v);
-  return s;
+  return testing::distinct_samples(n);
 }
 
 constexpr std::int64_t kSent = 1'700'000'000'123'456'789;  // 2023-11-14, ns since the epoch
