@@ -35,6 +35,9 @@ failures = check.failures
 figures = {}
 SLACK_N = 100  # N: a cable below this is slack
 SETTLE_S = 6.0  # s after the end state before the rest check
+# ms a drive's heartbeat may come late and still count: three heartbeats after two lost came at
+# most 5.7 ms late from cablecue-sim in 22 loss-5 rides with both cores busy (2026-12-21).
+JITTER_MS = 25
 
 
 
@@ -114,6 +117,22 @@ def operator_command(*args):
     return run
 
 
+def heartbeats_outlast_lost(lost):
+    """The premise of a ride through `lost` heartbeats lost in a row: the daemon's consumer time
+    outlasts lost + 1 producer periods with room for the drives' jitter. A consumer time of
+    exactly three periods (the sessions' former 300 ms) made loss-5 fail one ride in five: the
+    third heartbeat came 2 … 5 ms late and the drive was declared lost."""
+    def premise(d):
+        can = getattr(d, "can", None) or {}
+        consumer = can.get("heartbeat_consumer_ms")
+        producer = can.get("heartbeat_producer_ms")
+        ok = consumer is not None and producer is not None and \
+            consumer >= (lost + 1) * producer + JITTER_MS
+        return check(ok, "premise: heartbeat_consumer_ms %s >= %d x heartbeat_producer_ms %s + %d"
+                     % (consumer, lost + 1, producer, JITTER_MS))
+    return premise
+
+
 def ip_link(iface, updown):
     return subprocess.run(["ip", "link", "set", iface, updown], capture_output=True,
                           text=True).returncode == 0
@@ -172,7 +191,8 @@ def scenarios(a):
         # in a row (a TPDO may miss missing_pdo_fault_count − 1 = 2 windows, a heartbeat two
         # periods). Unbounded 5 % loss trips them by chance (three in a row: 1.25e-4 a frame,
         # over 6 s about 0.2 of the rides), which is loss-20's case, not this one's.
-        "loss-5": dict(inject=inject_sim("loss 0.05 max-run 2"), fault=None, clear="clear"),
+        "loss-5": dict(inject=inject_sim("loss 0.05 max-run 2"), fault=None, clear="clear",
+                       premise=heartbeats_outlast_lost(2)),
         # Either of the drive-link faults, whichever a drive misses first.
         # Whichever sees it first: a drive's TPDOs or heartbeat missed, or (in UML, whose late
         # answers add to the loss) the estimate's consistency with too few fresh cables.
@@ -339,6 +359,8 @@ def run(a, sc, d):
             "fallbacks": s1["controller"]["fallbacks"] - s0["controller"]["fallbacks"],
             "overruns": s1["statistics"]["overruns"] - s0["statistics"]["overruns"]}
         print("       below the threshold: %s" % figures["below_threshold"])
+    if sc.get("premise"):
+        sc["premise"](d)
     s0 = d.status()
     t_inject = sim_time(d)
     cycle0 = s0["cycle"]
