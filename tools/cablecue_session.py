@@ -18,12 +18,13 @@ import yaml
 
 
 class Session:
-    def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=300,
+    def __init__(self, bindir, out, config_dir, iface=None, window_us=20000, heartbeat_ms=None,
                  rpdo_timeout_ms=250, port=47811, fade_time=None, overrun_cycles=None,
                  estimator_overrides=None, allow_fault_injection=False,
                  missing_pdo_fault_count=None, sdo_timeout_ms=None, can_overrides=None,
                  reference_overrides=None):
-        """`can_overrides` {key: value} go into the can section as given (e.g. can.identity),
+        """`heartbeat_ms` None: the shipped can.heartbeat_consumer_ms.
+        `can_overrides` {key: value} go into the can section as given (e.g. can.identity),
         `reference_overrides` into daemon.reference (e.g. session_sender)."""
         self.bindir = os.path.abspath(bindir)
         self.out = os.path.abspath(out)
@@ -36,10 +37,16 @@ class Session:
         self.sim = None
         self.daemon = None
         os.makedirs(self.out, exist_ok=True)
-        can = {"backend": "socketcan", "interface": iface} if iface else \
-            {"backend": "unix_link", "unix_link_path": self.link}
-        can.update(tpdo_window_us=window_us, heartbeat_consumer_ms=heartbeat_ms,
-                   drive_rpdo_timeout_ms=rpdo_timeout_ms)
+        # The shipped can section, with only the link and the test's watchdogs overridden: the
+        # session's drives are supervised as the shipped configuration supervises them, and
+        # `self.can` says with what (e.g. heartbeat_consumer_ms, heartbeat_producer_ms).
+        with open(os.path.join(self.config_dir, "can.yaml")) as f:
+            can = yaml.safe_load(f)["can"]
+        can.update({"backend": "socketcan", "interface": iface} if iface else
+                   {"backend": "unix_link", "unix_link_path": self.link})
+        can.update(tpdo_window_us=window_us, drive_rpdo_timeout_ms=rpdo_timeout_ms)
+        if heartbeat_ms is not None:
+            can["heartbeat_consumer_ms"] = heartbeat_ms
         if missing_pdo_fault_count is not None:
             can["missing_pdo_fault_count"] = missing_pdo_fault_count
         if sdo_timeout_ms is not None:
@@ -59,6 +66,7 @@ class Session:
         daemon["state_directory"] = os.path.join(self.out, "state")
         daemon["command"] = {"socket_path": self.sock,
                              "allow_fault_injection": bool(allow_fault_injection)}
+        self.can = can
         self._write_yaml("can.yaml", {"can": can})
         self._write_yaml("daemon.yaml", {"daemon": daemon})
         # A copy of the controller file, so that a test may edit it and reload.

@@ -17,7 +17,8 @@ def main():
     ap.add_argument("--maneuver", required=True)
     ap.add_argument("--iface", default=os.environ.get("CAN_IFACE"))
     ap.add_argument("--window-us", type=int, default=20000)
-    ap.add_argument("--heartbeat-ms", type=int, default=300)
+    ap.add_argument("--heartbeat-ms", type=int,
+                    help="can.heartbeat_consumer_ms (default: the shipped config/can.yaml)")
     ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
     ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles (UML)")
     a = ap.parse_args()

@@ -21,7 +21,8 @@ def add_hil_arguments(ap):
     ap.add_argument("--iface-from-env", action="store_true",
                     help="the interface run-on-vcan created ($CAN_IFACE)")
     ap.add_argument("--window-us", type=int, default=20000)
-    ap.add_argument("--heartbeat-ms", type=int, default=300)
+    ap.add_argument("--heartbeat-ms", type=int,
+                    help="can.heartbeat_consumer_ms (default: the shipped config/can.yaml)")
     ap.add_argument("--rpdo-timeout-ms", type=int, default=250)
     ap.add_argument("--overrun-cycles", type=int, help="daemon.safety.overrun_cycles")
     ap.add_argument("--missing-pdo-cycles", type=int, help="can.missing_pdo_fault_count")

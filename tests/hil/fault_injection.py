@@ -123,9 +123,8 @@ def heartbeats_outlast_lost(lost):
     exactly three periods (the sessions' former 300 ms) made loss-5 fail one ride in five: the
     third heartbeat came 2 … 5 ms late and the drive was declared lost."""
     def premise(d):
-        can = getattr(d, "can", None) or {}
-        consumer = can.get("heartbeat_consumer_ms")
-        producer = can.get("heartbeat_producer_ms")
+        consumer = d.can.get("heartbeat_consumer_ms")
+        producer = d.can.get("heartbeat_producer_ms")
         ok = consumer is not None and producer is not None and \
             consumer >= (lost + 1) * producer + JITTER_MS
         return check(ok, "premise: heartbeat_consumer_ms %s >= %d x heartbeat_producer_ms %s + %d"
@@ -390,7 +389,7 @@ def run(a, sc, d):
             check(rc == -signal.SIGKILL, "killed (%s)" % rc)
             figures["reaction"] = "drives' own master-heartbeat watchdog: quick stop"
         # The drives' own state from now on (the daemon is gone): not operation enabled.
-        time.sleep(a.heartbeat_ms / 1000.0 + SETTLE_S)
+        time.sleep(d.can["heartbeat_consumer_ms"] / 1000.0 + SETTLE_S)
         return (t_inject, sim_time(d), True)
 
     deadline = time.monotonic() + a.react_timeout
