@@ -95,6 +95,8 @@ cablecue_add_test(test_washout unit SOURCES test_washout.cpp ../support/allocati
   LIBS cablecue_replay cablecue_plant)
 cablecue_add_test(test_controlled_stop unit
   SOURCES test_controlled_stop.cpp ../support/allocation_counter.cpp LIBS cablecue_control)
+cablecue_add_test(test_vestibular_model unit
+  SOURCES test_vestibular_model.cpp ../support/allocation_counter.cpp LIBS cablecue_control)
 cablecue_add_test(test_prediction unit SOURCES test_prediction.cpp ../support/allocation_counter.cpp
   LIBS cablecue_replay)
 add_test(NAME test_sweep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_sweep.sh ${CMAKE_BINARY_DIR})
