@@ -9,11 +9,15 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
+#include <vector>
 
 #include "cablecue/config/configuration.hpp"
+#include "cablecue/control/tracking_error.hpp"
+#include "cablecue/control/vestibular_model.hpp"
+#include "cablecue/daemon/telemetry.hpp"
 #include "cablecue/formats/reference_csv.hpp"
 #include "qp_dump.hpp"
-#include "cablecue/daemon/telemetry.hpp"
 #include "replay.hpp"
 
 namespace cablecue::tools {
@@ -73,12 +77,14 @@ std::string refusal(const ReplayOptions& o) {
 }
 
 // One set of column names: the per-step log names each quantity as the daemon's telemetry does
-// (only controller_status is its own: a status name where the telemetry has a code), and every
-// row has a value for every column.
+// (only controller_status is its own: a status name where the telemetry has a code; and the
+// perceived_* columns, which the daemon does not compute), and every row has a value for every
+// column.
 TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
   ReplayOptions o;
   o.horizon = 10;
-  o.log_csv = fs::temp_directory_path() / ("cablecue-replay-log-" + std::to_string(getpid()) + ".csv");
+  o.log_csv =
+      fs::temp_directory_path() / ("cablecue-replay-log-" + std::to_string(getpid()) + ".csv");
   replay_step(o);
   std::ifstream in(o.log_csv);
   ASSERT_TRUE(in);
@@ -90,7 +96,7 @@ TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
   for (std::string c; std::getline(hs, c, ',');) columns.push_back(c);
   const std::vector<std::string>& telemetry = daemon::telemetry_field_names();
   for (const std::string& c : columns)
-    if (c != "controller_status")
+    if (c != "controller_status" && c.rfind("perceived_", 0) != 0)
       EXPECT_NE(std::find(telemetry.begin(), telemetry.end(), c), telemetry.end())
           << c << " is not a telemetry column";
   int rows = 0;
@@ -101,6 +107,81 @@ TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
   }
   EXPECT_GT(rows, 10);
   fs::remove(o.log_csv);
+}
+
+/// The log's rows as numbers by column name (controller_status left out).
+std::map<std::string, std::vector<double>> read_log(const fs::path& file) {
+  std::ifstream in(file);
+  EXPECT_TRUE(in) << file;
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  std::stringstream hs(line);
+  for (std::string c; std::getline(hs, c, ',');) names.push_back(c);
+  std::map<std::string, std::vector<double>> columns;
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    std::size_t i = 0;
+    for (std::string v; std::getline(ls, v, ','); ++i)
+      if (names.at(i) != "controller_status") columns[names[i]].push_back(std::stod(v));
+  }
+  return columns;
+}
+
+// The perceived columns are the logged y and reference through the vestibular model (from
+// rest, one state each), and pe_f, pe_omega, pe_y are eq. (10)'s measure on them; the output
+// columns themselves are what e_f, e_omega, e_y measure.
+TEST(Replay, PerceivedErrorIsTheTrackingMeasureOnThePerceivedOutputs) {
+  const config::Configuration cfg = default_configuration();
+  for (const char* controller : {"mpc", "washout"}) {
+    SCOPED_TRACE(controller);
+    ReplayOptions o;
+    o.controller = controller;
+    o.horizon = 20;
+    o.log_csv = fs::temp_directory_path() /
+                ("cablecue-replay-perceived-" + std::to_string(getpid()) + ".csv");
+    const nlohmann::json summary = replay_step(o);
+    auto log = read_log(o.log_csv);
+    fs::remove(o.log_csv);
+    const char* axes[] = {"f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z"};
+    const std::size_t rows = log["cycle"].size();
+    ASSERT_GT(rows, 10u);
+    const control::VestibularModel model(control::PerceptionParameters{},
+                                         cfg.controller.sample_time);
+    const control::VestibularState rest = model.rest_state(rest_output(cfg.machine.gravity));
+    control::VestibularState sy = rest, sr = rest;
+    control::TrackingErrorAccumulator measured, perceived_logged;
+    Vector6 wy;
+    for (int i = 0; i < kNy; ++i) wy(i) = summary["e_y_weight"][i].get<double>();
+    double worst = 0.0;
+    for (std::size_t k = 0; k < rows; ++k) {
+      Output y, ref, py_logged, pr_logged;
+      for (int i = 0; i < kNy; ++i) {
+        y(i) = log[std::string("y_") + axes[i]][k];
+        ref(i) = log[std::string("ref_") + axes[i]][k];
+        py_logged(i) = log[std::string("perceived_y_") + axes[i]][k];
+        pr_logged(i) = log[std::string("perceived_ref_") + axes[i]][k];
+      }
+      const Output py = model.step(sy, y), pr = model.step(sr, ref);
+      worst = std::max(
+          {worst, (py - py_logged).cwiseAbs().maxCoeff(), (pr - pr_logged).cwiseAbs().maxCoeff()});
+      measured.add(y, ref, wy);
+      perceived_logged.add(py_logged, pr_logged, wy);
+    }
+    // The log prints 6 significant digits: |f| ≈ 10 m/s² rounds by ≈ 5e-5, and the models'
+    // impulse responses sum to O(1) in absolute value, so 1e-3 bounds the recomputation.
+    EXPECT_LT(worst, 1e-3);
+    const control::TrackingErrors e = measured.result(), pe = perceived_logged.result();
+    const nlohmann::json& rms = summary["rms"];
+    EXPECT_NEAR(rms["e_f"].get<double>(), e.e_f, 1e-4 * e.e_f);
+    EXPECT_NEAR(rms["pe_f"].get<double>(), pe.e_f, 1e-3 * pe.e_f + 1e-6);
+    EXPECT_NEAR(rms["pe_omega"].get<double>(), pe.e_omega, 1e-3 * pe.e_omega + 1e-6);
+    EXPECT_NEAR(rms["pe_y"].get<double>(), pe.e_y, 1e-3 * pe.e_y + 1e-6);
+    // A step in specific force is a sustained cue the otolith passes at K = 0.4 and less above
+    // its corner: the perceived error is the smaller one, and not zero.
+    EXPECT_GT(rms["pe_f"].get<double>(), 0.0);
+    EXPECT_LT(rms["pe_f"].get<double>(), rms["e_f"].get<double>());
+  }
 }
 
 TEST(Replay, IdealPlantSummaryHasTheContractFormAndNoViolations) {

@@ -10,6 +10,7 @@
 #include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/control/rti_controller.hpp"
 #include "cablecue/control/tracking_error.hpp"
+#include "cablecue/control/vestibular_model.hpp"
 #include "cablecue/control/washout.hpp"
 #include "cablecue/model/force_distribution.hpp"
 #include "cablecue/model/quaternion.hpp"
@@ -42,6 +43,15 @@ nlohmann::json rms_json(const control::TrackingErrors& t) {
   return {{"e_f", t.e_f}, {"e_omega", t.e_omega}, {"e_y", t.e_y}};
 }
 
+/// `rms`: eq. (10) on y, and the same measure on the perceived outputs as pe_f, pe_omega, pe_y.
+nlohmann::json rms_json(const control::TrackingErrors& t, const control::TrackingErrors& p) {
+  nlohmann::json j = rms_json(t);
+  j["pe_f"] = p.e_f;
+  j["pe_omega"] = p.e_omega;
+  j["pe_y"] = p.e_y;
+  return j;
+}
+
 /// Everything measured in one run, per step.
 struct RunRecord {
   std::vector<double> preparation_ms, feedback_ms;
@@ -51,6 +61,9 @@ struct RunRecord {
   int violations_force = 0, violations_workspace = 0, violations_velocity = 0;
   control::TrackingErrorAccumulator tracking;  ///< y against the reference
   control::TrackingErrorAccumulator still;  ///< a platform that never moves, against the reference
+  /// The perceived y against the perceived reference: each through its own state of one
+  /// vestibular model, both starting at rest.
+  control::TrackingErrorAccumulator perceived;
 };
 
 }  // namespace
@@ -179,6 +192,19 @@ bool run_replay(const config::Configuration& configuration,
   Vector3 peak_position = Vector3::Zero(), peak_attitude = Vector3::Zero();
   Vector3 peak_velocity = Vector3::Zero(), peak_rate = Vector3::Zero();
   std::unique_ptr<std::ofstream> log;
+  // Perceived error (docs/evaluation.md): Telban & Cardullo's canals and otoliths at the sample
+  // time; platform and reference start in the equilibrium of the rest output.
+  std::unique_ptr<control::VestibularModel> vestibular;
+  try {
+    vestibular = std::make_unique<control::VestibularModel>(control::PerceptionParameters{}, T);
+  } catch (const std::exception& e) {
+    error = e.what();
+    return false;
+  }
+  const control::VestibularState vestibular_rest =
+      vestibular->rest_state(rest_output(machine.gravity));
+  control::VestibularState perceived_platform = vestibular_rest;
+  control::VestibularState perceived_reference = vestibular_rest;
 
   for (int rep = 0; rep < std::max(1, options.repeat); ++rep) {
     const bool first = rep == 0;
@@ -286,6 +312,10 @@ bool run_replay(const config::Configuration& configuration,
         const Output y = output(model, x, u_applied);
         rec.tracking.add(y, grid.col(k), wy);
         rec.still.add(rest_output(machine.gravity), grid.col(k), wy);
+        const Output y_ref = grid.col(k);
+        const Output py = vestibular->step(perceived_platform, y);
+        const Output pr = vestibular->step(perceived_reference, y_ref);
+        rec.perceived.add(py, pr, wy);
         rec.iterations[static_cast<std::size_t>(k)] = fb.qp_iterations;
         if (!washout_model) {
           switch (fb.qp_status) {
@@ -330,8 +360,11 @@ bool run_replay(const config::Configuration& configuration,
           for (int i = 0; i < kNu; ++i) *log << ',' << u_applied(i);
           std::snprintf(buf, sizeof buf, ",%s,%d,%.1f", status_text, fb.qp_iterations, prep * 1e3);
           *log << buf;
-          std::snprintf(buf, sizeof buf, ",%.1f\n", fbt * 1e3);
+          std::snprintf(buf, sizeof buf, ",%.1f", fbt * 1e3);
           *log << buf;
+          for (int i = 0; i < kNy; ++i) *log << ',' << pr(i);
+          for (int i = 0; i < kNy; ++i) *log << ',' << py(i);
+          *log << '\n';
         }
         if (!washout_model && !options.dump_dir.empty() &&
             k % std::max(1, options.dump_every) == 0) {
@@ -375,7 +408,7 @@ bool run_replay(const config::Configuration& configuration,
       {"repeat", std::max(1, options.repeat)},
       {"sqp_iterations", use_washout ? 0 : options.sqp_iterations},
       {"e_y_weight", vec(wy)},
-      {"rms", rms_json(rec.tracking.result())},
+      {"rms", rms_json(rec.tracking.result(), rec.perceived.result())},
       {"still_platform_rms", rms_json(rec.still.result())},
       {"timing_ms",
        {{"preparation", stats(best_prep)}, {"feedback", stats(best_fb)}, {"total", stats(total)}}},
