@@ -36,7 +36,12 @@ def table(name, columns):
             v = r[c]
             assert v != "" and math.isfinite(float(v)), f"{name}: {c} = {v!r}"
     return rows
-tr = table("tracking.csv", ["N", "strategy", "e_f", "e_omega", "e_y", "violations"])
+tr = table("tracking.csv", ["N", "strategy", "e_f", "e_omega", "e_y", "violations",
+                            "pe_f", "pe_omega", "pe_y"])
+# The perceived errors are carried through from the replays' summaries.
+assert all(float(r["pe_y"]) > 0 for r in tr)
+pr = table("per_run.csv", ["maneuver", "controller", "e_y", "pe_f", "pe_omega", "pe_y"])
+assert all(float(r["pe_y"]) > 0 for r in pr)
 assert sorted((int(r["N"]), r["strategy"]) for r in tr) == sorted(
     (n, s) for n in (10, 40) for s in ("constant", "oracle", "predict")), tr
 assert all(int(r["violations"]) == 0 for r in tr)
@@ -53,7 +58,8 @@ bd = table("bound.csv", ["N", "cap", "bound_ms", "measured_max_total_ms"])
 assert all(float(r["bound_ms"]) > 0 and float(r["measured_max_total_ms"]) > 0 for r in bd), bd
 wo = table("washout.csv", ["e_y_washout", "e_y_mpc_N40_constant", "violations_washout",
                            "e_y_mpc_N40_constant_variance_rule_weight",
-                           "violations_mpc_variance_rule_weight"])
+                           "violations_mpc_variance_rule_weight", "pe_y_washout",
+                           "pe_y_mpc_N40_constant"])
 # The variance rule: omega weight = pooled variance of f over that of omega, from the file alone.
 rows = [[float(x) for x in l.split(",")[1:7]]
         for name in (os.path.join(os.environ["SRC"], "data", "maneuvers", "step.csv"),
