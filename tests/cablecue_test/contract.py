@@ -32,6 +32,9 @@ REPLAY_SUMMARY = {
     "violations": {"cable_force": INTEGER, "workspace": INTEGER, "velocity": INTEGER},
 }
 
+# Keys a replay summary may have (summaries of older replays do not): checked when present.
+REPLAY_OPTIONAL_NUMBERS = ["rms.pe_f", "rms.pe_omega", "rms.pe_y"]
+
 QPBENCH_SUMMARY = {
     "qps": INTEGER, "failed": INTEGER,
     "iterations": {"mean": NUMBER, "max": INTEGER},
@@ -106,7 +109,7 @@ def _check_order(doc, low, high, errors):
 
 def check_replay(doc):
     """cablecue-replay --json: required keys and types, counts and times not negative,
-    min <= max, mean <= max."""
+    min <= max, mean <= max; the perceived errors rms.pe_* finite and not negative if present."""
     errors = []
     _check_keys(doc, REPLAY_SUMMARY, "", errors)
     if errors and not isinstance(doc, dict):
@@ -116,8 +119,13 @@ def check_replay(doc):
              ["violations." + k for k in REPLAY_SUMMARY["violations"]]
     times = ["timing_ms.%s.%s" % (p, s) for p in REPLAY_SUMMARY["timing_ms"]
              for s in ("mean", "p99", "max")]
+    for key in REPLAY_OPTIONAL_NUMBERS:
+        v = _get(doc, key)
+        if v is not None and not is_number(v):
+            errors.append("%s: expected a finite number, got %r" % (key, v))
     _check_not_negative(doc, counts + times + ["rms.e_f", "rms.e_omega", "rms.e_y",
-                                               "qp_iterations.mean"], errors)
+                                               "qp_iterations.mean"] + REPLAY_OPTIONAL_NUMBERS,
+                        errors)
     _check_order(doc, "cable_force_N.min", "cable_force_N.max", errors)
     _check_order(doc, "qp_iterations.mean", "qp_iterations.max", errors)
     for phase in REPLAY_SUMMARY["timing_ms"]:

@@ -87,6 +87,15 @@ class ContractTest(unittest.TestCase):
         doc["violations"]["workspace"] = -1
         self.rejects(contract.check_replay(doc), "violations.workspace", "negative")
 
+    def test_replay_perceived_errors_optional_but_checked(self):
+        doc = replay_summary()
+        doc["rms"].update({"pe_f": 0.05, "pe_omega": 0.01, "pe_y": 0.15})
+        self.assertEqual(contract.check_replay(doc), [])
+        for value, word in ((-0.1, "negative"), (float("nan"), "finite"), ("0.1", "finite")):
+            with self.subTest(value=value):
+                doc["rms"]["pe_omega"] = value
+                self.rejects(contract.check_replay(doc), "rms.pe_omega", word)
+
     def test_replay_min_above_max(self):
         doc = replay_summary()
         doc["cable_force_N"]["min"] = 8000.0
