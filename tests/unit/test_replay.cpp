@@ -76,6 +76,14 @@ std::string refusal(const ReplayOptions& o) {
   return error;
 }
 
+/// The comma-separated fields of one line of the per-step log.
+std::vector<std::string> split_fields(const std::string& line) {
+  std::vector<std::string> fields;
+  std::stringstream ls(line);
+  for (std::string f; std::getline(ls, f, ',');) fields.push_back(f);
+  return fields;
+}
+
 // One set of column names: the per-step log names each quantity as the daemon's telemetry does
 // (only controller_status is its own: a status name where the telemetry has a code; and the
 // perceived_* columns, which the daemon does not compute), and every row has a value for every
@@ -91,9 +99,7 @@ TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
   std::string header;
   std::getline(in, header);
   EXPECT_EQ(header, kReplayLogHeader);
-  std::vector<std::string> columns;
-  std::stringstream hs(header);
-  for (std::string c; std::getline(hs, c, ',');) columns.push_back(c);
+  const std::vector<std::string> columns = split_fields(header);
   const std::vector<std::string>& telemetry = daemon::telemetry_field_names();
   for (const std::string& c : columns)
     if (c != "controller_status" && c.rfind("perceived_", 0) != 0)
@@ -115,15 +121,12 @@ std::map<std::string, std::vector<double>> read_log(const fs::path& file) {
   EXPECT_TRUE(in) << file;
   std::string line;
   std::getline(in, line);
-  std::vector<std::string> names;
-  std::stringstream hs(line);
-  for (std::string c; std::getline(hs, c, ',');) names.push_back(c);
+  const std::vector<std::string> names = split_fields(line);
   std::map<std::string, std::vector<double>> columns;
   while (std::getline(in, line)) {
-    std::stringstream ls(line);
-    std::size_t i = 0;
-    for (std::string v; std::getline(ls, v, ','); ++i)
-      if (names.at(i) != "controller_status") columns[names[i]].push_back(std::stod(v));
+    const std::vector<std::string> values = split_fields(line);
+    for (std::size_t i = 0; i < values.size(); ++i)
+      if (names.at(i) != "controller_status") columns[names[i]].push_back(std::stod(values[i]));
   }
   return columns;
 }
