@@ -310,9 +310,9 @@ bool run_replay(const config::Configuration& configuration,
 
       if (first) {
         const Output y = output(model, x, u_applied);
-        rec.tracking.add(y, grid.col(k), wy);
-        rec.still.add(rest_output(machine.gravity), grid.col(k), wy);
         const Output y_ref = grid.col(k);
+        rec.tracking.add(y, y_ref, wy);
+        rec.still.add(rest_output(machine.gravity), y_ref, wy);
         const Output py = vestibular->step(perceived_platform, y);
         const Output pr = vestibular->step(perceived_reference, y_ref);
         rec.perceived.add(py, pr, wy);
