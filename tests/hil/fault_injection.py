@@ -120,8 +120,8 @@ def operator_command(*args):
 def heartbeats_outlast_lost(lost):
     """The premise of a ride through `lost` heartbeats lost in a row: the daemon's consumer time
     outlasts lost + 1 producer periods with room for the drives' jitter. A consumer time of
-    exactly three periods (the sessions' former 300 ms) made loss-5 fail one ride in five: the
-    third heartbeat came 2 … 5 ms late and the drive was declared lost."""
+    exactly three periods (the sessions' former 300 ms) made loss-5 fail one ride in six with
+    both cores busy: the third heartbeat came 2 … 5 ms late and the drive was declared lost."""
     def premise(d):
         consumer = d.can.get("heartbeat_consumer_ms")
         producer = d.can.get("heartbeat_producer_ms")
