@@ -125,14 +125,15 @@ TEST_P(RandomQpTest, MatchesDenseInteriorPoint) {
 INSTANTIATE_TEST_SUITE_P(Sizes, RandomQpTest,
                          ::testing::Values(RandomCase{1, {2}, {1}}, RandomCase{3, {2}, {1}},
                                            RandomCase{10, {4}, {2}}, RandomCase{15, {6}, {3}},
-                                           RandomCase{8, {13}, {8}},
+                                           RandomCase{8, {13}, {8}}, RandomCase{6, {28}, {8}},
                                            RandomCase{6, {3, 5, 4, 2, 6, 3, 4}, {2, 1, 3, 2, 4, 1}},
                                            RandomCase{25, {5}, {5}}),
                          case_name);
 
 TEST(QpSolver, WithoutBoundsEqualsOneRiccatiSolve) {
   std::mt19937 rng(7);
-  for (const auto& [nx, nu] : {std::pair{4, 2}, std::pair{13, 8}, std::pair{7, 9}}) {
+  for (const auto& [nx, nu] :
+       {std::pair{4, 2}, std::pair{13, 8}, std::pair{7, 9}, std::pair{qp::kPerceptionNx, 8}}) {
     testing::RandomQpOptions o;
     o.horizon = 12;
     o.nx = {nx};
@@ -140,7 +141,7 @@ TEST(QpSolver, WithoutBoundsEqualsOneRiccatiSolve) {
     o.bounds = false;
     const qp::OcpQp qp = testing::make_random_qp(o, rng);
     qp::OcpQpSolver solver(qp.dims());
-    EXPECT_EQ(solver.uses_fixed_size_kernels(), nx == 13 && nu == 8);
+    EXPECT_EQ(solver.uses_fixed_size_kernels(), (nx == 13 || nx == qp::kPerceptionNx) && nu == 8);
     qp::OcpQpSolution sol(qp.dims());
     ASSERT_EQ(solver.solve(qp, sol), qp::QpStatus::kSolved);
     EXPECT_EQ(sol.iterations, 1);  // one Newton step from any start is the LQ solution

@@ -34,15 +34,16 @@ TEST(QpSolverNoMalloc, EigenAllocatesNothingInSolve) {
   struct Size {
     std::vector<int> nx, nu;
   };
-  for (const Size& size :
-       {Size{{13}, {8}}, Size{{4}, {2}}, Size{{3, 5, 2, 4, 3, 2}, {2, 1, 3, 2, 1}}}) {
+  for (const Size& size : {Size{{13}, {8}}, Size{{qp::kPerceptionNx}, {8}}, Size{{4}, {2}},
+                           Size{{3, 5, 2, 4, 3, 2}, {2, 1, 3, 2, 1}}}) {
     testing::RandomQpOptions o;
     o.horizon = static_cast<int>(size.nx.size() == 1 ? 12 : size.nx.size() - 1);
     o.nx = size.nx;
     o.nu = size.nu;
     qp::OcpQp qp = testing::make_random_qp(o, rng);
     qp::OcpQpSolver solver(qp.dims());
-    EXPECT_EQ(solver.uses_fixed_size_kernels(), size.nx[0] == 13);
+    EXPECT_EQ(solver.uses_fixed_size_kernels(),
+              size.nx[0] == 13 || size.nx[0] == qp::kPerceptionNx);
     qp::OcpQpSolution sol(qp.dims());
     EXPECT_EQ(solve_without_malloc(solver, qp, sol), qp::QpStatus::kSolved);
     qp::QpSettings capped;

@@ -12,6 +12,8 @@ namespace cablecue::qp {
 namespace detail {
 // Defined in qp_solver_fixed.cpp and qp_solver_dynamic.cpp.
 std::unique_ptr<OcpQpSolver::Engine> make_fixed_engine(const OcpQpDims& d, const QpSettings& s);
+std::unique_ptr<OcpQpSolver::Engine> make_perception_engine(const OcpQpDims& d,
+                                                            const QpSettings& s);
 std::unique_ptr<OcpQpSolver::Engine> make_dynamic_engine(const OcpQpDims& d, const QpSettings& s);
 }  // namespace detail
 
@@ -76,10 +78,11 @@ void OcpQpSolver::check_settings(const QpSettings& s) {
 
 namespace {
 
-bool is_cable_robot_size(const OcpQpDims& d) {
+/// Every stage has nx states and kNu inputs (none at N).
+bool is_uniform_size(const OcpQpDims& d, int nx) {
   for (int k = 0; k <= d.horizon; ++k) {
     const auto ks = static_cast<std::size_t>(k);
-    if (d.nx[ks] != kNx || d.nu[ks] != (k < d.horizon ? kNu : 0)) return false;
+    if (d.nx[ks] != nx || d.nu[ks] != (k < d.horizon ? kNu : 0)) return false;
   }
   return true;
 }
@@ -90,8 +93,13 @@ OcpQpSolver::OcpQpSolver(const OcpQpDims& dims, const QpSettings& settings) {
   if (const std::string why = dims.validate(); !why.empty())
     throw std::invalid_argument("OcpQpSolver: " + why);
   check_settings(settings);
-  engine_ = is_cable_robot_size(dims) ? detail::make_fixed_engine(dims, settings)
-                                      : detail::make_dynamic_engine(dims, settings);
+  if (is_uniform_size(dims, kNx)) {
+    engine_ = detail::make_fixed_engine(dims, settings);
+  } else if (is_uniform_size(dims, kPerceptionNx)) {
+    engine_ = detail::make_perception_engine(dims, settings);
+  } else {
+    engine_ = detail::make_dynamic_engine(dims, settings);
+  }
 }
 
 OcpQpSolver::~OcpQpSolver() = default;

@@ -6,8 +6,9 @@
 ///
 /// Model/data split as in HPIPM: the solver is built once for the dimensions (all memory is
 /// allocated there) and `solve()` allocates nothing, throws nothing and prints nothing. When
-/// every stage has nx = 13 and nu = 8 (the cable robot), kernels of compile-time size are used;
-/// any other sizes take the generic path.
+/// every stage has nx = 13 and nu = 8 (the cable robot), or nx = kPerceptionNx = 28 and nu = 8
+/// (the cable robot with the vestibular models of the perceived objective), kernels of
+/// compile-time size are used; any other sizes take the generic path.
 ///
 /// Whatever the status, the solution holds finite numbers: non-finite data give
 /// kNumericalFailure with the initial point; a failing iteration keeps the last finite iterate.
@@ -21,6 +22,10 @@
 #include "cablecue/qp/qp_settings.hpp"
 
 namespace cablecue::qp {
+
+/// States of the perceived objective's QP: the cable robot's 13 and the vestibular models' 15
+/// (control/vestibular_model.hpp, kVestibularStates); the second compile-time size.
+inline constexpr int kPerceptionNx = 28;
 
 /// Outcome of one solve.
 enum class QpStatus {
@@ -82,7 +87,7 @@ class OcpQpSolver {
   /// Replaces the settings (checked like at construction; throws std::invalid_argument).
   void set_settings(const QpSettings& settings);
 
-  /// True when the compile-time (13, 8) kernels are in use.
+  /// True when compile-time kernels ((13, 8) or (kPerceptionNx, 8)) are in use.
   bool uses_fixed_size_kernels() const;
 
   /// Floating-point operations of one IPM iteration as implemented (factorization, two
