@@ -52,3 +52,20 @@ controller:
     infeasibility_min_multiplier: 1.0e6
     tol_infeasibility: 1.0e-6
     tol_infeasibility_gap: 1.0e-6
+
+  # What the stage cost tracks (docs/controller.md, "Perceived objective"): physical (the
+  # paper's y against ŷ) or perceived (what the rider perceives of y against what they would
+  # perceive of ŷ, through the vestibular models below, which then are part of the MPC's state).
+  objective: physical
+  perception:
+    weight: [1, 1, 1, 100, 100, 100]  # diag W_p on the perceived (f, ω)
+    physical_weight: 0.1              # the physical term's weight, as a fraction of W_y
+    state_weight: 1.0e-6              # regularisation of the vestibular states
+    # Vestibular models per axis [x, y, z] of the head frame (Telban & Cardullo 2005), s.
+    canal_tau_l: [5.73, 5.73, 5.73]
+    canal_tau_s: [0.005, 0.005, 0.005]
+    canal_tau_a: [80.0, 80.0, 80.0]
+    otolith_gain: [0.4, 0.4, 0.4]
+    otolith_tau_a: [13.2, 13.2, 13.2]
+    otolith_tau_l: [5.33, 5.33, 5.33]
+    otolith_tau_s: [0.66, 0.66, 0.66]

@@ -8,6 +8,34 @@
 
 namespace cablecue::config {
 
+namespace {
+
+/// One list [x, y, z] per parameter into the per-axis structs (every time constant and the gain
+/// finite and > 0, as PerceptionParameters::validate() requires).
+template <class Axis>
+void read_axes(MapReader& r, const char* key, std::array<Axis, 3>& axes, double Axis::*field) {
+  Vector3 v(axes[0].*field, axes[1].*field, axes[2].*field);
+  if (r.optional(key, v, RealRange::positive())) {
+    for (std::size_t i = 0; i < 3; ++i) axes[i].*field = v(static_cast<Eigen::Index>(i));
+  }
+}
+
+void read_perception(MapReader r, control::PerceptionSettings& p) {
+  r.optional("weight", p.weight, RealRange::non_negative());
+  r.optional("physical_weight", p.physical_weight, RealRange::non_negative());
+  r.optional("state_weight", p.state_weight, RealRange::positive());
+  control::PerceptionParameters& m = p.parameters;
+  read_axes(r, "canal_tau_l", m.canal, &control::CanalParameters::tau_l);
+  read_axes(r, "canal_tau_s", m.canal, &control::CanalParameters::tau_s);
+  read_axes(r, "canal_tau_a", m.canal, &control::CanalParameters::tau_a);
+  read_axes(r, "otolith_gain", m.otolith, &control::OtolithParameters::gain);
+  read_axes(r, "otolith_tau_a", m.otolith, &control::OtolithParameters::tau_a);
+  read_axes(r, "otolith_tau_l", m.otolith, &control::OtolithParameters::tau_l);
+  read_axes(r, "otolith_tau_s", m.otolith, &control::OtolithParameters::tau_s);
+}
+
+}  // namespace
+
 void read_controller_section(MapReader& r, control::ControllerSettings& s) {
   r.optional("sample_time", s.sample_time, RealRange::closed(0.001, 1.0));
   r.optional("horizon", s.horizon, IntRange{2, 1000});
@@ -31,6 +59,8 @@ void read_controller_section(MapReader& r, control::ControllerSettings& s) {
   r.optional("uniform_input_reference_kN", s.uniform_input_reference_kN, RealRange::positive());
   r.optional("neutral_position", s.neutral_position);
   r.optional("prediction", s.prediction, OneOf{control::kPredictorNames});
+  r.optional("objective", s.objective, kObjectiveNames);
+  read_perception(r.map("perception", Presence::kOptional), s.perception);
 
   MapReader q = r.map("qp", Presence::kOptional);
   qp::QpSettings& qp = s.qp;

@@ -95,6 +95,9 @@ cablecue_add_test(test_washout unit SOURCES test_washout.cpp ../support/allocati
   LIBS cablecue_replay cablecue_plant)
 cablecue_add_test(test_controlled_stop unit
   SOURCES test_controlled_stop.cpp ../support/allocation_counter.cpp LIBS cablecue_control)
+cablecue_add_test(test_perceived_objective unit
+  SOURCES test_perceived_objective.cpp ../support/allocation_counter.cpp
+  LIBS cablecue_control cablecue_plant)
 cablecue_add_test(test_vestibular_model unit
   SOURCES test_vestibular_model.cpp ../support/allocation_counter.cpp LIBS cablecue_control)
 cablecue_add_test(test_prediction unit SOURCES test_prediction.cpp ../support/allocation_counter.cpp

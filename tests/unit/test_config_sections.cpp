@@ -168,6 +168,35 @@ TEST_F(SectionTest, EstimatorSettingOutOfRange) {
                                     "estimator.force_max (20000), got 30000");
 }
 
+TEST_F(SectionTest, PerceivedObjectiveAndVestibularParametersAreRead) {
+  const auto r = load_with("controller.yaml",
+                           "controller:\n  objective: perceived\n  perception:\n"
+                           "    physical_weight: 0.25\n    canal_tau_l: [5.0, 6.0, 7.0]\n"
+                           "    otolith_gain: [0.5, 0.4, 0.3]\n");
+  ASSERT_TRUE(r.ok()) << r.error_text();
+  const control::ControllerSettings& c = r.value().controller;
+  EXPECT_EQ(c.objective, control::Objective::kPerceived);
+  EXPECT_EQ(c.perception.physical_weight, 0.25);
+  EXPECT_EQ(c.perception.parameters.canal[1].tau_l, 6.0);
+  EXPECT_EQ(c.perception.parameters.canal[2].tau_s, 0.005);  // not given: the default
+  EXPECT_EQ(c.perception.parameters.otolith[2].gain, 0.3);
+  EXPECT_EQ(load_configuration(source_tree_config_path()).value().controller.objective,
+            control::Objective::kPhysical);  // the shipped objective: the paper's
+
+  const auto name = load_with("controller.yaml", "controller:\n  objective: perceptual\n");
+  EXPECT_EQ(only_error(name), at("controller.yaml") +
+                                  ":2:14: controller.objective: expected one of physical, "
+                                  "perceived, got perceptual");
+  const auto tau = load_with("controller.yaml",
+                             "controller:\n  perception:\n    otolith_tau_s: [0.66, 0, 0.66]\n");
+  EXPECT_EQ(only_error(tau), at("controller.yaml") +
+                                 ":3:27: controller.perception.otolith_tau_s[1]: expected a real "
+                                 "number > 0, got 0");
+  const auto key = load_with("controller.yaml", "controller:\n  perception:\n    tau_l: 5\n");
+  EXPECT_NE(only_error(key).find("controller.perception.tau_l: unknown key"), std::string::npos)
+      << only_error(key);
+}
+
 TEST_F(SectionTest, EstimatorRunsOncePerCycle) {
   const auto r = load_with("estimator.yaml", "estimator:\n  sample_time: 0.01\n");
   EXPECT_EQ(only_error(r), at("estimator.yaml") +

@@ -13,6 +13,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kNewtonsPerKilonewton = 1000.0;
+static_assert(kNx + kVestibularStates == qp::kPerceptionNx,
+              "the perceived objective's QP has the solver's second compile-time size");
 
 void require(bool condition, const std::string& what) {
   if (!condition) throw std::invalid_argument("RtiController: " + what);
@@ -26,10 +28,14 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
       model_(machine),
       n_(settings.horizon),
       weights_(settings.weights),
+      perceived_(settings.objective == Objective::kPerceived),
+      vestibular_(settings.perception.parameters, settings.sample_time),
+      vs_(vestibular_.discrete_system()),
       qp_([&] {
         require(settings.horizon >= 2 && settings.horizon <= 1000, "horizon must be in [2, 1000]");
         const int nbx = 3 + (settings.rotational_workspace ? 3 : 0) + 6;
-        qp::OcpQpDims dims = qp::OcpQpDims::uniform(settings.horizon, kNx, kNu, nbx, kNu, nbx);
+        const int nx = kNx + (settings.objective == Objective::kPerceived ? kVestibularStates : 0);
+        qp::OcpQpDims dims = qp::OcpQpDims::uniform(settings.horizon, nx, kNu, nbx, kNu, nbx);
         dims.nbx[0] = 0;  // x0 is fixed by the initial-value embedding
         return dims;
       }()),
@@ -43,6 +49,27 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
   require(s.velocity_max > 0.0 && s.angular_velocity_max_deg_s > 0.0, "velocity bounds > 0");
   require(s.terminal_velocity_max >= 0.0 && s.terminal_angular_velocity_max >= 0.0,
           "terminal bounds >= 0");
+  const PerceptionSettings& ps = s.perception;
+  require(ps.weight.allFinite() && (ps.weight.array() >= 0.0).all(),
+          "perception.weight must be finite and >= 0");
+  require(std::isfinite(ps.physical_weight) && ps.physical_weight >= 0.0,
+          "perception.physical_weight must be finite and >= 0");
+  require(std::isfinite(ps.state_weight) && ps.state_weight > 0.0,
+          "perception.state_weight must be finite and > 0");
+  perceived_hessian_ = vs_.c.transpose() * ps.weight.asDiagonal() * vs_.c;
+  // Terminal cost: the perceived error a vestibular-state deviation δw at N still causes after
+  // the horizon when it decays freely, Σ_j ‖C_v A_vʲ δw‖²_Wp = δwᵀ P δw with
+  // P = A_vᵀ P A_v + C_vᵀ W_p C_v (by doubling: P ← P + Aᵀ P A, A ← A², from P = C_vᵀW_pC_v).
+  {
+    Eigen::Matrix<double, kVestibularStates, kVestibularStates> p = perceived_hessian_, a = vs_.a;
+    for (int i = 0; i < 64 && a.cwiseAbs().maxCoeff() > 1e-12; ++i) {
+      p += a.transpose() * p * a;
+      a = a * a;
+    }
+    perceived_terminal_hessian_ = p;
+  }
+  perceived_hessian_.diagonal().array() += ps.state_weight;
+  perceived_terminal_hessian_.diagonal().array() += ps.state_weight;
 
   x_ref_ = neutral_state(s.neutral_position);
   u_min_kN_.setConstant(s.cable_force_min_kN);
@@ -98,6 +125,8 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
   dydu_.resize(static_cast<std::size_t>(n_));
   reference_.resize(kNy, n_ + 1);
   reference_.colwise() = rest_output(model_);
+  w_.assign(static_cast<std::size_t>(n_) + 1, VestibularVector::Zero());
+  w_bar_.assign(static_cast<std::size_t>(n_) + 1, VestibularVector::Zero());
   initialize(x_ref_);
 }
 
@@ -105,6 +134,16 @@ void RtiController::initialize(const State& x) {
   for (auto& xk : x_) xk = x;
   for (auto& uk : u_) uk = u_ref_kN_;
   shift_pending_ = false;
+  // The rider and the reference start at rest (the models are linear: only their difference
+  // enters the perceived error).
+  const Output y_rest = rest_output(model_);
+  w_platform_ = flatten(vestibular_.rest_state(y_rest));
+  w_reference_ = w_platform_;
+  w_platform_previous_ = w_platform_;
+  w_reference_previous_ = w_platform_;
+  perceived_output_ = vs_.c * w_platform_;
+  perceived_reference_ = perceived_output_;
+  for (auto& wk : w_) wk = w_platform_;
 }
 
 bool RtiController::set_reference(const Eigen::Ref<const ReferenceHorizon>& reference) {
@@ -170,47 +209,101 @@ void RtiController::prepare() {
     const Input u_newton = kNewtonsPerKilonewton * u_[k];
     rk4_step(model_, x_[k], u_newton, t, x_next, a, b);
     qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
-    st.A = a;
-    st.B = kNewtonsPerKilonewton * b;
-    st.b = x_next - x_[k + 1];
     output_jacobian(model_, x_[k], u_newton, y_[k], dydx_[k], dydu_[k]);
     dydu_[k] *= kNewtonsPerKilonewton;
+    if (!perceived_) {
+      st.A = a;
+      st.B = kNewtonsPerKilonewton * b;
+      st.b = x_next - x_[k + 1];
+      continue;
+    }
+    // [x; w]: the models are linear, so w is rolled forward over the trajectory's outputs
+    // from the rider's state and its defect is zero.
+    constexpr int nw = kVestibularStates;
+    if (k == 0) w_[0] = w_platform_;
+    w_[k + 1] = vs_.a * w_[k] + vs_.b * y_[k];
+    st.A.topLeftCorner<kNx, kNx>() = a;
+    st.A.topRightCorner<kNx, nw>().setZero();
+    st.A.bottomLeftCorner<nw, kNx>() = vs_.b * dydx_[k];
+    st.A.bottomRightCorner<nw, nw>() = vs_.a;
+    st.B.topRows<kNx>() = kNewtonsPerKilonewton * b;
+    st.B.bottomRows<nw>() = vs_.b * dydu_[k];
+    st.b.head<kNx>() = x_next - x_[k + 1];
+    st.b.tail<nw>().setZero();
   }
   build_cost_hessian();
   build_bounds();
 }
 
+Output RtiController::physical_output_weight() const {
+  return perceived_ ? Output(settings_.perception.physical_weight * weights_.output)
+                    : weights_.output;
+}
+
 void RtiController::build_cost_hessian() {
   const double w = 2.0 / n_;  // ½ H of (1/N) Σ ‖·‖² is (2/N) JᵀWJ
-  const auto wy = weights_.output.asDiagonal();
+  const Output wy_diag = physical_output_weight();
+  const auto wy = wy_diag.asDiagonal();
+  constexpr int nw = kVestibularStates;
   for (int k = 0; k < n_; ++k) {
     qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     const OutputStateMatrix wc = wy * dydx_[k];
     const OutputInputMatrix wd = wy * dydu_[k];
     StateMatrix q = dydx_[k].transpose() * wc;
     q.diagonal() += weights_.state;
-    st.Q = w * q;
-    st.S = w * (dydu_[k].transpose() * wc);
     Eigen::Matrix<double, kNu, kNu> r = dydu_[k].transpose() * wd;
     r.diagonal() += weights_.input;
     st.R = w * r;
+    if (!perceived_) {
+      st.Q = w * q;
+      st.S = w * (dydu_[k].transpose() * wc);
+      continue;
+    }
+    // The perceived output C_v w_k has no feed-through: it adds only to the w block.
+    st.Q.topLeftCorner<kNx, kNx>() = w * q;
+    st.Q.topRightCorner<kNx, nw>().setZero();
+    st.Q.bottomLeftCorner<nw, kNx>().setZero();
+    st.Q.bottomRightCorner<nw, nw>() = w * perceived_hessian_;
+    st.S.leftCols<kNx>() = w * (dydu_[k].transpose() * wc);
+    st.S.rightCols<nw>().setZero();
   }
   qp::OcpQpStage& last = qp_.stages[static_cast<std::size_t>(n_)];
   last.Q.setZero();
-  last.Q.diagonal() = 2.0 * weights_.terminal_state;
+  last.Q.diagonal().head<kNx>() = 2.0 * weights_.terminal_state;
+  // The perceived output at N is the last one the inputs reach (through y_{N−1}).
+  if (perceived_) last.Q.bottomRightCorner<nw, nw>() = w * perceived_terminal_hessian_;
   hessian_stale_ = false;
 }
 
 void RtiController::build_cost_gradient() {
   const double w = 2.0 / n_;
+  const Output wy = physical_output_weight();
+  constexpr int nw = kVestibularStates;
+  if (perceived_) propagate_reference_perception();
   for (int k = 0; k < n_; ++k) {
     qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
-    const Output e = weights_.output.cwiseProduct(y_[k] - reference_.col(k));
-    st.q = w * (dydx_[k].transpose() * e + weights_.state.cwiseProduct(x_[k] - x_ref_));
+    const Output e = wy.cwiseProduct(y_[k] - reference_.col(k));
+    st.q.head<kNx>() = w * (dydx_[k].transpose() * e + weights_.state.cwiseProduct(x_[k] - x_ref_));
     st.r = w * (dydu_[k].transpose() * e + weights_.input.cwiseProduct(u_[k] - u_ref_kN_));
+    if (perceived_) st.q.tail<nw>() = w * (perceived_hessian_ * (w_[k] - w_bar_[k]));
   }
-  qp_.stages[static_cast<std::size_t>(n_)].q =
-      2.0 * weights_.terminal_state.cwiseProduct(x_[n_] - x_ref_);
+  qp::OcpQpStage& last = qp_.stages[static_cast<std::size_t>(n_)];
+  last.q.head<kNx>() = 2.0 * weights_.terminal_state.cwiseProduct(x_[n_] - x_ref_);
+  if (perceived_) last.q.tail<nw>() = w * (perceived_terminal_hessian_ * (w_[n_] - w_bar_[n_]));
+}
+
+void RtiController::propagate_reference_perception() {
+  w_bar_[0] = w_reference_;
+  for (int k = 0; k < n_; ++k) w_bar_[k + 1] = vs_.a * w_bar_[k] + vs_.b * reference_.col(k);
+}
+
+void RtiController::advance_perception(const Output& y_platform) {
+  w_platform_previous_ = w_platform_;
+  w_reference_previous_ = w_reference_;
+  perceived_output_ = vs_.c * w_platform_;
+  perceived_reference_ = vs_.c * w_reference_;
+  w_platform_ = vs_.a * w_platform_ + vs_.b * y_platform;
+  w_reference_ = vs_.a * w_reference_ + vs_.b * reference_.col(0);
 }
 
 void RtiController::build_bounds() {
@@ -236,6 +329,10 @@ void RtiController::normalize_quaternions() {
 }
 
 FeedbackResult RtiController::iterate(const State& x0) {
+  // The same sample again: the vestibular states go back to where this sample's feedback found
+  // them.
+  w_platform_ = w_platform_previous_;
+  w_reference_ = w_reference_previous_;
   normalize_quaternions();
   shift_pending_ = false;
   prepare();
@@ -249,11 +346,13 @@ FeedbackResult RtiController::feedback(const State& x0) {
     result.qp_status = qp::QpStatus::kInvalidInput;
     result.used_fallback = true;
     result.u0 = kNewtonsPerKilonewton * u_[0].cwiseMax(u_min_kN_).cwiseMin(u_max_kN_);
+    advance_perception(y_[0]);  // no measured output: the linearisation's
     return result;
   }
   if (hessian_stale_) build_cost_hessian();
   build_cost_gradient();
-  qp_.x0 = x0 - x_[0];
+  qp_.x0.head<kNx>() = x0 - x_[0];
+  if (perceived_) qp_.x0.tail<kVestibularStates>() = w_platform_ - w_[0];
   result.qp_status = solver_.solve(qp_, solution_);
   result.qp_iterations = solution_.iterations;
   const bool usable = (result.qp_status == qp::QpStatus::kSolved ||
@@ -271,6 +370,7 @@ FeedbackResult RtiController::feedback(const State& x0) {
     result.used_fallback = true;
   }
   result.u0 = kNewtonsPerKilonewton * u_[0].cwiseMax(u_min_kN_).cwiseMin(u_max_kN_);
+  advance_perception(output(model_, x0, result.u0));
   return result;
 }
 

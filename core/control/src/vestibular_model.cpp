@@ -103,7 +103,34 @@ VestibularModel::VestibularModel(const PerceptionParameters& parameters, double 
     otolith_c_[i] = otolith_state_space(parameters.otolith[i]);
     otolith_d_[i] = discretise_zoh(otolith_c_[i], sample_time);
     otolith_rest_[i] = -otolith_c_[i].a.partialPivLu().solve(otolith_c_[i].b);
+    if (canal_d_[i].d != 0.0 || otolith_d_[i].d != 0.0)
+      throw std::logic_error("vestibular model: a channel has feed-through");
+    const int ic = 3 * static_cast<int>(i), io = 9 + 2 * static_cast<int>(i);
+    system_.a.block<3, 3>(ic, ic) = canal_d_[i].a;
+    system_.b.block<3, 1>(ic, 3 + static_cast<int>(i)) = canal_d_[i].b;
+    system_.c.block<1, 3>(3 + static_cast<int>(i), ic) = canal_d_[i].c;
+    system_.a.block<2, 2>(io, io) = otolith_d_[i].a;
+    system_.b.block<2, 1>(io, static_cast<int>(i)) = otolith_d_[i].b;
+    system_.c.block<1, 2>(static_cast<int>(i), io) = otolith_d_[i].c;
   }
+}
+
+VestibularVector flatten(const VestibularState& state) noexcept {
+  VestibularVector w;
+  for (int i = 0; i < 3; ++i) {
+    w.segment<3>(3 * i) = state.canal.col(i);
+    w.segment<2>(9 + 2 * i) = state.otolith.col(i);
+  }
+  return w;
+}
+
+VestibularState unflatten(const VestibularVector& w) noexcept {
+  VestibularState state;
+  for (int i = 0; i < 3; ++i) {
+    state.canal.col(i) = w.segment<3>(3 * i);
+    state.otolith.col(i) = w.segment<2>(9 + 2 * i);
+  }
+  return state;
 }
 
 VestibularState VestibularModel::rest_state(const Output& y) const noexcept {

@@ -3,7 +3,9 @@
 /// Section `controller` → ControllerSettings (core/controller_settings.hpp), with `qp:` →
 /// QpSettings. Every key is optional and defaults to the struct's value (paper Table 2,
 /// docs/controller.md). Weights are lists of the diagonal entries. `prediction` is one of
-/// cablecue::control::kPredictorNames (core/reference_prediction.hpp).
+/// cablecue::control::kPredictorNames (core/reference_prediction.hpp). `perception:` holds the
+/// perceived objective's weights and the vestibular models' parameters, one list [x, y, z] of
+/// the head frame per parameter (`canal_tau_l`, …, `otolith_tau_s`).
 
 #include <array>
 #include <string_view>
@@ -20,6 +22,12 @@ namespace cablecue::config {
 inline constexpr std::array<EnumName<control::InputReferenceMode>, 2> kInputReferenceNames{{
     {control::InputReferenceMode::kStaticEquilibrium, "static_equilibrium"},
     {control::InputReferenceMode::kUniform, "uniform"},
+}};
+
+/// Names of `controller.objective`.
+inline constexpr std::array<EnumName<control::Objective>, 2> kObjectiveNames{{
+    {control::Objective::kPhysical, "physical"},
+    {control::Objective::kPerceived, "perceived"},
 }};
 
 /// Limit of the prediction time horizon · sample_time, s.

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "cablecue/control/cost_weights.hpp"
+#include "cablecue/control/vestibular_model.hpp"
 #include "cablecue/model/types.hpp"
 #include "cablecue/qp/qp_settings.hpp"
 
@@ -16,6 +17,26 @@ enum class InputReferenceMode {
   kStaticEquilibrium,  ///< static force distribution at the neutral pose nearest to the uniform
                        ///< value
   kUniform,            ///< the paper's û = uniform value on every cable
+};
+
+/// What the stage cost tracks (docs/controller.md, "Perceived objective").
+enum class Objective {
+  kPhysical,   ///< the paper's OCP: the physical output y against the reference ŷ
+  kPerceived,  ///< the perceived output (vestibular models in the MPC's state) against the
+               ///< reference's perceived output, plus a fraction of the physical term
+};
+
+/// The perceived objective (config key `controller.perception`). The vestibular models run in
+/// either objective: with `physical` they only monitor (telemetry's perceived signals).
+struct PerceptionSettings {
+  PerceptionParameters parameters;  ///< canals and otoliths per axis (Telban & Cardullo 2005)
+  /// W_p: diagonal weight on the perceived error (f̂, ω̂), the perceived twin of W_y.
+  Vector6 weight = (Vector6() << 1, 1, 1, 100, 100, 100).finished();
+  /// The physical term's weight as a fraction of W_y (0: perception only).
+  double physical_weight = 0.1;
+  /// Weight on the vestibular states' deviation from the reference's: regularises the states
+  /// the perceived output does not see (the Riccati factor needs them positive definite).
+  double state_weight = 1e-6;
 };
 
 struct ControllerSettings {
@@ -48,6 +69,9 @@ struct ControllerSettings {
   Vector3 neutral_position{0.0, 0.0, 2.5};  ///< x̂ position, m
 
   std::string prediction = "constant";  ///< reference prediction strategy
+
+  Objective objective = Objective::kPhysical;
+  PerceptionSettings perception;
 
   qp::QpSettings qp;
 };

@@ -12,6 +12,13 @@
 /// equilibrium), both switchable in `ControllerSettings`. Forces are in kN inside the QP and in N
 /// outside.
 ///
+/// With `Objective::kPerceived` (docs/controller.md, "Perceived objective") the QP's state is
+/// [x; w]: w (kVestibularStates) are the states of the vestibular models driven by the predicted
+/// output, w_{k+1} = A_v w_k + B_v y(x_k, u_k), and the stage cost tracks the perceived output
+/// C_v w_k against the reference's, C_v w̄_k, where w̄ runs the same models over ŷ_0 … ŷ_N; w_0 is
+/// the rider's state, advanced each feedback with the output of the measured state and the
+/// applied input. The bounds, the RTI split and the iteration cap are the physical objective's.
+///
 /// All memory is sized in the constructor; prepare(), feedback(), set_reference() and
 /// set_weights() allocate nothing and throw nothing.
 
@@ -20,6 +27,7 @@
 #include "cablecue/control/controller_settings.hpp"
 #include "cablecue/control/cost_weights.hpp"
 #include "cablecue/control/reference_prediction.hpp"
+#include "cablecue/control/vestibular_model.hpp"
 #include "cablecue/model/machine.hpp"
 #include "cablecue/model/robot_model.hpp"
 #include "cablecue/qp/ocp_qp.hpp"
@@ -76,6 +84,14 @@ class RtiController {
   /// iteration is from the converged NMPC; the real-time path does not call it.
   FeedbackResult iterate(const State& x0);
 
+  /// Perceived output of the platform and of the reference at the sample of the last
+  /// feedback() (the vestibular models run in either objective).
+  const Output& perceived_output() const { return perceived_output_; }
+  const Output& perceived_reference() const { return perceived_reference_; }
+  /// The rider's vestibular state (the platform's) and the reference's, for the next feedback().
+  const VestibularVector& vestibular_state() const { return w_platform_; }
+  const VestibularVector& reference_vestibular_state() const { return w_reference_; }
+
   /// Input reference û (N) and neutral state x̂ the cost tracks.
   Input input_reference() const { return 1000.0 * u_ref_kN_; }
   const State& state_reference() const { return x_ref_; }
@@ -92,9 +108,15 @@ class RtiController {
  private:
   /// The feedback's update adds to the quaternions; back onto the unit sphere before linearising.
   void normalize_quaternions();
+  /// W_y, or its fraction `perception.physical_weight` with the perceived objective.
+  Output physical_output_weight() const;
   void build_cost_hessian();
   void build_cost_gradient();
   void build_bounds();
+  /// The reference's vestibular states w̄_0 … w̄_N over ŷ (from w_reference_).
+  void propagate_reference_perception();
+  /// After feedback: the perceived outputs of this sample, both vestibular states one sample on.
+  void advance_perception(const Output& y_platform);
   bool set_references(const Vector3& position, InputReferenceMode mode, double uniform_kN);
 
   MachineParameters machine_;
@@ -119,6 +141,20 @@ class RtiController {
   std::vector<OutputStateMatrix> dydx_;
   std::vector<OutputInputMatrix> dydu_;
   ReferenceHorizon reference_;
+
+  // Vestibular models (both objectives) and, with the perceived objective, their QP states.
+  bool perceived_;
+  VestibularModel vestibular_;
+  VestibularSystem vs_;
+  Eigen::Matrix<double, kVestibularStates, kVestibularStates>
+      perceived_hessian_;  ///< C_vᵀW_pC_v + εI
+  /// The perceived error after the horizon of a deviation at N (discrete Lyapunov) + εI.
+  Eigen::Matrix<double, kVestibularStates, kVestibularStates> perceived_terminal_hessian_;
+  VestibularVector w_platform_, w_reference_;
+  VestibularVector w_platform_previous_, w_reference_previous_;  ///< before the last feedback
+  Output perceived_output_, perceived_reference_;
+  std::vector<VestibularVector> w_;      ///< linearisation point w_0 … w_N
+  std::vector<VestibularVector> w_bar_;  ///< the reference's w̄_0 … w̄_N
 
   qp::OcpQp qp_;
   qp::OcpQpSolver solver_;

@@ -85,6 +85,26 @@ struct VestibularState {
   Eigen::Matrix<double, 2, 3> otolith = Eigen::Matrix<double, 2, 3>::Zero();
 };
 
+/// The models' state as one vector, for an optimal control problem that carries it: the canal
+/// states of axes x, y, z (3 each), then the otolith states of x, y, z (2 each).
+inline constexpr int kVestibularStates = 15;
+using VestibularVector = Eigen::Matrix<double, kVestibularStates, 1>;
+
+/// The discretised models of the three axes as one block-diagonal system on the flat state:
+/// w_{k+1} = a w_k + b y_k, ŷ_k = c w_k (both organs are strictly proper: no feed-through).
+struct VestibularSystem {
+  Eigen::Matrix<double, kVestibularStates, kVestibularStates> a =
+      Eigen::Matrix<double, kVestibularStates, kVestibularStates>::Zero();
+  Eigen::Matrix<double, kVestibularStates, kNy> b =
+      Eigen::Matrix<double, kVestibularStates, kNy>::Zero();
+  Eigen::Matrix<double, kNy, kVestibularStates> c =
+      Eigen::Matrix<double, kNy, kVestibularStates>::Zero();
+};
+
+/// The state in the flat layout of `VestibularVector`, and back.
+VestibularVector flatten(const VestibularState& state) noexcept;
+VestibularState unflatten(const VestibularVector& w) noexcept;
+
 /// Canals and otoliths of three axes, discretised once for a sample time.
 class VestibularModel {
  public:
@@ -108,6 +128,9 @@ class VestibularModel {
   /// the next instant with y held over the sample (zero-order hold).
   Output step(VestibularState& state, const Output& y) const noexcept;
 
+  /// The discretised models as one system on the flat state (stepping it equals step()).
+  const VestibularSystem& discrete_system() const noexcept { return system_; }
+
  private:
   PerceptionParameters parameters_;
   double sample_time_;
@@ -115,6 +138,7 @@ class VestibularModel {
   std::array<OtolithChannel, 3> otolith_c_, otolith_d_;
   std::array<Eigen::Vector3d, 3> canal_rest_;    ///< −A⁻¹B: the equilibrium per unit input
   std::array<Eigen::Vector2d, 3> otolith_rest_;  ///< −A⁻¹B
+  VestibularSystem system_;
 };
 
 }  // namespace cablecue::control
