@@ -228,6 +228,32 @@ TEST(Replay, OracleBeatsConstantOnTheStep) {
   EXPECT_LT(e[1], e[0]);
 }
 
+// The slalom's alternating cues lie where the canals and otoliths are least like unity: the
+// perceived objective trades physical for perceived error there (measured 0.876 of the physical
+// objective's pe_y, docs/evaluation.md), within the same limits.
+TEST(Replay, ThePerceivedObjectiveLowersThePerceivedErrorOnTheSlalom) {
+  const config::Configuration cfg = default_configuration();
+  const ReferenceSignal ref = read(kSource / "data" / "maneuvers" / "car_slalom.csv");
+  double pe[2], e[2];
+  int i = 0;
+  for (const char* objective : {"physical", "perceived"}) {
+    SCOPED_TRACE(objective);
+    ReplayOptions o;
+    o.strategy = "predict";
+    o.objective = objective;
+    nlohmann::json summary;
+    std::string error;
+    ASSERT_TRUE(run_replay(cfg, ref, o, summary, error)) << error;
+    EXPECT_EQ(summary["objective"], objective);
+    for (const char* v : {"cable_force", "workspace", "velocity"})
+      EXPECT_EQ(summary["violations"][v].get<int>(), 0) << v;
+    pe[i] = summary["rms"]["pe_y"].get<double>();
+    e[i++] = summary["rms"]["e_y"].get<double>();
+  }
+  EXPECT_LT(pe[1], 0.95 * pe[0]) << "perceived " << pe[1] << ", physical " << pe[0];
+  EXPECT_NE(e[1], e[0]);
+}
+
 TEST(Replay, OutputWeightChangesTheCostButNotTheMeasureOfE_y) {
   const Vector6 configured = default_configuration().controller.weights.output;
   nlohmann::json s[2];

@@ -37,6 +37,10 @@ int main(int argc, char** argv) {
   app.add_option("--strategy", options.strategy,
                  "Reference prediction: " + strategies + " (default: from the config)")
       ->check(CLI::IsMember(control::predictor_names()));
+  app.add_option("--objective", options.objective,
+                 "With --controller mpc: what the cost tracks, physical or perceived (default: "
+                 "controller.objective from the config)")
+      ->check(CLI::IsMember({"physical", "perceived"}));
   app.add_option("--controller", options.controller,
                  "Controller: mpc (the RTI MPC) or washout (the classical washout baseline)")
       ->check(CLI::IsMember({"mpc", "washout"}));

@@ -105,6 +105,14 @@ bool run_replay(const config::Configuration& configuration,
   const bool use_washout = options.controller == "washout";
   if (options.horizon != 0) settings.horizon = options.horizon;
   if (!options.strategy.empty()) settings.prediction = options.strategy;
+  if (!options.objective.empty()) {
+    if (use_washout) {
+      error = "--objective: applies to --controller mpc only";
+      return false;
+    }
+    settings.objective = options.objective == "perceived" ? control::Objective::kPerceived
+                                                          : control::Objective::kPhysical;
+  }
   if (options.qp_max_iterations >= 0) settings.qp.max_iterations = options.qp_max_iterations;
   if (options.sqp_iterations < 1 || options.sqp_iterations > 100 ||
       (use_washout && options.sqp_iterations != 1)) {
@@ -196,7 +204,7 @@ bool run_replay(const config::Configuration& configuration,
   // time; platform and reference start in the equilibrium of the rest output.
   std::unique_ptr<control::VestibularModel> vestibular;
   try {
-    vestibular = std::make_unique<control::VestibularModel>(control::PerceptionParameters{}, T);
+    vestibular = std::make_unique<control::VestibularModel>(settings.perception.parameters, T);
   } catch (const std::exception& e) {
     error = e.what();
     return false;
@@ -402,6 +410,9 @@ bool run_replay(const config::Configuration& configuration,
       {"reference", reference.source},
       {"controller", options.controller},
       {"strategy", use_washout ? std::string("none") : settings.prediction},
+      {"objective", use_washout                                            ? std::string("none")
+                    : settings.objective == control::Objective::kPerceived ? "perceived"
+                                                                           : "physical"},
       {"horizon", n},
       {"plant", options.plant},
       {"steps", steps},

@@ -39,6 +39,7 @@ inline constexpr const char* kReplayLogHeader =
 struct ReplayOptions {
   std::string controller = "mpc";  ///< mpc | washout
   std::string strategy;            ///< empty: the configured prediction (mpc only)
+  std::string objective;           ///< empty: the configured controller.objective (mpc only)
   int horizon = 0;                 ///< 0: the configured horizon (mpc only)
   int qp_max_iterations = -1;      ///< QP iteration cap, -1: the configured one (mpc only)
   /// W_y of the MPC's cost (mpc only), empty: the configured one. e_y is weighted with the
