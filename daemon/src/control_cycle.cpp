@@ -280,6 +280,10 @@ void ControlCycle::record(const estimator::StateEstimate& estimate) noexcept {
   r.qp_status = fb.qp_status;
   r.qp_iterations = fb.qp_iterations;
   r.qp_fallback = fb.used_fallback;
+  const bool mpc_ran = mode_ != ControlMode::kControlledStop && mpc_.feedback_valid();
+  r.perceived_reference =
+      mpc_ran ? parts_.controller.perceived_reference() : Output(Output::Zero());
+  r.perceived_output = mpc_ran ? parts_.controller.perceived_output() : Output(Output::Zero());
   if (parts_.telemetry == nullptr) return;
   TelemetryRecord* t = parts_.telemetry->claim();
   if (t == nullptr) return;

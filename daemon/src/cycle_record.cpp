@@ -28,6 +28,8 @@ void fill_telemetry(const CycleRecord& c, double cycle_time_us, TelemetryRecord&
   for (int i = 0; i < kNy; ++i) {
     r.reference[static_cast<std::size_t>(i)] = c.reference(i);
     r.output[static_cast<std::size_t>(i)] = c.output(i);
+    r.perceived_reference[static_cast<std::size_t>(i)] = c.perceived_reference(i);
+    r.perceived_output[static_cast<std::size_t>(i)] = c.perceived_output(i);
   }
   const estimator::StateEstimate& e = *c.estimate;
   for (int i = 0; i < kNx; ++i) r.estimated_state[static_cast<std::size_t>(i)] = e.x(i);

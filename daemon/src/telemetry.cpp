@@ -61,6 +61,8 @@ void visit(const TelemetryRecord& r, F&& f) {
   f("reference_gain", "", r.reference_gain);
   array("ref_", kOutputNames, r.reference);
   array("y_", kOutputNames, r.output);
+  array("perceived_ref_", kOutputNames, r.perceived_reference);
+  array("perceived_y_", kOutputNames, r.perceived_output);
   array("x_", kStateNames, r.estimated_state);
   f("estimator_residual", "", r.estimator_residual);
   f("estimator_rate_residual", "", r.estimator_rate_residual);
@@ -263,7 +265,8 @@ void TelemetryWriter::run() {
   last_flush_ns_ = platform::monotonic_ns();
   while (!stop_requested_.load(std::memory_order_acquire)) {
     drain();
-    if (static_cast<double>(platform::monotonic_ns() - last_flush_ns_) * 1e-9 >= settings_.flush_interval_s)
+    if (static_cast<double>(platform::monotonic_ns() - last_flush_ns_) * 1e-9 >=
+        settings_.flush_interval_s)
       flush();
     std::this_thread::sleep_for(poll);
   }

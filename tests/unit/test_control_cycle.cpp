@@ -8,11 +8,12 @@
 // requests, overruns, faults and their reactions, and no heap allocation on the cycle's thread in
 // any state once holding is reached.
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <sstream>
 
 #include "../support/allocation_counter.hpp"
 #include "../support/cycle_bench.hpp"
@@ -102,7 +103,8 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
     rig.step();
     rig.post(OperatorCommand::kStop, 4);
     // The reference fades out over daemon.reference.fade_time, then the platform comes to rest.
-    EXPECT_TRUE(rig.run_until(DaemonState::kHolding, rig.cycles(rig.settings.reference.fade_time + 3.0)));
+    EXPECT_TRUE(
+        rig.run_until(DaemonState::kHolding, rig.cycles(rig.settings.reference.fade_time + 3.0)));
     allocations = counter.count();
   }
   EXPECT_EQ(allocations, 0u) << "heap allocations on the cycle's thread after holding";
@@ -150,6 +152,71 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
       << rig.cycle->supervisor().active_fault().cycle;
   for (std::size_t i = 0; i < rig.master->drives(); ++i)
     EXPECT_NE(rig.master->feedback(i).state, drivers::cia402::State::kOperationEnabled);
+}
+
+// Telemetry carries what the rider perceives: the MPC's vestibular models over the reference and
+// over the platform's output, zero while the MPC does not run. Sitting still, the otoliths see
+// K·g on the vertical (K = 0.4) and the canals nothing.
+TEST(ControlCycle, TelemetryCarriesThePerceivedSignalsWhileTheMpcRuns) {
+  CycleRig rig;
+  ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100)) << "drives not configured";
+  rig.post(OperatorCommand::kEnable, 1);
+  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
+  for (int i = 0; i < 40; ++i) rig.step();
+  rig.post(OperatorCommand::kStart, 2);
+  for (int i = 0; i < 100; ++i) rig.step();
+  rig.telemetry->stop();
+  // The shipped format is CSV: columns by name.
+  std::vector<std::map<std::string, double>> rows;
+  for (const auto& file : rig.telemetry->files()) {
+    std::ifstream in(file);
+    std::string line;
+    std::getline(in, line);
+    ASSERT_EQ(line, telemetry_csv_header());
+    const std::vector<std::string>& names = telemetry_field_names();
+    while (std::getline(in, line)) {
+      std::map<std::string, double> row;
+      std::istringstream fields(line);
+      std::string field;
+      for (std::size_t i = 0; std::getline(fields, field, ','); ++i)
+        if (i < names.size()) row[names[i]] = std::stod(field);
+      rows.push_back(std::move(row));
+    }
+  }
+  ASSERT_GT(rows.size(), 140u);  // 40 + 100 cycles after holding, and the way there
+  const char* axes[] = {"f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z"};
+  int disabled = 0, holding = 0, running = 0;
+  double largest_difference = 0.0;
+  for (auto& r : rows) {
+    const auto state = static_cast<DaemonState>(static_cast<int>(r["daemon_state"]));
+    const auto cycle = static_cast<std::uint64_t>(r["cycle"]);
+    if (state == DaemonState::kDisabled) {
+      ++disabled;
+      for (const char* a : axes) {
+        EXPECT_EQ(r[std::string("perceived_y_") + a], 0.0) << cycle;
+        EXPECT_EQ(r[std::string("perceived_ref_") + a], 0.0) << cycle;
+      }
+    }
+    if (state == DaemonState::kHolding && r["qp_iterations"] > 0) {
+      ++holding;  // still: the vertical otolith at K·g, no rotation perceived
+      EXPECT_NEAR(r["perceived_y_f_z"], -0.4 * 9.81, 0.05) << cycle;
+      EXPECT_NEAR(r["perceived_ref_f_z"], -0.4 * 9.81, 0.05) << cycle;
+      EXPECT_LT(std::abs(r["perceived_y_omega_x"]), 0.01) << cycle;
+    }
+    if (state == DaemonState::kRunning) {
+      ++running;
+      for (const char* a : axes) {
+        const double py = r[std::string("perceived_y_") + a];
+        ASSERT_TRUE(std::isfinite(py)) << cycle;
+        largest_difference =
+            std::max(largest_difference, std::abs(py - r[std::string("perceived_ref_") + a]));
+      }
+    }
+  }
+  EXPECT_GT(disabled, 0);
+  EXPECT_GT(holding, 10);
+  EXPECT_GT(running, 90);
+  EXPECT_GT(largest_difference, 1e-3);  // the maneuver moves both, not identically
 }
 
 // Every state the cycle passes through after start-up, with the shipped configuration: enabling,
@@ -333,9 +400,9 @@ TEST(ControlCycle, WeightsAndReloadAreRefusedOutsideHoldingAndRunning) {
   EXPECT_EQ(rig.mpc->state_reference().head<3>(), stop_neutral);
   using D = CycleEvent::Detail;
   EXPECT_EQ(refused, (std::vector<std::pair<std::uint64_t, D>>{{1, D::kNotWhileCueing},
-                                                              {4, D::kNotWhileCueing},
-                                                              {5, D::kNotWhileCueing},
-                                                              {6, D::kNotWhileCueing}}));
+                                                               {4, D::kNotWhileCueing},
+                                                               {5, D::kNotWhileCueing},
+                                                               {6, D::kNotWhileCueing}}));
 }
 
 // Drives whose brakes open the moment they enable: the RPDO that enables each one carries the
@@ -380,8 +447,8 @@ TEST(ControlCycle, AnOverrunIsCountedAndRepeatedQpFailuresAreAFault) {
   EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kHolding)
       << to_string(rig.cycle->supervisor().active_fault().cause) << " node "
       << rig.cycle->supervisor().active_fault().source << " code 0x" << std::hex
-      << rig.cycle->supervisor().active_fault().code << std::dec << "; stall statistics: "
-      << rig.cycle->statistics().overruns << " overruns, "
+      << rig.cycle->supervisor().active_fault().code << std::dec
+      << "; stall statistics: " << rig.cycle->statistics().overruns << " overruns, "
       << rig.cycle->statistics().missed_releases << " missed releases";
   CycleRequest inject;
   inject.kind = CycleRequest::Kind::kInjectQpFailures;
@@ -657,7 +724,8 @@ TEST(ControlCycle, AStartCancelsADisableThatWaitsForRest) {
   rig.post(OperatorCommand::kStart, 2);
   for (int i = 0; i < rig.cycles(rig.settings.reference.fade_time + 3.0); ++i) rig.step();
   rig.post(OperatorCommand::kDisable, 3);
-  ASSERT_TRUE(rig.run_until(DaemonState::kHolding, rig.cycles(rig.settings.reference.fade_time) + 20));
+  ASSERT_TRUE(
+      rig.run_until(DaemonState::kHolding, rig.cycles(rig.settings.reference.fade_time) + 20));
   rig.post(OperatorCommand::kStart, 4);
   for (int i = 0; i < rig.cycles(2.0); ++i) rig.step();
   EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning);

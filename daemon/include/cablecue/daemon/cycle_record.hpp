@@ -30,6 +30,10 @@ struct CycleRecord {
   // Estimate and outputs.
   const estimator::StateEstimate* estimate = nullptr;
   Output output = Output::Zero();  ///< y(x̂, measured forces)
+  /// The MPC's vestibular models at this cycle (zero when the MPC did not run): over ŷ_0, and
+  /// over y(x̂, commanded forces) (control/rti_controller.hpp, perceived_*()).
+  Output perceived_reference = Output::Zero();
+  Output perceived_output = Output::Zero();
   // Controller and drives.
   Input force_commanded = Input::Zero();  ///< N
   Input force_measured = Input::Zero();   ///< N, the latest fresh reading

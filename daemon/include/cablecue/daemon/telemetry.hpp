@@ -108,7 +108,7 @@ class SpscRing {
 /// One control cycle as the daemon saw it. Trivially copyable, filled by the cycle thread.
 /// Units: SI; times of phases in µs. Unused fields stay 0.
 struct TelemetryRecord {
-  static constexpr std::uint32_t kVersion = 2;
+  static constexpr std::uint32_t kVersion = 3;
 
   std::uint64_t cycle = 0;        ///< cycle counter since start
   double time_s = 0.0;            ///< CLOCK_MONOTONIC at the cycle's wake-up, s since start
@@ -136,6 +136,10 @@ struct TelemetryRecord {
   double reference_gain = 0.0;
   std::array<double, kNy> reference{};  ///< ŷ_0 tracked: f (m/s²), ω (rad/s)
   std::array<double, kNy> output{};     ///< y(x̂, u) of the model at the estimate and command
+  /// What the rider perceives (the MPC's vestibular models, docs/controller.md) of the reference
+  /// and of the platform; 0 when the MPC did not run this cycle.
+  std::array<double, kNy> perceived_reference{};
+  std::array<double, kNy> perceived_output{};
 
   // Estimation.
   std::array<double, kNx> estimated_state{};  ///< x̂ = [r, q, v, ω]
