@@ -92,7 +92,7 @@ add_test(NAME test_install_layout
 set_tests_properties(test_install_layout PROPERTIES LABELS unit TIMEOUT 120)
 # (control tests)
 cablecue_add_test(test_washout unit SOURCES test_washout.cpp ../support/allocation_counter.cpp
-  LIBS cablecue_replay cablecue_plant)
+  LIBS cablecue_replay cablecue_plant cablecue_maneuver)
 cablecue_add_test(test_controlled_stop unit
   SOURCES test_controlled_stop.cpp ../support/allocation_counter.cpp LIBS cablecue_control)
 cablecue_add_test(test_perceived_objective unit

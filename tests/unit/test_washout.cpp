@@ -1,21 +1,26 @@
 // The classical washout baseline: filter discretisation, holding at rest, tilt coordination
 // with its rate and angle limits, washout of sustained cues back to neutral, force bounds,
-// parameter checks, no allocation per step, and the closed-loop replay of a shipped maneuver.
+// parameter checks, no allocation per step, the closed-loop replay of a shipped maneuver, and
+// the position box on braking maneuvers the washout was not tuned on.
 #include "cablecue/control/washout.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 
 #include "../support/allocation_counter.hpp"
 #include "cablecue/config/configuration.hpp"
+#include "cablecue/formats/reference_csv.hpp"
 #include "cablecue/model/quaternion.hpp"
 #include "cablecue/plant/rigid_body_plant.hpp"
+#include "maneuver/maneuver.hpp"
 #include "replay.hpp"
 
 namespace cablecue {
@@ -223,6 +228,57 @@ TEST(Washout, ReplaysAShippedManeuverInsideTheWorkspace) {
   const std::string cmd =
       "/usr/bin/python3 " + checker.string() + " replay " + out.string() + " > /dev/null";
   EXPECT_EQ(std::system(cmd.c_str()), 0);
+}
+
+/// A car braking of the generator outside the shipped set, through the CSV form (6 decimals), so
+/// that it is the file `cablecue-maneuver --type car --scenario braking --duration 40 --seed S
+/// --rate 100` writes.
+formats::ReferenceSignal braking_reference(std::uint64_t seed) {
+  maneuver::ManeuverRequest request;
+  request.vehicle = maneuver::VehicleType::kCar;
+  request.scenario = "braking";
+  request.duration_s = 40.0;
+  request.seed = seed;
+  maneuver::Maneuver m;
+  const maneuver::ManeuverResult result = maneuver::generate_maneuver(request, m);
+  EXPECT_EQ(result.status, maneuver::ManeuverStatus::kOk) << result.message;
+  std::stringstream csv;
+  formats::write_reference_csv(csv, m.signal);
+  formats::ReferenceSignal signal;
+  std::string error;
+  EXPECT_TRUE(formats::read_reference_csv(csv, "braking", signal, error)) << error;
+  return signal;
+}
+
+// The washout was tuned (with a 5 % margin) on the shipped maneuvers; other brakings of the same
+// generator, harder or longer, drove the platform out of the position box before it had a
+// position limiter: seed 13 to x = −2.06 m (bound −2.0 m), seed 27 to z = 4.15 m (bound 4.0 m).
+// The check is on the simulated platform, at every sample.
+TEST(Washout, KeepsThePlatformInsideThePositionBoxOnBrakingsItWasNotTunedOn) {
+  for (const std::uint64_t seed : {13u, 27u}) {
+    SCOPED_TRACE("braking seed " + std::to_string(seed));
+    const formats::ReferenceSignal reference = braking_reference(seed);
+    const int steps = formats::grid_points(reference, kT);
+    ASSERT_GT(steps, 700);
+    const control::ReferenceHorizon grid =
+        formats::resample(reference, reference.t.front(), kT, steps);
+    Loop loop;
+    const Vector3 lo = loop.settings.position_min, hi = loop.settings.position_max;
+    Vector3 low = loop.settings.neutral_position, high = low;
+    for (int k = 0; k < steps; ++k) {
+      loop.run(grid.col(k), 1);
+      const Vector3 r = loop.plant.state().segment<3>(idx::kPosition);
+      low = low.cwiseMin(r);
+      high = high.cwiseMax(r);
+    }
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_GE(low(i), lo(i)) << "axis " << i;
+      EXPECT_LE(high(i), hi(i)) << "axis " << i;
+    }
+    // It still moves the platform for the braking (the limiter is not a standstill).
+    const double x0 = loop.settings.neutral_position(0);
+    EXPECT_GT(std::max(high(0) - x0, x0 - low(0)), 1.0);
+  }
 }
 
 }  // namespace
