@@ -172,7 +172,20 @@ TEST(Washout, RejectsInvalidParametersAndSetsThemByName) {
   EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
 
   p = {};
+  p.position_limit_width(0) = 0.0;
+  EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
+  p = {};
+  p.position_limit_margin(1) = -0.01;
+  EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
+  p = {};
+  p.position_limit_margin(2) = 0.3;
+  p.position_limit_width(2) = 1.2;  // 2 (0.3 + 1.2) = 3 m: no linear zone left in z (1 … 4 m)
+  EXPECT_THROW(control::WashoutModel(m, s, p), std::invalid_argument);
+
+  p = {};
   EXPECT_TRUE(control::set_washout_parameter(p, "tilt_gain", 0.25));
+  EXPECT_TRUE(control::set_washout_parameter(p, "position_limit_margin_x", 0.2));
+  EXPECT_EQ(p.position_limit_margin(0), 0.2);
   EXPECT_EQ(p.tilt_gain, 0.25);
   EXPECT_TRUE(control::set_washout_parameter(p, "translation_gain_y", 0.9));
   EXPECT_EQ(p.translation_gain(1), 0.9);
@@ -230,6 +243,36 @@ TEST(Washout, ReplaysAShippedManeuverInsideTheWorkspace) {
   EXPECT_EQ(std::system(cmd.c_str()), 0);
 }
 
+// The position limiter: a cue that would carry the filters' position far past the box (a held
+// forward push of 15 m/s², filters at 2.5 m/s at the knee) leaves the command braking before
+// the bound less the margin, with a continuous velocity (the exact derivative of the limited
+// position; the braking is what stopping 2.5 m/s in the 0.5 m soft zone takes), and the command
+// is the filters' own while they stay within the knees.
+TEST(Washout, PositionLimiterApproachesTheShrunkBoxSmoothly) {
+  Loop loop;
+  const control::WashoutParameters& p = loop.model.parameters();
+  const double bound = loop.settings.position_max(0) - p.position_limit_margin(0);
+  Output push = at_rest();
+  push(0) = -15.0;  // forward acceleration of 15 m/s², held (the filters' onset jump at k = 0)
+  double previous_velocity = 0.0, largest_jump = 0.0, filter_peak = 0.0, peak = 0.0;
+  for (int k = 0; k < 45; ++k) {  // 2.25 s, while the filters still move outwards
+    const bool inside = loop.data.filter_position(0) < loop.model.position_knee_max(0);
+    if (inside) EXPECT_EQ(loop.data.position(0), loop.data.filter_position(0));
+    loop.run(push, 1);
+    EXPECT_LT(loop.data.position(0), bound);
+    filter_peak = std::max(filter_peak, loop.data.filter_position(0));
+    peak = std::max(peak, loop.plant.state()(idx::kPosition));
+    largest_jump = std::max(largest_jump, std::abs(loop.data.velocity(0) - previous_velocity));
+    previous_velocity = loop.data.velocity(0);
+  }
+  EXPECT_GT(filter_peak, loop.settings.position_max(0) + 0.5);  // the filters alone leave the box
+  EXPECT_GT(peak, loop.model.position_knee_max(0));             // the command uses the soft zone
+  EXPECT_LT(peak, loop.settings.position_max(0));               // the platform stays inside
+  EXPECT_LT(largest_jump, 0.5);  // m/s per sample, i.e. braking at < 10 m/s², not a stop
+  EXPECT_LT(std::abs(loop.data.velocity(0)), 0.01);  // held at the shrunk box ...
+  EXPECT_GT(loop.data.filter_velocity(0), 0.1);      // ... while the filters still move out
+}
+
 /// A car braking of the generator outside the shipped set, through the CSV form (6 decimals), so
 /// that it is the file `cablecue-maneuver --type car --scenario braking --duration 40 --seed S
 /// --rate 100` writes.
@@ -251,9 +294,9 @@ formats::ReferenceSignal braking_reference(std::uint64_t seed) {
 }
 
 // The washout was tuned (with a 5 % margin) on the shipped maneuvers; other brakings of the same
-// generator, harder or longer, drove the platform out of the position box before it had a
-// position limiter: seed 13 to x = −2.06 m (bound −2.0 m), seed 27 to z = 4.15 m (bound 4.0 m).
-// The check is on the simulated platform, at every sample.
+// generator drove the platform out of the position box before it had a position limiter: seed 13 to
+// x = −2.06 m (bound −2.0 m), seed 27 to z = 4.15 m (bound 4.0 m). The check is on the simulated
+// platform, at every sample.
 TEST(Washout, KeepsThePlatformInsideThePositionBoxOnBrakingsItWasNotTunedOn) {
   for (const std::uint64_t seed : {13u, 27u}) {
     SCOPED_TRACE("braking seed " + std::to_string(seed));

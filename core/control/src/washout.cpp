@@ -75,6 +75,26 @@ Vector3 euler_rate(const Vector3& e, const Vector3& w) {
   return Vector3{w(0) + m * tt, w(1) * cf - w(2) * sf, m / ct};
 }
 
+/// The position limiter's saturation s(p) on one axis and its first two derivatives: the
+/// identity between the knees, knee ± w·tanh(|p − knee|/w) beyond them (C² at the knees).
+struct SoftLimit {
+  double value, slope, curvature;
+};
+
+SoftLimit soft_limit(double p, double knee_min, double knee_max, double w) noexcept {
+  double knee;
+  if (p > knee_max) {
+    knee = knee_max;
+  } else if (p < knee_min) {
+    knee = knee_min;
+  } else {
+    return {p, 1.0, 0.0};
+  }
+  const double t = std::tanh((p - knee) / w);
+  const double sech2 = 1.0 - t * t;
+  return {knee + w * t, sech2, -2.0 / w * t * sech2};
+}
+
 struct ParameterField {
   const char* name;
   double WashoutParameters::*scalar;
@@ -86,6 +106,8 @@ constexpr ParameterField kFields[] = {
     {"translation_frequency", nullptr, &WashoutParameters::translation_frequency},
     {"translation_damping", &WashoutParameters::translation_damping, nullptr},
     {"translation_break", nullptr, &WashoutParameters::translation_break},
+    {"position_limit_margin", nullptr, &WashoutParameters::position_limit_margin},
+    {"position_limit_width", nullptr, &WashoutParameters::position_limit_width},
     {"tilt_gain", &WashoutParameters::tilt_gain, nullptr},
     {"tilt_frequency", &WashoutParameters::tilt_frequency, nullptr},
     {"tilt_damping", &WashoutParameters::tilt_damping, nullptr},
@@ -187,6 +209,17 @@ WashoutModel::WashoutModel(const MachineParameters& machine, const ControllerSet
   require(std::isfinite(p.rate_time_constant_samples) && p.rate_time_constant_samples >= 1.0,
           "rate_time_constant_samples must be >= 1");
 
+  require(p.position_limit_margin.allFinite() && (p.position_limit_margin.array() >= 0.0).all(),
+          "position_limit_margin must be finite and >= 0");
+  require(positive(p.position_limit_width), "position_limit_width must be > 0");
+  position_knee_min = settings.position_min + p.position_limit_margin + p.position_limit_width;
+  position_knee_max = settings.position_max - p.position_limit_margin - p.position_limit_width;
+  position_soft_width = p.position_limit_width;
+  require(position_knee_min.allFinite() && position_knee_max.allFinite() &&
+              (position_knee_min.array() < position_knee_max.array()).all(),
+          "position_limit_margin and position_limit_width must fit into the position box: "
+          "position_max - position_min > 2 (margin + width) on every axis");
+
   for (int i = 0; i < 3; ++i) {
     translation_hp2[i] = high_pass2(p.translation_frequency(i), p.translation_damping, T);
     translation_hp1[i] = high_pass1(p.translation_break(i), T);
@@ -195,18 +228,32 @@ WashoutModel::WashoutModel(const MachineParameters& machine, const ControllerSet
   tilt_lp2 = low_pass2(p.tilt_frequency, p.tilt_damping, T);
 }
 
-void washout_reset(const WashoutModel& model, WashoutData& d, const State& x0) {
+namespace {
+
+/// r_d and v_d from the filters' trajectory through the position limiter.
+void limit_position(const WashoutModel& model, WashoutData& d) noexcept {
+  for (int i = 0; i < 3; ++i) {
+    const SoftLimit s = soft_limit(d.filter_position(i), model.position_knee_min(i),
+                                   model.position_knee_max(i), model.position_soft_width(i));
+    d.position(i) = s.value;
+    d.velocity(i) = s.slope * d.filter_velocity(i);
+  }
+}
+
+}  // namespace
+
+void washout_reset(const WashoutModel& model, WashoutData& d, const State& x0) noexcept {
   d = WashoutData{};
-  d.position = x0.segment<3>(idx::kPosition);
+  d.filter_position = x0.segment<3>(idx::kPosition);
+  limit_position(model, d);
   d.quaternion = x0.segment<4>(idx::kQuaternion).normalized();
   d.rotation_angles = euler_from_quaternion(d.quaternion);
   d.euler = d.rotation_angles;
   d.predicted_next = x0;
-  (void)model;
 }
 
 WashoutCommand washout_step(const WashoutModel& model, WashoutData& d, const Output& reference,
-                            const State& x) {
+                            const State& x) noexcept {
   const WashoutParameters& p = model.parameters();
   const RobotModel& robot = model.robot();
   const double T = model.sample_time();
@@ -224,11 +271,16 @@ WashoutCommand washout_step(const WashoutModel& model, WashoutData& d, const Out
   // Translational channel: the acceleration f asks for at the commanded attitude.
   const Matrix3 r_d = rotation_matrix(d.quaternion);
   const Vector3 a_spec = g - r_d * f;
-  Vector3 a_d;
+  // The filters' acceleration a_f and, through the position limiter, the commanded a_d =
+  // s′(p_f) a_f + s″(p_f) v_f² (d.position and d.velocity are limited already).
+  Vector3 a_f, a_d;
   for (int i = 0; i < 3; ++i) {
     const double u = p.translation_gain(i) * a_spec(i);
     const double h2 = filter(model.translation_hp2[i], d.translation_hp2_state[i], u);
-    a_d(i) = filter(model.translation_hp1[i], d.translation_hp1_state[i], h2);
+    a_f(i) = filter(model.translation_hp1[i], d.translation_hp1_state[i], h2);
+    const SoftLimit s = soft_limit(d.filter_position(i), model.position_knee_min(i),
+                                   model.position_knee_max(i), model.position_soft_width(i));
+    a_d(i) = s.slope * a_f(i) + s.curvature * d.filter_velocity(i) * d.filter_velocity(i);
   }
   d.acceleration = a_d;
 
@@ -292,8 +344,9 @@ WashoutCommand washout_step(const WashoutModel& model, WashoutData& d, const Out
   d.predicted_next = x + T * xdot;
   d.predicted_next.segment<4>(idx::kQuaternion).normalize();
 
-  d.position += T * d.velocity + 0.5 * T * T * a_d;
-  d.velocity += T * a_d;
+  d.filter_position += T * d.filter_velocity + 0.5 * T * T * a_f;
+  d.filter_velocity += T * a_f;
+  limit_position(model, d);
   d.rotation_angles += T * rotation_rate;
   d.tilt += tilt_step;
   d.euler = d.rotation_angles;

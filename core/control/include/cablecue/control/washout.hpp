@@ -5,7 +5,8 @@
 /// (platform frame) into a platform trajectory:
 ///  - translational: a = g − R f (the acceleration that f asks for, in the world frame, with the
 ///    platform's commanded attitude R), scaled and high-passed (third order: a sustained
-///    acceleration washes out and the position returns to neutral), integrated twice;
+///    acceleration washes out and the position returns to neutral), integrated twice, then
+///    passed through the position limiter (below);
 ///  - tilt coordination: f_x, f_y scaled and low-passed (second order), turned into pitch and
 ///    roll angles that let gravity supply the sustained specific force, rate- and angle-limited;
 ///  - rotational: ω scaled and high-passed (second order, so the angle returns to zero),
@@ -15,6 +16,19 @@
 /// (world frame), a one-step rate feedback plus proportional attitude feedback (platform
 /// frame), inverse dynamics to the wrench, and the force distribution within the cable-force
 /// bounds. When no distribution exists the dynamic part of the wrench is scaled back.
+///
+/// Position limiter: the filters alone keep to the position box only on the signals they were
+/// tuned on (a harder braking than the shipped one drove the platform 6 cm past x = −2 m). So
+/// the commanded position is the filters' position p passed, per world axis, through a smooth
+/// saturation: the identity between two knees, a width w inside the box shrunk by a margin m on
+/// each side, and beyond a knee k the curve k ± w·tanh(|p − k|/w), which approaches the shrunk
+/// box (bound ∓ m) and never reaches it. Its velocity and acceleration are the exact time
+/// derivatives (s′(p)·v and s′(p)·a + s″(p)·v²), continuous because s is twice continuously
+/// differentiable at the knees, so the tracking law's feed-forward brakes the platform smoothly
+/// before the bound instead of stopping it there. The saturation has no state: once the filters'
+/// position comes back inside the knees the command is the filters' again, and a sustained cue
+/// still washes out to neutral. Within the knees the washout is unchanged. The margin covers the
+/// tracking error of the platform about the command.
 ///
 /// The filters are discretised by the bilinear transform (prewarped at their natural
 /// frequency) at the controller's sample time T; they see the reference once per sample.
@@ -51,6 +65,11 @@ struct WashoutParameters {
   Vector3 translation_frequency{1.2, 1.2, 0.8};  ///< ω_n
   double translation_damping = 1.0;              ///< ζ
   Vector3 translation_break{0.05, 0.05, 0.05};   ///< ω_b of the first-order part
+
+  // Position limiter (world frame, see the file comment): knees at position_min + m + w and
+  // position_max − m − w of the controller settings; the command approaches the box shrunk by m.
+  Vector3 position_limit_margin{0.1, 0.1, 0.1};  ///< m, m ≥ 0 kept free inside the box
+  Vector3 position_limit_width{0.5, 0.5, 0.5};   ///< m, w > 0 of the soft zone before it
 
   // Tilt coordination: pitch = asin(K_tilt LP2(f_x)/g), roll = −asin(K_tilt LP2(f_y)/g).
   double tilt_gain = 0.6;
@@ -89,7 +108,9 @@ struct BiquadCoefficients {
 class WashoutModel {
  public:
   /// Throws std::invalid_argument (set-up only) when a parameter is not finite, a frequency,
-  /// damping or time constant is not positive, or a limit is out of range.
+  /// damping or time constant is not positive, a limit is out of range, or the position
+  /// limiter's margins and soft zones do not fit into the position box (position_max −
+  /// position_min > 2 (margin + width) on every axis).
   WashoutModel(const MachineParameters& machine, const ControllerSettings& settings,
                const WashoutParameters& parameters = {});
 
@@ -105,6 +126,11 @@ class WashoutModel {
   BiquadCoefficients translation_hp1[3];  ///< first-order high-pass section
   BiquadCoefficients tilt_lp2;            ///< tilt low-pass
   BiquadCoefficients rotation_hp2[3];     ///< rotational high-pass
+
+  // Position limiter (world frame): the knees, and the widths of the soft zones beyond them.
+  Vector3 position_knee_min;  ///< position_min + margin + width, m
+  Vector3 position_knee_max;  ///< position_max − margin − width, m
+  Vector3 position_soft_width;
 
  private:
   WashoutParameters parameters_;
@@ -137,9 +163,12 @@ struct WashoutData {
   double tilt_lp2_state[2][2] = {};
   double rotation_hp2_state[3][2] = {};
 
-  Vector3 position = Vector3::Zero();      ///< r_d, world
-  Vector3 velocity = Vector3::Zero();      ///< v_d, world
-  Vector3 acceleration = Vector3::Zero();  ///< a_d held over the current sample, world
+  /// The translational filters' trajectory before the position limiter, world.
+  Vector3 filter_position = Vector3::Zero();
+  Vector3 filter_velocity = Vector3::Zero();
+  Vector3 position = Vector3::Zero();      ///< r_d (after the limiter), world
+  Vector3 velocity = Vector3::Zero();      ///< v_d (after the limiter), world
+  Vector3 acceleration = Vector3::Zero();  ///< a_d (after the limiter) over the current sample
   /// Roll, pitch, yaw integrated from the rotational channel (the tilt is added to them), rad.
   Vector3 rotation_angles = Vector3::Zero();
   Eigen::Vector2d tilt = Eigen::Vector2d::Zero();  ///< rate-limited tilt (roll, pitch), rad
@@ -154,13 +183,14 @@ struct WashoutData {
 };
 
 /// Starts the trajectory at the neutral pose with all filters at rest; the platform is
-/// assumed to be at rest at `x0` (normally the neutral pose).
-void washout_reset(const WashoutModel& model, WashoutData& data, const State& x0);
+/// assumed to be at rest at `x0` (normally the neutral pose; a position in a soft zone of the
+/// limiter is commanded at its limited value).
+void washout_reset(const WashoutModel& model, WashoutData& data, const State& x0) noexcept;
 
 /// One sample: advances the filters with the reference y (f in m/s², ω in rad/s, platform
 /// frame), and returns the cable forces that track the trajectory from the measured state x.
 /// A non-finite reference is treated as the rest reference.
 WashoutCommand washout_step(const WashoutModel& model, WashoutData& data, const Output& reference,
-                            const State& x);
+                            const State& x) noexcept;
 
 }  // namespace cablecue::control
