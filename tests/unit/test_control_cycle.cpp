@@ -30,7 +30,10 @@ constexpr std::int64_t kPeriodNs = 50'000'000;
 
 /// The emulated platform starts at the homing pose: the bench setting that homes there.
 struct HomingBench : testing::BenchConfiguration {
-  HomingBench() { cfg.daemon.calibration.home_at_start = true; }
+  explicit HomingBench(control::Objective objective = control::Objective::kPhysical) {
+    cfg.daemon.calibration.home_at_start = true;
+    cfg.controller.objective = objective;
+  }
 };
 
 struct CycleRig : HomingBench, testing::SimulatedMachine, testing::DaemonSide {
@@ -40,8 +43,10 @@ struct CycleRig : HomingBench, testing::SimulatedMachine, testing::DaemonSide {
   DaemonSettings& settings = cfg.daemon;
   std::int64_t release = network.now_ns() + kPeriodNs;
 
-  explicit CycleRig(const sim::SimulatorOptions& sim_options = {})
-      : SimulatedMachine(cfg, sim_options),
+  explicit CycleRig(const sim::SimulatorOptions& sim_options = {},
+                    control::Objective objective = control::Objective::kPhysical)
+      : HomingBench(objective),
+        SimulatedMachine(cfg, sim_options),
         DaemonSide(bus, cfg, cfg.daemon,
                    std::filesystem::temp_directory_path() /
                        ("cablecue-test-cycle-" + std::to_string(getpid()))) {}
@@ -154,11 +159,23 @@ TEST(ControlCycle, LifeCycleWithoutAllocationAfterHolding) {
     EXPECT_NE(rig.master->feedback(i).state, drivers::cia402::State::kOperationEnabled);
 }
 
+void perceived_signals_in_telemetry(control::Objective objective);
+
 // Telemetry carries what the rider perceives: the MPC's vestibular models over the reference and
 // over the platform's output, zero while the MPC does not run. Sitting still, the otoliths see
-// K·g on the vertical (K = 0.4) and the canals nothing.
+// K·g on the vertical (K = 0.4) and the canals nothing. In either objective: the daemon runs
+// the perceived one as it runs the paper's (restart to switch).
 TEST(ControlCycle, TelemetryCarriesThePerceivedSignalsWhileTheMpcRuns) {
-  CycleRig rig;
+  for (const control::Objective objective :
+       {control::Objective::kPhysical, control::Objective::kPerceived}) {
+    SCOPED_TRACE(objective == control::Objective::kPerceived ? "perceived" : "physical");
+    perceived_signals_in_telemetry(objective);
+  }
+}
+
+void perceived_signals_in_telemetry(control::Objective objective) {
+  CycleRig rig({}, objective);
+  ASSERT_EQ(rig.mpc->qp().dims().nx[1], objective == control::Objective::kPerceived ? 28 : 13);
   ASSERT_TRUE(rig.run_until(DaemonState::kDisabled, 100)) << "drives not configured";
   rig.post(OperatorCommand::kEnable, 1);
   ASSERT_TRUE(rig.run_until(DaemonState::kHolding, 100));
@@ -216,6 +233,9 @@ TEST(ControlCycle, TelemetryCarriesThePerceivedSignalsWhileTheMpcRuns) {
   EXPECT_GT(disabled, 0);
   EXPECT_GT(holding, 10);
   EXPECT_GT(running, 90);
+  EXPECT_EQ(rig.cycle->status().qp_fallbacks, 0u);
+  EXPECT_EQ(rig.cycle->supervisor().state(), DaemonState::kRunning)
+      << to_string(rig.cycle->supervisor().active_fault().cause);
   EXPECT_GT(largest_difference, 1e-3);  // the maneuver moves both, not identically
 }
 
