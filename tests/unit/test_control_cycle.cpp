@@ -28,10 +28,15 @@ namespace {
 
 constexpr std::int64_t kPeriodNs = 50'000'000;
 
-/// The emulated platform starts at the homing pose: the bench setting that homes there.
+/// The emulated platform starts at the homing pose: the bench setting that homes there. The rig
+/// plays car_double-lane-change through the torque path; it states the `constant` strategy (the
+/// default) it was written for: with `predict` the cycle faults on a cable force below the
+/// monitor's 800 N (`cablecue-replay --plant drives` on that maneuver: 670 N, 912 N with
+/// `constant`; docs/evaluation.md, the shipped default strategy).
 struct HomingBench : testing::BenchConfiguration {
   explicit HomingBench(control::Objective objective = control::Objective::kPhysical) {
     cfg.daemon.calibration.home_at_start = true;
+    cfg.controller.prediction = "constant";
     cfg.controller.objective = objective;
   }
 };
