@@ -1,6 +1,9 @@
-// cablecue-qpbench [--json] [--repeat K] DIR…  (docs/interfaces.md): solves every dumped QP
-// (*.json) in the directories with the project's solver, K times each, and reports per QP and in
-// total: iterations, solve time (median over the repeats, thread CPU time) and time per iteration.
+// cablecue-qpbench [--json | --csv [--no-header]] [--repeat K] [--stat median|min] DIR…
+// (docs/interfaces.md): solves every dumped QP (*.json) in the directories with the project's
+// solver, K times each, and reports per QP and in total: iterations, solve time (median or minimum
+// over the repeats, thread CPU time) and time per iteration. --csv prints one row per QP,
+//   solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0
+// (u0: the first input, ';'-joined), the format bench/hpipm's HPIPM driver prints too.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -37,16 +40,25 @@ struct QpResult {
   int iterations = 0;
   double solve_us = 0.0;  // median over the repeats
   double residual = 0.0;  // largest final residual
+  double flops = 0.0;     // OcpQpSolver::flops_per_iteration
+  Eigen::VectorXd u0;
 };
 
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Times the OCP-QP solver on QP dumps (docs/interfaces.md)", "cablecue-qpbench"};
-  bool as_json = false;
+  bool as_json = false, as_csv = false, no_header = false;
   int repeat = 20;
+  std::string stat = "median";
   std::vector<std::string> dirs;
-  app.add_flag("--json", as_json, "print the summary as JSON");
+  auto* json_flag = app.add_flag("--json", as_json, "print the summary as JSON");
+  app.add_flag("--csv", as_csv, "print one CSV row per QP (solver,qp,N,status,iterations,solve_us,"
+               "us_per_iter,residual,flops_per_iter,u0)")
+      ->excludes(json_flag);
+  app.add_flag("--no-header", no_header, "with --csv: no header row");
+  app.add_option("--stat", stat, "statistic over the repeats: median (default) or min")
+      ->check(CLI::IsMember({"median", "min"}));
   app.add_option("--repeat", repeat, "solves per QP (median taken)")->check(CLI::Range(1, 1000000));
   app.add_option("dirs", dirs, "directories with QP dumps (*.json)")->required();
   CLI11_PARSE(app, argc, argv);
@@ -89,9 +101,11 @@ int main(int argc, char** argv) {
                  qp->horizon(),
                  sol.status,
                  sol.iterations,
-                 median(times),
+                 stat == "min" ? *std::min_element(times.begin(), times.end()) : median(times),
                  std::max({sol.residuals.stationarity, sol.residuals.equality,
-                           sol.residuals.inequality, sol.residuals.complementarity})};
+                           sol.residuals.inequality, sol.residuals.complementarity}),
+                 solver.flops_per_iteration(),
+                 sol.u.empty() ? Eigen::VectorXd() : sol.u[0]};
     if (res.status != qp::QpStatus::kSolved) ++failed;
     results.push_back(res);
   }
@@ -112,11 +126,24 @@ int main(int argc, char** argv) {
   }
   const double it_mean = results.empty() ? 0.0 : it_sum / static_cast<double>(results.size());
 
-  if (as_json) {
+  if (as_csv) {
+    if (!no_header)
+      std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0\n");
+    for (const QpResult& r : results) {
+      std::printf("cablecue,%s,%d,%s,%d,%.3f,%.4f,%.3e,%.0f,",
+                  fs::path(r.file).filename().string().c_str(), r.horizon, to_string(r.status),
+                  r.iterations, r.solve_us, r.iterations > 0 ? r.solve_us / r.iterations : 0.0,
+                  r.residual, r.flops);
+      for (Eigen::Index i = 0; i < r.u0.size(); ++i) std::printf(i ? ";%.17g" : "%.17g", r.u0(i));
+      std::printf("\n");
+    }
+  } else if (as_json) {
     nlohmann::json out;
     out["qps"] = static_cast<int>(files.size());
     out["failed"] = failed;
     out["repeat"] = repeat;
+    out["stat"] = stat;
+    if (!results.empty()) out["flops_per_iteration"] = results.front().flops;
     out["iterations"] = {{"mean", it_mean}, {"max", it_max}};
     out["solve_us"] = {{"median", median(solve_us)}, {"max", solve_max}};
     out["per_iteration_us"] = {{"median", median(per_iter_us)}};
@@ -140,9 +167,9 @@ int main(int argc, char** argv) {
                   r.residual);
     std::printf(
         "total: %zu QPs, %d failed; iterations mean %.2f max %d; solve_us median %.1f max "
-        "%.1f; per_iteration_us median %.2f (median of %d repeats, thread CPU time)\n",
+        "%.1f; per_iteration_us median %.2f (%s of %d repeats, thread CPU time)\n",
         files.size(), failed, it_mean, it_max, median(solve_us), solve_max, median(per_iter_us),
-        repeat);
+        stat.c_str(), repeat);
   }
   return read_errors ? 1 : 0;
 }
