@@ -2,8 +2,9 @@
 // (docs/interfaces.md): solves every dumped QP (*.json) in the directories with the project's
 // solver, K times each, and reports per QP and in total: iterations, solve time (median or minimum
 // over the repeats, thread CPU time) and time per iteration. --csv prints one row per QP,
-//   solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0
-// (u0: the first input, ';'-joined), the format bench/hpipm's HPIPM driver prints too.
+//   solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,u0
+// (objective: the QP's cost at the solution; u0: the first input, ';'-joined), the format
+// bench/hpipm's HPIPM driver prints too.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -41,8 +42,24 @@ struct QpResult {
   double solve_us = 0.0;  // median over the repeats
   double residual = 0.0;  // largest final residual
   double flops = 0.0;     // OcpQpSolver::flops_per_iteration
+  double objective = 0.0;  // Σ ½[x;u]ᵀ[Q Sᵀ; S R][x;u] + qᵀx + rᵀu at the solution
   Eigen::VectorXd u0;
 };
+
+double objective(const qp::OcpQp& qp, const qp::OcpQpSolution& sol) {
+  double j = 0.0;
+  for (int k = 0; k <= qp.horizon(); ++k) {
+    const auto ks = static_cast<std::size_t>(k);
+    const qp::OcpQpStage& s = qp.stages[ks];
+    const Eigen::VectorXd& x = sol.x[ks];
+    j += 0.5 * x.dot(s.Q * x) + s.q.dot(x);
+    if (k < qp.horizon()) {
+      const Eigen::VectorXd& u = sol.u[ks];
+      j += 0.5 * u.dot(s.R * u) + u.dot(s.S * x) + s.r.dot(u);
+    }
+  }
+  return j;
+}
 
 }  // namespace
 
@@ -51,14 +68,19 @@ int main(int argc, char** argv) {
   bool as_json = false, as_csv = false, no_header = false;
   int repeat = 20;
   std::string stat = "median";
+  double tol = 0.0;
   std::vector<std::string> dirs;
   auto* json_flag = app.add_flag("--json", as_json, "print the summary as JSON");
   app.add_flag("--csv", as_csv, "print one CSV row per QP (solver,qp,N,status,iterations,solve_us,"
-               "us_per_iter,residual,flops_per_iter,u0)")
+               "us_per_iter,residual,flops_per_iter,objective,u0)")
       ->excludes(json_flag);
   app.add_flag("--no-header", no_header, "with --csv: no header row");
   app.add_option("--stat", stat, "statistic over the repeats: median (default) or min")
       ->check(CLI::IsMember({"median", "min"}));
+  app.add_option("--tol", tol,
+                 "all four residual tolerances (default: the solver's, 1e-6); a tight one checks "
+                 "that two solvers find the same solution")
+      ->check(CLI::PositiveNumber);
   app.add_option("--repeat", repeat, "solves per QP (median taken)")->check(CLI::Range(1, 1000000));
   app.add_option("dirs", dirs, "directories with QP dumps (*.json)")->required();
   CLI11_PARSE(app, argc, argv);
@@ -89,7 +111,11 @@ int main(int argc, char** argv) {
       ++failed;
       continue;
     }
-    qp::OcpQpSolver solver(qp->dims());
+    qp::QpSettings settings;
+    if (tol > 0.0)
+      settings.tol_stationarity = settings.tol_equality = settings.tol_inequality =
+          settings.tol_complementarity = tol;
+    qp::OcpQpSolver solver(qp->dims(), settings);
     qp::OcpQpSolution sol(qp->dims());
     std::vector<double> times;
     for (int r = 0; r < repeat; ++r) {
@@ -105,6 +131,7 @@ int main(int argc, char** argv) {
                  std::max({sol.residuals.stationarity, sol.residuals.equality,
                            sol.residuals.inequality, sol.residuals.complementarity}),
                  solver.flops_per_iteration(),
+                 objective(*qp, sol),
                  sol.u.empty() ? Eigen::VectorXd() : sol.u[0]};
     if (res.status != qp::QpStatus::kSolved) ++failed;
     results.push_back(res);
@@ -128,12 +155,12 @@ int main(int argc, char** argv) {
 
   if (as_csv) {
     if (!no_header)
-      std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0\n");
+      std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,u0\n");
     for (const QpResult& r : results) {
-      std::printf("cablecue,%s,%d,%s,%d,%.3f,%.4f,%.3e,%.0f,",
+      std::printf("cablecue,%s,%d,%s,%d,%.3f,%.4f,%.3e,%.0f,%.17g,",
                   fs::path(r.file).filename().string().c_str(), r.horizon, to_string(r.status),
                   r.iterations, r.solve_us, r.iterations > 0 ? r.solve_us / r.iterations : 0.0,
-                  r.residual, r.flops);
+                  r.residual, r.flops, r.objective);
       for (Eigen::Index i = 0; i < r.u0.size(); ++i) std::printf(i ? ";%.17g" : "%.17g", r.u0(i));
       std::printf("\n");
     }
