@@ -1,17 +1,20 @@
-// cablecue-hpipm-qp [--mode speed|speed_abs] [--repeat R] [--iter-max M] DIR…
+// cablecue-hpipm-qp [--mode speed|speed_abs] [--repeat R] [--iter-max M] [--tol T] DIR…
 //
 // The HPIPM side of bench/hpipm/compare (docs/performance.md): reads the QP dumps of
 // docs/interfaces.md section 7 (with the project's own reader, tools/qp_dump.hpp) and solves each
 // with HPIPM's public d_ocp_qp API, in the mode's default settings (d_ocp_qp_ipm_arg_set_default)
-// with the iteration cap raised to M (default 50, the project's cap). Per QP it prints one CSV row
+// with the iteration cap raised to M (default 50, the project's cap); --tol T sets the four
+// residual tolerances to T instead (to check the translation: both solvers at a tight T must
+// find the same solution). Per QP it prints one CSV row
 // in the format of `cablecue-qpbench --csv`:
 //
-//   solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0
+//   solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,u0
 //
 // solve_us is the minimum over R solves (default 30) of the thread CPU time of
 // d_ocp_qp_ipm_solve alone (the QP is set up and the workspace created before the clock starts,
 // as the project's solver has its workspace built at set-up); u0 is the first input, ';'-joined;
-// flops_per_iter is left empty (HPIPM does not report one).
+// flops_per_iter is left empty (HPIPM does not report one); objective is the dump's cost at
+// HPIPM's solution (x_0 = x0), computed here with the same formula as cablecue-qpbench.
 //
 // Translation of the dump (exact): x0 is eliminated as the project's solver does: stage 0 gets
 // nx = 0, b_0 ← A_0 x0 + b_0, r_0 ← r_0 + S_0 x0 (Q_0, q_0 and stage 0's state bounds only add a
@@ -105,7 +108,7 @@ struct Hpipm {
 
 void usage() {
   std::cerr << "usage: cablecue-hpipm-qp [--mode speed|speed_abs] [--repeat R] [--iter-max M] "
-               "[--no-header] DIR…\n";
+               "[--tol T] [--no-header] DIR…\n";
 }
 
 }  // namespace
@@ -113,6 +116,7 @@ void usage() {
 int main(int argc, char** argv) {
   std::string mode_name = "speed";
   int repeat = 30, iter_max = 50;
+  double tol = 0.0;
   bool header = true;
   std::vector<std::string> dirs;
   for (int i = 1; i < argc; ++i) {
@@ -130,6 +134,8 @@ int main(int argc, char** argv) {
       repeat = std::atoi(value("--repeat").c_str());
     } else if (a == "--iter-max") {
       iter_max = std::atoi(value("--iter-max").c_str());
+    } else if (a == "--tol") {
+      tol = std::atof(value("--tol").c_str());
     } else if (a == "--no-header") {
       header = false;
     } else if (a == "-h" || a == "--help") {
@@ -175,7 +181,7 @@ int main(int argc, char** argv) {
   }
 
   const std::string solver_name = "hpipm_" + mode_name;
-  if (header) std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0\n");
+  if (header) std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,u0\n");
   bool read_errors = false;
   for (const fs::path& f : files) {
     std::string error;
@@ -252,6 +258,12 @@ int main(int argc, char** argv) {
     d_ocp_qp_ipm_arg_create(&h.dim, &h.arg, h.arg_mem.data());
     d_ocp_qp_ipm_arg_set_default(mode, &h.arg);
     d_ocp_qp_ipm_arg_set_iter_max(&iter_max, &h.arg);
+    if (tol > 0.0) {
+      d_ocp_qp_ipm_arg_set_tol_stat(&tol, &h.arg);
+      d_ocp_qp_ipm_arg_set_tol_eq(&tol, &h.arg);
+      d_ocp_qp_ipm_arg_set_tol_ineq(&tol, &h.arg);
+      d_ocp_qp_ipm_arg_set_tol_comp(&tol, &h.arg);
+    }
     h.ws_mem.resize(d_ocp_qp_ipm_ws_memsize(&h.dim, &h.arg));
     d_ocp_qp_ipm_ws_create(&h.dim, &h.arg, &h.ws, h.ws_mem.data());
 
@@ -269,11 +281,27 @@ int main(int argc, char** argv) {
     d_ocp_qp_ipm_get_max_res_eq(&h.ws, &res_eq);
     d_ocp_qp_ipm_get_max_res_ineq(&h.ws, &res_ineq);
     d_ocp_qp_ipm_get_max_res_comp(&h.ws, &res_comp);
-    std::vector<double> u0(static_cast<std::size_t>(d.nu[0]));
-    d_ocp_qp_sol_get_u(0, &h.sol, u0.data());
-    std::printf("%s,%s,%d,%s,%d,%.3f,%.4f,%.3e,,", solver_name.c_str(), f.filename().c_str(), n,
+    // The dump's objective at HPIPM's solution, in the dump's variables (x_0 = x0).
+    double objective = 0.0;
+    std::vector<double> u0;
+    for (int k = 0; k <= n; ++k) {
+      const auto ks = static_cast<std::size_t>(k);
+      Eigen::VectorXd x = dump->x0;
+      if (k > 0) {
+        x.resize(d.nx[ks]);
+        d_ocp_qp_sol_get_x(k, &h.sol, x.data());
+      }
+      objective += 0.5 * x.dot(st[ks].Q * x) + st[ks].q.dot(x);
+      if (k < n) {
+        Eigen::VectorXd u(d.nu[ks]);
+        d_ocp_qp_sol_get_u(k, &h.sol, u.data());
+        objective += 0.5 * u.dot(st[ks].R * u) + u.dot(st[ks].S * x) + st[ks].r.dot(u);
+        if (k == 0) u0.assign(u.data(), u.data() + u.size());
+      }
+    }
+    std::printf("%s,%s,%d,%s,%d,%.3f,%.4f,%.3e,,%.17g,", solver_name.c_str(), f.filename().c_str(), n,
                 status_name(status), iters, best, iters > 0 ? best / iters : 0.0,
-                std::max({res_stat, res_eq, res_ineq, res_comp}));
+                std::max({res_stat, res_eq, res_ineq, res_comp}), objective);
     for (std::size_t i = 0; i < u0.size(); ++i) std::printf(i ? ";%.17g" : "%.17g", u0[i]);
     std::printf("\n");
   }

@@ -21,16 +21,19 @@ spec = importlib.util.spec_from_loader("compare", loader)
 compare = importlib.util.module_from_spec(spec)
 loader.exec_module(compare)
 
-HEADER = "solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,u0\n"
+HEADER = ("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,"
+          "u0\n")
 
 
 def csv_text(solver, rows):
-    """rows: (qp, status, iterations, solve_us, u0 list)."""
+    """rows: (qp, status, iterations, solve_us, u0 list[, objective])."""
     out = HEADER
-    for qp, status, it, us, u0 in rows:
-        out += "%s,%s,40,%s,%d,%.3f,%.4f,1.0e-07,%s,%s\n" % (
+    for row in rows:
+        qp, status, it, us, u0 = row[:5]
+        obj = row[5] if len(row) > 5 else -1.25
+        out += "%s,%s,40,%s,%d,%.3f,%.4f,1.0e-07,%s,%r,%s\n" % (
             solver, qp, status, it, us, us / it if it else 0.0,
-            "123456" if solver == "cablecue" else "", ";".join(repr(v) for v in u0))
+            "123456" if solver == "cablecue" else "", obj, ";".join(repr(v) for v in u0))
     return out
 
 
@@ -44,6 +47,7 @@ class ParseRows(unittest.TestCase):
         self.assertAlmostEqual(r["us_per_iter"], 10.0)
         self.assertEqual(r["flops_per_iter"], 123456.0)
         self.assertEqual(r["u0"], [1.5, -2.0])
+        self.assertEqual(r["objective"], -1.25)
 
     def test_hpipm_has_no_flops(self):
         rows = compare.parse_rows(csv_text("hpipm_speed", [("a.json", "solved", 5, 50.0, [1.0])]))
@@ -55,7 +59,7 @@ class ParseRows(unittest.TestCase):
 
     def test_bad_number(self):
         with self.assertRaises(ValueError):
-            compare.parse_rows(HEADER + "cablecue,a.json,40,solved,seven,1,1,1,,1\n")
+            compare.parse_rows(HEADER + "cablecue,a.json,40,solved,seven,1,1,1,,0,1\n")
 
 
 class Arithmetic(unittest.TestCase):
@@ -122,6 +126,42 @@ class Arithmetic(unittest.TestCase):
                                     flops=123456.0, ghz=2.0)
         for label in ("cablecue", "HPIPM SPEED", "HPIPM SPEED_ABS", "32.0 GFLOP/s"):
             self.assertIn(label, text)
+
+
+class SelfCheck(unittest.TestCase):
+    def rows(self, solver, rows):
+        return compare.merge_rounds([compare.parse_rows(csv_text(solver, rows))])
+
+    def test_objective_differences(self):
+        ours = self.rows("cablecue", [("a", "solved", 9, 90.0, [0.0], -200.0),
+                                      ("b", "solved", 9, 90.0, [0.0], 0.5)])
+        theirs = self.rows("hpipm_speed", [("a", "solved", 8, 80.0, [0.0], -200.002),
+                                           ("b", "solved", 8, 80.0, [0.0], 0.5001)])
+        d = compare.objective_differences(ours, theirs)
+        self.assertAlmostEqual(d["a"], 1e-5)               # relative to |J| = 200
+        self.assertAlmostEqual(d["b"], 1e-4)               # relative to max(1, 0.5) = 1
+
+    def test_agreeing_solutions_pass(self):
+        # u0 differs (flat QP) but the cost agrees; b is not solved by HPIPM: not compared.
+        ours = self.rows("cablecue", [("a", "solved", 9, 90.0, [0.02, -0.01], -3.0),
+                                      ("b", "solved", 9, 90.0, [0.5, 0.25], -4.0)])
+        theirs = self.rows("hpipm_speed", [("a", "solved", 8, 80.0, [0.03, -0.01], -3.0 - 1e-9),
+                                           ("b", "min_step", 11, 80.0, [9.0, 9.0], 7.0)])
+        self.assertEqual(compare.agreement_failures(ours, theirs, "SPEED", 1e-8), [])
+
+    def test_disagreement_fails(self):
+        ours = self.rows("cablecue", [("a", "solved", 9, 90.0, [0.02, -0.01], -3.0)])
+        theirs = self.rows("hpipm_speed", [("a", "solved", 8, 80.0, [0.02, -0.01], -2.9)])
+        bad = compare.agreement_failures(ours, theirs, "SPEED", 1e-8)
+        self.assertEqual(len(bad), 1)
+        self.assertIn("objective differs", bad[0])
+
+    def test_ours_unsolved_or_hpipm_none_fails(self):
+        ours = self.rows("cablecue", [("a", "max_iter", 50, 90.0, [0.0])])
+        theirs = self.rows("hpipm_speed", [("a", "min_step", 8, 80.0, [0.0])])
+        bad = compare.agreement_failures(ours, theirs, "SPEED", 1e-8)
+        self.assertTrue(any("cablecue" in b for b in bad))
+        self.assertTrue(any("solved no QP" in b for b in bad))
 
 
 class DumpPlan(unittest.TestCase):
