@@ -39,9 +39,9 @@ struct QpResult {
   int horizon = 0;
   qp::QpStatus status = qp::QpStatus::kInvalidInput;
   int iterations = 0;
-  double solve_us = 0.0;  // median over the repeats
-  double residual = 0.0;  // largest final residual
-  double flops = 0.0;     // OcpQpSolver::flops_per_iteration
+  double solve_us = 0.0;   // median over the repeats
+  double residual = 0.0;   // largest final residual
+  double flops = 0.0;      // OcpQpSolver::flops_per_iteration
   double objective = 0.0;  // Σ ½[x;u]ᵀ[Q Sᵀ; S R][x;u] + qᵀx + rᵀu at the solution
   Eigen::VectorXd u0;
 };
@@ -71,7 +71,8 @@ int main(int argc, char** argv) {
   double tol = 0.0;
   std::vector<std::string> dirs;
   auto* json_flag = app.add_flag("--json", as_json, "print the summary as JSON");
-  app.add_flag("--csv", as_csv, "print one CSV row per QP (solver,qp,N,status,iterations,solve_us,"
+  app.add_flag("--csv", as_csv,
+               "print one CSV row per QP (solver,qp,N,status,iterations,solve_us,"
                "us_per_iter,residual,flops_per_iter,objective,u0)")
       ->excludes(json_flag);
   app.add_flag("--no-header", no_header, "with --csv: no header row");
@@ -155,7 +156,9 @@ int main(int argc, char** argv) {
 
   if (as_csv) {
     if (!no_header)
-      std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,u0\n");
+      std::printf(
+          "solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,"
+          "u0\n");
     for (const QpResult& r : results) {
       std::printf("cablecue,%s,%d,%s,%d,%.3f,%.4f,%.3e,%.0f,%.17g,",
                   fs::path(r.file).filename().string().c_str(), r.horizon, to_string(r.status),

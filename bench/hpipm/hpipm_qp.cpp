@@ -81,7 +81,8 @@ struct Bounds {
   std::vector<double> lb, ub, lb_mask, ub_mask;
 };
 
-Bounds keep_finite(const Eigen::VectorXi& idx, const Eigen::VectorXd& lb, const Eigen::VectorXd& ub) {
+Bounds keep_finite(const Eigen::VectorXi& idx, const Eigen::VectorXd& lb,
+                   const Eigen::VectorXd& ub) {
   Bounds b;
   for (Eigen::Index i = 0; i < idx.size(); ++i) {
     const bool has_lb = lb(i) > -kInfiniteBound, has_ub = ub(i) < kInfiniteBound;
@@ -181,7 +182,10 @@ int main(int argc, char** argv) {
   }
 
   const std::string solver_name = "hpipm_" + mode_name;
-  if (header) std::printf("solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,u0\n");
+  if (header)
+    std::printf(
+        "solver,qp,N,status,iterations,solve_us,us_per_iter,residual,flops_per_iter,objective,"
+        "u0\n");
   bool read_errors = false;
   for (const fs::path& f : files) {
     std::string error;
@@ -299,8 +303,8 @@ int main(int argc, char** argv) {
         if (k == 0) u0.assign(u.data(), u.data() + u.size());
       }
     }
-    std::printf("%s,%s,%d,%s,%d,%.3f,%.4f,%.3e,,%.17g,", solver_name.c_str(), f.filename().c_str(), n,
-                status_name(status), iters, best, iters > 0 ? best / iters : 0.0,
+    std::printf("%s,%s,%d,%s,%d,%.3f,%.4f,%.3e,,%.17g,", solver_name.c_str(), f.filename().c_str(),
+                n, status_name(status), iters, best, iters > 0 ? best / iters : 0.0,
                 std::max({res_stat, res_eq, res_ineq, res_comp}), objective);
     for (std::size_t i = 0; i < u0.size(); ++i) std::printf(i ? ";%.17g" : "%.17g", u0[i]);
     std::printf("\n");

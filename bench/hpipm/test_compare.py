@@ -39,10 +39,12 @@ def csv_text(solver, rows):
 
 class ParseRows(unittest.TestCase):
     def test_types(self):
-        rows = compare.parse_rows(csv_text("cablecue", [("a.json", "solved", 7, 70.0, [1.5, -2.0])]))
+        rows = compare.parse_rows(csv_text("cablecue",
+                                           [("a.json", "solved", 7, 70.0, [1.5, -2.0])]))
         self.assertEqual(len(rows), 1)
         r = rows[0]
-        self.assertEqual((r["qp"], r["N"], r["status"], r["iterations"]), ("a.json", 40, "solved", 7))
+        self.assertEqual((r["qp"], r["N"], r["status"], r["iterations"]),
+                         ("a.json", 40, "solved", 7))
         self.assertAlmostEqual(r["solve_us"], 70.0)
         self.assertAlmostEqual(r["us_per_iter"], 10.0)
         self.assertEqual(r["flops_per_iter"], 123456.0)
@@ -122,7 +124,8 @@ class Arithmetic(unittest.TestCase):
     def test_table_mentions_every_solver(self):
         best = compare.merge_rounds(self.ours)
         s = {k: compare.summarize(best) for k in compare.SOLVERS}
-        text = compare.format_table(s, compare.ratios(s), {"hpipm_speed": {}, "hpipm_speed_abs": {}},
+        text = compare.format_table(s, compare.ratios(s),
+                                    {"hpipm_speed": {}, "hpipm_speed_abs": {}},
                                     flops=123456.0, ghz=2.0)
         for label in ("cablecue", "HPIPM SPEED", "HPIPM SPEED_ABS", "32.0 GFLOP/s"):
             self.assertIn(label, text)
