@@ -85,9 +85,9 @@ std::vector<std::string> split_fields(const std::string& line) {
 }
 
 // One set of column names: the per-step log names each quantity as the daemon's telemetry does
-// (only controller_status is its own: a status name where the telemetry has a code; and the
-// perceived_* columns, which the daemon does not compute), and every row has a value for every
-// column.
+// (only controller_status is its own: a status name where the telemetry has a code; the
+// perceived_* columns are the telemetry's too since record version 3), and every row has a value
+// for every column.
 TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
   ReplayOptions o;
   o.horizon = 10;
@@ -101,10 +101,12 @@ TEST(Replay, TheLogSpeaksTheTelemetrysColumnNames) {
   EXPECT_EQ(header, kReplayLogHeader);
   const std::vector<std::string> columns = split_fields(header);
   const std::vector<std::string>& telemetry = daemon::telemetry_field_names();
-  for (const std::string& c : columns)
-    if (c != "controller_status" && c.rfind("perceived_", 0) != 0)
+  for (const std::string& c : columns) {
+    if (c != "controller_status") {
       EXPECT_NE(std::find(telemetry.begin(), telemetry.end(), c), telemetry.end())
           << c << " is not a telemetry column";
+    }
+  }
   int rows = 0;
   for (std::string line; std::getline(in, line); ++rows) {
     std::size_t n = 1;

@@ -257,7 +257,9 @@ TEST(Washout, PositionLimiterApproachesTheShrunkBoxSmoothly) {
   double previous_velocity = 0.0, largest_jump = 0.0, filter_peak = 0.0, peak = 0.0;
   for (int k = 0; k < 45; ++k) {  // 2.25 s, while the filters still move outwards
     const bool inside = loop.data.filter_position(0) < loop.model.position_knee_max(0);
-    if (inside) EXPECT_EQ(loop.data.position(0), loop.data.filter_position(0));
+    if (inside) {
+      EXPECT_EQ(loop.data.position(0), loop.data.filter_position(0));
+    }
     loop.run(push, 1);
     EXPECT_LT(loop.data.position(0), bound);
     filter_peak = std::max(filter_peak, loop.data.filter_position(0));
