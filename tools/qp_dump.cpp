@@ -272,4 +272,21 @@ std::optional<qp::OcpQp> read_qp_dump(const std::filesystem::path& path, std::st
   return parse_qp_dump(text.str(), path.string(), error);
 }
 
+bool list_qp_dumps(const std::vector<std::string>& directories,
+                   std::vector<std::filesystem::path>& files, std::string& error) {
+  for (const std::string& d : directories) {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(d, ec)) {
+      error = d + ": not a directory";
+      return false;
+    }
+    std::vector<std::filesystem::path> in_dir;
+    for (const auto& e : std::filesystem::directory_iterator(d, ec))
+      if (e.is_regular_file() && e.path().extension() == ".json") in_dir.push_back(e.path());
+    std::sort(in_dir.begin(), in_dir.end());
+    files.insert(files.end(), in_dir.begin(), in_dir.end());
+  }
+  return true;
+}
+
 }  // namespace cablecue::tools

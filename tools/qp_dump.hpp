@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "cablecue/qp/ocp_qp.hpp"
 
@@ -30,5 +31,10 @@ std::optional<qp::OcpQp> parse_qp_dump(const std::string& text, const std::strin
 
 /// Reads and parses the dump in path (errors as parse_qp_dump, source = path).
 std::optional<qp::OcpQp> read_qp_dump(const std::filesystem::path& path, std::string& error);
+
+/// The dumps (*.json) in each directory, each directory's sorted by name, in the order given.
+/// False with error ("DIR: not a directory") when one is not a directory.
+bool list_qp_dumps(const std::vector<std::string>& directories,
+                   std::vector<std::filesystem::path>& files, std::string& error);
 
 }  // namespace cablecue::tools

@@ -164,17 +164,9 @@ int main(int argc, char** argv) {
   }
 
   std::vector<fs::path> files;
-  for (const std::string& d : dirs) {
-    std::error_code ec;
-    if (!fs::is_directory(d, ec)) {
-      std::cerr << "cablecue-hpipm-qp: " << d << ": not a directory\n";
-      return 2;
-    }
-    std::vector<fs::path> in_dir;
-    for (const auto& e : fs::directory_iterator(d, ec))
-      if (e.is_regular_file() && e.path().extension() == ".json") in_dir.push_back(e.path());
-    std::sort(in_dir.begin(), in_dir.end());
-    files.insert(files.end(), in_dir.begin(), in_dir.end());
+  if (std::string error; !cablecue::tools::list_qp_dumps(dirs, files, error)) {
+    std::cerr << "cablecue-hpipm-qp: " << error << "\n";
+    return 2;
   }
   if (files.empty()) {
     std::cerr << "cablecue-hpipm-qp: no *.json QP dumps in the given directories\n";
