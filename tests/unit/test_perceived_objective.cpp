@@ -94,7 +94,7 @@ TEST(PerceivedObjective, AugmentedDynamicsMatchFiniteDifferences) {
     State xp = x, xm = x;
     xp(j) += h;
     xm(j) -= h;
-    const auto col = (f(xp, w, u) - f(xm, w, u)) / (2 * h);
+    const Eigen::Matrix<double, kNx + kNw, 1> col = (f(xp, w, u) - f(xm, w, u)) / (2 * h);
     worst_a = std::max(worst_a, (st.A.col(j) - col).cwiseAbs().maxCoeff() /
                                     std::max(1.0, col.cwiseAbs().maxCoeff()));
   }
@@ -102,7 +102,7 @@ TEST(PerceivedObjective, AugmentedDynamicsMatchFiniteDifferences) {
     VestibularVector wp = w, wm = w;
     wp(j) += h;
     wm(j) -= h;
-    const auto col = (f(x, wp, u) - f(x, wm, u)) / (2 * h);
+    const Eigen::Matrix<double, kNx + kNw, 1> col = (f(x, wp, u) - f(x, wm, u)) / (2 * h);
     worst_a = std::max(worst_a, (st.A.col(kNx + j) - col).cwiseAbs().maxCoeff());
   }
   for (int j = 0; j < kNu; ++j) {  // the QP's inputs are in kN
@@ -110,7 +110,7 @@ TEST(PerceivedObjective, AugmentedDynamicsMatchFiniteDifferences) {
     Input up = u, um = u;
     up(j) += hu;
     um(j) -= hu;
-    const auto col = (f(x, w, up) - f(x, w, um)) / (2 * hu) * 1000.0;
+    const Eigen::Matrix<double, kNx + kNw, 1> col = (f(x, w, up) - f(x, w, um)) / (2 * hu) * 1000.0;
     worst_b = std::max(worst_b, (st.B.col(j) - col).cwiseAbs().maxCoeff() /
                                     std::max(1.0, col.cwiseAbs().maxCoeff()));
   }
