@@ -11,6 +11,7 @@
 
 #include "cablecue/config/config_path.hpp"
 #include "cablecue/config/configuration.hpp"
+#include "cablecue/config/controller_section.hpp"
 #include "cablecue/control/reference_prediction.hpp"
 #include "cablecue/control/washout.hpp"
 #include "replay.hpp"
@@ -40,7 +41,11 @@ int main(int argc, char** argv) {
   app.add_option("--objective", options.objective,
                  "With --controller mpc: what the cost tracks, physical or perceived (default: "
                  "controller.objective from the config)")
-      ->check(CLI::IsMember({"physical", "perceived"}));
+      ->check(CLI::IsMember([] {
+        std::vector<std::string> names;
+        for (const auto& n : config::kObjectiveNames) names.emplace_back(n.name);
+        return names;
+      }()));
   app.add_option("--controller", options.controller,
                  "Controller: mpc (the RTI MPC) or washout (the classical washout baseline)")
       ->check(CLI::IsMember({"mpc", "washout"}));

@@ -7,6 +7,7 @@
 #include <memory>
 #include <vector>
 
+#include "cablecue/config/controller_section.hpp"
 #include "cablecue/config/yaml_reader.hpp"
 #include "cablecue/control/rti_controller.hpp"
 #include "cablecue/control/tracking_error.hpp"
@@ -110,8 +111,13 @@ bool run_replay(const config::Configuration& configuration,
       error = "--objective: applies to --controller mpc only";
       return false;
     }
-    settings.objective = options.objective == "perceived" ? control::Objective::kPerceived
-                                                          : control::Objective::kPhysical;
+    const auto named = std::find_if(config::kObjectiveNames.begin(), config::kObjectiveNames.end(),
+                                    [&](const auto& n) { return n.name == options.objective; });
+    if (named == config::kObjectiveNames.end()) {
+      error = "--objective: expected physical or perceived, got " + options.objective;
+      return false;
+    }
+    settings.objective = named->value;
   }
   if (options.qp_max_iterations >= 0) settings.qp.max_iterations = options.qp_max_iterations;
   if (options.sqp_iterations < 1 || options.sqp_iterations > 100 ||
@@ -410,9 +416,9 @@ bool run_replay(const config::Configuration& configuration,
       {"reference", reference.source},
       {"controller", options.controller},
       {"strategy", use_washout ? std::string("none") : settings.prediction},
-      {"objective", use_washout                                            ? std::string("none")
-                    : settings.objective == control::Objective::kPerceived ? "perceived"
-                                                                           : "physical"},
+      {"objective", use_washout
+                        ? std::string("none")
+                        : config::format_value(settings.objective, config::kObjectiveNames)},
       {"horizon", n},
       {"plant", options.plant},
       {"steps", steps},

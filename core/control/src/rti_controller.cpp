@@ -127,7 +127,23 @@ RtiController::RtiController(const MachineParameters& machine, const ControllerS
   reference_.colwise() = rest_output(model_);
   w_.assign(static_cast<std::size_t>(n_) + 1, VestibularVector::Zero());
   w_bar_.assign(static_cast<std::size_t>(n_) + 1, VestibularVector::Zero());
+  if (perceived_) set_perception_blocks();
   initialize(x_ref_);
+}
+
+void RtiController::set_perception_blocks() {
+  // The QP's data start at zero (OcpQp), so the zero blocks of [x; w] (A's x rows in w, b's w
+  // rows, Q's and S's x–w and u–w couplings: C_v has no feed-through) need no writing.
+  constexpr int nw = kVestibularStates;
+  const double w = 2.0 / n_;
+  for (int k = 0; k < n_; ++k) {
+    qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
+    st.A.bottomRightCorner<nw, nw>() = vs_.a;
+    st.Q.bottomRightCorner<nw, nw>() = w * perceived_hessian_;
+  }
+  // The perceived output at N is the last one the inputs reach (through y_{N−1}).
+  qp_.stages[static_cast<std::size_t>(n_)].Q.bottomRightCorner<nw, nw>() =
+      w * perceived_terminal_hessian_;
 }
 
 void RtiController::initialize(const State& x) {
@@ -141,8 +157,6 @@ void RtiController::initialize(const State& x) {
   w_reference_ = w_platform_;
   w_platform_previous_ = w_platform_;
   w_reference_previous_ = w_platform_;
-  perceived_output_ = vs_.c * w_platform_;
-  perceived_reference_ = perceived_output_;
   for (auto& wk : w_) wk = w_platform_;
 }
 
@@ -205,6 +219,7 @@ void RtiController::prepare() {
   State x_next;
   StateMatrix a;
   InputMatrix b;
+  if (perceived_) w_[0] = w_platform_;
   for (int k = 0; k < n_; ++k) {
     const Input u_newton = kNewtonsPerKilonewton * u_[k];
     rk4_step(model_, x_[k], u_newton, t, x_next, a, b);
@@ -219,17 +234,14 @@ void RtiController::prepare() {
     }
     // [x; w]: the models are linear, so w is rolled forward over the trajectory's outputs
     // from the rider's state and its defect is zero.
+    // The constant blocks (A_v, the zeros) were written at set-up.
     constexpr int nw = kVestibularStates;
-    if (k == 0) w_[0] = w_platform_;
     w_[k + 1] = vs_.a * w_[k] + vs_.b * y_[k];
     st.A.topLeftCorner<kNx, kNx>() = a;
-    st.A.topRightCorner<kNx, nw>().setZero();
     st.A.bottomLeftCorner<nw, kNx>() = vs_.b * dydx_[k];
-    st.A.bottomRightCorner<nw, nw>() = vs_.a;
     st.B.topRows<kNx>() = kNewtonsPerKilonewton * b;
     st.B.bottomRows<nw>() = vs_.b * dydu_[k];
     st.b.head<kNx>() = x_next - x_[k + 1];
-    st.b.tail<nw>().setZero();
   }
   build_cost_hessian();
   build_bounds();
@@ -244,7 +256,6 @@ void RtiController::build_cost_hessian() {
   const double w = 2.0 / n_;  // ½ H of (1/N) Σ ‖·‖² is (2/N) JᵀWJ
   const Output wy_diag = physical_output_weight();
   const auto wy = wy_diag.asDiagonal();
-  constexpr int nw = kVestibularStates;
   for (int k = 0; k < n_; ++k) {
     qp::OcpQpStage& st = qp_.stages[static_cast<std::size_t>(k)];
     const OutputStateMatrix wc = wy * dydx_[k];
@@ -259,19 +270,13 @@ void RtiController::build_cost_hessian() {
       st.S = w * (dydu_[k].transpose() * wc);
       continue;
     }
-    // The perceived output C_v w_k has no feed-through: it adds only to the w block.
+    // The w blocks are constant (set_perception_blocks()); only the x and u parts change.
     st.Q.topLeftCorner<kNx, kNx>() = w * q;
-    st.Q.topRightCorner<kNx, nw>().setZero();
-    st.Q.bottomLeftCorner<nw, kNx>().setZero();
-    st.Q.bottomRightCorner<nw, nw>() = w * perceived_hessian_;
     st.S.leftCols<kNx>() = w * (dydu_[k].transpose() * wc);
-    st.S.rightCols<nw>().setZero();
   }
   qp::OcpQpStage& last = qp_.stages[static_cast<std::size_t>(n_)];
-  last.Q.setZero();
+  last.Q.topLeftCorner<kNx, kNx>().setZero();
   last.Q.diagonal().head<kNx>() = 2.0 * weights_.terminal_state;
-  // The perceived output at N is the last one the inputs reach (through y_{N−1}).
-  if (perceived_) last.Q.bottomRightCorner<nw, nw>() = w * perceived_terminal_hessian_;
   hessian_stale_ = false;
 }
 
@@ -300,8 +305,6 @@ void RtiController::propagate_reference_perception() {
 void RtiController::advance_perception(const Output& y_platform) {
   w_platform_previous_ = w_platform_;
   w_reference_previous_ = w_reference_;
-  perceived_output_ = vs_.c * w_platform_;
-  perceived_reference_ = vs_.c * w_reference_;
   w_platform_ = vs_.a * w_platform_ + vs_.b * y_platform;
   w_reference_ = vs_.a * w_reference_ + vs_.b * reference_.col(0);
 }

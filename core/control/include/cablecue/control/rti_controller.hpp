@@ -86,8 +86,8 @@ class RtiController {
 
   /// Perceived output of the platform and of the reference at the sample of the last
   /// feedback() (the vestibular models run in either objective).
-  const Output& perceived_output() const { return perceived_output_; }
-  const Output& perceived_reference() const { return perceived_reference_; }
+  Output perceived_output() const { return vs_.c * w_platform_previous_; }
+  Output perceived_reference() const { return vs_.c * w_reference_previous_; }
   /// The rider's vestibular state (the platform's) and the reference's, for the next feedback().
   const VestibularVector& vestibular_state() const { return w_platform_; }
   const VestibularVector& reference_vestibular_state() const { return w_reference_; }
@@ -110,6 +110,8 @@ class RtiController {
   void normalize_quaternions();
   /// W_y, or its fraction `perception.physical_weight` with the perceived objective.
   Output physical_output_weight() const;
+  /// The perceived objective's constant QP blocks (A_v, the w block of Q), once at set-up.
+  void set_perception_blocks();
   void build_cost_hessian();
   void build_cost_gradient();
   void build_bounds();
@@ -151,8 +153,8 @@ class RtiController {
   /// The perceived error after the horizon of a deviation at N (discrete Lyapunov) + εI.
   Eigen::Matrix<double, kVestibularStates, kVestibularStates> perceived_terminal_hessian_;
   VestibularVector w_platform_, w_reference_;
-  VestibularVector w_platform_previous_, w_reference_previous_;  ///< before the last feedback
-  Output perceived_output_, perceived_reference_;
+  /// Before the last feedback: this sample's, which the perceived outputs are read from.
+  VestibularVector w_platform_previous_, w_reference_previous_;
   std::vector<VestibularVector> w_;      ///< linearisation point w_0 … w_N
   std::vector<VestibularVector> w_bar_;  ///< the reference's w̄_0 … w̄_N
 
